@@ -179,8 +179,20 @@ class _WallClock(ca.Callback):
 
 
 class _Solver:
-    def __init__(self, name: str, nlp: dict[str, Any], options: dict[str, Any], expand: bool):
+    def __init__(
+        self,
+        name: str,
+        nlp: dict[str, Any],
+        options: dict[str, Any],
+        expand: bool,
+        derivatives: dict[str, Any] | None = None,
+    ):
         self.name = name
+        self._given: dict[str, Any] = {}
+        if derivatives is not None:
+            keys = ("jac_g", "hess_lag") if name == "ipopt" else ("jac_fg", "hess_lag")
+            self._given = {k: derivatives[k] for k in keys}
+            expand = False  # the given functions are already per-node SX
         options = dict(options)
         self._clock: _WallClock | None = None
         if name == "sqp":
@@ -212,9 +224,10 @@ class _Solver:
                 "print_time": False,
                 "expand": self._expand,
                 "error_on_fail": False,
+                **self._given,
             }
             return ca.nlpsol("gpm_ipopt", "ipopt", self._nlp, opts)
-        opts = {**plugin, "print_time": False, "expand": self._expand}
+        opts = {**plugin, "print_time": False, "expand": self._expand, **self._given}
         if self._clock is not None:
             opts["iteration_callback"] = self._clock
         with _quiet_c_stdout():  # qpOASES prints its licence banner on construction
@@ -265,11 +278,18 @@ class _Solver:
 
 
 def make_solver(
-    name: str, nlp: dict[str, Any], options: dict[str, Any], *, expand: bool, blocks: Any = None
+    name: str,
+    nlp: dict[str, Any],
+    options: dict[str, Any],
+    *,
+    expand: bool,
+    derivatives: dict[str, Any] | None = None,
 ) -> Any:
+    """The solver ``name`` for ``nlp``; ``derivatives``: given derivative Functions
+    (``jac_g``, ``jac_fg``, ``hess_lag``; see :mod:`gpmform.ocp.structure`)."""
     if name not in SOLVERS:
         raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
-    return _Solver(name, nlp, options, expand)
+    return _Solver(name, nlp, options, expand, derivatives)
 
 
 def read_stats(solver: Any, res: dict[str, Any]) -> dict[str, Any]:

@@ -34,6 +34,7 @@ from .mesh import Mesh
 from .nodes import differentiation_matrix, lagrange_matrix, lg_nodes, support_points
 from .problem import Endpoint, Free, Phase, Problem, ProblemError, Vars
 from .solvers import SolverError, make_solver, read_stats
+from .structure import Block, structured_derivatives
 
 __all__ = ["Transcription", "PhaseLayout"]
 
@@ -123,7 +124,14 @@ class Transcription:
         Options of the solver plugin, passed through (IPOPT options for ``"ipopt"``,
         ``sqpmethod`` options for ``"sqp"``).
     expand : bool
-        Expand the MX graph to SX before building derivatives (faster evaluation).
+        Where CasADi's own derivatives are used: expand the MX graph to SX before building
+        them (faster evaluation, slow to build on large meshes).
+    derivatives : {"auto", "structured", "casadi"}
+        ``"structured"``: the NLP Jacobian and Lagrangian Hessian are assembled from
+        per-node derivatives (:mod:`gpmform.ocp.structure`; fast to build and to evaluate);
+        it needs fixed phase times and no static parameters, and raises otherwise.
+        ``"casadi"``: CasADi's automatic differentiation of the whole NLP. ``"auto"``
+        (default): structured where possible (``derivatives_reason`` says why not).
     objective_scale : float or "auto"
         Factor multiplying the objective inside the NLP; ``"auto"`` uses
         ``1 / max(1, |J(guess)|)``.
@@ -146,6 +154,7 @@ class Transcription:
         expand: bool = True,
         objective_scale: float | str = "auto",
         lift: bool | None = None,
+        derivatives: str = "auto",
     ):
         t_start = time.perf_counter()
         problem.validate()
@@ -153,9 +162,15 @@ class Transcription:
         self.solver_name = solver
         self.lift = (solver == "sqp") if lift is None else bool(lift)
         self.layouts: list[PhaseLayout] = []
+        if derivatives not in ("auto", "structured", "casadi"):
+            raise ProblemError(
+                f"derivatives must be 'auto', 'structured' or 'casadi' (got {derivatives!r})"
+            )
+        self._derivative_mode = derivatives
+        self._blocks: list[Block] = []
         self._build(objective_scale)
         self._solver = make_solver(
-            solver, self._nlp, options or {}, expand=expand, blocks=self._hessian_blocks
+            solver, self._nlp, options or {}, expand=expand, derivatives=self._derivatives
         )
         self.build_time_s = time.perf_counter() - t_start
 
@@ -295,7 +310,7 @@ class Transcription:
                 fdyn = [fdyn[n] for n in ph.state_names]
             fcol = _column(fdyn, nx, f"phase {ph.name!r} dynamics")
             f_fun = ca.Function(f"f_{ph.name}", [ts, xs_, us_, p_sym], [fcol])
-            F = f_fun.map(n_nodes)(T_nodes, X_nodes, U, P_nodes)
+            F = self._mapped(f_fun, n_nodes, T_nodes, X_nodes, U, P_nodes)
             lay.f_fun = f_fun
 
             # collocation defects, scaled by the state reference: rows (nx, N)
@@ -359,7 +374,7 @@ class Transcription:
                 lo, hi, sc = np.concatenate(los), np.concatenate(his), np.concatenate(scs)
                 n_path = cexpr.shape[0]
                 c_fun = ca.Function(f"c_{ph.name}", [ts, xs_, us_, p_sym], [cexpr / ca.DM(sc)])
-                C = c_fun.map(n_nodes)(T_nodes, X_nodes, U, P_nodes)
+                C = self._mapped(c_fun, n_nodes, T_nodes, X_nodes, U, P_nodes)
                 lay.c_fun = c_fun
                 lay.n_path = n_path
                 lay.path_rows = slice(row, row + n_path * n_nodes)
@@ -441,7 +456,7 @@ class Transcription:
                 l_fun = ca.Function(f"l_{ph.name}", [ts, xs_, us_, p_sym], [ca.vertcat(lexpr)])
                 if l_fun.size1_out(0) != 1 or l_fun.size2_out(0) != 1:
                     raise ProblemError(f"phase {ph.name!r}: the Lagrange term must be a scalar")
-                L = l_fun.map(n_nodes)(T_nodes, X_nodes, U, P_nodes)
+                L = self._mapped(l_fun, n_nodes, T_nodes, X_nodes, U, P_nodes)
                 lay.l_fun = l_fun
                 if lay.n_lift:
                     objective = objective + ca.mtimes(L * span_row, ca.DM(lay.quad_weights))
@@ -478,7 +493,9 @@ class Transcription:
             g_scale.extend(lift_scale)
             row += n_lift_rows
 
-        self.g = ca.vertcat(*g_parts)
+        g_h = ca.vertcat(*g_parts)  # written with the mapped functions' output symbols
+        objective_h = objective
+        self.g, objective = self._real([g_h, objective_h])
         self.lbg = np.concatenate(lbg) if lbg else np.zeros(0)
         self.ubg = np.concatenate(ubg) if ubg else np.zeros(0)
         self.g_scale = np.concatenate(g_scale) if g_scale else np.zeros(0)
@@ -496,7 +513,37 @@ class Transcription:
             "g": self.g,
         }
         self._bounds()
-        self._hessian_blocks = None
+        self._derivatives: dict[str, Any] | None = None
+        self.derivatives_reason = "CasADi automatic differentiation requested"
+        if self._derivative_mode != "casadi":
+            funs, why = structured_derivatives(
+                z,
+                self._nlp["p"],
+                self._scale_sym * objective_h,
+                g_h,
+                self._blocks,
+                full_hessian=self.solver_name == "sqp",
+            )
+            if funs is not None:
+                self._derivatives = funs
+                self.derivatives_reason = ""
+            elif self._derivative_mode == "structured":
+                raise ProblemError(f"structured derivatives are not available: {why}")
+            else:
+                self.derivatives_reason = why
+
+    def _mapped(self, fun: Any, n: int, T: Any, X: Any, U: Any, P: Any) -> Any:
+        """``fun.map(n)(T, X, U, P)``, written in the NLP as a symbol (see :mod:`.structure`)."""
+        value = fun.map(n)(T, X, U, P)
+        sym = ca.MX.sym(f"h{len(self._blocks)}", value.numel())
+        self._blocks.append(Block(fun, n, (T, X, U, P), sym, ca.vec(value)))
+        return ca.reshape(sym, value.shape[0], value.shape[1])
+
+    def _real(self, exprs: list[Any]) -> list[Any]:
+        """``exprs`` with every mapped function's symbol replaced by its evaluation."""
+        if not self._blocks:
+            return exprs
+        return ca.substitute(exprs, [b.sym for b in self._blocks], [b.value for b in self._blocks])
 
     def _segment_end_rows(
         self,
@@ -533,7 +580,7 @@ class Transcription:
         start = row
         if lay.end_c is not None:
             c_end, lo, hi, sc = lay.end_c
-            C = c_end.map(2 * n_s)(Te, Xe, Ue, p_all)
+            C = self._mapped(c_end, 2 * n_s, Te, Xe, Ue, p_all)
             g_parts.append(ca.vec(C))
             lbg.append(np.tile(lo, 2 * n_s))
             ubg.append(np.tile(hi, 2 * n_s))

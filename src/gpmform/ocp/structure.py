@@ -1,0 +1,253 @@
+"""Exact NLP derivatives assembled from per-node derivatives (the transcription's own structure).
+
+A GPM transcription evaluates a few small functions (dynamics, running cost, path
+constraints) at every node with ``Function.map``, and combines their outputs linearly::
+
+    g(z) = G0 z + B vec(H(z)) + g_nl(z),        f(z) = b(p)^T vec(H(z)) + f_nl(z),
+    H_b(z) = [h_b(t_k, y_k, p)]_k,  y_k = A_b,k z     (b = 1..m blocks, k = 1..n_b calls)
+
+where ``G0``, ``B`` and ``A`` are constant sparse matrices and ``g_nl``, ``f_nl`` are the
+few rows that are nonlinear in ``z`` themselves (events, Mayer terms). Then
+
+    dg/dz = G0 + B blockdiag(dh/dy) A + dg_nl/dz
+    d2L/dz2 = sum_b sum_k A_b,k^T [d2/dy2 (mu_b,k^T h_b)] A_b,k + d2(lam_f f_nl + lam^T g_nl)/dz2,
+    mu_b = B_b^T lam_g + lam_f b_b(p).
+
+The per-node Jacobian and weighted Hessian are CasADi SX functions of one node (cheap to
+build, fast to evaluate), mapped over the nodes; their nonzeros are scattered into the
+NLP's sparse Jacobian and Hessian by one constant sparse matrix each. So the NLP is built
+without expanding the whole graph to SX (CasADi's ``expand``: seconds on the seed
+problem) and evaluated without the colored directional sweeps of MX automatic
+differentiation (tens of milliseconds per Jacobian there). :func:`structured_derivatives`
+checks every assumption above symbolically and returns ``None`` (with the reason) where one
+fails, for example a free final time, which makes ``B`` depend on ``z``; CasADi's own AD is
+then used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["Block", "structured_derivatives"]
+
+
+@dataclass
+class Block:
+    """One mapped per-node function: ``value = fun.map(n)(*args)``, written ``sym`` in g, f."""
+
+    fun: ca.Function  # (t, x, u, p) -> (n_out, 1)
+    n: int
+    args: tuple[Any, Any, Any, Any]  # MX: T (1, n), X (nx, n), U (nu, n), P (np, n or 1)
+    sym: Any  # MX symbol (n_out * n, 1): the output, column-major (node after node)
+    value: Any  # MX (n_out * n, 1): vec of the mapped output
+
+
+def _const(expr: Any) -> sp.csc_matrix:
+    """Value of a constant MX expression as a SciPy sparse matrix."""
+    val = ca.Function("const", [], [expr]).call([])[0]
+    return sp.csc_matrix(val.sparse())
+
+
+def _to_dm(m: sp.spmatrix) -> ca.DM:
+    m = sp.csc_matrix(m)
+    m.sort_indices()
+    sparsity = ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist())
+    return ca.DM(sparsity, m.data.tolist())
+
+
+def _pair_products(left: sp.spmatrix, right: sp.spmatrix):
+    """All products ``left[i, e] * right[e, j]``: arrays (i, j, e, value)."""
+    left, right = sp.csc_matrix(left), sp.csr_matrix(right)
+    nl, nr = np.diff(left.indptr), np.diff(right.indptr)
+    cnt = nl * nr
+    e = np.repeat(np.arange(cnt.size), cnt)
+    g = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    il = left.indptr[e] + g // nr[e]
+    ir = right.indptr[e] + g % nr[e]
+    return left.indices[il], right.indices[ir], e, left.data[il] * right.data[ir]
+
+
+class _Scatter:
+    """Accumulates ``(row, col) <- coefficient * v[k]`` and constants; builds one sparse MX."""
+
+    def __init__(self, shape: tuple[int, int]):
+        self.shape = shape
+        self.rows: list[np.ndarray] = []
+        self.cols: list[np.ndarray] = []
+        self.vidx: list[np.ndarray] = []
+        self.vals: list[np.ndarray] = []
+        self.n_v = 0
+
+    def add(self, i, j, vidx, val) -> None:
+        self.rows.append(np.asarray(i))
+        self.cols.append(np.asarray(j))
+        self.vidx.append(np.asarray(vidx))
+        self.vals.append(np.asarray(val, dtype=float))
+
+    def build(self, v: Any, keep=None) -> Any:
+        """The sparse MX matrix; ``vidx == -1`` marks a constant entry."""
+        nrow, ncol = self.shape
+        i, j = np.concatenate(self.rows), np.concatenate(self.cols)
+        k, val = np.concatenate(self.vidx), np.concatenate(self.vals)
+        if keep is not None:
+            mask = keep(i, j)
+            i, j, k, val = i[mask], j[mask], k[mask], val[mask]
+        key = j.astype(np.int64) * nrow + i
+        uniq, pos = np.unique(key, return_inverse=True)
+        r, c = uniq % nrow, uniq // nrow
+        colind = np.concatenate(([0], np.cumsum(np.bincount(c, minlength=ncol))))
+        spars = ca.Sparsity(nrow, ncol, colind.tolist(), r.tolist())
+        is_c = k < 0
+        const = np.bincount(pos[is_c], weights=val[is_c], minlength=uniq.size)
+        m = sp.csr_matrix((val[~is_c], (pos[~is_c], k[~is_c])), shape=(uniq.size, self.n_v))
+        nz = ca.mtimes(_to_dm(m), v) + ca.DM(const) if self.n_v else ca.MX(ca.DM(const))
+        return ca.MX(spars, nz)
+
+
+def _flags(expr: Any, var: Any, order: int) -> np.ndarray:
+    if expr.shape[0] == 0 or var.shape[0] == 0:
+        return np.zeros(expr.shape[0], dtype=bool)
+    return np.array(ca.which_depends(expr, var, order, True), dtype=bool)
+
+
+def structured_derivatives(
+    x: Any, p: Any, f_h: Any, g_h: Any, blocks: list[Block], *, full_hessian: bool = False
+) -> tuple[dict[str, ca.Function] | None, str]:
+    """``({"jac_g", "jac_fg", "hess_lag"}: Function, "")`` for ``nlpsol``, or ``(None, reason)``.
+
+    ``f_h``, ``g_h``: the objective and constraints written with each block's ``sym``
+    standing for its output. ``hess_lag`` is the upper triangle (IPOPT's convention), or
+    the full matrix with ``full_hessian`` (sqpmethod's). ``jac_g`` is IPOPT's
+    ``(x, p) -> (g, jac_g_x)``; ``jac_fg`` sqpmethod's ``(x, p) -> (f, grad_f_x, g, jac_g_x)``.
+    """
+    blocks = [b for b in blocks if b.n > 0]
+    if not blocks:
+        return None, "no mapped node functions"
+    nz, ng = x.shape[0], g_h.shape[0]
+    hsyms = [b.sym for b in blocks]
+    hv = ca.vertcat(*hsyms)
+    values = [b.value for b in blocks]
+
+    def real(expr: Any) -> Any:
+        return ca.substitute([expr], hsyms, values)[0]
+
+    # --- the inputs of every block: times and parameters constant, states linear in z
+    in_maps = []
+    for b in blocks:
+        t, xx, uu, pp = b.args
+        if ca.depends_on(t, x) or (pp.shape[0] and ca.depends_on(pp, x)):
+            return None, "node times or parameters depend on the unknowns"
+        y = ca.vec(ca.vertcat(xx, uu))
+        jac = ca.jacobian(y, x)
+        if ca.depends_on(jac, ca.vertcat(x, p)):
+            return None, "node states are not linear in the unknowns"
+        in_maps.append(sp.csr_matrix(_const(jac)))
+    # --- rows: linear in (z, p, H) jointly, or nonlinear but free of H
+    joint = ca.vertcat(x, p, hv)
+    nl = _flags(g_h, joint, 2)
+    nl_rows = np.flatnonzero(nl)
+    if nl_rows.size and np.any(_flags(g_h[nl_rows.tolist(), :], hv, 1)):
+        return None, "a constraint is nonlinear in a node function's output"
+    zero = ca.Function("jl", [x, p, hv], [ca.jacobian(g_h, x), ca.jacobian(g_h, hv)])
+    g0_full, b_full = zero(np.zeros(nz), np.zeros(p.shape[0]), np.zeros(hv.shape[0]))
+    sel = sp.diags((~nl).astype(float))
+    g0 = sp.csc_matrix(sel @ sp.csc_matrix(g0_full.sparse()))
+    bmat = sp.csc_matrix(sel @ sp.csc_matrix(b_full.sparse()))
+    b_f = ca.jacobian(f_h, hv)
+    if ca.depends_on(b_f, ca.vertcat(x, hv)):
+        return None, "the objective is not linear in the node functions' outputs"
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", ng)
+    l_rest = lam_f * f_h
+    if nl_rows.size:
+        l_rest = l_rest + ca.dot(lam_g[nl_rows.tolist()], g_h[nl_rows.tolist()])
+    h_rest = ca.hessian(l_rest, x)[0]
+    if not full_hessian:
+        h_rest = ca.triu(h_rest)
+    if ca.depends_on(h_rest, hv):
+        return None, "the objective's curvature depends on the node functions' outputs"
+
+    jac_sc = _Scatter((ng, nz))
+    hes_sc = _Scatter((nz, nz))
+    g0c = g0.tocoo()
+    jac_sc.add(g0c.row, g0c.col, np.full(g0c.nnz, -1), g0c.data)
+    jac_parts, hes_parts = [], []
+    mu_all = ca.mtimes(_to_dm(bmat.T), lam_g) + lam_f * b_f.T
+    h_off = 0
+    for b, amap in zip(blocks, in_maps, strict=True):
+        t, xx, uu, pp = b.args
+        n_x, n_u = xx.shape[0], uu.shape[0]
+        n_in = n_x + n_u
+        n_out = b.sym.shape[0] // b.n
+        ts = ca.SX.sym("t", t.shape[0])
+        xs, us = ca.SX.sym("x", n_x), ca.SX.sym("u", n_u)
+        ps = ca.SX.sym("p", pp.shape[0])
+        ys = ca.vertcat(xs, us)
+        out = b.fun(ts, xs, us, ps)
+        jy = ca.jacobian(out, ys)
+        mus = ca.SX.sym("mu", n_out)
+        hy = ca.hessian(ca.dot(mus, out), ys)[0]
+        n_blk = b.n
+        k_call = np.arange(n_blk)
+        if jy.nnz():
+            jfun = ca.Function("jn", [ts, xs, us, ps], [ca.vertcat(*jy.nonzeros())])
+            jac_parts.append(ca.vec(jfun.map(n_blk)(t, xx, uu, pp)))
+            r, c = jy.sparsity().get_triplet()
+            r, c = np.asarray(r), np.asarray(c)
+            e = jy.nnz()
+            o = (k_call[:, None] * n_out + r[None, :]).ravel()
+            q = (k_call[:, None] * n_in + c[None, :]).ravel()
+            left = bmat[:, (h_off + o).tolist()] if o.size else bmat[:, :0]
+            i, j, ee, val = _pair_products(left, amap[q, :])
+            jac_sc.add(i, j, jac_sc.n_v + ee, val)
+            jac_sc.n_v += n_blk * e
+        if hy.nnz():
+            mu = ca.reshape(mu_all[h_off : h_off + n_out * n_blk], n_out, n_blk)
+            hfun = ca.Function("hn", [ts, xs, us, ps, mus], [ca.vertcat(*hy.nonzeros())])
+            hes_parts.append(ca.vec(hfun.map(n_blk)(t, xx, uu, pp, mu)))
+            r, c = hy.sparsity().get_triplet()
+            r, c = np.asarray(r), np.asarray(c)
+            q1 = (k_call[:, None] * n_in + r[None, :]).ravel()
+            q2 = (k_call[:, None] * n_in + c[None, :]).ravel()
+            i, j, ee, val = _pair_products(amap[q1, :].T, amap[q2, :])
+            hes_sc.add(i, j, hes_sc.n_v + ee, val)
+            hes_sc.n_v += n_blk * hy.nnz()
+        h_off += n_out * n_blk
+
+    jac = jac_sc.build(ca.vertcat(*jac_parts) if jac_parts else ca.MX(0, 1))
+    if nl_rows.size:
+        pick = sp.csc_matrix(
+            (np.ones(nl_rows.size), (nl_rows, np.arange(nl_rows.size))), shape=(ng, nl_rows.size)
+        )
+        jac = jac + ca.mtimes(_to_dm(pick), real(ca.jacobian(g_h[nl_rows.tolist()], x)))
+    if hes_parts:
+        hes = hes_sc.build(
+            ca.vertcat(*hes_parts), keep=None if full_hessian else (lambda i, j: i <= j)
+        )
+    else:
+        hes = ca.MX(nz, nz)
+    hes = hes + real(h_rest)
+    g_real, f_real = real(g_h), real(f_h)
+    funs = {
+        "jac_g": ca.Function("nlp_jac_g", [x, p], [g_real, jac], ["x", "p"], ["g", "jac_g_x"]),
+        "jac_fg": ca.Function(
+            "nlp_jac_fg",
+            [x, p],
+            [f_real, ca.gradient(f_real, x), g_real, jac],
+            ["x", "p"],
+            ["f", "grad_f_x", "g", "jac_g_x"],
+        ),
+        "hess_lag": ca.Function(
+            "nlp_hess_l",
+            [x, p, lam_f, lam_g],
+            [hes],
+            ["x", "p", "lam_f", "lam_g"],
+            ["hess_gamma_x_x" if full_hessian else "triu_hess_gamma_x_x"],
+        ),
+    }
+    return funs, ""
