@@ -12,6 +12,7 @@ The public face of the planner::
 __version__ = "0.1.0"
 
 from .planning import Plan, PlanningError, plan  # noqa: E402
+from .replan import Replanner  # noqa: E402
 from .scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
 
 __all__ = [
@@ -19,6 +20,7 @@ __all__ = [
     "plan",
     "Plan",
     "PlanningError",
+    "Replanner",
     "load_scenario",
     "Scenario",
     "ScenarioError",

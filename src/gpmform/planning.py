@@ -345,7 +345,9 @@ def planning_mesh(scn: Scenario) -> ocp.Mesh:
 
 # ---------------------------------------------------------------------- planning
 def _ipopt_planner_options() -> dict[str, Any]:
-    return {"tol": 1e-7, "acceptable_tol": 1e-5, "acceptable_iter": 5}
+    # monotone barrier: on the seed scenario 147 IPOPT iterations over four meshes, against
+    # 317 with the adaptive rule (benchmarks/README.md, 2026-12-13)
+    return {"tol": 1e-7, "acceptable_tol": 1e-5, "acceptable_iter": 5, "mu_strategy": "monotone"}
 
 
 def plan(

@@ -98,6 +98,23 @@ def _rhs_in_wind(wind: HybridWind, params: veh.VehicleParams, t: Any, x: Any, u:
     return veh.rhs(x, u, wind.velocity_world(t, x[0:3]), params)
 
 
+def follower_controls(f: Any, t: Any, x: Any, u: Any, off: Any) -> Any:
+    """Controls of the follower at ``-off`` from the leader (x, u), in its own wind.
+
+    A follower is the leader shifted by -offset with the leader's velocity, attitude and
+    accelerations. In its own wind it needs other controls; take the least-squares
+    correction (one Gauss-Newton step) that restores the leader's translational and
+    rotational accelerations: u_i = u_L - pinv(B) r, B = d(accel rows)/du. ``f(t, x, u)``
+    is the in-wind model; ``u`` must be a CasADi symbol.
+    """
+    xi = ca.vertcat(x[0:3] - off, x[3:12])
+    acc_rows = [3, 4, 5, 9, 10, 11]
+    r = f(t, xi, u)[acc_rows] - f(t, x, u)[acc_rows]
+    b = ca.jacobian(f(t, xi, u)[acc_rows], u)
+    du = -ca.solve(ca.mtimes(b.T, b) + 1e-12 * ca.DM.eye(4), ca.mtimes(b.T, r))
+    return u + du
+
+
 def _wind_depends_on(field: HybridWind) -> tuple[bool, bool]:
     """(depends on horizontal position, depends on height) of the wind field."""
     t = ca.SX.sym("t")
@@ -130,19 +147,10 @@ def build_model(scn: Scenario) -> FormationModel:
         return _rhs_in_wind(scn.wind, params, tt, xx, uu)
 
     rhs_fun = ca.Function("formation_rhs", [t, x, u], [f(t, x, u)], ["t", "x", "u"], ["xdot"])
-    # A follower is the leader shifted by -offset with the leader's velocity, attitude and
-    # accelerations. In its own wind it needs other controls; take the least-squares
-    # correction (one Gauss-Newton step) that restores the leader's translational and
-    # rotational accelerations: u_i = u_L - pinv(B) r, B = d(accel rows)/du.
-    xi = ca.vertcat(x[0:3] - off, x[3:12])
-    acc_rows = [3, 4, 5, 9, 10, 11]
-    r = f(t, xi, u)[acc_rows] - f(t, x, u)[acc_rows]
-    b = ca.jacobian(f(t, xi, u)[acc_rows], u)
-    du = -ca.solve(ca.mtimes(b.T, b) + 1e-12 * ca.DM.eye(4), ca.mtimes(b.T, r))
     follower_u_fun = ca.Function(
         "follower_controls",
         [t, x, u, off],
-        [u + du],
+        [follower_controls(f, t, x, u, off)],
         ["t", "x_leader", "u_leader", "offset"],
         ["u_follower"],
     )

@@ -29,8 +29,9 @@ from gpmform.vehicle import (
     STATE_UNITS,
     rotor_speeds_squared,
 )
+from gpmform.wind import ForecastWind
 
-from .model import FormationModel
+from .model import FormationModel, _rhs_in_wind, follower_controls
 
 __all__ = ["build_transformed", "state_scales", "control_scales", "boundary_conditions"]
 
@@ -89,7 +90,13 @@ def _shrink(bounds: np.ndarray, frac: float) -> np.ndarray:
 
 
 def add_vehicle_states(
-    ph: ocp.Phase, model: FormationModel, prefix: str, offset: np.ndarray, z_upper: float
+    ph: ocp.Phase,
+    model: FormationModel,
+    prefix: str,
+    offset: np.ndarray,
+    z_upper: float,
+    *,
+    free_start: bool = False,
 ) -> None:
     """The 12 states and 4 controls of one vehicle (shifted by -offset) on a phase.
 
@@ -119,7 +126,7 @@ def add_vehicle_states(
             f"{prefix}{name}",
             lower=lo,
             upper=hi,
-            initial=ini,
+            initial=None if free_start else ini,
             final=fin,
             unit=STATE_UNITS[j],
             scale=float(sx[j]),
@@ -159,8 +166,22 @@ def add_rotor_constraint(ph: ocp.Phase, model: FormationModel, blocks: list[slic
     )
 
 
-def build_transformed(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
-    """The transformed (leader-only) problem of a formation."""
+REPLAN_CONSTANTS = ("t_shift", "time_scale", "wind_bias", "x_start")
+
+
+def build_transformed(
+    model: FormationModel, mesh: ocp.Mesh, *, replan: bool = False
+) -> ocp.Problem:
+    """The transformed (leader-only) problem of a formation.
+
+    With ``replan``, the same problem as a family of re-plans that one built NLP solves
+    (:class:`gpmform.planning.Replanner`): the phase clock tau runs over [0, T] and the
+    mission clock is ``t = t_shift + time_scale * tau`` (so the rest of the mission,
+    [t_shift, T], takes ``time_scale = (T - t_shift) / T``); the wind is
+    ``ForecastWind(wind, t_shift, wind_bias)`` and the start state is the constant
+    ``x_start`` (an event row, not a bound). All four are problem constants; their
+    defaults (0, 1, 0, the scenario's start) give the plain problem.
+    """
     scn = model.scenario
     lim = scn.limits
     margin = scn.solver.constraint_margin_m
@@ -168,8 +189,45 @@ def build_transformed(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     prob = ocp.Problem(f"{scn.name}-transformed")
     ph = prob.add_phase("leader", t0=0.0, tf=scn.mission.duration_s)
     # ceiling at every follower: z_L - z_Li <= h_max
-    add_vehicle_states(ph, model, "", np.zeros(3), lim.ceiling_m + float(np.min(off[:, 2])))
-    ph.set_dynamics(lambda t, x, u, p: model.rhs(t, x.vec, u.vec))
+    add_vehicle_states(
+        ph, model, "", np.zeros(3), lim.ceiling_m + float(np.min(off[:, 2])), free_start=replan
+    )
+    if replan:
+        init, _ = boundary_conditions(model)
+        prob.add_constant("t_shift", 0.0)
+        prob.add_constant("time_scale", 1.0)
+        prob.add_constant("wind_bias", np.zeros(3))
+        prob.add_constant("x_start", np.asarray(init, dtype=float))
+
+        def rhs_in(p):  # the model in the replan's wind, on the replan's clock
+            wind = ForecastWind(model.wind, p["t_shift"], p["wind_bias"])
+            return lambda tt, xx, uu: _rhs_in_wind(wind, model.params, tt, xx, uu)
+
+        def clock(t, p):
+            return p["time_scale"] * t
+
+        def speed(p):
+            return p["time_scale"]
+
+        ph.add_event_constraint(
+            "start_state",
+            lambda s, e, p: s.x.vec - p["x_start"],
+            lower=0.0,
+            upper=0.0,
+            scale=state_scales(model),
+        )
+    else:
+
+        def rhs_in(p):
+            return lambda tt, xx, uu: model.rhs(tt, xx, uu)
+
+        def clock(t, p):
+            return t
+
+        def speed(p):
+            return 1.0
+
+    ph.set_dynamics(lambda t, x, u, p: speed(p) * rhs_in(p)(clock(t, p), x.vec, u.vec))
 
     def obstacles(t, x, u, p):
         return model.obstacle_softmin([(x.vec[0] - o[0], x.vec[1] - o[1]) for o in off], margin)
@@ -192,7 +250,7 @@ def build_transformed(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     a_max = model.max_lateral_accel
 
     def bank(t, x, u, p):
-        xdot = model.rhs(t, x.vec, u.vec)
+        xdot = rhs_in(p)(clock(t, p), x.vec, u.vec)
         return model.lateral_accel(x.vec[3:6], xdot[3:6])
 
     ph.add_path_constraint("bank_limit", bank, lower=-a_max, upper=a_max)
@@ -204,11 +262,15 @@ def build_transformed(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     def energy(t, x, u, p):
         reg = rho * n_veh * ca.sumsqr(x.vec[9:12]) if rho > 0 else 0.0
         if model.uniform_wind:
-            return n_veh * ca.sumsqr(u.vec) + reg
+            return speed(p) * (n_veh * ca.sumsqr(u.vec) + reg)
         total = ca.sumsqr(u.vec)
         for o in off[1:]:
-            total += ca.sumsqr(model.follower_u_fun(t, x.vec, u.vec, ca.DM(o)))
-        return total + reg
+            if replan:
+                ui = follower_controls(rhs_in(p), clock(t, p), x.vec, u.vec, ca.DM(o))
+            else:
+                ui = model.follower_u_fun(t, x.vec, u.vec, ca.DM(o))
+            total += ca.sumsqr(ui)
+        return speed(p) * (total + reg)
 
     ph.set_lagrange(energy)
     ph.enforce_at_segment_ends(path=("rotor_thrust",))  # bounds + the linear rotor rows

@@ -12,8 +12,9 @@ weight and ``Lambda_F`` the multiplier of that segment's quadrature (terminal) r
 
 from __future__ import annotations
 
+import copy
 import csv
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -202,6 +203,34 @@ class Solution:
         self.phases: dict[str, PhaseSolution] = {}
         for lay in tr.layouts:
             self.phases[lay.phase.name] = _phase_solution(tr, lay, z, lam_g, p_all)
+
+    def retimed(self, offset: float, factor: float) -> Solution:
+        """This solution on another clock, ``t' = offset + factor * t`` (factor > 0).
+
+        For a problem written on a scaled clock (``dx/dtau = factor * f``, cost
+        ``factor * L``; :func:`gpmform.formation.build_transformed` with ``replan``), the
+        copy is the solution in physical time: interpolated derivatives, quadrature
+        weights and the Hamiltonian follow the new clock; states, controls and costates
+        are unchanged. It cannot warm-start its transcription (its times differ).
+        """
+        if not factor > 0:
+            raise ValueError(f"factor must be > 0 (got {factor})")
+        out = copy.copy(self)
+        out._transcription = None
+        out.phases = {
+            n: replace(
+                ps,
+                t0=offset + factor * ps.t0,
+                tf=offset + factor * ps.tf,
+                t_points=offset + factor * ps.t_points,
+                t_nodes=offset + factor * ps.t_nodes,
+                hamiltonian_nodes=ps.hamiltonian_nodes / factor,
+                quadrature_weights=factor * ps.quadrature_weights,
+                _seg_cache={},
+            )
+            for n, ps in self.phases.items()
+        }
+        return out
 
     def phase(self, name: str | None = None) -> PhaseSolution:
         """A phase by name (the only phase when ``name`` is None)."""

@@ -735,13 +735,16 @@ class Transcription:
             New values of problem constants (no rebuild).
         warm : Solution, optional
             A solution of *this* transcription: its primal and dual values are the start
-            point (the fastest re-plan).
+            point (the fastest re-plan). With ``guess`` as well, the primal start is
+            ``guess`` and only the multipliers come from ``warm`` (a re-plan whose
+            trajectory has moved on the same mesh).
         """
         from .solution import Solution
 
         cvec = self.constants_vector(constants)
         if warm is not None and getattr(warm, "_transcription", None) is self:
-            z0, lam_x0, lam_g0 = warm._z_scaled, warm._lam_x, warm._lam_g
+            z0 = warm._z_scaled if guess is None else self.initial_vector(guess)
+            lam_x0, lam_g0 = warm._lam_x, warm._lam_g
         else:
             z0, lam_x0, lam_g0 = self.initial_vector(guess), None, None
         if self._objective_scale_mode == "auto":

@@ -7,6 +7,7 @@ any higher layer. Equations: ``docs/model.md``.
 
 from .base import WindField, direction_world, wind_function, wind_rate
 from .dryden import DrydenTurbulence, low_altitude_intensities, low_altitude_scales
+from .forecast import ForecastWind
 from .gust import GustWind
 from .hybrid import COMPONENT_ORDER, SEED_WIND, HybridWind, wind_from_dict
 from .ramp import RampWind
@@ -18,6 +19,7 @@ __all__ = [
     "COMPONENT_ORDER",
     "SEED_WIND",
     "DrydenTurbulence",
+    "ForecastWind",
     "GustWind",
     "HybridWind",
     "RampWind",

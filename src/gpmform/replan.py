@@ -1,0 +1,150 @@
+"""Warm re-planning: the rest of a mission re-solved on the NLP built once.
+
+A :class:`Replanner` takes a verified transformed :class:`~gpmform.planning.Plan`, builds
+the re-plan family of its problem on the plan's final mesh once
+(:func:`gpmform.formation.build_transformed` with ``replan=True``: mission clock
+``t = t_shift + time_scale * tau``, wind ``ForecastWind(wind, t_shift, wind_bias)``, start
+state a constant), and then answers :meth:`Replanner.replan` by changing those constants
+only: no expression building, no derivative generation. Each re-plan starts from the
+previous trajectory, moved onto the new clock, with the previous re-plan's multipliers,
+and is verified on the dense grid like any plan (against the derived scenario: start at
+the re-plan state, duration ``T - t_now``, the corrected wind).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from gpmform import ocp
+from gpmform.formation import build_model, build_transformed
+from gpmform.planning import Plan, PlanningError, Progress, _ipopt_planner_options, _make_plan
+from gpmform.scenario import Scenario
+from gpmform.wind import ForecastWind
+
+__all__ = ["Replanner"]
+
+
+class _Clocked:
+    """A phase solution seen on the re-plan clock: ``tau -> src(t0_src + shift + s tau)``."""
+
+    def __init__(self, src: Any, shift: float, scale: float, span: float):
+        self._src, self._shift, self._scale = src, shift, scale
+        self.t0, self.tf = 0.0, span
+
+    def phase(self, name: str | None = None) -> _Clocked:
+        return self
+
+    def interpolate(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = np.clip(self._shift + self._scale * np.asarray(tau), self._src.t0, self._src.tf)
+        return self._src.interpolate(t)
+
+
+class Replanner:
+    """Re-plans the rest of a transformed plan's mission, reusing one built NLP.
+
+    Parameters
+    ----------
+    plan : Plan
+        A plan of the transformed formulation.
+    options : dict, optional
+        Extra IPOPT options.
+
+    Attributes
+    ----------
+    build_time_s : float
+        Time to build the re-plan NLP (once).
+    """
+
+    def __init__(self, plan: Plan, *, options: dict[str, Any] | None = None):
+        if plan.formulation != "transformed":
+            raise PlanningError(
+                f"replan: needs a transformed plan (got {plan.formulation!r}); plan with "
+                "--formulation transformed"
+            )
+        self.scenario: Scenario = plan.scenario
+        self.model = plan.model
+        mesh = plan.solution.phase().mesh
+        self.problem = build_transformed(self.model, mesh, replan=True)
+        opts = {**_ipopt_planner_options(), "mu_init": 1e-4, **(options or {})}
+        t0 = time.perf_counter()
+        self.transcription = ocp.Transcription(self.problem, "ipopt", opts)
+        self.build_time_s = time.perf_counter() - t0
+        self._last_nlp: ocp.Solution | None = None  # on the re-plan clock (warm multipliers)
+        self._last_phase = plan.solution.phase()  # the current trajectory, physical clock
+        self._last_start = 0.0  # mission time of its t = 0
+
+    def replan(
+        self,
+        t_now: float,
+        *,
+        wind_bias: Any = (0.0, 0.0, 0.0),
+        start_state: Any = None,
+        progress: Progress | None = None,
+    ) -> Plan:
+        """The verified plan of the rest of the mission, from mission time ``t_now``.
+
+        Parameters
+        ----------
+        t_now : float
+            Mission time of the re-plan [s], ``0 <= t_now < T``; the new plan's clock
+            starts there (its ``t = 0`` is mission time ``t_now``).
+        wind_bias : sequence of 3 floats
+            Forecast correction [m/s], world axes, added to the scenario's wind.
+        start_state : sequence of 12 floats, optional
+            The leader's state at ``t_now`` (SI units, radians); default: where the
+            current plan is at ``t_now`` (the start moved along the old plan).
+        """
+        T = self.scenario.mission.duration_s
+        if not 0.0 <= t_now < T:
+            raise PlanningError(f"replan: t_now must be in [0, {T:g}) s (got {t_now:g})")
+        bias = np.asarray(wind_bias, dtype=float).reshape(-1)
+        if bias.size != 3 or not np.all(np.isfinite(bias)):
+            raise PlanningError("replan: wind_bias needs 3 finite values (m/s, world axes)")
+        local = t_now - self._last_start
+        if start_state is None:
+            x_now = self._last_phase.interpolate(np.array([local]))[0][0]
+        else:
+            x_now = np.asarray(start_state, dtype=float).reshape(-1)
+            if x_now.size != 12 or not np.all(np.isfinite(x_now)):
+                raise PlanningError("replan: start_state needs the 12 leader states (SI, rad)")
+        scale = (T - t_now) / T
+        constants = {"t_shift": t_now, "time_scale": scale, "wind_bias": bias, "x_start": x_now}
+        guess = _Clocked(self._last_phase, local, scale, T)
+        t0 = time.perf_counter()
+        sol = self.transcription.solve(guess=guess, constants=constants, warm=self._last_nlp)
+        solve_s = time.perf_counter() - t0
+        sol.stats.update(total_build_time_s=0.0, total_solve_time_s=solve_s)
+        physical = sol.retimed(0.0, scale)
+        scn = _derived_scenario(self.scenario, t_now, x_now, bias)
+        model = build_model(scn)
+        timings = {"replan_solve_s": solve_s, "nlp_build_s_once": self.build_time_s}
+        result = _make_plan(model, scn, physical, timings, progress or (lambda msg: None))
+        result.summary["replan"] = {
+            "t_now_s": float(t_now),
+            "wind_bias_mps": bias.tolist(),
+            "start_state": x_now.tolist(),
+            "warm_multipliers": self._last_nlp is not None,
+        }
+        if sol.success:
+            self._last_nlp = sol
+            self._last_phase = physical.phase()
+            self._last_start = t_now
+        return result
+
+
+def _derived_scenario(scn: Scenario, t_now: float, x: np.ndarray, bias: np.ndarray) -> Scenario:
+    """The rest of the mission as a scenario of its own (for the verification)."""
+    m = scn.mission
+    mission = replace(
+        m,
+        duration_s=m.duration_s - t_now,
+        start_m=tuple(float(v) for v in x[0:3]),
+        start_velocity_mps=tuple(float(v) for v in x[3:6]),
+        start_attitude_deg=tuple(float(v) for v in np.degrees(x[6:9])),
+        start_rates_degps=tuple(float(v) for v in np.degrees(x[9:12])),
+    )
+    return replace(scn, mission=mission, wind=ForecastWind(scn.wind, t_now, bias))
