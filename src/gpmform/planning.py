@@ -416,7 +416,13 @@ def plan(
         jprob = build_joint(model, prob.phases[0].mesh)
         jprob.phases[0].set_guess(function=joint_guess_from_transformed(model, sol.phase()))
         say(f"solving joint problem ({len(model.names)} vehicles), warm-started")
-        jsol = ocp.solve(jprob, scn.solver.name, options, callback=on_mesh)
+        jopts = dict(options)
+        if scn.solver.name == "ipopt":
+            # the start is the transformed optimum: begin near the end of the barrier path
+            # (from IPOPT's mu_init = 0.1 the monotone rule wandered off and stopped
+            # "acceptable" after 59 iterations on the seed, its plan unverified)
+            jopts = {"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6, **options}
+        jsol = ocp.solve(jprob, scn.solver.name, jopts, callback=on_mesh)
         sol = jsol
     timings["total_s"] = time.perf_counter() - t_all
     return _make_plan(model, scn, sol, timings, say)

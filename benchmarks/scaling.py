@@ -1,0 +1,204 @@
+"""Scale study: solve time and memory against the number of followers and the mesh size.
+
+    python benchmarks/scaling.py [--followers 5 11 23 47] [--joint-followers 5 11]
+                                 [--nodes 50 100 200 400 800] [--global-nodes 25 50 100]
+
+Each case runs in a fresh Python process (``--case``), so its peak resident memory
+(``ru_maxrss``) is its own. Cases:
+
+* followers: the seed scenario with formation rows of 6, 12, 24 and 48 vehicles
+  (5, 11, 23, 47 followers), spacing 2 m so that every size fits the same gaps between the
+  peaks; the whole ``gpmform.plan`` (guess, mesh refinement, verification) for the
+  transformed formulation, and for the joint one where asked (its NLP has 12 states and
+  4 controls per vehicle and a separation row per pair of vehicles per node).
+* nodes: one NLP solve of the transformed seed problem from the obstacle-aware guess on
+  a fixed multi-interval mesh (order 6 segments, the planner's grading at both ends and
+  boundaries at the wind's corners) of about N nodes; and, for contrast, on one global
+  Legendre-Gauss interval of N nodes (the single-interval GPM of the seed paper, whose
+  collocation blocks are dense).
+
+The growth exponent is the least-squares slope of log(time) against log(size).
+Prints Markdown tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+ROWS = {5: (1, 2, 3), 11: (1, 2, 3, 4, 2), 23: (1, 2, 3, 4, 5, 6, 3),
+        47: (1, 2, 3, 4, 5, 6, 7, 8, 9, 3)}  # fmt: skip
+
+
+def case_followers(n_followers: int, formulation: str) -> dict:
+    import tomllib
+
+    import gpmform
+    from gpmform.scenario import scenario_from_dict
+    from gpmform.scenario.schema import seed_toml_text
+
+    d = tomllib.loads(seed_toml_text())
+    d["formation"]["rows"] = list(ROWS[n_followers])
+    d["formation"]["spacing_m"] = 2.0
+    scn = scenario_from_dict(d)
+    t0 = time.perf_counter()
+    p = gpmform.plan(scn, formulation=formulation)
+    s = p.summary
+    return {
+        "status": s["status"],
+        "nlp_variables": s["nlp_variables"],
+        "nlp_constraints": s["nlp_constraints"],
+        "iterations": s["iterations"],
+        "build_s": s["build_time_s"],
+        "solve_s": s["solve_time_s"],
+        "wall_s": time.perf_counter() - t0,
+        "objective": s["objective"],
+    }
+
+
+def case_nodes(n_nodes: int, kind: str) -> dict:
+    from gpmform import ocp
+    from gpmform.formation import build_model, build_transformed, guess_function
+    from gpmform.planning import _ipopt_planner_options, initial_guess
+    from gpmform.scenario import load_scenario
+
+    scn = load_scenario("seed")
+    model = build_model(scn)
+    T = scn.mission.duration_s
+    tg, xg, ug = initial_guess(model)
+    if kind == "global":
+        mesh = ocp.Mesh((0.0, 1.0), (n_nodes,))
+    else:
+        order = 6
+        grade: list[float] = []
+        for h0, at_end in ((0.05, False), (0.25, True)):
+            s, step = 0.0, h0
+            while s + step < T / 4 and len(grade) < max(0, n_nodes // order // 4):
+                s += step
+                grade.append(T - s if at_end else s)
+                step *= 1.5
+        breaks = [*scn.wind.breakpoints(), *grade]
+        segments = max(1, n_nodes // order - len(breaks))
+        mesh = ocp.Mesh.with_breaks(0.0, T, breaks, order, segments)
+    prob = build_transformed(model, mesh)
+    prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
+    t0 = time.perf_counter()
+    tr = ocp.Transcription(prob, "ipopt", _ipopt_planner_options())
+    build = time.perf_counter() - t0
+    sol = tr.solve()
+    return {
+        "status": sol.status,
+        "nodes": mesh.n_nodes,
+        "segments": mesh.n_segments,
+        "nlp_variables": tr.nz,
+        "nlp_constraints": tr.n_constraints,
+        "iterations": sol.stats["iterations"],
+        "build_s": build,
+        "solve_s": sol.stats["solve_time_s"],
+        "per_iteration_s": sol.stats["solve_time_s"] / max(1, sol.stats["iterations"]),
+        "objective": sol.objective,
+    }
+
+
+def run_case(args: list[str]) -> dict:
+    out = subprocess.run(
+        [sys.executable, __file__, "--case", *args], capture_output=True, text=True, check=False
+    )
+    if out.returncode != 0:
+        return {"status": "error: " + (out.stderr.strip().splitlines() or ["?"])[-1]}
+    line = out.stdout.strip().splitlines()[-1]
+    return json.loads(line)
+
+
+def slope(x, y) -> float:
+    x, y = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
+    return float(np.polyfit(x, y, 1)[0]) if x.size >= 2 else float("nan")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--case", nargs="+")
+    ap.add_argument("--followers", type=int, nargs="*", default=[5, 11, 23, 47])
+    ap.add_argument("--joint-followers", type=int, nargs="*", default=[5, 11])
+    ap.add_argument("--nodes", type=int, nargs="*", default=[50, 100, 200, 400, 800])
+    ap.add_argument("--global-nodes", type=int, nargs="*", default=[25, 50, 100])
+    args = ap.parse_args(argv)
+    if args.case:
+        kind, size, form = args.case[0], int(args.case[1]), args.case[2]
+        res = case_followers(size, form) if kind == "followers" else case_nodes(size, form)
+        res["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        print(json.dumps(res))
+        return 0
+
+    print(
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}; OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']}"
+    )
+    print("\n### Followers (whole `gpmform.plan`, spacing 2 m)\n")
+    print(
+        "| formulation | followers | status | NLP vars x cons | iterations | build s | "
+        "solve s | solve s / iteration | peak RSS MB | J |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    fits = {}
+    for form, sizes in (("transformed", args.followers), ("joint", args.joint_followers)):
+        xs, ys = [], []
+        for n in sizes:
+            r = run_case(["followers", str(n), form])
+            if "iterations" not in r:
+                print(f"| {form} | {n} | {r['status']} | | | | | | | |", flush=True)
+                continue
+            print(
+                f"| {form} | {n} | {r['status']} | {r['nlp_variables']} x "
+                f"{r['nlp_constraints']} | {r['iterations']} | {r['build_s']:.2f} | "
+                f"{r['solve_s']:.2f} | {r['solve_s'] / max(1, r['iterations']):.4f} | "
+                f"{r['max_rss_mb']:.0f} | {r['objective']:.1f} |",
+                flush=True,
+            )
+            xs.append(n)
+            ys.append(r["solve_s"])
+        fits[form] = slope(xs, ys)
+    for form, e in fits.items():
+        print(f"\n{form}: solve time ~ followers^{e:.2f}")
+    print("\n### Mesh size (one NLP solve of the transformed seed problem)\n")
+    print(
+        "| mesh | nodes | segments | NLP vars x cons | status | iterations | build s | "
+        "solve s | solve s / iteration | peak RSS MB |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for kind, sizes in (("multi", args.nodes), ("global", args.global_nodes)):
+        xs, ys, ys_it = [], [], []
+        for n in sizes:
+            r = run_case(["nodes", str(n), kind])
+            if "iterations" not in r:
+                print(f"| {kind} | {n} | | | {r['status']} | | | | | |", flush=True)
+                continue
+            print(
+                f"| {kind} | {r['nodes']} | {r['segments']} | {r['nlp_variables']} x "
+                f"{r['nlp_constraints']} | {r['status']} | {r['iterations']} | "
+                f"{r['build_s']:.2f} | {r['solve_s']:.2f} | {r['per_iteration_s']:.4f} | "
+                f"{r['max_rss_mb']:.0f} |",
+                flush=True,
+            )
+            xs.append(r["nodes"])
+            ys.append(r["solve_s"])
+            ys_it.append(r["per_iteration_s"])
+        print(
+            f"\n{kind}: solve time ~ nodes^{slope(xs, ys):.2f}, "
+            f"time per iteration ~ nodes^{slope(xs, ys_it):.2f}\n"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
