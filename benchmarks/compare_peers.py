@@ -314,7 +314,7 @@ def run_slsqp(scn, segments: int, order: int, budget_s: float) -> dict:
         "j_dense": float("nan"),
         "residual": float("nan"),
         "verified": False,
-        "failed": [],
+        "failed": ["not converged (not checked)"],
         "note": f"budget {budget_s:g} s",
     }
 
@@ -339,6 +339,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--budget", type=float, default=120.0, help="wall budget of SLSQP / SQP, s")
     ap.add_argument("--no-joint", action="store_true")
     ap.add_argument("--no-sqp", action="store_true")
+    ap.add_argument("--no-slsqp", action="store_true")
     args = ap.parse_args(argv)
     scn = load_scenario("seed")
     rows: list[dict] = []
@@ -372,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
             add("", median_of(lambda n=n: run_rockit(scn, "DirectCollocation", n), args.peer_runs))
         for n in args.rockit_ms:
             add("", median_of(lambda n=n: run_rockit(scn, "MultipleShooting", n), args.peer_runs))
-    if args.slsqp:
+    if not args.no_slsqp:
         add("", run_slsqp(scn, args.slsqp[0], args.slsqp[1], args.budget))
 
     ref = rows[0]

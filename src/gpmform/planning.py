@@ -417,11 +417,11 @@ def plan(
         jprob.phases[0].set_guess(function=joint_guess_from_transformed(model, sol.phase()))
         say(f"solving joint problem ({len(model.names)} vehicles), warm-started")
         jopts = dict(options)
-        if scn.solver.name == "ipopt":
-            # the start is the transformed optimum: begin near the end of the barrier path
-            # (from IPOPT's mu_init = 0.1 the monotone rule wandered off and stopped
-            # "acceptable" after 59 iterations on the seed, its plan unverified)
-            jopts = {"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6, **options}
+        if scn.solver.name == "ipopt" and "mu_strategy" not in scn.solver.options:
+            # from the transformed optimum the adaptive barrier rule converged (seed: 25
+            # iterations, J within 0.001 % of the transformed one); the monotone rule
+            # stopped "acceptable" at J + 0.2 % (mu_init 0.1) or + 0.5 % (mu_init 1e-5)
+            jopts["mu_strategy"] = "adaptive"
         jsol = ocp.solve(jprob, scn.solver.name, jopts, callback=on_mesh)
         sol = jsol
     timings["total_s"] = time.perf_counter() - t_all

@@ -8,7 +8,9 @@ state a constant), and then answers :meth:`Replanner.replan` by changing those c
 only: no expression building, no derivative generation. Each re-plan starts from the
 previous trajectory, moved onto the new clock, with the previous re-plan's multipliers,
 and is verified on the dense grid like any plan (against the derived scenario: start at
-the re-plan state, duration ``T - t_now``, the corrected wind).
+the re-plan state, duration ``T - t_now``, the corrected wind). The solve is a fast pass
+(IPOPT ``tol`` :data:`FAST_TOL`, constraint violation 1e-8); only a fast plan that fails
+its verification is polished with the planner's tolerance (``summary["replan"]`` says).
 """
 
 from __future__ import annotations
@@ -25,7 +27,10 @@ from gpmform.planning import Plan, PlanningError, Progress, _ipopt_planner_optio
 from gpmform.scenario import Scenario
 from gpmform.wind import ForecastWind
 
-__all__ = ["Replanner"]
+__all__ = ["Replanner", "FAST_TOL"]
+
+#: IPOPT ``tol`` of a re-plan's fast pass (the planner's is 1e-7).
+FAST_TOL = 1e-5
 
 
 class _Clocked:
@@ -70,10 +75,16 @@ class Replanner:
         mesh = plan.solution.phase().mesh
         self.problem = build_transformed(self.model, mesh, replan=True)
         opts = {**_ipopt_planner_options(), "mu_init": 1e-4, **(options or {})}
+        # a fast pass with a looser optimality tolerance (feasibility as tight as ever),
+        # and the planner's tolerance only where the fast plan fails its verification:
+        # on the seed, warm re-plans took 3-4 iterations at tol 1e-5 against about 20
+        fast = {**opts, "tol": FAST_TOL, "constr_viol_tol": 1e-8, **(options or {})}
         t0 = time.perf_counter()
-        self.transcription = ocp.Transcription(self.problem, "ipopt", opts)
+        self.transcription = ocp.Transcription(self.problem, "ipopt", fast)
+        self._polish = ocp.Transcription(self.problem, "ipopt", opts)
         self.build_time_s = time.perf_counter() - t0
         self._last_nlp: ocp.Solution | None = None  # on the re-plan clock (warm multipliers)
+        self._last_polish: ocp.Solution | None = None
         self._last_phase = plan.solution.phase()  # the current trajectory, physical clock
         self._last_start = 0.0  # mission time of its t = 0
 
@@ -114,26 +125,48 @@ class Replanner:
         scale = (T - t_now) / T
         constants = {"t_shift": t_now, "time_scale": scale, "wind_bias": bias, "x_start": x_now}
         guess = _Clocked(self._last_phase, local, scale, T)
-        t0 = time.perf_counter()
-        sol = self.transcription.solve(guess=guess, constants=constants, warm=self._last_nlp)
-        solve_s = time.perf_counter() - t0
-        sol.stats.update(total_build_time_s=0.0, total_solve_time_s=solve_s)
-        physical = sol.retimed(0.0, scale)
+        say = progress or (lambda msg: None)
         scn = _derived_scenario(self.scenario, t_now, x_now, bias)
         model = build_model(scn)
-        timings = {"replan_solve_s": solve_s, "nlp_build_s_once": self.build_time_s}
-        result = _make_plan(model, scn, physical, timings, progress or (lambda msg: None))
+        warm = self._last_nlp is not None
+        t0 = time.perf_counter()
+        sol = self.transcription.solve(guess=guess, constants=constants, warm=self._last_nlp)
+        fast_s = time.perf_counter() - t0
+        fast_its = sol.stats["iterations"]
+        result = self._result(model, scn, sol, scale, fast_s, say)
+        polished = False
+        if sol.success:
+            self._last_nlp = sol
+        if result.status != "verified":
+            say("re-plan: fast pass not verified; polishing with the planner's tolerance")
+            t1 = time.perf_counter()
+            sol = self._polish.solve(
+                guess=sol if sol.success else guess, constants=constants, warm=self._last_polish
+            )
+            polish_s = time.perf_counter() - t1
+            result = self._result(model, scn, sol, scale, fast_s + polish_s, say)
+            polished = True
+            if sol.success:
+                self._last_polish = sol
         result.summary["replan"] = {
             "t_now_s": float(t_now),
             "wind_bias_mps": bias.tolist(),
             "start_state": x_now.tolist(),
-            "warm_multipliers": self._last_nlp is not None,
+            "warm_multipliers": warm,
+            "fast_iterations": int(fast_its),
+            "fast_solve_s": fast_s,
+            "polished": polished,
         }
+        result.summary["iterations"] = int(fast_its + (sol.stats["iterations"] if polished else 0))
         if sol.success:
-            self._last_nlp = sol
-            self._last_phase = physical.phase()
+            self._last_phase = result.solution.phase()
             self._last_start = t_now
         return result
+
+    def _result(self, model, scn, sol, scale, solve_s, say) -> Plan:
+        sol.stats.update(total_build_time_s=0.0, total_solve_time_s=solve_s)
+        timings = {"replan_solve_s": solve_s, "nlp_build_s_once": self.build_time_s}
+        return _make_plan(model, scn, sol.retimed(0.0, scale), timings, say)
 
 
 def _derived_scenario(scn: Scenario, t_now: float, x: np.ndarray, bias: np.ndarray) -> Scenario:

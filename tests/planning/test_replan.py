@@ -71,7 +71,9 @@ def test_replan_moves_start_and_takes_new_wind(tiny_plan, replanner):
     assert replanner._last_nlp._transcription is replanner.transcription
     later = replanner.replan(0.4 * T, wind_bias=(0.4, 0.3, 0.0))
     assert later.status == "verified"
-    assert later.summary["replan"]["warm_multipliers"] is True
+    info = later.summary["replan"]
+    assert info["warm_multipliers"] is True
+    assert info["fast_iterations"] >= 1 and isinstance(info["polished"], bool)
     # a stronger head wind along the route costs energy (the route runs along +x)
     calm = Replanner(tiny_plan).replan(0.4 * T)
     head = Replanner(tiny_plan).replan(0.4 * T, wind_bias=(-1.0, 0.0, 0.0))

@@ -44,7 +44,10 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
         )
     )
 
-    tol = scn.formation.tolerance_m * (1.0 - scn.solver.bound_margin)  # margin: see _shrink
+    # the NLP's tolerance keeps a margin below the verified one: the optimum rides it, and
+    # the state polynomials overshoot between nodes by more than bound_margin (1 %) does:
+    # 0.1014 m on the seed with 0.099 m at the nodes and segment ends
+    tol = scn.formation.tolerance_m * (1.0 - max(5.0 * scn.solver.bound_margin, 0.05))
 
     def formation(t, x, u, p):
         xl = xs(x)
@@ -90,7 +93,10 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
             ca.sumsqr(u.vec) + (rho * sum(ca.sumsqr(xi[9:12]) for xi in xs(x)) if rho > 0 else 0.0)
         )
     )
-    ph.enforce_at_segment_ends(path=("rotor_thrust",))  # bounds + the linear rotor rows
+    # bounds, the linear rotor rows and the (linear) formation rows at both segment ends:
+    # at the nodes only, the optimum rides the 0.1 m tolerance and its polynomials cross
+    # it between nodes (seed: 0.1022 m on the dense grid)
+    ph.enforce_at_segment_ends(path=("rotor_thrust", "formation_error"))
     ph.set_mesh(mesh)
     return prob
 

@@ -223,6 +223,8 @@ def solve(
                 break
             if not sol.success:  # refining a failed solve only hides the failure
                 break
+            if it == n_iter:  # out of mesh iterations: keep the mesh just solved on
+                break
             new = {n: refine_mesh(meshes[n], errors[n], refine) for n in meshes}
             if sum(m.n_nodes for m in new.values()) > refine.max_nodes:
                 break
