@@ -422,7 +422,21 @@ def plan(
             # iterations, J within 0.001 % of the transformed one); the monotone rule
             # stopped "acceptable" at J + 0.2 % (mu_init 0.1) or + 0.5 % (mu_init 1e-5)
             jopts["mu_strategy"] = "adaptive"
-        jsol = ocp.solve(jprob, scn.solver.name, jopts, callback=on_mesh)
+
+        def verified(s: ocp.Solution) -> bool:
+            return _make_plan(model, scn, s, {}, lambda msg: None).status == "verified"
+
+        # on the transformed plan's mesh the joint optimum (which uses the formation
+        # tolerance) need not pass the dense-grid checks: refine the joint's own mesh
+        # until it does (seed: verified after two refinements, 396 -> 426 nodes)
+        jsol = ocp.solve(
+            jprob,
+            scn.solver.name,
+            jopts,
+            refine=refine,
+            callback=on_mesh,
+            until=verified,
+        )
         sol = jsol
     timings["total_s"] = time.perf_counter() - t_all
     return _make_plan(model, scn, sol, timings, say)

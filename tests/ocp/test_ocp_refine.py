@@ -69,3 +69,20 @@ def test_max_nodes_stops_refinement():
     sol = ocp.solve(bryson_denham(), refine=ocp.RefineOptions(tol=1e-12, max_nodes=30))
     assert sol.stats["mesh_converged"] is False
     assert sol.stats["nodes"] <= 30
+
+
+def test_refinement_stops_when_the_acceptance_test_passes():
+    """``until``: an acceptance test (the planner's dense-grid verification) ends refining."""
+    opts = ocp.RefineOptions(tol=1e-14, max_iterations=3)  # never met by the estimate
+    seen: list[int] = []
+
+    def accept_second(sol):
+        seen.append(sol.stats["nodes"])
+        return len(seen) == 2
+
+    sol = ocp.solve(bryson_denham(), "ipopt", refine=opts, until=accept_second)
+    assert sol.stats["accepted"] is True and sol.stats["mesh_converged"] is False
+    assert len(sol.stats["refinement"]) == 2 and seen[1] > seen[0]
+    full = ocp.solve(bryson_denham(), "ipopt", refine=opts, until=lambda s: False)
+    assert full.stats["accepted"] is False
+    assert len(full.stats["refinement"]) == 4

@@ -157,6 +157,7 @@ def solve(
     guess: Solution | None = None,
     expand: bool = True,
     callback: Callable[[int, Solution, dict[str, np.ndarray]], None] | None = None,
+    until: Callable[[Solution], bool] | None = None,
 ) -> Solution:
     """Transcribe and solve ``problem``; with ``refine``, iterate the hp mesh refinement.
 
@@ -172,6 +173,10 @@ def solve(
         Start point (interpolated); otherwise each phase's own guess.
     callback : callable, optional
         ``callback(iteration, solution, errors)`` after each mesh iteration (progress).
+    until : callable, optional
+        ``until(solution) -> bool``: stop refining as soon as it is true for a successful
+        solve (an acceptance test such as a dense-grid verification);
+        ``stats["accepted"]`` records it.
 
     Returns
     -------
@@ -184,7 +189,7 @@ def solve(
     meshes = {ph.name: ph.mesh for ph in problem.phases}
     sol: Solution | None = None
     n_iter = 0 if refine is None else refine.max_iterations
-    converged = False
+    converged = accepted = False
     errors: dict[str, np.ndarray] = {}
     t_wall = time.perf_counter()
     try:
@@ -223,6 +228,9 @@ def solve(
                 break
             if not sol.success:  # refining a failed solve only hides the failure
                 break
+            if until is not None and until(sol):
+                accepted = True
+                break
             if it == n_iter:  # out of mesh iterations: keep the mesh just solved on
                 break
             new = {n: refine_mesh(meshes[n], errors[n], refine) for n in meshes}
@@ -237,6 +245,7 @@ def solve(
     sol.stats.update(
         refinement=history,
         mesh_converged=converged if refine is not None else None,
+        accepted=accepted,
         max_error=history[-1]["max_error"],
         total_build_time_s=total_build,
         total_solve_time_s=total_solve,
