@@ -428,7 +428,7 @@ def plan(
 
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: refine the joint's own mesh
-        # until it does (seed: verified after two refinements, 396 -> 426 nodes)
+        # until it does (seed: verified after one refinement, 396 -> 414 nodes)
         jsol = ocp.solve(
             jprob,
             scn.solver.name,
