@@ -41,8 +41,13 @@ import gpmform  # noqa: E402
 from gpmform import ocp  # noqa: E402
 from gpmform.formation import build_model, build_transformed, guess_function  # noqa: E402
 from gpmform.ocp.problem import Vars  # noqa: E402
-from gpmform.ocp.transcription import _column, _n_rows  # noqa: E402
-from gpmform.planning import _ipopt_planner_options, initial_guess, planning_mesh  # noqa: E402
+from gpmform.ocp.transcription import _column, _n_rows, _ref_of_bounds  # noqa: E402
+from gpmform.planning import (  # noqa: E402
+    _ipopt_planner_options,
+    formation_samples,
+    initial_guess,
+    planning_mesh,
+)
 from gpmform.scenario import load_scenario  # noqa: E402
 from gpmform.verify import verify_samples  # noqa: E402
 
@@ -61,15 +66,8 @@ def dense_check(model, t_fun, T: float) -> tuple[bool, float, float, list[str]]:
     xb, _ = t_fun(ts - h)
     rs = (xh - xs) / h
     rs[-1] = (xs[-1] - xb[-1]) / h
-    n_v = model.n_vehicles
-    states = np.repeat(xs[None], n_v, axis=0)
-    states[:, :, 0:3] -= model.offsets[:, None, :]
-    controls = np.repeat(us[None], n_v, axis=0)
-    if not model.uniform_wind:
-        fu = model.follower_u_fun.map(ts.size)
-        for i in range(1, n_v):
-            controls[i] = np.asarray(fu(ts[None, :], xs.T, us.T, model.offsets[i])).T
-    checks, details = verify_samples(model, ts, states, controls, np.repeat(rs[None], n_v, axis=0))
+    states, controls, rates = formation_samples(model, ts, xs, us, rs)
+    checks, details = verify_samples(model, ts, states, controls, rates)
     j_dense = float(np.sum(np.trapezoid(np.sum(controls**2, axis=2), ts, axis=1)))
     failed = [c.name for c in checks if not c.passed]
     return not failed, float(details["max_dynamics_residual"]), j_dense, failed
@@ -146,14 +144,7 @@ def run_rockit(scn, method: str, n: int) -> dict:
         e = _column(raw, _n_rows(raw), con.name)
         lo = np.broadcast_to(con.lower, (e.shape[0],))
         hi = np.broadcast_to(con.upper, (e.shape[0],))
-        sc = (
-            con.scale
-            if con.scale is not None
-            else np.maximum(
-                np.abs(np.where(np.isfinite(lo), lo, 0)), np.abs(np.where(np.isfinite(hi), hi, 0))
-            )
-        )
-        sc = np.where(np.broadcast_to(sc, lo.shape) > 0, np.broadcast_to(sc, lo.shape), 1.0)
+        sc = _ref_of_bounds(lo, hi, con.scale)  # the transcription's own row scaling
         # not at t0: the seed's start (60 deg roll) breaks the bank limit there, and the
         # LG nodes of gpmform are interior points too
         for r in range(e.shape[0]):

@@ -69,7 +69,7 @@ def case_followers(n_followers: int, formulation: str) -> dict:
 def case_nodes(n_nodes: int, kind: str) -> dict:
     from gpmform import ocp
     from gpmform.formation import build_model, build_transformed, guess_function
-    from gpmform.planning import _ipopt_planner_options, initial_guess
+    from gpmform.planning import _ipopt_planner_options, graded_breaks, initial_guess
     from gpmform.scenario import load_scenario
 
     scn = load_scenario("seed")
@@ -80,13 +80,8 @@ def case_nodes(n_nodes: int, kind: str) -> dict:
         mesh = ocp.Mesh((0.0, 1.0), (n_nodes,))
     else:
         order = 6
-        grade: list[float] = []
-        for h0, at_end in ((0.05, False), (0.25, True)):
-            s, step = 0.0, h0
-            while s + step < T / 4 and len(grade) < max(0, n_nodes // order // 4):
-                s += step
-                grade.append(T - s if at_end else s)
-                step *= 1.5
+        # the planner's grading, with fewer graded segments on small meshes
+        grade = graded_breaks(T, T / 4, max_per_end=max(0, n_nodes // order // 8))
         breaks = [*scn.wind.breakpoints(), *grade]
         segments = max(1, n_nodes // order - len(breaks))
         mesh = ocp.Mesh.with_breaks(0.0, T, breaks, order, segments)
@@ -118,6 +113,20 @@ def run_case(args: list[str]) -> dict:
         return {"status": "error: " + (out.stderr.strip().splitlines() or ["?"])[-1]}
     line = out.stdout.strip().splitlines()[-1]
     return json.loads(line)
+
+
+def table(cases: list[list[str]], row, columns: int) -> list[tuple[list[str], dict]]:
+    """Run each case, print its table row (``row(case, result)``) or its error; return
+    the (case, result) pairs that ran."""
+    done = []
+    for case in cases:
+        r = run_case(case)
+        if "iterations" not in r:
+            print(f"| {case[2]} | {case[1]} | {r['status']} |" + " |" * (columns - 3), flush=True)
+            continue
+        print(row(case, r), flush=True)
+        done.append((case, r))
+    return done
 
 
 def slope(x, y) -> float:
@@ -152,22 +161,17 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|---|---|---|---|")
     fits = {}
     for form, sizes in (("transformed", args.followers), ("joint", args.joint_followers)):
-        xs, ys = [], []
-        for n in sizes:
-            r = run_case(["followers", str(n), form])
-            if "iterations" not in r:
-                print(f"| {form} | {n} | {r['status']} | | | | | | | |", flush=True)
-                continue
-            print(
-                f"| {form} | {n} | {r['status']} | {r['nlp_variables']} x "
+        rows = table(
+            [["followers", str(n), form] for n in sizes],
+            lambda c, r: (
+                f"| {c[2]} | {c[1]} | {r['status']} | {r['nlp_variables']} x "
                 f"{r['nlp_constraints']} | {r['iterations']} | {r['build_s']:.2f} | "
                 f"{r['solve_s']:.2f} | {r['solve_s'] / max(1, r['iterations']):.4f} | "
-                f"{r['max_rss_mb']:.0f} | {r['objective']:.1f} |",
-                flush=True,
-            )
-            xs.append(n)
-            ys.append(r["solve_s"])
-        fits[form] = slope(xs, ys)
+                f"{r['max_rss_mb']:.0f} | {r['objective']:.1f} |"
+            ),
+            10,
+        )
+        fits[form] = slope([int(c[1]) for c, _ in rows], [r["solve_s"] for _, r in rows])
     for form, e in fits.items():
         print(f"\n{form}: solve time ~ followers^{e:.2f}")
     print("\n### Mesh size (one NLP solve of the transformed seed problem)\n")
@@ -177,25 +181,22 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for kind, sizes in (("multi", args.nodes), ("global", args.global_nodes)):
-        xs, ys, ys_it = [], [], []
-        for n in sizes:
-            r = run_case(["nodes", str(n), kind])
-            if "iterations" not in r:
-                print(f"| {kind} | {n} | | | {r['status']} | | | | | |", flush=True)
-                continue
-            print(
-                f"| {kind} | {r['nodes']} | {r['segments']} | {r['nlp_variables']} x "
+        rows = table(
+            [["nodes", str(n), kind] for n in sizes],
+            lambda c, r: (
+                f"| {c[2]} | {r['nodes']} | {r['segments']} | {r['nlp_variables']} x "
                 f"{r['nlp_constraints']} | {r['status']} | {r['iterations']} | "
                 f"{r['build_s']:.2f} | {r['solve_s']:.2f} | {r['per_iteration_s']:.4f} | "
-                f"{r['max_rss_mb']:.0f} |",
-                flush=True,
-            )
-            xs.append(r["nodes"])
-            ys.append(r["solve_s"])
-            ys_it.append(r["per_iteration_s"])
+                f"{r['max_rss_mb']:.0f} |"
+            ),
+            10,
+        )
+        nodes = [r["nodes"] for _, r in rows]
         print(
-            f"\n{kind}: solve time ~ nodes^{slope(xs, ys):.2f}, "
-            f"time per iteration ~ nodes^{slope(xs, ys_it):.2f}\n"
+            f"\n{kind}: solve time ~ nodes^{slope(nodes, [r['solve_s'] for _, r in rows]):.2f}, "
+            f"time per iteration ~ nodes^"
+            f"{slope(nodes, [r['per_iteration_s'] for _, r in rows]):.2f}, "
+            f"build ~ nodes^{slope(nodes, [r['build_s'] for _, r in rows]):.2f}\n"
         )
     return 0
 

@@ -330,17 +330,24 @@ def planning_mesh(scn: Scenario) -> ocp.Mesh:
     near-uniform length of the rest.
     """
     T = scn.mission.duration_s
-    h = T / scn.solver.segments
-    grade: list[float] = []
-    for h0, at_end in ((0.05, False), (0.25, True)):
-        s, step = 0.0, h0
-        while s + step < min(h, T / 4):
-            s += step
-            grade.append(T - s if at_end else s)
-            step *= 1.5
+    grade = graded_breaks(T, min(T / scn.solver.segments, T / 4))
     return ocp.Mesh.with_breaks(
         0.0, T, [*scn.wind.breakpoints(), *grade], scn.solver.order, scn.solver.segments
     )
+
+
+def graded_breaks(T: float, reach_s: float, max_per_end: int | None = None) -> list[float]:
+    """Segment boundaries growing x1.5 from 0.05 s after the start and 0.25 s before the
+    end, up to ``reach_s`` from each end (at most ``max_per_end`` per end)."""
+    grade: list[float] = []
+    for h0, at_end in ((0.05, False), (0.25, True)):
+        s, step, count = 0.0, h0, 0
+        while s + step < reach_s and (max_per_end is None or count < max_per_end):
+            s += step
+            grade.append(T - s if at_end else s)
+            step *= 1.5
+            count += 1
+    return grade
 
 
 # ---------------------------------------------------------------------- planning
@@ -424,7 +431,8 @@ def plan(
             jopts["mu_strategy"] = "adaptive"
 
         def verified(s: ocp.Solution) -> bool:
-            return _make_plan(model, scn, s, {}, lambda msg: None).status == "verified"
+            checks, _ = verify_samples(model, *_sample(model, scn, s))
+            return all(c.passed for c in checks)
 
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: refine the joint's own mesh
@@ -456,15 +464,25 @@ def _sample(
         controls = np.stack([u[:, 4 * i : 4 * (i + 1)] for i in range(n_v)])
         rates = np.stack([xd[:, 12 * i : 12 * (i + 1)] for i in range(n_v)])
     else:
-        states = np.repeat(x[None], n_v, axis=0)
-        states[:, :, 0:3] -= model.offsets[:, None, :]
-        rates = np.repeat(xd[None], n_v, axis=0)
-        controls = np.repeat(u[None], n_v, axis=0)
-        if not model.uniform_wind:
-            fu = model.follower_u_fun.map(m)
-            for i in range(1, n_v):
-                controls[i] = np.asarray(fu(t[None, :], x.T, u.T, model.offsets[i])).T
+        states, controls, rates = formation_samples(model, t, x, u, xd)
     return t, states, controls, rates
+
+
+def formation_samples(
+    model: FormationModel, t: np.ndarray, x: np.ndarray, u: np.ndarray, xd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every vehicle of a transformed plan from the leader's samples x, u, dx/dt (m, .):
+    states, controls (in each follower's own wind) and rates, shapes (V, m, .)."""
+    n_v = model.n_vehicles
+    states = np.repeat(x[None], n_v, axis=0)
+    states[:, :, 0:3] -= model.offsets[:, None, :]
+    rates = np.repeat(xd[None], n_v, axis=0)
+    controls = np.repeat(u[None], n_v, axis=0)
+    if not model.uniform_wind:
+        fu = model.follower_u_fun.map(t.size)
+        for i in range(1, n_v):
+            controls[i] = np.asarray(fu(t[None, :], x.T, u.T, model.offsets[i])).T
+    return states, controls, rates
 
 
 def _seed_objective(model: FormationModel, scn: Scenario, sol: ocp.Solution) -> float:

@@ -74,15 +74,17 @@ class Replanner:
         self.model = plan.model
         mesh = plan.solution.phase().mesh
         self.problem = build_transformed(self.model, mesh, replan=True)
-        opts = {**_ipopt_planner_options(), "mu_init": 1e-4, **(options or {})}
+        user = dict(options or {})
+        self._polish_options = {**_ipopt_planner_options(), "mu_init": 1e-4, **user}
         # a fast pass with a looser optimality tolerance (feasibility as tight as ever),
         # and the planner's tolerance only where the fast plan fails its verification:
-        # on the seed, warm re-plans took 3-4 iterations at tol 1e-5 against about 20
-        fast = {**opts, "tol": FAST_TOL, "constr_viol_tol": 1e-8, **(options or {})}
+        # on the seed, warm re-plans took 3-4 iterations at tol 1e-5 against about 20.
+        # The user's options win over both.
+        fast = {**self._polish_options, "tol": FAST_TOL, "constr_viol_tol": 1e-8, **user}
         t0 = time.perf_counter()
         self.transcription = ocp.Transcription(self.problem, "ipopt", fast)
-        self._polish = ocp.Transcription(self.problem, "ipopt", opts)
         self.build_time_s = time.perf_counter() - t0
+        self._polish: ocp.Transcription | None = None  # built on first need
         self._last_nlp: ocp.Solution | None = None  # on the re-plan clock (warm multipliers)
         self._last_polish: ocp.Solution | None = None
         self._last_phase = plan.solution.phase()  # the current trajectory, physical clock
@@ -140,6 +142,8 @@ class Replanner:
         if result.status != "verified":
             say("re-plan: fast pass not verified; polishing with the planner's tolerance")
             t1 = time.perf_counter()
+            if self._polish is None:
+                self._polish = ocp.Transcription(self.problem, "ipopt", self._polish_options)
             sol = self._polish.solve(
                 guess=sol if sol.success else guess, constants=constants, warm=self._last_polish
             )

@@ -166,16 +166,13 @@ def add_rotor_constraint(ph: ocp.Phase, model: FormationModel, blocks: list[slic
     )
 
 
-REPLAN_CONSTANTS = ("t_shift", "time_scale", "wind_bias", "x_start")
-
-
 def build_transformed(
     model: FormationModel, mesh: ocp.Mesh, *, replan: bool = False
 ) -> ocp.Problem:
     """The transformed (leader-only) problem of a formation.
 
     With ``replan``, the same problem as a family of re-plans that one built NLP solves
-    (:class:`gpmform.planning.Replanner`): the phase clock tau runs over [0, T] and the
+    (:class:`gpmform.replan.Replanner`): the phase clock tau runs over [0, T] and the
     mission clock is ``t = t_shift + time_scale * tau`` (so the rest of the mission,
     [t_shift, T], takes ``time_scale = (T - t_shift) / T``); the wind is
     ``ForecastWind(wind, t_shift, wind_bias)`` and the start state is the constant

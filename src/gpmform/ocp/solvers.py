@@ -188,10 +188,8 @@ class _Solver:
         derivatives: dict[str, Any] | None = None,
     ):
         self.name = name
-        self._given: dict[str, Any] = {}
-        if derivatives is not None:
-            keys = ("jac_g", "hess_lag") if name == "ipopt" else ("jac_fg", "hess_lag")
-            self._given = {k: derivatives[k] for k in keys}
+        self._given: dict[str, Any] = dict(derivatives or {})
+        if self._given:
             expand = False  # the given functions are already per-node SX
         options = dict(options)
         self._clock: _WallClock | None = None
@@ -285,8 +283,8 @@ def make_solver(
     expand: bool,
     derivatives: dict[str, Any] | None = None,
 ) -> Any:
-    """The solver ``name`` for ``nlp``; ``derivatives``: given derivative Functions
-    (``jac_g``, ``jac_fg``, ``hess_lag``; see :mod:`gpmform.ocp.structure`)."""
+    """The solver ``name`` for ``nlp``; ``derivatives``: derivative Functions as ``nlpsol``
+    options (``jac_g``/``jac_fg``, ``hess_lag``; see :mod:`gpmform.ocp.structure`)."""
     if name not in SOLVERS:
         raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
     return _Solver(name, nlp, options, expand, derivatives)

@@ -118,12 +118,12 @@ def _flags(expr: Any, var: Any, order: int) -> np.ndarray:
 def structured_derivatives(
     x: Any, p: Any, f_h: Any, g_h: Any, blocks: list[Block], *, full_hessian: bool = False
 ) -> tuple[dict[str, ca.Function] | None, str]:
-    """``({"jac_g", "jac_fg", "hess_lag"}: Function, "")`` for ``nlpsol``, or ``(None, reason)``.
+    """``(options, "")``: the derivative Functions as ``nlpsol`` options, or ``(None, reason)``.
 
     ``f_h``, ``g_h``: the objective and constraints written with each block's ``sym``
-    standing for its output. ``hess_lag`` is the upper triangle (IPOPT's convention), or
-    the full matrix with ``full_hessian`` (sqpmethod's). ``jac_g`` is IPOPT's
-    ``(x, p) -> (g, jac_g_x)``; ``jac_fg`` sqpmethod's ``(x, p) -> (f, grad_f_x, g, jac_g_x)``.
+    standing for its output. For IPOPT: ``jac_g`` ``(x, p) -> (g, jac_g_x)`` and
+    ``hess_lag`` as an upper triangle; with ``full_hessian`` (sqpmethod): ``jac_fg``
+    ``(x, p) -> (f, grad_f_x, g, jac_g_x)`` and the full ``hess_lag``.
     """
     blocks = [b for b in blocks if b.n > 0]
     if not blocks:
@@ -202,8 +202,7 @@ def structured_derivatives(
             e = jy.nnz()
             o = (k_call[:, None] * n_out + r[None, :]).ravel()
             q = (k_call[:, None] * n_in + c[None, :]).ravel()
-            left = bmat[:, (h_off + o).tolist()] if o.size else bmat[:, :0]
-            i, j, ee, val = _pair_products(left, amap[q, :])
+            i, j, ee, val = _pair_products(bmat[:, (h_off + o).tolist()], amap[q, :])
             jac_sc.add(i, j, jac_sc.n_v + ee, val)
             jac_sc.n_v += n_blk * e
         if hy.nnz():
@@ -232,16 +231,20 @@ def structured_derivatives(
     else:
         hes = ca.MX(nz, nz)
     hes = hes + real(h_rest)
-    g_real, f_real = real(g_h), real(f_h)
-    funs = {
-        "jac_g": ca.Function("nlp_jac_g", [x, p], [g_real, jac], ["x", "p"], ["g", "jac_g_x"]),
-        "jac_fg": ca.Function(
+    g_real = real(g_h)
+    if full_hessian:  # sqpmethod: (f, grad f, g, jac g) and the full Hessian
+        f_real = real(f_h)
+        jac_fun = ca.Function(
             "nlp_jac_fg",
             [x, p],
             [f_real, ca.gradient(f_real, x), g_real, jac],
             ["x", "p"],
             ["f", "grad_f_x", "g", "jac_g_x"],
-        ),
+        )
+    else:  # IPOPT: (g, jac g) and the upper triangle
+        jac_fun = ca.Function("nlp_jac_g", [x, p], [g_real, jac], ["x", "p"], ["g", "jac_g_x"])
+    funs = {
+        "jac_fg" if full_hessian else "jac_g": jac_fun,
         "hess_lag": ca.Function(
             "nlp_hess_l",
             [x, p, lam_f, lam_g],
