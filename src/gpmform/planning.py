@@ -353,8 +353,16 @@ def graded_breaks(T: float, reach_s: float, max_per_end: int | None = None) -> l
 # ---------------------------------------------------------------------- planning
 def _ipopt_planner_options() -> dict[str, Any]:
     # monotone barrier: on the seed scenario 147 IPOPT iterations over four meshes, against
-    # 317 with the adaptive rule (benchmarks/README.md, 2026-12-13)
-    return {"tol": 1e-7, "acceptable_tol": 1e-5, "acceptable_iter": 5, "mu_strategy": "monotone"}
+    # 317 with the adaptive rule (benchmarks/README.md, 2026-12-13). mu_init 1e-3: the
+    # obstacle-aware guess is close enough that IPOPT's 0.1 only costs barrier stages
+    # (seed's first mesh: 39 iterations, against 54 with 0.1 and 49 with 1e-4; same J)
+    return {
+        "tol": 1e-7,
+        "acceptable_tol": 1e-5,
+        "acceptable_iter": 5,
+        "mu_strategy": "monotone",
+        "mu_init": 1e-3,
+    }
 
 
 def plan(
@@ -415,8 +423,28 @@ def plan(
             f"{sol.stats['solve_time_s']:.2f} s, status {sol.status}, error estimate {e:.1e}"
         )
 
+    def passes(as_scn: Scenario) -> Callable[[ocp.Solution], bool]:
+        def verified(s: ocp.Solution) -> bool:
+            checks, _ = verify_samples(model, *_sample(model, as_scn, s))
+            return all(c.passed for c in checks)
+
+        return verified
+
+    # refine_until = "verified": a mesh whose plan passes the dense-grid checks is the
+    # answer, even where the error estimate is still above refine_tol (seed: the estimate
+    # stays high at the kinks where the roll rate meets and leaves its bound; three more
+    # meshes met it and changed J by 2e-6 relative, at 7 s of solve)
+    by_checks = scn.solver.refine_until == "verified"
+    leader_scn = scn.with_solver(formulation="transformed")
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
-    sol = ocp.solve(prob, scn.solver.name, options, refine=refine, callback=on_mesh)
+    sol = ocp.solve(
+        prob,
+        scn.solver.name,
+        options,
+        refine=refine,
+        callback=on_mesh,
+        until=passes(leader_scn) if by_checks else None,
+    )
     timings["transformed_build_s"] = sol.stats["total_build_time_s"]
     timings["transformed_solve_s"] = sol.stats["total_solve_time_s"]
     if scn.solver.formulation == "joint":
@@ -430,20 +458,16 @@ def plan(
             # stopped "acceptable" at J + 0.2 % (mu_init 0.1) or + 0.5 % (mu_init 1e-5)
             jopts["mu_strategy"] = "adaptive"
 
-        def verified(s: ocp.Solution) -> bool:
-            checks, _ = verify_samples(model, *_sample(model, scn, s))
-            return all(c.passed for c in checks)
-
         # on the transformed plan's mesh the joint optimum (which uses the formation
-        # tolerance) need not pass the dense-grid checks: refine the joint's own mesh
-        # until it does (seed: verified after one refinement, 396 -> 414 nodes)
+        # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
+        # (seed, 2026-12-13: verified after one refinement, 396 -> 414 nodes)
         jsol = ocp.solve(
             jprob,
             scn.solver.name,
             jopts,
             refine=refine,
             callback=on_mesh,
-            until=verified,
+            until=passes(scn) if by_checks else None,
         )
         sol = jsol
     timings["total_s"] = time.perf_counter() - t_all

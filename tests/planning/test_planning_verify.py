@@ -25,6 +25,25 @@ def tiny_plan():
     return plan(TINY)
 
 
+def test_refinement_stops_at_the_first_verified_mesh(tiny_plan):
+    """refine_until = "verified" (the default) against "tolerance" on the same scenario.
+
+    The tiny scenario's first mesh passes the dense-grid checks while its error estimate is
+    still above refine_tol, so the default stops there; "tolerance" refines on. The finer
+    mesh is the reference for the objective (mesh refinement moved J by < 1e-5 here).
+    """
+    s = tiny_plan.summary
+    refine_tol = tiny_plan.scenario.solver.refine_tol
+    assert s["status"] == "verified"
+    assert s["mesh_iterations"] == 1
+    assert s["mesh_error_estimate"] > refine_tol  # stopped by the checks, not the estimate
+    fine = plan(tiny_plan.scenario.with_solver(refine_until="tolerance")).summary
+    assert fine["status"] == "verified"
+    assert fine["mesh_iterations"] > 1
+    assert fine["nodes"] > s["nodes"]
+    assert s["objective"] == pytest.approx(fine["objective"], rel=1e-4)
+
+
 def _checks(model, t, s, c, r):
     checks, _ = verify_samples(model, t, s, c, r)
     return {k.name: k for k in checks}

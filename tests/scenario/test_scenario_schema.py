@@ -52,6 +52,11 @@ def _mutated(path: tuple, value) -> dict:
         (("limits", "ceiling_m"), 0.5, "ceiling_m must exceed"),
         (("solver", "name"), "snopt", "solver.name must be one of ipopt, sqp"),
         (("solver", "formulation"), "both", "solver.formulation must be one of"),
+        (
+            ("solver", "refine_until"),
+            "converged",
+            "solver.refine_until must be one of verified, tolerance",
+        ),
         (("verification", "samples_per_second"), 5.0, "samples_per_second must be >= 20"),
         (
             ("wind", "weights"),

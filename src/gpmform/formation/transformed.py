@@ -147,8 +147,14 @@ def add_rotor_constraint(ph: ocp.Phase, model: FormationModel, blocks: list[slic
     Table 2 allows |U2|, |U3| <= 0.67 N m, but with the 0.075 m arm a moment needs a thrust
     difference U/d across the rotors: near hover (4.9 N in all) at most about 0.18 N m is
     reachable. Without this constraint a plan can ask for negative rotor speeds squared.
+
+    Like the bounds, the NLP asks a little more than the physics: each rotor's thrust is at
+    least ``solver.bound_margin`` times its hover share (1 % of 1.23 N on the seed), so the
+    polynomials between nodes stay at or above zero. Without the margin the seed's first
+    mesh "pulled" 0.006 N at t = 0.75 s, where the roll rate leaves its bound.
     """
     p = model.params
+    floor = model.scenario.solver.bound_margin * p.hover_thrust_N / 4
 
     def rotor_thrust(t, x, u, prm):
         out = []
@@ -160,7 +166,7 @@ def add_rotor_constraint(ph: ocp.Phase, model: FormationModel, blocks: list[slic
     ph.add_path_constraint(
         "rotor_thrust",
         rotor_thrust,
-        lower=0.0,
+        lower=floor,
         upper=np.inf,
         scale=max(model.params.hover_thrust_N / 4, 1e-3),
     )

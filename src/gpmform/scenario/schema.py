@@ -239,10 +239,11 @@ class SolverSettings:
 
     formulation: str = "transformed"
     name: str = "ipopt"
-    segments: int = 35
+    segments: int = 45
     order: int = 6
     refine_tol: float = 1e-4
     max_mesh_iterations: int = 3
+    refine_until: str = "verified"
     constraint_margin_m: float = 0.25
     rate_regularization: float = 0.0
     bound_margin: float = 0.01
@@ -267,6 +268,10 @@ class SolverSettings:
         if "max_mesh_iterations" in d:
             kw["max_mesh_iterations"] = _int(
                 "solver.max_mesh_iterations", d["max_mesh_iterations"], 0
+            )
+        if "refine_until" in d:
+            kw["refine_until"] = _choice(
+                "solver.refine_until", d["refine_until"], ("verified", "tolerance")
             )
         if "constraint_margin_m" in d:
             kw["constraint_margin_m"] = _num(
