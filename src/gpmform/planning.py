@@ -572,6 +572,7 @@ def _make_plan(
         "max_bound_violation": details["max_bound_violation"],
         "min_obstacle_clearance_m": details["min_obstacle_clearance_m"],
         "min_terrain_clearance_m": details["min_terrain_clearance_m"],
+        "min_separation_m": details["min_separation_m"],
         "max_formation_error_m": details["max_formation_error_m"],
         "terminal_position_error_m": details["terminal_position_error_m"],
         "verification": {

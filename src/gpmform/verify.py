@@ -121,6 +121,12 @@ def verify_samples(
         min_obs = float("inf")
     ground = pz - model.terrain.height_exact(px, py)
     min_ground = float(ground.min())
+    # the closest two vehicles come to each other (any pair, any sample)
+    pos = states[..., 0:3]
+    min_sep = float("inf")
+    for a in range(n_v - 1):
+        d = np.linalg.norm(pos[a + 1 :] - pos[a], axis=-1)
+        min_sep = min(min_sep, float(d.min()))
     # formation and terminal errors
     form = states[0:1, :, 0:3] - states[:, :, 0:3] - model.offsets[:, None, :]
     max_form = float(np.abs(form[1:]).max(initial=0.0))
@@ -147,6 +153,7 @@ def verify_samples(
         Check("obstacle clearance", min_obs, lim.safety_distance_m, ">=", "m"),
         Check("terrain clearance", min_ground, lim.ground_clearance_m, ">=", "m"),
         Check("formation error", max_form, ver.max_formation_error_m, "<=", "m"),
+        Check("vehicle separation", min_sep, scn.formation.min_separation_m, ">=", "m"),
         Check("terminal position error", term, ver.max_terminal_error_m, "<=", "m"),
     ]
     details = {
@@ -161,6 +168,7 @@ def verify_samples(
         "max_bound_violation": bound_viol,
         "min_obstacle_clearance_m": min_obs,
         "min_terrain_clearance_m": min_ground,
+        "min_separation_m": min_sep,
         "max_formation_error_m": max_form,
         "terminal_position_error_m": term,
     }

@@ -108,3 +108,24 @@ def test_seed_wind_is_uniform_for_followers(model):
     u = ca.DM([5.0, 0.01, -0.02, 0.0])
     ui = model.follower_u_fun(t, x, u, ca.DM(model.offsets[3]))
     np.testing.assert_allclose(np.asarray(ui).ravel(), np.asarray(u).ravel(), atol=1e-12)
+
+
+@pytest.mark.parametrize(("spacing", "rows_kept"), [(8.0, 0), (3.2, 9)])
+def test_joint_keeps_only_separation_rows_the_formation_does_not_imply(spacing, rows_kept):
+    """Slots 8 m apart with a 0.1 m tolerance cannot come within 3 m: no separation rows.
+
+    At 3.2 m spacing two neighbours, each up to tol per axis from its slot, can come within
+    3.2 - 2 sqrt(3) tol < 3 m of each other: the 9 neighbour pairs of the 1-2-3 triangle
+    keep their row; the other 6 pairs (5.5 m and 6.4 m apart) need none.
+    """
+    from gpmform import ocp
+    from gpmform.formation import build_joint
+    from gpmform.scenario import scenario_from_dict
+
+    def n_constraints(min_sep: float) -> int:
+        d = load_scenario("seed").source
+        form = {**d["formation"], "spacing_m": spacing, "min_separation_m": min_sep}
+        mdl = build_model(scenario_from_dict({**d, "formation": form}))
+        return ocp.Transcription(build_joint(mdl, ocp.Mesh.uniform(2, 3))).n_constraints
+
+    assert n_constraints(3.0) - n_constraints(0.0) == rows_kept * 6  # 6 nodes

@@ -87,6 +87,14 @@ def test_verification_catches_planted_violations(tiny_plan):
     s = p.states.copy()
     s[1, -1, 0] -= 1.0
     assert not _checks(p.model, p.t, s, p.controls, base[4])["terminal position error"].passed
+    # 5. two vehicles closer than formation.min_separation_m for one sample
+    s = p.states.copy()
+    s[2, m, 0:3] = s[1, m, 0:3] + [0.5 * p.scenario.formation.min_separation_m, 0.0, 0.0]
+    got = _checks(p.model, p.t, s, p.controls, base[4])
+    assert not got["vehicle separation"].passed
+    assert got["vehicle separation"].value == pytest.approx(
+        0.5 * p.scenario.formation.min_separation_m
+    )
 
 
 def _rates(p):

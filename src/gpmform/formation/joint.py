@@ -55,14 +55,25 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
 
     if n > 1:
         ph.add_path_constraint("formation_error", formation, lower=-tol, upper=tol)
-        pairs = list(itertools.combinations(range(n), 2))
         dmin = scn.formation.min_separation_m
+        # a pair whose offsets are far enough apart is kept apart by the formation rows
+        # themselves (each vehicle within tol per axis of its slot): its separation row is
+        # redundant, and dropping it keeps the KKT system a star (leader - each follower)
+        # instead of coupling all vehicles at every node (seed: all 15 rows implied; an
+        # iteration of the joint's first mesh 1.07 s instead of 1.7 s). The verification
+        # checks every pair.
+        slack = 2.0 * np.sqrt(3.0) * tol
+        pairs = [
+            (a, b)
+            for a, b in itertools.combinations(range(n), 2)
+            if np.linalg.norm(off[a] - off[b]) - slack < dmin
+        ]
 
         def separation(t, x, u, p):
             xl = xs(x)
             return [ca.sumsqr(xl[a][0:3] - xl[b][0:3]) for a, b in pairs]
 
-        if dmin > 0:
+        if dmin > 0 and pairs:
             ph.add_path_constraint("separation_sq", separation, lower=dmin**2, upper=np.inf)
 
     def obstacles(t, x, u, p):  # one conservative smooth minimum per vehicle
