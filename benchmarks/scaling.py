@@ -50,6 +50,7 @@ def case_followers(n_followers: int, formulation: str) -> dict:
     d = tomllib.loads(seed_toml_text())
     d["formation"]["rows"] = list(ROWS[n_followers])
     d["formation"]["spacing_m"] = 2.0
+    d["formation"]["min_separation_m"] = 1.5  # below the 2 m slots (precheck demands it)
     scn = scenario_from_dict(d)
     t0 = time.perf_counter()
     p = gpmform.plan(scn, formulation=formulation)

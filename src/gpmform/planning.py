@@ -243,10 +243,21 @@ def precheck(model: FormationModel) -> None:
     ------
     PlanningError
         A start or goal of any vehicle inside a keep-out cylinder (plus R_s), below the
-        terrain clearance or above the ceiling; or a goal out of reach in the flight time.
+        terrain clearance or above the ceiling; formation slots closer together than the
+        minimum separation; or a goal out of reach in the flight time.
     """
     scn = model.scenario
     lim = scn.limits
+    off = model.offsets
+    if len(off) > 1:
+        gaps = np.linalg.norm(off[:, None, :] - off[None, :, :], axis=2)
+        closest = float(np.min(gaps[np.triu_indices(len(off), 1)]))
+        if closest < scn.formation.min_separation_m:
+            raise PlanningError(
+                f"formation.spacing_m: the closest two slots are {closest:.2f} m apart, below "
+                f"formation.min_separation_m = {scn.formation.min_separation_m} m; widen the "
+                "spacing or lower min_separation_m"
+            )
     for what, p in (("start", scn.mission.start_m), ("goal", scn.mission.goal_m)):
         for name, o in zip(model.names, model.offsets, strict=True):
             q = np.asarray(p) - o

@@ -151,6 +151,14 @@ def test_unreachable_goal_is_reported_before_solving():
         precheck(build_model(scenario_from_dict(d)))
 
 
+def test_slots_closer_than_the_minimum_separation_are_reported():
+    d = copy.deepcopy(_tiny_dict())
+    d["formation"]["spacing_m"] = 2.0
+    d["formation"]["min_separation_m"] = 3.0
+    with pytest.raises(PlanningError, match=r"formation.spacing_m: .* 2.00 m apart"):
+        precheck(build_model(scenario_from_dict(d)))
+
+
 def test_start_below_terrain_clearance_is_reported():
     d = copy.deepcopy(_tiny_dict())
     d["mission"]["start_m"] = [0.0, 0.0, 0.1]
