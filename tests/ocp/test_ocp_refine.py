@@ -37,6 +37,37 @@ def test_segment_split_when_order_would_exceed_max():
     assert new.orders == (4,) * n_split + (6,)
 
 
+def test_flagged_segment_is_split_even_where_its_order_could_rise():
+    m = ocp.Mesh.uniform(2, 4)
+    opts = ocp.RefineOptions(tol=1e-6, min_order=4, max_order=14)
+    errors = np.array([1e-9, 1e-3])  # p refinement would give order 9 (see above)
+    new = refine_mesh(m, errors, opts, split=np.array([True, True]))
+    p = math.ceil(math.log(1e-3 / 1e-6) / math.log(4))
+    n_split = max(2, math.ceil((4 + p) / 4))  # = 3
+    np.testing.assert_allclose(new.fractions, [0.0, 0.5, 4 / 6, 5 / 6, 1.0], atol=1e-15)
+    assert new.orders == (4,) + (4,) * n_split  # the passing segment is left alone
+
+
+def test_constraint_kink_is_refined_by_splitting():
+    """Bryson-Denham's state-constraint arc: its estimate is the bound broken between
+    nodes, so those segments are split (raising their order, the old rule, took 11 meshes
+    and 60 nodes at tol 1e-7 on 2026-12-13; now 2 meshes, 36 nodes).
+    Reference: J* = 4 (closed form), met to 4e-6 at this tolerance."""
+    sol = ocp.solve(bryson_denham(), refine=ocp.RefineOptions(tol=1e-7, max_iterations=10))
+    assert sol.stats["mesh_converged"] is True
+    assert len(sol.stats["refinement"]) <= 3
+    assert abs(sol.objective - 4.0) < 1e-5
+
+
+def test_restart_options_apply_to_refined_meshes_only():
+    opts = ocp.RefineOptions(tol=1e-12, max_iterations=2, restart_options={"max_iter": 1})
+    sol = ocp.solve(bryson_denham(), "ipopt", refine=opts)
+    hist = sol.stats["refinement"]
+    assert hist[0]["iterations"] > 1 and hist[0]["status"] == "Solve_Succeeded"
+    assert hist[1]["iterations"] == 1  # the restart option won over IPOPT's default
+    assert len(hist) == 2  # a failed (iteration-limited) solve is not refined further
+
+
 def test_refine_options_validation():
     with pytest.raises(ValueError, match="tol"):
         ocp.RefineOptions(tol=0.0)

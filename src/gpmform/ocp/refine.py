@@ -20,7 +20,11 @@ Refinement (the same paper): a segment with ``e_s > tol`` needs
 ``P = ceil(log(e_s / tol) / log(K))`` more nodes. If ``K + P <= max_order`` its order is
 raised (the solution is smooth there: p refinement); otherwise it is split into
 ``max(2, ceil((K + P) / min_order))`` equal segments of ``min_order`` nodes (h refinement).
-Each mesh iteration starts from the previous solution.
+A segment whose estimate comes from a constraint broken between nodes rather than from the
+dynamics is always split: such an overshoot sits where a constraint becomes active (a kink
+in the control), which no polynomial order fits (seed, with p refinement there: the
+roll-rate segment at 0.1 s went 3e-2, 4e-2, 2e-1 as its order rose 6, 8, 10).
+Each mesh iteration starts from the previous solution, with ``RefineOptions.restart_options``.
 """
 
 from __future__ import annotations
@@ -42,6 +46,10 @@ from .transcription import Transcription
 __all__ = ["RefineOptions", "estimate_errors", "refine_mesh", "solve"]
 
 
+#: IPOPT options of a solve on a refined mesh (see ``RefineOptions.restart_options``)
+_RESTART_DEFAULTS: dict[str, Any] = {"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6}
+
+
 @dataclass(frozen=True)
 class RefineOptions:
     """Settings of the hp mesh refinement loop.
@@ -56,6 +64,12 @@ class RefineOptions:
         Node counts of a new segment after a split, and the largest order before a split.
     max_nodes : int
         Stop refining (status says so) before a mesh would exceed this many nodes.
+    restart_options : dict, optional
+        IPOPT options of the solves on refined meshes, over the ``options`` of
+        :func:`solve`. Such a solve starts from the previous mesh's optimum, so by default
+        it begins near the end of the barrier path (``mu_init`` 1e-5, ``bound_push`` and
+        ``bound_frac`` 1e-6) whatever the first solve used; ``{}`` leaves ``options``
+        alone.
     """
 
     tol: float = 1e-6
@@ -63,6 +77,7 @@ class RefineOptions:
     min_order: int = 4
     max_order: int = 14
     max_nodes: int = 3000
+    restart_options: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if not self.tol > 0:
@@ -73,13 +88,19 @@ class RefineOptions:
 
 def estimate_errors(sol: Solution) -> dict[str, np.ndarray]:
     """Relative error estimate of every segment of every phase (see module docstring)."""
+    return {name: np.maximum(dyn, viol) for name, (dyn, viol) in _error_parts(sol).items()}
+
+
+def _error_parts(sol: Solution) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per phase: the dynamics part and the between-node violation part of the estimate."""
     tr = sol._transcription
-    out: dict[str, np.ndarray] = {}
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for lay in tr.layouts:
         ps = sol.phase(lay.phase.name)
         mesh = ps.mesh
         span = ps.tf - ps.t0
-        errs = np.zeros(mesh.n_segments)
+        dyn = np.zeros(mesh.n_segments)
+        viol = np.zeros(mesh.n_segments)
         for s, k in enumerate(mesh.orders):
             a, b = mesh.fractions[s], mesh.fractions[s + 1]
             tau, _ = lg_nodes(k + 1)
@@ -96,12 +117,12 @@ def estimate_errors(sol: Solution) -> dict[str, np.ndarray]:
             offs = mesh.point_offsets()
             x_fine[-1] = ps.x_points[offs[s + 1]]
             scale = 1.0 + np.max(np.abs(x_fine), axis=0)
-            e_dyn = float(np.max(np.abs(x_int - x_fine) / scale))
+            dyn[s] = float(np.max(np.abs(x_int - x_fine) / scale))
             # both ends included: there the (extrapolated) control polynomial is least sure
             t_chk = ps.t0 + span * (a + (b - a) * np.linspace(0.0, 1.0, 2 * k + 3))
             t_chk[-1] = np.nextafter(t_chk[-1], t_chk[0])  # this segment's own end
-            errs[s] = max(e_dyn, _violation(lay, ps, t_chk, sol._p_all))
-        out[lay.phase.name] = errs
+            viol[s] = _violation(lay, ps, t_chk, sol._p_all)
+        out[lay.phase.name] = (dyn, viol)
     return out
 
 
@@ -126,8 +147,15 @@ def _violation(lay: Any, ps: Any, t: np.ndarray, p_all: np.ndarray) -> float:
     return worst
 
 
-def refine_mesh(mesh: Mesh, errors: np.ndarray, opts: RefineOptions) -> Mesh:
-    """The next mesh of the ph rule (see module docstring); ``mesh`` itself when all pass."""
+def refine_mesh(
+    mesh: Mesh, errors: np.ndarray, opts: RefineOptions, split: np.ndarray | None = None
+) -> Mesh:
+    """The next mesh of the ph rule (see module docstring); ``mesh`` itself when all pass.
+
+    ``split`` (one flag per segment) asks for h refinement of a failing segment whatever
+    its order: :func:`solve` sets it where the estimate is a constraint broken between
+    nodes, which a higher order does not mend.
+    """
     fr: list[float] = [mesh.fractions[0]]
     orders: list[int] = []
     for s, k in enumerate(mesh.orders):
@@ -138,7 +166,7 @@ def refine_mesh(mesh: Mesh, errors: np.ndarray, opts: RefineOptions) -> Mesh:
             orders.append(k)
             continue
         p = max(1, math.ceil(math.log(e / opts.tol) / math.log(max(k, 2))))
-        if k + p <= opts.max_order:
+        if k + p <= opts.max_order and not (split is not None and split[s]):
             fr.append(b)
             orders.append(k + p)
         else:
@@ -197,15 +225,15 @@ def solve(
             for ph in problem.phases:
                 ph.mesh = meshes[ph.name]
             opts = dict(options or {})
-            if sol is not None and solver == "ipopt":
-                # the start point is the previous mesh's optimum: begin near the end of the
-                # barrier path instead of IPOPT's mu_init = 0.1 (user options still win)
-                opts = {"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6, **opts}
+            if sol is not None and solver == "ipopt" and refine is not None:
+                restart = refine.restart_options
+                opts.update(_RESTART_DEFAULTS if restart is None else restart)
             tr = Transcription(problem, solver, opts, expand=expand)
             sol = tr.solve(guess=guess if sol is None else sol)
             total_build += sol.stats["build_time_s"]
             total_solve += sol.stats["solve_time_s"]
-            errors = estimate_errors(sol)
+            parts = _error_parts(sol)
+            errors = {n: np.maximum(d, v) for n, (d, v) in parts.items()}
             max_err = max((float(np.max(e)) for e in errors.values()), default=0.0)
             history.append(
                 {
@@ -233,7 +261,12 @@ def solve(
                 break
             if it == n_iter:  # out of mesh iterations: keep the mesh just solved on
                 break
-            new = {n: refine_mesh(meshes[n], errors[n], refine) for n in meshes}
+            # a constraint broken between nodes (a kink where it becomes active) is split;
+            # raising the order only moves the overshoot (seed: roll-rate bound at 0.1 s)
+            new = {
+                n: refine_mesh(meshes[n], errors[n], refine, split=parts[n][1] > parts[n][0])
+                for n in meshes
+            }
             if sum(m.n_nodes for m in new.values()) > refine.max_nodes:
                 break
             meshes = new
