@@ -471,7 +471,7 @@ def plan(
 
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
-        # (seed, 2026-12-13: verified after one refinement, 396 -> 414 nodes)
+        # (seed, 2026-12-13: verified on the transformed plan's 360-node mesh, 23 its)
         jsol = ocp.solve(
             jprob,
             scn.solver.name,
