@@ -463,11 +463,12 @@ def plan(
         jprob.phases[0].set_guess(function=joint_guess_from_transformed(model, sol.phase()))
         say(f"solving joint problem ({len(model.names)} vehicles), warm-started")
         jopts = dict(options)
-        if scn.solver.name == "ipopt" and "mu_strategy" not in scn.solver.options:
-            # from the transformed optimum the adaptive barrier rule converged (seed: 25
-            # iterations, J within 0.001 % of the transformed one); the monotone rule
-            # stopped "acceptable" at J + 0.2 % (mu_init 0.1) or + 0.5 % (mu_init 1e-5)
-            jopts["mu_strategy"] = "adaptive"
+        if scn.solver.name == "ipopt" and not {"mu_strategy", "mu_init"} & set(scn.solver.options):
+            # the transformed optimum is feasible for the joint problem and near its
+            # optimum: start at the end of the barrier path (monotone, mu 1e-8) and let
+            # Newton polish it (seed, 2026-12-13: 16 iterations against 23 with the
+            # adaptive rule; mu_init 1e-6 stopped "acceptable" and unverified after 57)
+            jopts.update(mu_strategy="monotone", mu_init=1e-8, bound_push=1e-6, bound_frac=1e-6)
 
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
