@@ -132,7 +132,10 @@ class Plan:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         written = [
-            _atomic_write(out / "summary.json", lambda fh: json.dump(self.summary, fh, indent=2))
+            _atomic_write(
+                out / "summary.json",
+                lambda fh: json.dump(_finite_or_null(self.summary), fh, indent=2, allow_nan=False),
+            )
         ]
         written.append(_atomic_write(out / "trajectory.csv", self._write_csv, newline=""))
         if self.scenario.source_text:  # the scenario as given, for `gpmform report DIR`
@@ -181,6 +184,18 @@ class Plan:
             )
             for row in block:
                 w.writerow([name, *(f"{v:.10g}" for v in row)])
+
+
+def _finite_or_null(obj: Any) -> Any:
+    """``obj`` with every non-finite float as None: strict JSON (an infinite clearance
+    means there was nothing to measure: no keep-out, or a single vehicle)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_null(v) for v in obj]
+    return obj
 
 
 def _atomic_write(path: Path, writer: Callable[[Any], None], newline: str | None = None) -> Path:

@@ -39,7 +39,9 @@ class Check:
 
     @property
     def passed(self) -> bool:
-        if not np.isfinite(self.value):
+        # NaN (a broken evaluation) fails; +inf is "nothing to be near" (no keep-out, a
+        # single vehicle) and passes a ">=" check
+        if np.isnan(self.value):
             return False
         return self.value <= self.limit if self.sense == "<=" else self.value >= self.limit
 

@@ -44,6 +44,27 @@ def test_refinement_stops_at_the_first_verified_mesh(tiny_plan):
     assert s["objective"] == pytest.approx(fine["objective"], rel=1e-4)
 
 
+def test_single_vehicle_without_keepouts_is_verified(tmp_path):
+    """Nothing to keep clear of: the clearance and separation checks pass with +inf, and
+    summary.json stays strict JSON (null where nothing was measured)."""
+    d = _tiny_dict()
+    d["formation"]["rows"] = [1]
+    d["terrain"]["peaks"] = [
+        {"x_m": 80.0, "y_m": 4.0, "height_m": 3.0, "sigma_x_m": 12.0, "sigma_y_m": 12.0}
+    ]  # below the ceiling: flown over, no keep-out cylinder
+    p = plan(scenario_from_dict(d))
+    assert not p.model.keepouts and p.states.shape[0] == 1
+    assert p.status == "verified", [c.as_dict() for c in p.checks if not c.passed]
+    p.write(tmp_path, figures=False)
+
+    def reject(token):
+        raise ValueError(f"non-standard JSON constant {token}")
+
+    s = json.loads((tmp_path / "summary.json").read_text(), parse_constant=reject)
+    assert s["min_obstacle_clearance_m"] is None and s["min_separation_m"] is None
+    assert s["min_terrain_clearance_m"] >= p.scenario.limits.ground_clearance_m
+
+
 def _checks(model, t, s, c, r):
     checks, _ = verify_samples(model, t, s, c, r)
     return {k.name: k for k in checks}
