@@ -12,7 +12,7 @@ import os
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -184,6 +184,11 @@ class Plan:
             )
             for row in block:
                 w.writerow([name, *(f"{v:.10g}" for v in row)])
+
+
+def _without(options: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
+    """``options`` less the keys the user set (the user's solver options win)."""
+    return {k: v for k, v in options.items() if k not in user}
 
 
 def _finite_or_null(obj: Any) -> Any:
@@ -378,8 +383,8 @@ def graded_breaks(T: float, reach_s: float, max_per_end: int | None = None) -> l
 
 # ---------------------------------------------------------------------- planning
 def _ipopt_planner_options() -> dict[str, Any]:
-    # monotone barrier: on the seed scenario 147 IPOPT iterations over four meshes, against
-    # 317 with the adaptive rule (benchmarks/README.md, 2026-12-13). mu_init 1e-3: the
+    # monotone barrier: on the seed scenario (35 segments then) 147 IPOPT iterations over
+    # four meshes, against 317 with the adaptive rule (2026-12-13). mu_init 1e-3: the
     # obstacle-aware guess is close enough that IPOPT's 0.1 only costs barrier stages
     # (seed's first mesh: 39 iterations, against 54 with 0.1 and 49 with 1e-4; same J)
     return {
@@ -440,6 +445,7 @@ def plan(
         max_iterations=scn.solver.max_mesh_iterations,
         min_order=scn.solver.order,
         max_order=max(10, scn.solver.order),
+        restart_options=_without(ocp.RESTART_OPTIONS, scn.solver.options),
     )
 
     def on_mesh(it: int, sol: ocp.Solution, errors: dict[str, np.ndarray]) -> None:
@@ -459,7 +465,7 @@ def plan(
     # refine_until = "verified": a mesh whose plan passes the dense-grid checks is the
     # answer, even where the error estimate is still above refine_tol (seed: the estimate
     # stays high at the kinks where the roll rate meets and leaves its bound; three more
-    # meshes met it and changed J by 2e-6 relative, at 7 s of solve)
+    # meshes met it and changed J by 1.1e-5 relative, at 8.6 s more solve)
     by_checks = scn.solver.refine_until == "verified"
     leader_scn = scn.with_solver(formulation="transformed")
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
@@ -482,17 +488,22 @@ def plan(
             # the transformed optimum is feasible for the joint problem and near its
             # optimum: start at the end of the barrier path (monotone, mu 1e-8) and let
             # Newton polish it (seed, 2026-12-13: 16 iterations against 23 with the
-            # adaptive rule; mu_init 1e-6 stopped "acceptable" and unverified after 57)
-            jopts.update(mu_strategy="monotone", mu_init=1e-8, bound_push=1e-6, bound_frac=1e-6)
+            # adaptive rule; mu_init 1e-6 stopped "acceptable" and unverified after 57);
+            # a refined joint mesh starts from the previous joint optimum: the same start
+            start = {"mu_init": 1e-8, "bound_push": 1e-6, "bound_frac": 1e-6}
+            jopts.update(mu_strategy="monotone", **start)
+            jrefine = replace(refine, restart_options=_without(start, scn.solver.options))
+        else:
+            jrefine = refine
 
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
-        # (seed, 2026-12-13: verified on the transformed plan's 360-node mesh, 23 its)
+        # (seed, 2026-12-13: verified on the transformed plan's 360-node mesh, 16 its)
         jsol = ocp.solve(
             jprob,
             scn.solver.name,
             jopts,
-            refine=refine,
+            refine=jrefine,
             callback=on_mesh,
             until=passes(scn) if by_checks else None,
         )

@@ -51,7 +51,7 @@ def test_flagged_segment_is_split_even_where_its_order_could_rise():
 def test_constraint_kink_is_refined_by_splitting():
     """Bryson-Denham's state-constraint arc: its estimate is the bound broken between
     nodes, so those segments are split (raising their order, the old rule, took 11 meshes
-    and 60 nodes at tol 1e-7 on 2026-12-13; now 2 meshes, 36 nodes).
+    and 60 nodes at tol 1e-7 on 2026-12-13; now 2 meshes, 36 nodes; 3 are allowed).
     Reference: J* = 4 (closed form), met to 4e-6 at this tolerance."""
     sol = ocp.solve(bryson_denham(), refine=ocp.RefineOptions(tol=1e-7, max_iterations=10))
     assert sol.stats["mesh_converged"] is True
@@ -60,12 +60,19 @@ def test_constraint_kink_is_refined_by_splitting():
 
 
 def test_restart_options_apply_to_refined_meshes_only():
+    user = {"max_iter": 500}
     opts = ocp.RefineOptions(tol=1e-12, max_iterations=2, restart_options={"max_iter": 1})
-    sol = ocp.solve(bryson_denham(), "ipopt", refine=opts)
+    sol = ocp.solve(bryson_denham(), "ipopt", user, refine=opts)
     hist = sol.stats["refinement"]
     assert hist[0]["iterations"] > 1 and hist[0]["status"] == "Solve_Succeeded"
-    assert hist[1]["iterations"] == 1  # the restart option won over IPOPT's default
+    assert hist[1]["iterations"] == 1  # the restart option won over the user's max_iter
     assert len(hist) == 2  # a failed (iteration-limited) solve is not refined further
+    # {} leaves the user's options alone: the refined meshes solve to the end
+    keep = ocp.RefineOptions(tol=1e-12, max_iterations=1, restart_options={})
+    hist = ocp.solve(bryson_denham(), "ipopt", user, refine=keep).stats["refinement"]
+    assert [h["status"] for h in hist] == ["Solve_Succeeded"] * 2
+    assert hist[1]["iterations"] > 1
+    hash(keep)  # a frozen settings object stays hashable with its dict field
 
 
 def test_refine_options_validation():

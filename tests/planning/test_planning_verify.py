@@ -44,6 +44,15 @@ def test_refinement_stops_at_the_first_verified_mesh(tiny_plan):
     assert s["objective"] == pytest.approx(fine["objective"], rel=1e-4)
 
 
+def test_a_large_bound_margin_keeps_the_rotor_floor_reachable():
+    """The rotor floor is min(5 bound_margin, 5 %) of the hover share: with bound_margin
+    0.3 an uncapped floor (150 % of hover) made the tiny scenario infeasible."""
+    d = _tiny_dict()
+    d["solver"]["bound_margin"] = 0.3
+    p = plan(scenario_from_dict(d))
+    assert p.status == "verified", [c.as_dict() for c in p.checks if not c.passed]
+
+
 def test_single_vehicle_without_keepouts_is_verified(tmp_path):
     """Nothing to keep clear of: the clearance and separation checks pass with +inf, and
     summary.json stays strict JSON (null where nothing was measured)."""

@@ -7,7 +7,7 @@ It knows optimal control, not quadrotors. Define a :class:`Problem`, give each p
 from .mesh import Mesh
 from .nodes import differentiation_matrix, integration_matrix, lg_nodes
 from .problem import Endpoint, Free, Phase, Problem, ProblemError, Vars
-from .refine import RefineOptions, estimate_errors, solve
+from .refine import RESTART_OPTIONS, RefineOptions, estimate_errors, solve
 from .solution import PhaseSolution, Solution
 from .solvers import SOLVERS, SolverError, default_options
 from .transcription import Transcription
@@ -26,6 +26,7 @@ __all__ = [
     "RefineOptions",
     "solve",
     "estimate_errors",
+    "RESTART_OPTIONS",
     "SolverError",
     "SOLVERS",
     "default_options",

@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -43,11 +43,11 @@ from .problem import Problem
 from .solution import Solution
 from .transcription import Transcription
 
-__all__ = ["RefineOptions", "estimate_errors", "refine_mesh", "solve"]
+__all__ = ["RESTART_OPTIONS", "RefineOptions", "estimate_errors", "refine_mesh", "solve"]
 
 
 #: IPOPT options of a solve on a refined mesh (see ``RefineOptions.restart_options``)
-_RESTART_DEFAULTS: dict[str, Any] = {"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6}
+RESTART_OPTIONS: dict[str, Any] = {"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6}
 
 
 @dataclass(frozen=True)
@@ -67,9 +67,10 @@ class RefineOptions:
     restart_options : dict, optional
         IPOPT options of the solves on refined meshes, over the ``options`` of
         :func:`solve`. Such a solve starts from the previous mesh's optimum, so by default
-        it begins near the end of the barrier path (``mu_init`` 1e-5, ``bound_push`` and
-        ``bound_frac`` 1e-6) whatever the first solve used; ``{}`` leaves ``options``
-        alone.
+        it begins near the end of the barrier path (:data:`RESTART_OPTIONS`: ``mu_init``
+        1e-5, ``bound_push`` and ``bound_frac`` 1e-6) whatever the first solve used;
+        ``{}`` leaves ``options`` alone. (The planner drops the keys a scenario's
+        ``solver.options`` sets, so that the user's values win.)
     """
 
     tol: float = 1e-6
@@ -77,7 +78,7 @@ class RefineOptions:
     min_order: int = 4
     max_order: int = 14
     max_nodes: int = 3000
-    restart_options: dict[str, Any] | None = None
+    restart_options: dict[str, Any] | None = field(default=None, hash=False)
 
     def __post_init__(self) -> None:
         if not self.tol > 0:
@@ -227,7 +228,7 @@ def solve(
             opts = dict(options or {})
             if sol is not None and solver == "ipopt" and refine is not None:
                 restart = refine.restart_options
-                opts.update(_RESTART_DEFAULTS if restart is None else restart)
+                opts.update(RESTART_OPTIONS if restart is None else restart)
             tr = Transcription(problem, solver, opts, expand=expand)
             sol = tr.solve(guess=guess if sol is None else sol)
             total_build += sol.stats["build_time_s"]
