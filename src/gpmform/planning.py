@@ -186,6 +186,18 @@ class Plan:
                 w.writerow([name, *(f"{v:.10g}" for v in row)])
 
 
+def _refinement_stop(sol: ocp.Solution) -> str:
+    """Why the mesh refinement ended: the verification passed, the error estimate met
+    ``refine_tol``, the solver failed, or a limit (mesh iterations or nodes) was reached."""
+    if sol.stats.get("accepted"):
+        return "verified"
+    if sol.stats.get("mesh_converged"):
+        return "tolerance"
+    if not sol.success:
+        return "solver failure"
+    return "limit"
+
+
 def _without(options: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
     """``options`` less the keys the user set (the user's solver options win)."""
     return {k: v for k, v in options.items() if k not in user}
@@ -477,6 +489,7 @@ def plan(
         callback=on_mesh,
         until=passes(leader_scn) if by_checks else None,
     )
+    say(f"refinement stopped by: {_refinement_stop(sol)}")
     timings["transformed_build_s"] = sol.stats["total_build_time_s"]
     timings["transformed_solve_s"] = sol.stats["total_solve_time_s"]
     if scn.solver.formulation == "joint":
@@ -507,6 +520,7 @@ def plan(
             callback=on_mesh,
             until=passes(scn) if by_checks else None,
         )
+        say(f"joint refinement stopped by: {_refinement_stop(jsol)}")
         sol = jsol
     timings["total_s"] = time.perf_counter() - t_all
     return _make_plan(model, scn, sol, timings, say)
@@ -605,6 +619,7 @@ def _make_plan(
         "nlp_constraints": int(sol.stats["n_constraints"]),
         "mesh_iterations": len(hist),
         "mesh_error_estimate": float(sol.stats.get("max_error", float("nan"))),
+        "refinement_stopped_by": _refinement_stop(sol),
         "vehicles": model.names,
         "max_dynamics_residual": details["max_dynamics_residual"],
         "max_bound_violation": details["max_bound_violation"],

@@ -37,9 +37,12 @@ def test_refinement_stops_at_the_first_verified_mesh(tiny_plan):
     assert s["status"] == "verified"
     assert s["mesh_iterations"] == 1
     assert s["mesh_error_estimate"] > refine_tol  # stopped by the checks, not the estimate
+    assert s["refinement_stopped_by"] == "verified"
     fine = plan(tiny_plan.scenario.with_solver(refine_until="tolerance")).summary
     assert fine["status"] == "verified"
     assert fine["mesh_iterations"] > 1
+    expected = "tolerance" if fine["mesh_error_estimate"] <= refine_tol else "limit"
+    assert fine["refinement_stopped_by"] == expected
     assert fine["nodes"] > s["nodes"]
     assert s["objective"] == pytest.approx(fine["objective"], rel=1e-4)
 
