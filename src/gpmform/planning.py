@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from gpmform import ocp
+from gpmform._json import finite_or_null
 from gpmform.formation import (
     Disk,
     FormationModel,
@@ -134,7 +135,7 @@ class Plan:
         written = [
             _atomic_write(
                 out / "summary.json",
-                lambda fh: json.dump(_finite_or_null(self.summary), fh, indent=2, allow_nan=False),
+                lambda fh: json.dump(finite_or_null(self.summary), fh, indent=2, allow_nan=False),
             )
         ]
         written.append(_atomic_write(out / "trajectory.csv", self._write_csv, newline=""))
@@ -201,18 +202,6 @@ def _refinement_stop(sol: ocp.Solution) -> str:
 def _without(options: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
     """``options`` less the keys the user set (the user's solver options win)."""
     return {k: v for k, v in options.items() if k not in user}
-
-
-def _finite_or_null(obj: Any) -> Any:
-    """``obj`` with every non-finite float as None: strict JSON (an infinite clearance
-    means there was nothing to measure: no keep-out, or a single vehicle)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite_or_null(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite_or_null(v) for v in obj]
-    return obj
 
 
 def _atomic_write(path: Path, writer: Callable[[Any], None], newline: str | None = None) -> Path:

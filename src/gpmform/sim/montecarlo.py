@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from gpmform._json import finite_or_null
+
 from .cluster import dask_client, map_tasks
 from .controller import TrackingGains
 from .flight import fly
@@ -239,24 +241,12 @@ def summarise_runs(
         "distribution": dists,
         "t": fp.t.tolist(),
         "formation_error_envelope": {k: _json_floats(v) for k, v in env.items()},
-        "per_run": _json_clean(clean),
+        "per_run": finite_or_null(clean),
     }
 
 
 def _json_floats(a: np.ndarray) -> list[float | None]:
     return [None if not np.isfinite(x) else float(f"{x:.6g}") for x in np.asarray(a, float)]
-
-
-def _json_clean(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _json_clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_clean(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None if np.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    return obj
 
 
 # ---------------------------------------------------------------------- output
@@ -271,7 +261,7 @@ def write_monte_carlo(
     written = [
         _atomic_write(
             out / "montecarlo.json",
-            lambda fh: json.dump(_json_clean(result), fh, indent=1, allow_nan=False),
+            lambda fh: json.dump(finite_or_null(result), fh, indent=1, allow_nan=False),
         )
     ]
     if figures:

@@ -18,10 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from gpmform._json import finite_or_null
 from gpmform.scenario import ScenarioError, scenario_from_dict
 
 from .cluster import dask_client, map_tasks
-from .montecarlo import MonteCarloSettings, _json_clean, run_one, summarise_runs
+from .montecarlo import MonteCarloSettings, run_one, summarise_runs
 
 __all__ = ["SweepError", "parse_vary", "sweep", "variant_sources"]
 
@@ -183,7 +184,10 @@ def sweep(
             continue
         r = o["result"]
         s = r["summary"]
-        _atomic_write(vdir / "summary.json", lambda fh, s=s: json.dump(s, fh, indent=2))
+        _atomic_write(
+            vdir / "summary.json",
+            lambda fh, s=s: json.dump(finite_or_null(s), fh, indent=2, allow_nan=False),
+        )
         _atomic_write_npz(vdir / "plan.npz", r["npz"])
         row.update(
             status=s["status"],
@@ -198,7 +202,7 @@ def sweep(
             mc = r["montecarlo"]
             _atomic_write(
                 vdir / "montecarlo.json",
-                lambda fh, mc=mc: json.dump(_json_clean(mc), fh, indent=1, allow_nan=False),
+                lambda fh, mc=mc: json.dump(finite_or_null(mc), fh, indent=1, allow_nan=False),
             )
             row["montecarlo"] = {
                 "runs": mc["runs"],
@@ -219,6 +223,6 @@ def sweep(
     }
     _atomic_write(
         out / "sweep.json",
-        lambda fh: json.dump(_json_clean(result), fh, indent=2, allow_nan=False),
+        lambda fh: json.dump(finite_or_null(result), fh, indent=2, allow_nan=False),
     )
     return result
