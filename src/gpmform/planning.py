@@ -469,6 +469,11 @@ def plan(
     # meshes met it and changed J by 1.1e-5 relative, at 8.6 s more solve)
     by_checks = scn.solver.refine_until == "verified"
     leader_scn = scn.with_solver(formulation="transformed")
+    if scn.solver.name == "sqp":
+        say(
+            "warning: SQP has not solved a formation problem yet (its QPs are too slow or "
+            "do not converge: README 'Known limits'); expect 'failed' and use --solver ipopt"
+        )
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
     sol = ocp.solve(
         prob,
