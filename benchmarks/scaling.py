@@ -132,7 +132,7 @@ def table(cases: list[list[str]], row, columns: int) -> list[tuple[list[str], di
 
 def slope(x, y) -> float:
     x, y = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
-    return float(np.polyfit(x, y, 1)[0]) if x.size >= 2 else float("nan")
+    return float(np.polyfit(x, y, 1)[0])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -154,44 +154,49 @@ def main(argv: list[str] | None = None) -> int:
         f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
         f"{platform.python_version()}; OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']}"
     )
-    print("\n### Followers (whole `gpmform.plan`, spacing 2 m)\n")
-    print(
-        "| formulation | followers | status | NLP vars x cons | iterations | build s | "
-        "solve s | solve s / iteration | peak RSS MB | J |"
+
+    def section(title: str, columns: str, groups, kind: str, row) -> dict[str, list]:
+        """One table: a header, then the rows of every (label, sizes) group that ran."""
+        print(f"\n### {title}\n")
+        print(f"| {columns} |")
+        print("|---" * (columns.count("|") + 1) + "|")
+        return {
+            label: table([[kind, str(n), label] for n in sizes], row, 10) for label, sizes in groups
+        }
+
+    done = section(
+        "Followers (whole `gpmform.plan`, spacing 2 m)",
+        "formulation | followers | status | NLP vars x cons | iterations | build s | "
+        "solve s | solve s / iteration | peak RSS MB | J",
+        (("transformed", args.followers), ("joint", args.joint_followers)),
+        "followers",
+        lambda c, r: (
+            f"| {c[2]} | {c[1]} | {r['status']} | {r['nlp_variables']} x "
+            f"{r['nlp_constraints']} | {r['iterations']} | {r['build_s']:.2f} | "
+            f"{r['solve_s']:.2f} | {r['solve_s'] / max(1, r['iterations']):.4f} | "
+            f"{r['max_rss_mb']:.0f} | {r['objective']:.1f} |"
+        ),
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    fits = {}
-    for form, sizes in (("transformed", args.followers), ("joint", args.joint_followers)):
-        rows = table(
-            [["followers", str(n), form] for n in sizes],
-            lambda c, r: (
-                f"| {c[2]} | {c[1]} | {r['status']} | {r['nlp_variables']} x "
-                f"{r['nlp_constraints']} | {r['iterations']} | {r['build_s']:.2f} | "
-                f"{r['solve_s']:.2f} | {r['solve_s'] / max(1, r['iterations']):.4f} | "
-                f"{r['max_rss_mb']:.0f} | {r['objective']:.1f} |"
-            ),
-            10,
-        )
-        fits[form] = slope([int(c[1]) for c, _ in rows], [r["solve_s"] for _, r in rows])
-    for form, e in fits.items():
-        print(f"\n{form}: solve time ~ followers^{e:.2f}")
-    print("\n### Mesh size (one NLP solve of the transformed seed problem)\n")
-    print(
-        "| mesh | nodes | segments | NLP vars x cons | status | iterations | build s | "
-        "solve s | solve s / iteration | peak RSS MB |"
+    for form, rows in done.items():
+        if len(rows) >= 2:
+            e = slope([int(c[1]) for c, _ in rows], [r["solve_s"] for _, r in rows])
+            print(f"\n{form}: solve time ~ followers^{e:.2f}")
+    done = section(
+        "Mesh size (one NLP solve of the transformed seed problem)",
+        "mesh | nodes | segments | NLP vars x cons | status | iterations | build s | "
+        "solve s | solve s / iteration | peak RSS MB",
+        (("multi", args.nodes), ("global", args.global_nodes)),
+        "nodes",
+        lambda c, r: (
+            f"| {c[2]} | {r['nodes']} | {r['segments']} | {r['nlp_variables']} x "
+            f"{r['nlp_constraints']} | {r['status']} | {r['iterations']} | "
+            f"{r['build_s']:.2f} | {r['solve_s']:.2f} | {r['per_iteration_s']:.4f} | "
+            f"{r['max_rss_mb']:.0f} |"
+        ),
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for kind, sizes in (("multi", args.nodes), ("global", args.global_nodes)):
-        rows = table(
-            [["nodes", str(n), kind] for n in sizes],
-            lambda c, r: (
-                f"| {c[2]} | {r['nodes']} | {r['segments']} | {r['nlp_variables']} x "
-                f"{r['nlp_constraints']} | {r['status']} | {r['iterations']} | "
-                f"{r['build_s']:.2f} | {r['solve_s']:.2f} | {r['per_iteration_s']:.4f} | "
-                f"{r['max_rss_mb']:.0f} |"
-            ),
-            10,
-        )
+    for kind, rows in done.items():
+        if len(rows) < 2:
+            continue
         nodes = [r["nodes"] for _, r in rows]
         print(
             f"\n{kind}: solve time ~ nodes^{slope(nodes, [r['solve_s'] for _, r in rows]):.2f}, "

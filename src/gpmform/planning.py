@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial.distance import pdist
 
 from gpmform import ocp
 from gpmform._json import finite_or_null
@@ -269,10 +270,8 @@ def precheck(model: FormationModel) -> None:
     """
     scn = model.scenario
     lim = scn.limits
-    off = model.offsets
-    if len(off) > 1:
-        gaps = np.linalg.norm(off[:, None, :] - off[None, :, :], axis=2)
-        closest = float(np.min(gaps[np.triu_indices(len(off), 1)]))
+    if model.n_vehicles > 1:
+        closest = float(pdist(model.offsets).min())
         if closest < scn.formation.min_separation_m:
             raise PlanningError(
                 f"formation.spacing_m: the closest two slots are {closest:.2f} m apart, below "
@@ -456,34 +455,43 @@ def plan(
             f"{sol.stats['solve_time_s']:.2f} s, status {sol.status}, error estimate {e:.1e}"
         )
 
-    def passes(as_scn: Scenario) -> Callable[[ocp.Solution], bool]:
-        def verified(s: ocp.Solution) -> bool:
-            checks, _ = verify_samples(model, *_sample(model, as_scn, s))
-            return all(c.passed for c in checks)
-
-        return verified
-
     # refine_until = "verified": a mesh whose plan passes the dense-grid checks is the
     # answer, even where the error estimate is still above refine_tol (seed: the estimate
     # stays high at the kinks where the roll rate meets and leaves its bound; three more
     # meshes met it and changed J by 1.1e-5 relative, at 8.6 s more solve)
     by_checks = scn.solver.refine_until == "verified"
-    leader_scn = scn.with_solver(formulation="transformed")
+    last_check: dict[str, Any] = {}  # the latest acceptance test, reused by _make_plan
+
+    def verified_as(as_scn: Scenario) -> Callable[[ocp.Solution], bool]:
+        def verified(s: ocp.Solution) -> bool:
+            samples = _sample(model, as_scn, s)
+            checks, details = verify_samples(model, *samples)
+            last_check.update(sol=s, result=(samples, checks, details))
+            return all(c.passed for c in checks)
+
+        return verified
+
+    def solve_stage(
+        problem: ocp.Problem, opts: dict[str, Any], how: ocp.RefineOptions, as_scn: Scenario
+    ) -> ocp.Solution:
+        s = ocp.solve(
+            problem,
+            scn.solver.name,
+            opts,
+            refine=how,
+            callback=on_mesh,
+            until=verified_as(as_scn) if by_checks else None,
+        )
+        say(f"{problem.name}: refinement stopped by {_refinement_stop(s)}")
+        return s
+
     if scn.solver.name == "sqp":
         say(
             "warning: SQP has not solved a formation problem yet (its QPs are too slow or "
             "do not converge: README 'Known limits'); expect 'failed' and use --solver ipopt"
         )
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
-    sol = ocp.solve(
-        prob,
-        scn.solver.name,
-        options,
-        refine=refine,
-        callback=on_mesh,
-        until=passes(leader_scn) if by_checks else None,
-    )
-    say(f"refinement stopped by: {_refinement_stop(sol)}")
+    sol = solve_stage(prob, options, refine, scn.with_solver(formulation="transformed"))
     timings["transformed_build_s"] = sol.stats["total_build_time_s"]
     timings["transformed_solve_s"] = sol.stats["total_solve_time_s"]
     if scn.solver.formulation == "joint":
@@ -506,18 +514,10 @@ def plan(
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
         # (seed, 2026-12-13: verified on the transformed plan's 360-node mesh, 16 its)
-        jsol = ocp.solve(
-            jprob,
-            scn.solver.name,
-            jopts,
-            refine=jrefine,
-            callback=on_mesh,
-            until=passes(scn) if by_checks else None,
-        )
-        say(f"joint refinement stopped by: {_refinement_stop(jsol)}")
-        sol = jsol
+        sol = solve_stage(jprob, jopts, jrefine, scn)
     timings["total_s"] = time.perf_counter() - t_all
-    return _make_plan(model, scn, sol, timings, say)
+    checked = last_check["result"] if last_check.get("sol") is sol else None
+    return _make_plan(model, scn, sol, timings, say, checked)
 
 
 def _sample(
@@ -579,9 +579,14 @@ def _make_plan(
     sol: ocp.Solution,
     timings: dict[str, float],
     say: Progress,
+    checked: tuple[Any, list[Check], dict[str, Any]] | None = None,
 ) -> Plan:
-    t, states, controls, rates = _sample(model, scn, sol)
-    checks, details = verify_samples(model, t, states, controls, rates)
+    """The verified (or not) :class:`Plan` of ``sol``; ``checked``: its samples and
+    verification when the refinement's acceptance test already ran them."""
+    if checked is None:
+        samples = _sample(model, scn, sol)
+        checked = (samples, *verify_samples(model, *samples))
+    (t, states, controls, rates), checks, details = checked
     omega = np.sqrt(np.maximum(details["rotor_speeds_squared"], 0.0))
     power = np.stack(
         [np.asarray(shaft_power(omega[i].T, model.params)).ravel() for i in range(model.n_vehicles)]

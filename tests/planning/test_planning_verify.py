@@ -77,6 +77,18 @@ def test_single_vehicle_without_keepouts_is_verified(tmp_path):
     assert s["min_terrain_clearance_m"] >= p.scenario.limits.ground_clearance_m
 
 
+def test_the_accepted_mesh_is_verified_once(monkeypatch):
+    """The refinement's acceptance test verifies the plan; the Plan reuses that result."""
+    import gpmform.planning as planning
+
+    calls = []
+    real = planning.verify_samples
+    monkeypatch.setattr(planning, "verify_samples", lambda *a: calls.append(1) or real(*a))
+    p = plan(TINY)
+    assert p.summary["refinement_stopped_by"] == "verified"
+    assert p.summary["mesh_iterations"] == len(calls) == 1
+
+
 def _checks(model, t, s, c, r):
     checks, _ = verify_samples(model, t, s, c, r)
     return {k.name: k for k in checks}

@@ -223,7 +223,7 @@ def build_transformed(
     else:
 
         def rhs_in(p):
-            return lambda tt, xx, uu: model.rhs(tt, xx, uu)
+            return model.rhs
 
         def clock(t, p):
             return t
@@ -269,11 +269,7 @@ def build_transformed(
             return speed(p) * (n_veh * ca.sumsqr(u.vec) + reg)
         total = ca.sumsqr(u.vec)
         for o in off[1:]:
-            if replan:
-                ui = follower_controls(rhs_in(p), clock(t, p), x.vec, u.vec, ca.DM(o))
-            else:
-                ui = model.follower_u_fun(t, x.vec, u.vec, ca.DM(o))
-            total += ca.sumsqr(ui)
+            total += ca.sumsqr(follower_controls(rhs_in(p), clock(t, p), x.vec, u.vec, ca.DM(o)))
         return speed(p) * (total + reg)
 
     ph.set_lagrange(energy)

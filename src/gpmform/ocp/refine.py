@@ -89,7 +89,11 @@ class RefineOptions:
 
 def estimate_errors(sol: Solution) -> dict[str, np.ndarray]:
     """Relative error estimate of every segment of every phase (see module docstring)."""
-    return {name: np.maximum(dyn, viol) for name, (dyn, viol) in _error_parts(sol).items()}
+    return _combined(_error_parts(sol))
+
+
+def _combined(parts: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
+    return {name: np.maximum(dyn, viol) for name, (dyn, viol) in parts.items()}
 
 
 def _error_parts(sol: Solution) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -234,7 +238,7 @@ def solve(
             total_build += sol.stats["build_time_s"]
             total_solve += sol.stats["solve_time_s"]
             parts = _error_parts(sol)
-            errors = {n: np.maximum(d, v) for n, (d, v) in parts.items()}
+            errors = _combined(parts)
             max_err = max((float(np.max(e)) for e in errors.values()), default=0.0)
             history.append(
                 {
