@@ -393,6 +393,7 @@ def _ipopt_planner_options() -> dict[str, Any]:
         "acceptable_iter": 5,
         "mu_strategy": "monotone",
         "mu_init": 1e-3,
+        "mumps_pivot_order": 0,
     }
 
 
@@ -611,6 +612,7 @@ def _make_plan(
         "shaft_energy_J": energy,
         "solve_time_s": float(sol.stats.get("total_solve_time_s", sol.stats["solve_time_s"])),
         "build_time_s": float(sol.stats.get("total_build_time_s", sol.stats["build_time_s"])),
+        "compiled": bool(sol.stats.get("compiled", False)),
         "iterations": int(sum(h["iterations"] for h in hist) if hist else sol.stats["iterations"]),
         "nodes": int(sol.stats["nodes"]),
         "segments": int(sol.phase().mesh.n_segments),

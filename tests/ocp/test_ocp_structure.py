@@ -61,17 +61,18 @@ def test_structured_derivatives_equal_casadi_ad(name, solver):
         h_ref = np.asarray(ca.densify(hes_ref(z, p0, lf, lg)))
         if solver == "ipopt":
             g, j = funs["jac_g"](z, p0)
+            f, gf = funs["grad_f"](z, p0)
             h = np.asarray(ca.densify(funs["hess_lag"](z, p0, lf, lg)))
             h_ref = np.triu(h_ref)
         else:
             f, gf, g, j = funs["jac_fg"](z, p0)
             h = np.asarray(ca.densify(funs["hess_lag"](z, p0, lf, lg)))
-            f_ref, gf_ref = grad_ref(z, p0)
-            np.testing.assert_allclose(float(f), float(f_ref), rtol=1e-12)
-            gf_ref = np.asarray(gf_ref).ravel()
-            assert np.max(np.abs(np.asarray(gf).ravel() - gf_ref)) <= 1e-9 * (
-                1.0 + np.max(np.abs(gf_ref))
-            )
+        f_ref, gf_ref = grad_ref(z, p0)
+        np.testing.assert_allclose(float(f), float(f_ref), rtol=1e-12)
+        gf_ref = np.asarray(gf_ref).ravel()
+        assert np.max(np.abs(np.asarray(gf).ravel() - gf_ref)) <= 1e-9 * (
+            1.0 + np.max(np.abs(gf_ref))
+        )
         j = np.asarray(ca.densify(j))
         g_ref = np.asarray(tr._g_fun(z, p0[:-1])).ravel()
         np.testing.assert_allclose(np.asarray(g).ravel(), g_ref, rtol=1e-12, atol=1e-12)

@@ -173,6 +173,7 @@ class Solution:
 
     ``stats`` holds ``status``, ``success``, ``iterations``, ``objective``,
     ``constraint_violation`` (largest violation, in constraint units), ``build_time_s``,
+    ``compiled`` (the node functions ran as compiled C, :mod:`gpmform.ocp.compiled`),
     ``solve_time_s``, ``n_variables``, ``n_constraints``, ``nodes`` and, after mesh
     refinement, ``refinement`` (one entry per mesh iteration).
     """

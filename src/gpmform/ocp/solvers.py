@@ -67,6 +67,8 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import ctypes
+import functools
 import math
 import os
 import sys
@@ -215,6 +217,11 @@ class _Solver:
         self.last: Any = self._cold
         self.used_qpsol = plugin.get("qpsol")
 
+    def _calc(self) -> dict[str, Any]:
+        # the parameters' multipliers need CasADi AD through the node functions, which
+        # compiled ones do not have; gpmform does not use them
+        return {"calc_lam_p": False} if self._given else {}
+
     def _make(self, plugin: dict[str, Any]) -> Any:
         if self.name == "ipopt":
             opts = {
@@ -222,10 +229,17 @@ class _Solver:
                 "print_time": False,
                 "expand": self._expand,
                 "error_on_fail": False,
+                **self._calc(),
                 **self._given,
             }
             return ca.nlpsol("gpm_ipopt", "ipopt", self._nlp, opts)
-        opts = {**plugin, "print_time": False, "expand": self._expand, **self._given}
+        opts = {
+            **plugin,
+            "print_time": False,
+            "expand": self._expand,
+            **self._calc(),
+            **self._given,
+        }
         if self._clock is not None:
             opts["iteration_callback"] = self._clock
         with _quiet_c_stdout():  # qpOASES prints its licence banner on construction
@@ -266,13 +280,60 @@ class _Solver:
                 self._clock.stopped = False
             with _quiet_c_stdout():
                 return solver(**args)
-        return solver(**args)
+        with heap_padding():
+            return solver(**args)
 
     def stats(self) -> dict[str, Any]:
         try:
             return self.last.stats()
         except RuntimeError:  # sqpmethod can stop without setting a return status
             return {"return_status": "SQP_aborted", "success": False, "iter_count": -1}
+
+
+#: glibc ``mallopt`` parameter numbers (malloc.h); both defaults are 128 KiB
+_M_TOP_PAD, _M_MMAP_THRESHOLD, _GLIBC_DEFAULT = -2, -3, 128 * 1024
+#: the largest M_MMAP_THRESHOLD glibc accepts on 64-bit systems
+_MMAP_THRESHOLD_MAX = 32 * 2**20
+#: heap kept at the top while IPOPT runs
+HEAP_PAD_BYTES = 256 * 2**20
+
+
+@contextlib.contextmanager
+def heap_padding() -> Iterator[None]:
+    """Keep :data:`HEAP_PAD_BYTES` of freed heap while IPOPT runs (glibc only).
+
+    MUMPS allocates and frees its factorisation workspace at every iteration; with glibc's
+    defaults the freed top of the heap goes back to the kernel and the next factorisation
+    faults the pages in again. On the seed problem that was 0.2-0.25 s of system time in
+    a 2.2 s solve (IPOPT's timing statistics); with the pad it is 0.01 s. The pad is given
+    back (``malloc_trim``) afterwards, so the process does not keep it. Elsewhere than
+    glibc this does nothing.
+    """
+    libc = _glibc()
+    if libc is None:
+        yield
+        return
+    libc.mallopt(_M_TOP_PAD, HEAP_PAD_BYTES)
+    libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)
+    try:
+        yield
+    finally:
+        libc.mallopt(_M_TOP_PAD, _GLIBC_DEFAULT)
+        libc.mallopt(_M_MMAP_THRESHOLD, _GLIBC_DEFAULT)
+        libc.malloc_trim(0)
+
+
+@functools.cache
+def _glibc() -> Any:
+    if sys.platform != "linux":
+        return None
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+        libc.malloc_trim.argtypes = [ctypes.c_size_t]
+        return libc
+    except (OSError, AttributeError):  # musl and others have no mallopt
+        return None
 
 
 def make_solver(

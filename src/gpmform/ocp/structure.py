@@ -33,6 +33,8 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from .compiled import compile_functions
+
 __all__ = ["Block", "structured_derivatives"]
 
 
@@ -116,22 +118,33 @@ def _flags(expr: Any, var: Any, order: int) -> np.ndarray:
 
 
 def structured_derivatives(
-    x: Any, p: Any, f_h: Any, g_h: Any, blocks: list[Block], *, full_hessian: bool = False
-) -> tuple[dict[str, ca.Function] | None, str]:
-    """``(options, "")``: the derivative Functions as ``nlpsol`` options, or ``(None, reason)``.
+    x: Any,
+    p: Any,
+    f_h: Any,
+    g_h: Any,
+    blocks: list[Block],
+    *,
+    full_hessian: bool = False,
+    compile: bool = False,
+) -> tuple[dict[str, ca.Function] | None, str, str]:
+    """``(options, "", compiled)``: the derivative Functions as ``nlpsol`` options, or
+    ``(None, reason, "")``.
 
     ``f_h``, ``g_h``: the objective and constraints written with each block's ``sym``
     standing for its output. For IPOPT: ``jac_g`` ``(x, p) -> (g, jac_g_x)`` and
     ``hess_lag`` as an upper triangle; with ``full_hessian`` (sqpmethod): ``jac_fg``
     ``(x, p) -> (f, grad_f_x, g, jac_g_x)`` and the full ``hess_lag``.
+
+    With ``compile``, the blocks' functions and their per-node derivatives are compiled
+    to C (:mod:`.compiled`) and every block's ``value`` is replaced by the compiled map;
+    ``compiled`` is then ``""``, else the reason they were not compiled.
     """
     blocks = [b for b in blocks if b.n > 0]
     if not blocks:
-        return None, "no mapped node functions"
+        return None, "no mapped node functions", ""
     nz, ng = x.shape[0], g_h.shape[0]
     hsyms = [b.sym for b in blocks]
     hv = ca.vertcat(*hsyms)
-    values = [b.value for b in blocks]
 
     def real(expr: Any) -> Any:
         return ca.substitute([expr], hsyms, values)[0]
@@ -141,18 +154,18 @@ def structured_derivatives(
     for b in blocks:
         t, xx, uu, pp = b.args
         if ca.depends_on(t, x) or (pp.shape[0] and ca.depends_on(pp, x)):
-            return None, "node times or parameters depend on the unknowns"
+            return None, "node times or parameters depend on the unknowns", ""
         y = ca.vec(ca.vertcat(xx, uu))
         jac = ca.jacobian(y, x)
         if ca.depends_on(jac, ca.vertcat(x, p)):
-            return None, "node states are not linear in the unknowns"
+            return None, "node states are not linear in the unknowns", ""
         in_maps.append(sp.csr_matrix(_const(jac)))
     # --- rows: linear in (z, p, H) jointly, or nonlinear but free of H
     joint = ca.vertcat(x, p, hv)
     nl = _flags(g_h, joint, 2)
     nl_rows = np.flatnonzero(nl)
     if nl_rows.size and np.any(_flags(g_h[nl_rows.tolist(), :], hv, 1)):
-        return None, "a constraint is nonlinear in a node function's output"
+        return None, "a constraint is nonlinear in a node function's output", ""
     zero = ca.Function("jl", [x, p, hv], [ca.jacobian(g_h, x), ca.jacobian(g_h, hv)])
     g0_full, b_full = zero(np.zeros(nz), np.zeros(p.shape[0]), np.zeros(hv.shape[0]))
     sel = sp.diags((~nl).astype(float))
@@ -160,7 +173,7 @@ def structured_derivatives(
     bmat = sp.csc_matrix(sel @ sp.csc_matrix(b_full.sparse()))
     b_f = ca.jacobian(f_h, hv)
     if ca.depends_on(b_f, ca.vertcat(x, hv)):
-        return None, "the objective is not linear in the node functions' outputs"
+        return None, "the objective is not linear in the node functions' outputs", ""
     lam_f = ca.MX.sym("lam_f")
     lam_g = ca.MX.sym("lam_g", ng)
     l_rest = lam_f * f_h
@@ -170,55 +183,96 @@ def structured_derivatives(
     if not full_hessian:
         h_rest = ca.triu(h_rest)
     if ca.depends_on(h_rest, hv):
-        return None, "the objective's curvature depends on the node functions' outputs"
+        return None, "the objective's curvature depends on the node functions' outputs", ""
 
-    jac_sc = _Scatter((ng, nz))
-    hes_sc = _Scatter((nz, nz))
-    g0c = g0.tocoo()
-    jac_sc.add(g0c.row, g0c.col, np.full(g0c.nnz, -1), g0c.data)
-    jac_parts, hes_parts = [], []
-    mu_all = ca.mtimes(_to_dm(bmat.T), lam_g) + lam_f * b_f.T
-    h_off = 0
-    for b, amap in zip(blocks, in_maps, strict=True):
+    # --- per-node SX Jacobians and weighted Hessians of every block
+    node = []
+    for b in blocks:
         t, xx, uu, pp = b.args
         n_x, n_u = xx.shape[0], uu.shape[0]
-        n_in = n_x + n_u
-        n_out = b.sym.shape[0] // b.n
         ts = ca.SX.sym("t", t.shape[0])
         xs, us = ca.SX.sym("x", n_x), ca.SX.sym("u", n_u)
         ps = ca.SX.sym("p", pp.shape[0])
         ys = ca.vertcat(xs, us)
         out = b.fun(ts, xs, us, ps)
         jy = ca.jacobian(out, ys)
-        mus = ca.SX.sym("mu", n_out)
+        mus = ca.SX.sym("mu", out.shape[0])
         hy = ca.hessian(ca.dot(mus, out), ys)[0]
+        jfun = ca.Function("node_jac", [ts, xs, us, ps], [ca.vertcat(*jy.nonzeros())])
+        hfun = ca.Function("node_hess", [ts, xs, us, ps, mus], [ca.vertcat(*hy.nonzeros())])
+        node.append((jy.sparsity(), jfun, hy.sparsity(), hfun))
+    values_of = [b.fun for b in blocks]
+    compiled_reason = "compilation not requested"
+    if compile:
+        funs_c, compiled_reason = compile_functions(
+            values_of + [j for _, j, _, _ in node] + [h for _, _, _, h in node]
+        )
+        if funs_c is not None:
+            nb = len(blocks)
+            values_of = funs_c[:nb]
+            node = [
+                (js, funs_c[nb + i], hs, funs_c[2 * nb + i])
+                for i, (js, _, hs, _) in enumerate(node)
+            ]
+            for b, f in zip(blocks, values_of, strict=True):
+                b.value = ca.vec(f.map(b.n)(*b.args))
+    values = [b.value for b in blocks]
+
+    jac_sc = _Scatter((ng, nz))
+    hes_sc = _Scatter((nz, nz))
+    n_hv = hv.shape[0]
+    # the objective's gradient (dH_f/dz)^T b_f over the blocks the objective reads (the
+    # running cost), so that no compiled node value is differentiated by CasADi
+    in_f = np.asarray(ca.which_depends(f_h, hv, 1, False), dtype=bool)
+    grad_sc = _Scatter((nz, n_hv))
+    grad_parts = []
+    g0c = g0.tocoo()
+    jac_sc.add(g0c.row, g0c.col, np.full(g0c.nnz, -1), g0c.data)
+    jac_parts, hes_parts = [], []
+    mu_all = ca.mtimes(_to_dm(bmat.T), lam_g) + lam_f * b_f.T
+    h_off = 0
+    for b, amap, (jsp, jfun, hsp, hfun) in zip(blocks, in_maps, node, strict=True):
+        t, xx, uu, pp = b.args
+        n_in = xx.shape[0] + uu.shape[0]
+        n_out = b.sym.shape[0] // b.n
         n_blk = b.n
         k_call = np.arange(n_blk)
-        if jy.nnz():
-            jfun = ca.Function("jn", [ts, xs, us, ps], [ca.vertcat(*jy.nonzeros())])
+        if jsp.nnz():
             jac_parts.append(ca.vec(jfun.map(n_blk)(t, xx, uu, pp)))
-            r, c = jy.sparsity().get_triplet()
+            r, c = jsp.get_triplet()
             r, c = np.asarray(r), np.asarray(c)
-            e = jy.nnz()
+            e = jsp.nnz()
             o = (k_call[:, None] * n_out + r[None, :]).ravel()
             q = (k_call[:, None] * n_in + c[None, :]).ravel()
             i, j, ee, val = _pair_products(bmat[:, (h_off + o).tolist()], amap[q, :])
             jac_sc.add(i, j, jac_sc.n_v + ee, val)
             jac_sc.n_v += n_blk * e
-        if hy.nnz():
+            if np.any(in_f[h_off : h_off + n_out * n_blk]):
+                grad_parts.append(jac_parts[-1])
+                pick_o = sp.csc_matrix(
+                    (np.ones(o.size), (h_off + o, np.arange(o.size))), shape=(n_hv, o.size)
+                )
+                i, j, ee, val = _pair_products(pick_o, amap[q, :])
+                grad_sc.add(j, i, grad_sc.n_v + ee, val)
+                grad_sc.n_v += n_blk * e
+        if hsp.nnz():
             mu = ca.reshape(mu_all[h_off : h_off + n_out * n_blk], n_out, n_blk)
-            hfun = ca.Function("hn", [ts, xs, us, ps, mus], [ca.vertcat(*hy.nonzeros())])
             hes_parts.append(ca.vec(hfun.map(n_blk)(t, xx, uu, pp, mu)))
-            r, c = hy.sparsity().get_triplet()
+            r, c = hsp.get_triplet()
             r, c = np.asarray(r), np.asarray(c)
             q1 = (k_call[:, None] * n_in + r[None, :]).ravel()
             q2 = (k_call[:, None] * n_in + c[None, :]).ravel()
             i, j, ee, val = _pair_products(amap[q1, :].T, amap[q2, :])
             hes_sc.add(i, j, hes_sc.n_v + ee, val)
-            hes_sc.n_v += n_blk * hy.nnz()
+            hes_sc.n_v += n_blk * hsp.nnz()
         h_off += n_out * n_blk
 
-    jac = jac_sc.build(ca.vertcat(*jac_parts) if jac_parts else ca.MX(0, 1))
+    jac_v = ca.vertcat(*jac_parts) if jac_parts else ca.MX(0, 1)
+    jac = jac_sc.build(jac_v)
+    # the objective's gradient without differentiating the (possibly compiled) node values
+    grad_f = real(ca.gradient(f_h, x))
+    if grad_parts:
+        grad_f = grad_f + ca.mtimes(grad_sc.build(ca.vertcat(*grad_parts)), b_f.T)
     if nl_rows.size:
         pick = sp.csc_matrix(
             (np.ones(nl_rows.size), (nl_rows, np.arange(nl_rows.size))), shape=(ng, nl_rows.size)
@@ -237,12 +291,15 @@ def structured_derivatives(
         jac_fun = ca.Function(
             "nlp_jac_fg",
             [x, p],
-            [f_real, ca.gradient(f_real, x), g_real, jac],
+            [f_real, grad_f, g_real, jac],
             ["x", "p"],
             ["f", "grad_f_x", "g", "jac_g_x"],
         )
-    else:  # IPOPT: (g, jac g) and the upper triangle
+    else:  # IPOPT: (g, jac g), (f, grad f) and the upper triangle
         jac_fun = ca.Function("nlp_jac_g", [x, p], [g_real, jac], ["x", "p"], ["g", "jac_g_x"])
+        grad_fun = ca.Function(
+            "nlp_grad_f", [x, p], [real(f_h), grad_f], ["x", "p"], ["f", "grad_f_x"]
+        )
     funs = {
         "jac_fg" if full_hessian else "jac_g": jac_fun,
         "hess_lag": ca.Function(
@@ -253,4 +310,6 @@ def structured_derivatives(
             ["hess_gamma_x_x" if full_hessian else "triu_hess_gamma_x_x"],
         ),
     }
-    return funs, ""
+    if not full_hessian:
+        funs["grad_f"] = grad_fun
+    return funs, "", compiled_reason

@@ -22,6 +22,7 @@ rows by their bounds (or a given scale).
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -36,7 +37,13 @@ from .problem import Endpoint, Free, Phase, Problem, ProblemError, Vars
 from .solvers import SolverError, make_solver, read_stats
 from .structure import Block, structured_derivatives
 
-__all__ = ["Transcription", "PhaseLayout"]
+__all__ = ["COMPILE_MIN_VARIABLES", "Transcription", "PhaseLayout"]
+
+#: ``compile="auto"`` compiles NLPs with at least this many unknowns. Compiling takes 0.5-2 s
+#: once per machine (then the library is cached) and saves about 8 ms per IPOPT iteration
+#: on the seed's 6492 unknowns; below about 2000 unknowns a whole solve is faster than the
+#: first compilation.
+COMPILE_MIN_VARIABLES = 2000
 
 
 def _column(value: Any, n: int, what: str) -> Any:
@@ -143,6 +150,12 @@ class Transcription:
         eigenvalue clipping then works on small blocks and the QP stays sparse; see
         :mod:`gpmform.ocp.solvers`), off for ``"ipopt"`` (whose sparse factorisation does
         not care).
+    compile : bool or "auto"
+        Compile the per-node functions and their derivatives to C (:mod:`.compiled`;
+        needs structured derivatives and a C compiler, cached per machine). ``"auto"``
+        (default): when the NLP has at least :data:`COMPILE_MIN_VARIABLES` unknowns and
+        the environment variable ``GPMFORM_COMPILE`` is not ``0``; ``compiled_reason``
+        says why not. ``True`` compiles whatever the size.
     """
 
     def __init__(
@@ -155,6 +168,7 @@ class Transcription:
         objective_scale: float | str = "auto",
         lift: bool | None = None,
         derivatives: str = "auto",
+        compile: bool | str = "auto",
     ):
         t_start = time.perf_counter()
         problem.validate()
@@ -167,6 +181,9 @@ class Transcription:
                 f"derivatives must be 'auto', 'structured' or 'casadi' (got {derivatives!r})"
             )
         self._derivative_mode = derivatives
+        if compile not in (True, False, "auto"):
+            raise ProblemError(f"compile must be True, False or 'auto' (got {compile!r})")
+        self._compile_mode = compile
         self._blocks: list[Block] = []
         self._build(objective_scale)
         self._solver = make_solver(
@@ -495,6 +512,32 @@ class Transcription:
 
         g_h = ca.vertcat(*g_parts)  # written with the mapped functions' output symbols
         objective_h = objective
+        self._scale_sym = ca.MX.sym("objscale")
+        p_nlp = ca.vertcat(c, self._scale_sym)
+        self._derivatives: dict[str, Any] | None = None
+        self.derivatives_reason = "CasADi automatic differentiation requested"
+        self.compiled_reason = "CasADi automatic differentiation requested"
+        if self._derivative_mode != "casadi":
+            no_compile = self._no_compile(z.shape[0])
+            funs, why, self.compiled_reason = structured_derivatives(
+                z,
+                p_nlp,
+                self._scale_sym * objective_h,
+                g_h,
+                self._blocks,
+                full_hessian=self.solver_name == "sqp",
+                compile=not no_compile,
+            )
+            self.compiled_reason = no_compile or self.compiled_reason
+            if funs is not None:
+                self._derivatives = funs
+                self.derivatives_reason = ""
+            elif self._derivative_mode == "structured":
+                raise ProblemError(f"structured derivatives are not available: {why}")
+            else:
+                self.derivatives_reason = self.compiled_reason = why
+        self.compiled = self._derivatives is not None and not self.compiled_reason
+        # the blocks' values (compiled or interpreted) replace their symbols
         self.g, objective = self._real([g_h, objective_h])
         self.lbg = np.concatenate(lbg) if lbg else np.zeros(0)
         self.ubg = np.concatenate(ubg) if ubg else np.zeros(0)
@@ -505,32 +548,20 @@ class Transcription:
         self._g_fun = ca.Function("g", [z, c], [self.g])
         self._objective_scale_mode = objective_scale
         self.objective_scale = 1.0 if objective_scale == "auto" else float(objective_scale)
-        self._scale_sym = ca.MX.sym("objscale")
-        self._nlp = {
-            "x": z,
-            "p": ca.vertcat(c, self._scale_sym),
-            "f": self._scale_sym * objective,
-            "g": self.g,
-        }
+        self._nlp = {"x": z, "p": p_nlp, "f": self._scale_sym * objective, "g": self.g}
         self._bounds()
-        self._derivatives: dict[str, Any] | None = None
-        self.derivatives_reason = "CasADi automatic differentiation requested"
-        if self._derivative_mode != "casadi":
-            funs, why = structured_derivatives(
-                z,
-                self._nlp["p"],
-                self._scale_sym * objective_h,
-                g_h,
-                self._blocks,
-                full_hessian=self.solver_name == "sqp",
-            )
-            if funs is not None:
-                self._derivatives = funs
-                self.derivatives_reason = ""
-            elif self._derivative_mode == "structured":
-                raise ProblemError(f"structured derivatives are not available: {why}")
-            else:
-                self.derivatives_reason = why
+
+    def _no_compile(self, n_unknowns: int) -> str:
+        """Why the node functions are not to be compiled, or "" if they are."""
+        if self._compile_mode is True:
+            return ""
+        if self._compile_mode is False:
+            return "compile=False"
+        if os.environ.get("GPMFORM_COMPILE", "").strip() == "0":
+            return "GPMFORM_COMPILE=0"
+        if n_unknowns < COMPILE_MIN_VARIABLES:
+            return f"{n_unknowns} unknowns, below COMPILE_MIN_VARIABLES={COMPILE_MIN_VARIABLES}"
+        return ""
 
     def _mapped(self, fun: Any, n: int, T: Any, X: Any, U: Any, P: Any) -> Any:
         """``fun.map(n)(T, X, U, P)``, written in the NLP as a symbol (see :mod:`.structure`)."""
@@ -778,6 +809,7 @@ class Transcription:
         stats.update(
             solver=self.solver_name,
             build_time_s=self.build_time_s,
+            compiled=self.compiled,
             solve_time_s=solve_time,
             objective=float(res["f"]) / self.objective_scale,
             constraint_violation=float(

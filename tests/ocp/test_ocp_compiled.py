@@ -1,0 +1,164 @@
+"""Per-node functions compiled to C (gpmform.ocp.compiled) against CasADi's interpreter."""
+
+from __future__ import annotations
+
+import ctypes
+import subprocess
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from gpmform import examples, ocp
+from gpmform.ocp import compiled
+from gpmform.ocp.solvers import HEAP_PAD_BYTES, heap_padding
+
+needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler on PATH")
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("GPMFORM_CACHE_DIR", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+def _node_functions():
+    x, u, t = ca.SX.sym("x", 3), ca.SX.sym("u", 2), ca.SX.sym("t")
+    f = ca.Function("f", [t, x, u], [ca.vertcat(ca.sin(x[0]) * u[0], x[1] * ca.exp(-t), x[2])])
+    c = ca.Function("c", [t, x, u], [ca.sqrt(x[0] ** 2 + x[1] ** 2 + 1e-4) - u[1] * t])
+    return [f, c]
+
+
+@needs_cc
+def test_compiled_functions_equal_interpreted(cache):
+    funs = _node_functions()
+    out, reason = compiled.compile_functions(funs)
+    assert reason == "" and out is not None and len(out) == 2
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        args = [rng.standard_normal(1), rng.standard_normal(3), rng.standard_normal(2)]
+        for ref, got in zip(funs, out, strict=True):
+            a, b = np.asarray(ref(*args)), np.asarray(got(*args))
+            # the same operations in the same order: equal to rounding
+            np.testing.assert_allclose(b, a, rtol=1e-14, atol=1e-15)
+    assert len(list(cache.glob("nodes-*.so"))) == 1
+
+
+@needs_cc
+def test_library_is_cached_and_not_compiled_again(cache, monkeypatch):
+    compiled.compile_functions(_node_functions())
+
+    def no_compiler(*a, **k):
+        raise AssertionError("the cached library should have been used")
+
+    monkeypatch.setattr(subprocess, "run", no_compiler)
+    out, reason = compiled.compile_functions(_node_functions())
+    assert reason == "" and out is not None
+
+
+@needs_cc
+def test_a_damaged_cache_entry_is_rebuilt(cache):
+    compiled.compile_functions(_node_functions())
+    (lib,) = cache.glob("nodes-*.so")
+    lib.write_bytes(b"not a shared library")
+    out, reason = compiled.compile_functions(_node_functions())
+    assert reason == "" and out is not None
+    assert float(out[1](0.0, [3.0, 4.0, 0.0], [0.0, 0.0])) == pytest.approx(np.sqrt(25.0001))
+
+
+def test_without_a_compiler_the_reason_is_given(cache, monkeypatch):
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    out, reason = compiled.compile_functions(_node_functions())
+    assert out is None and "no C compiler" in reason
+    assert not cache.exists()  # nothing half-written
+
+
+def test_a_failing_compiler_leaves_no_library(cache, monkeypatch, tmp_path):
+    fake = tmp_path / "cc"
+    fake.write_text("#!/bin/sh\necho 'fake: cannot compile' >&2\nexit 3\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("CC", str(fake))
+    out, reason = compiled.compile_functions(_node_functions())
+    assert out is None and "exit 3" in reason and "cannot compile" in reason
+    assert not list(cache.glob("nodes-*.so")) and not list(cache.glob("build-*"))
+
+
+@needs_cc
+@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+def test_compiled_solve_follows_the_interpreted_one(cache, solver):
+    """Same iterations and optimum (the compiled NLP is the same NLP)."""
+    sols = {}
+    for flag in (False, True):
+        tr = ocp.Transcription(examples.bryson_denham(nodes=6, segments=4), solver, compile=flag)
+        assert tr.compiled is flag
+        sols[flag] = tr.solve()
+        assert sols[flag].stats["compiled"] is flag
+        # the finite differences enabled on compiled functions are never taken
+        assert tr._solver.last.stats().get("n_call_nlp_grad", 0) == 0
+    a, b = sols[False], sols[True]
+    assert a.success and b.success
+    assert a.stats["iterations"] == b.stats["iterations"]
+    assert b.objective == pytest.approx(a.objective, rel=1e-10)
+    # and near the published optimum 4 / (9 l) = 4 (Bryson & Ho 1975, l = 1/9), which the
+    # first mesh reaches to about 1e-3 (the refined meshes of the examples do better)
+    assert b.objective == pytest.approx(examples.EXAMPLES["bryson_denham"].objective, rel=1e-2)
+
+
+@needs_cc
+def test_compiled_derivatives_equal_the_interpreted_ones(cache):
+    ref = ocp.Transcription(examples.gong_kang_ross(nodes=8, segments=2), "ipopt", compile=False)
+    tr = ocp.Transcription(examples.gong_kang_ross(nodes=8, segments=2), "ipopt", compile=True)
+    assert tr.compiled and not ref.compiled
+    rng = np.random.default_rng(11)
+    p = np.concatenate((tr.constants_vector(), [0.5]))
+    z = tr.initial_vector() + 0.1 * rng.standard_normal(tr.nz)
+    lg = rng.standard_normal(tr.n_constraints)
+    for name, args in (("jac_g", (z, p)), ("grad_f", (z, p)), ("hess_lag", (z, p, 0.7, lg))):
+        outs = [f._derivatives[name].call(list(args)) for f in (ref, tr)]
+        for a, b in zip(*outs, strict=True):
+            np.testing.assert_allclose(
+                np.asarray(ca.densify(b)), np.asarray(ca.densify(a)), rtol=1e-13, atol=1e-13
+            )
+
+
+def test_compile_auto_skips_small_problems_and_says_why(monkeypatch):
+    tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "ipopt")
+    assert not tr.compiled and "below COMPILE_MIN_VARIABLES" in tr.compiled_reason
+    monkeypatch.setenv("GPMFORM_COMPILE", "0")
+    tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "ipopt", compile="auto")
+    assert tr.compiled_reason == "GPMFORM_COMPILE=0"
+    with pytest.raises(ocp.ProblemError, match="compile must be"):
+        ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "ipopt", compile="yes")
+
+
+class _Mallinfo2(ctypes.Structure):
+    _fields_ = [
+        (n, ctypes.c_size_t)
+        for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks")
+        + ("uordblks", "fordblks", "keepcost")
+    ]
+
+
+def _libc():
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallinfo2.restype = _Mallinfo2
+        libc.malloc.restype = ctypes.c_void_p
+        libc.malloc.argtypes = [ctypes.c_size_t]
+        libc.free.argtypes = [ctypes.c_void_p]
+        return libc
+    except (OSError, AttributeError):
+        return None
+
+
+@pytest.mark.skipif(_libc() is None, reason="not glibc >= 2.33")
+def test_heap_padding_keeps_freed_memory_while_solving_and_returns_it_after():
+    libc = _libc()
+    with heap_padding():
+        blocks = [libc.malloc(1 << 20) for _ in range(64)]  # 64 MiB in 1 MiB pieces
+        for b in blocks:
+            libc.free(b)
+        inside = libc.mallinfo2().keepcost  # free memory kept at the top of the heap
+    after = libc.mallinfo2().keepcost
+    assert inside >= 32 * 2**20  # the freed pieces stay in the process while solving
+    assert after < inside and after <= HEAP_PAD_BYTES // 64  # and are given back after
