@@ -25,10 +25,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--solvers", nargs="+", default=["ipopt"], choices=["ipopt", "sqp"])
     ap.add_argument("--scenario", default="seed")
+    forms = ["transformed", "joint"]
+    ap.add_argument("--formulations", nargs="+", default=forms, choices=forms)
     args = ap.parse_args()
     rows = []
     for solver in args.solvers:
-        for form in ("transformed", "joint"):
+        for form in args.formulations:
             t0 = time.perf_counter()
             p = gpmform.plan(args.scenario, formulation=form, solver=solver)
             wall = time.perf_counter() - t0

@@ -1,16 +1,17 @@
 """gpmform's SQP on a formation's transformed problem, one QP solver per run.
 
     python benchmarks/sqp_qpsolvers.py [--scenario tests/data/tiny.toml] [--budget 60]
-        [--qpsol piqp osqp nlpsol ipqp qpoases] [--eps 1e-7]
+        [--qpsol planner piqp osqp nlpsol ipqp qpoases] [--eps 1e-7]
 
-For each QP solver: one SQP solve (CasADi ``sqpmethod``, exact Hessian with eigenvalue
-clipping, gpmform's defaults) of the scenario's first planning mesh from the planner's
-obstacle-aware guess, stopped by the wall budget. Prints SQP iterations, QP calls and the
-wall time in the QP solver, the NLP objective, the largest constraint violation and
-whether the end point passes the dense-grid verification, beside IPOPT on the same NLP.
-This is the measurement behind "SQP does not solve the formations" (issue 4): the QP
-solvers in the CasADi wheels are too slow here, or they do not converge. Note that one
-qpOASES QP cannot be interrupted by the budget.
+For each configuration: one SQP solve (CasADi ``sqpmethod``) of the scenario's first
+planning mesh from the planner's obstacle-aware guess, stopped by the wall budget.
+``planner`` is what ``gpmform plan --solver sqp`` uses: the exact Lagrangian Hessian
+without convexification and IPOPT solving each (possibly nonconvex) QP. The others are the
+engine's default SQP (exact Hessian with eigenvalue clipping) with one QP solver each.
+Prints SQP iterations, QP calls and the wall time in the QP solver, the NLP objective, the
+largest constraint violation and whether the end point passes the dense-grid
+verification, beside IPOPT on the same NLP. Note that one qpOASES QP cannot be
+interrupted by the budget.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from gpmform import ocp  # noqa: E402
 from gpmform.planning import (  # noqa: E402
     _sample,
+    _sqp_planner_options,
     build_model,
     build_transformed,
     guess_function,
@@ -36,6 +38,8 @@ from gpmform.verify import verify_samples  # noqa: E402
 
 def qp_options(name: str, eps: float) -> dict:
     quiet = {"error_on_fail": False}
+    if name == "planner":  # the planner's SQP: exact Hessian, no clipping, IPOPT per QP
+        return _sqp_planner_options()
     if name == "piqp":
         return {
             "qpsol": "piqp",
@@ -62,7 +66,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="tests/data/tiny.toml")
     ap.add_argument("--budget", type=float, default=60.0, help="wall budget per SQP solve, s")
-    ap.add_argument("--qpsol", nargs="+", default=["piqp", "osqp", "nlpsol", "ipqp"])
+    ap.add_argument("--qpsol", nargs="+", default=["planner", "piqp", "osqp", "nlpsol", "ipqp"])
     ap.add_argument("--eps", type=float, default=1e-7, help="QP tolerance (PIQP, OSQP, IPOPT)")
     args = ap.parse_args()
     scn = load_scenario(args.scenario)
@@ -75,7 +79,7 @@ def main() -> None:
         if name == "ipopt":
             tr = ocp.Transcription(prob, "ipopt", {"tol": 1e-7, "mu_init": 1e-3})
         else:
-            opts = {"max_wall_time_s": args.budget, **qp_options(name, args.eps)}
+            opts = {**qp_options(name, args.eps), "max_wall_time_s": args.budget}
             tr = ocp.Transcription(prob, "sqp", opts)
         t0 = time.perf_counter()
         sol = tr.solve()

@@ -397,6 +397,44 @@ def _ipopt_planner_options() -> dict[str, Any]:
     }
 
 
+def _sqp_planner_options() -> dict[str, Any]:
+    # sqpmethod with the exact, unconvexified Hessian and IPOPT solving each QP (nonconvex
+    # QPs included: IPOPT's inertia correction). The engine's default (eigenvalue clipping,
+    # qpOASES/PIQP) did not solve a formation: qpOASES took 142 s per QP of the seed,
+    # PIQP 9 s, and with clipping the steps converged linearly (tiny scenario: 0.86 per
+    # iteration, no convergence in 200 iterations). Without clipping, tiny: 20 SQP
+    # iterations, 7.3 s; seed: 23 iterations (2026-12-13). QP tolerance 1e-7: 1e-9 took
+    # 41 iterations on tiny for the same optimum.
+    qp_ipopt = {
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.tol": 1e-7,
+        "ipopt.mumps_pivot_order": 0,
+        "print_time": False,
+    }
+    return {
+        "qpsol": "nlpsol",
+        "qpsol_options": {"nlpsol": "ipopt", "nlpsol_options": qp_ipopt, "error_on_fail": False},
+        "convexify_strategy": None,
+        "convexify_margin": None,
+        "max_iter_eig": None,
+        "max_wall_time_s": SQP_PLANNER_WALL_TIME_S,
+    }
+
+
+#: Wall-clock budget of one SQP solve in the planner, seconds (the engine's is 120 s; the
+#: seed's transformed plan takes about 46 s)
+SQP_PLANNER_WALL_TIME_S = 600.0
+
+
+def _merged(base: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``user``; nested option tables are merged one level down."""
+    out = dict(base)
+    for k, v in user.items():
+        out[k] = {**out[k], **v} if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
 def plan(
     scenario: Scenario | str | Path = "seed",
     *,
@@ -439,8 +477,8 @@ def plan(
     mesh = planning_mesh(scn)
     prob = build_transformed(model, mesh)
     prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
-    options = dict(_ipopt_planner_options()) if scn.solver.name == "ipopt" else {}
-    options.update(scn.solver.options)
+    planner = _ipopt_planner_options if scn.solver.name == "ipopt" else _sqp_planner_options
+    options = _merged(planner(), scn.solver.options)
     refine = ocp.RefineOptions(
         tol=scn.solver.refine_tol,
         max_iterations=scn.solver.max_mesh_iterations,
@@ -486,10 +524,10 @@ def plan(
         say(f"{problem.name}: refinement stopped by {_refinement_stop(s)}")
         return s
 
-    if scn.solver.name == "sqp":
+    if scn.solver.name == "sqp" and scn.solver.formulation == "joint":
         say(
-            "warning: SQP has not solved a formation problem yet (its QPs are too slow or "
-            "do not converge: README 'Known limits'); expect 'failed' and use --solver ipopt"
+            "warning: SQP has not converged on the seed's joint problem (53 iterations in "
+            "900 s: README 'Known limits'); the transformed stage is fine. Prefer --solver ipopt"
         )
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
     sol = solve_stage(prob, options, refine, scn.with_solver(formulation="transformed"))

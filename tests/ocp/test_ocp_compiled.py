@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import os
 import subprocess
 
 import casadi as ca
@@ -131,18 +132,10 @@ def test_compile_auto_skips_small_problems_and_says_why(monkeypatch):
         ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "ipopt", compile="yes")
 
 
-class _Mallinfo2(ctypes.Structure):
-    _fields_ = [
-        (n, ctypes.c_size_t)
-        for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks")
-        + ("uordblks", "fordblks", "keepcost")
-    ]
-
-
 def _libc():
     try:
         libc = ctypes.CDLL("libc.so.6")
-        libc.mallinfo2.restype = _Mallinfo2
+        libc.mallopt  # noqa: B018 (glibc only)
         libc.malloc.restype = ctypes.c_void_p
         libc.malloc.argtypes = [ctypes.c_size_t]
         libc.free.argtypes = [ctypes.c_void_p]
@@ -151,14 +144,24 @@ def _libc():
         return None
 
 
-@pytest.mark.skipif(_libc() is None, reason="not glibc >= 2.33")
+def _rss_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+@pytest.mark.skipif(_libc() is None, reason="not glibc")
 def test_heap_padding_keeps_freed_memory_while_solving_and_returns_it_after():
     libc = _libc()
+    size, count = 1 << 20, 64  # 64 MiB in 1 MiB pieces, the size of MUMPS's workspace
     with heap_padding():
-        blocks = [libc.malloc(1 << 20) for _ in range(64)]  # 64 MiB in 1 MiB pieces
+        before = _rss_bytes()
+        blocks = [libc.malloc(size) for _ in range(count)]
+        for b in blocks:
+            ctypes.memset(b, 1, size)  # touch the pages
         for b in blocks:
             libc.free(b)
-        inside = libc.mallinfo2().keepcost  # free memory kept at the top of the heap
-    after = libc.mallinfo2().keepcost
-    assert inside >= 32 * 2**20  # the freed pieces stay in the process while solving
-    assert after < inside and after <= HEAP_PAD_BYTES // 64  # and are given back after
+        kept = _rss_bytes() - before  # freed, but still resident: no page faults next time
+    given_back = before + kept - _rss_bytes()
+    assert kept >= count * size // 2
+    assert given_back >= kept // 2  # malloc_trim after the solve
+    assert HEAP_PAD_BYTES >= count * size

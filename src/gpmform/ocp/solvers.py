@@ -1,7 +1,9 @@
 """NLP solvers behind one name: ``"ipopt"`` (interior point) and ``"sqp"`` (CasADi sqpmethod).
 
-Both are selected by name; plugin options are passed through. Defaults were chosen by
-measurement (CasADi 3.8.2, this 2-core machine, ``benchmarks/ocp_examples.py``).
+Both are selected by name; plugin options are passed through, and an option given as
+``None`` removes gpmform's default (``{"convexify_strategy": None}``: no convexification).
+Defaults were chosen by measurement (CasADi 3.8.2, this 2-core machine,
+``benchmarks/ocp_examples.py``).
 
 IPOPT
     ``tol=1e-9``, adaptive barrier. Warm re-solves (``Transcription.solve(warm=sol)``) use a
@@ -209,6 +211,7 @@ class _Solver:
                 plugin[k] = {**plugin[k], **v}
             else:
                 plugin[k] = v
+        plugin = {k: v for k, v in plugin.items() if v is not None}  # None: drop a default
         self._nlp = nlp
         self._expand = expand
         self._plugin = plugin

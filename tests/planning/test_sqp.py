@@ -1,0 +1,54 @@
+"""The SQP solver plans the tiny CI scenario in both formulations, checked against IPOPT."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from gpmform import plan
+from gpmform.planning import _sqp_planner_options
+
+TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
+
+
+@pytest.fixture(scope="module")
+def ipopt_plan():
+    return plan(TINY)
+
+
+def _same_optimum(sqp, ipopt) -> None:
+    s = sqp.summary
+    assert s["solver"] == "sqp"
+    assert s["status"] == "verified", [c.as_dict() for c in sqp.checks if not c.passed]
+    assert s["solver_status"] == "Solve_Succeeded"  # sqpmethod's own tolerances, met
+    # independent reference: IPOPT (an interior-point method) on the same NLP; both stop
+    # at tolerance 1e-7 on a scaled objective, so their J agree to about 1e-6
+    assert s["objective"] == pytest.approx(ipopt.summary["objective"], rel=1e-5)
+
+
+def test_sqp_plans_the_transformed_problem(ipopt_plan):
+    sqp = plan(TINY, solver="sqp")
+    _same_optimum(sqp, ipopt_plan)
+    assert sqp.summary["nodes"] == ipopt_plan.summary["nodes"]
+
+
+@pytest.mark.slow
+def test_sqp_plans_the_joint_problem(ipopt_plan):
+    sqp = plan(TINY, solver="sqp", formulation="joint")
+    # the joint relaxes the rigid formation to +-0.1 m: at most 1 % better (issue 4)
+    gap = (ipopt_plan.summary["objective"] - sqp.summary["objective"]) / sqp.summary["objective"]
+    assert 0.0 <= gap <= 0.01
+    assert sqp.summary["status"] == "verified"
+    assert sqp.summary["max_formation_error_m"] <= sqp.scenario.formation.tolerance_m
+
+
+def test_a_users_sqp_options_merge_into_the_planners():
+    """Options given as None remove a default; nested QP options merge one level down."""
+    from gpmform.planning import _merged
+
+    base = _sqp_planner_options()
+    assert base["convexify_strategy"] is None  # the exact Hessian, not clipped
+    mine = _merged(base, {"qpsol_options": {"error_on_fail": True}, "max_iter": 50})
+    assert mine["qpsol_options"]["nlpsol"] == "ipopt"
+    assert mine["qpsol_options"]["error_on_fail"] is True and mine["max_iter"] == 50
