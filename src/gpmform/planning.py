@@ -546,6 +546,13 @@ def plan(
             # a refined joint mesh starts from the previous joint optimum: the same start
             start = {"mu_init": 1e-8, "bound_push": 1e-6, "bound_frac": 1e-6}
             jopts.update(mu_strategy="monotone", **start)
+            # near the start the joint Hessian has directions of slightly negative
+            # curvature: IPOPT's inertia test regularised most iterations (27 iterations,
+            # 22.5 s on the seed); Zavala & Chiang's curvature test with IPOPT's recommended
+            # tolerance accepts such steps when they curve upwards (20 iterations, 12-14 s;
+            # no effect on the transformed problem: 40 against 39)
+            if "neg_curv_test_tol" not in scn.solver.options:
+                jopts["neg_curv_test_tol"] = 1e-12
             jrefine = replace(refine, restart_options=_without(start, scn.solver.options))
         else:
             jrefine = refine
