@@ -427,6 +427,17 @@ def _sqp_planner_options() -> dict[str, Any]:
 SQP_PLANNER_WALL_TIME_S = 600.0
 
 
+def planner_options(scn: Scenario) -> dict[str, Any]:
+    """The solver options of a plan's first mesh: the planner's, then the scenario's."""
+    if scn.solver.name == "ipopt":
+        base = _ipopt_planner_options()
+    elif "qpsol" in scn.solver.options:  # the user's QP solver: the engine's SQP around it
+        base = {"max_wall_time_s": SQP_PLANNER_WALL_TIME_S}
+    else:
+        base = _sqp_planner_options()
+    return _merged(base, scn.solver.options)
+
+
 def _merged(base: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
     """``base`` updated by ``user``; nested option tables are merged one level down."""
     out = dict(base)
@@ -477,8 +488,7 @@ def plan(
     mesh = planning_mesh(scn)
     prob = build_transformed(model, mesh)
     prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
-    planner = _ipopt_planner_options if scn.solver.name == "ipopt" else _sqp_planner_options
-    options = _merged(planner(), scn.solver.options)
+    options = planner_options(scn)
     refine = ocp.RefineOptions(
         tol=scn.solver.refine_tol,
         max_iterations=scn.solver.max_mesh_iterations,
@@ -526,8 +536,9 @@ def plan(
 
     if scn.solver.name == "sqp" and scn.solver.formulation == "joint":
         say(
-            "warning: SQP has not converged on the seed's joint problem (53 iterations in "
-            "900 s: README 'Known limits'); the transformed stage is fine. Prefer --solver ipopt"
+            "warning: SQP has not converged on the seed's joint problem (measured: 53 "
+            "iterations in 900 s; README 'Known limits'); the transformed stage is fine. "
+            "Prefer --solver ipopt"
         )
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
     sol = solve_stage(prob, options, refine, scn.with_solver(formulation="transformed"))
@@ -546,16 +557,16 @@ def plan(
             # a refined joint mesh starts from the previous joint optimum: the same start
             start = {"mu_init": 1e-8, "bound_push": 1e-6, "bound_frac": 1e-6}
             jopts.update(mu_strategy="monotone", **start)
-            # near the start the joint Hessian has directions of slightly negative
+            jrefine = replace(refine, restart_options=_without(start, scn.solver.options))
+        else:
+            jrefine = refine
+        if scn.solver.name == "ipopt" and "neg_curv_test_tol" not in scn.solver.options:
+            # near its start the joint Hessian has directions of slightly negative
             # curvature: IPOPT's inertia test regularised most iterations (27 iterations,
             # 22.5 s on the seed); Zavala & Chiang's curvature test with IPOPT's recommended
             # tolerance accepts such steps when they curve upwards (20 iterations, 12-14 s;
             # no effect on the transformed problem: 40 against 39)
-            if "neg_curv_test_tol" not in scn.solver.options:
-                jopts["neg_curv_test_tol"] = 1e-12
-            jrefine = replace(refine, restart_options=_without(start, scn.solver.options))
-        else:
-            jrefine = refine
+            jopts["neg_curv_test_tol"] = 1e-12
 
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined

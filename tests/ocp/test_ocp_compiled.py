@@ -12,7 +12,7 @@ import pytest
 
 from gpmform import examples, ocp
 from gpmform.ocp import compiled
-from gpmform.ocp.solvers import HEAP_PAD_BYTES, heap_padding
+from gpmform.ocp.solvers import heap_padding
 
 needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler on PATH")
 
@@ -20,6 +20,7 @@ needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler
 @pytest.fixture
 def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("GPMFORM_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(compiled, "_failed", {})  # each test starts without remembered failures
     return tmp_path / "cache"
 
 
@@ -84,6 +85,62 @@ def test_a_failing_compiler_leaves_no_library(cache, monkeypatch, tmp_path):
     assert not list(cache.glob("nodes-*.so")) and not list(cache.glob("build-*"))
 
 
+def test_an_unusable_cache_directory_falls_back_with_the_reason(cache, monkeypatch):
+    def no_space(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(compiled.tempfile, "TemporaryDirectory", no_space)
+    out, reason = compiled.compile_functions(_node_functions())
+    assert out is None and "not usable" in reason and "No space left" in reason
+
+
+@needs_cc
+def test_a_cache_entry_others_can_write_is_not_loaded(cache):
+    compiled.compile_functions(_node_functions())
+    (lib,) = cache.glob("nodes-*.so")
+    lib.chmod(0o777)
+    out, reason = compiled.compile_functions(_node_functions())
+    assert out is None and "writable by others" in reason
+
+
+def test_a_hanging_compiler_is_killed_and_not_retried(cache, monkeypatch, tmp_path):
+    calls = tmp_path / "calls"
+    fake = tmp_path / "slowcc"
+    fake.write_text(f'#!/bin/sh\necho x >> {calls}\n[ "$1" = --version ] && exit 0\nsleep 30\n')
+    fake.chmod(0o755)
+    monkeypatch.setenv("CC", str(fake))
+    monkeypatch.setattr(compiled, "COMPILE_TIMEOUT_S", 1.0)
+    out, reason = compiled.compile_functions(_node_functions())
+    assert out is None and "longer than 1 s" in reason
+    n = len(calls.read_text().splitlines())  # --version and the compile
+    out, again = compiled.compile_functions(_node_functions())
+    assert out is None and again == reason  # remembered: the compiler is not run again
+    assert len(calls.read_text().splitlines()) == n
+
+
+def test_compile_true_warns_when_it_cannot(monkeypatch):
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    with pytest.warns(UserWarning, match="no C compiler"):
+        tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "ipopt", compile=True)
+    assert not tr.compiled
+
+
+@needs_cc
+def test_public_constraints_stay_differentiable_when_compiled(cache):
+    """CasADi AD through Transcription.g is exact (interpreted), not finite differences."""
+    ref = ocp.Transcription(examples.gong_kang_ross(nodes=8, segments=2), "ipopt", compile=False)
+    tr = ocp.Transcription(examples.gong_kang_ross(nodes=8, segments=2), "ipopt", compile=True)
+    assert tr.compiled
+    z = tr.initial_vector() + 0.05
+    jac = [
+        ca.Function("J", [t._z, t._c], [ca.jacobian(t.g, t._z)])(z, t.constants_vector())
+        for t in (ref, tr)
+    ]
+    np.testing.assert_allclose(
+        np.asarray(ca.densify(jac[1])), np.asarray(ca.densify(jac[0])), rtol=1e-14, atol=1e-14
+    )
+
+
 @needs_cc
 @pytest.mark.parametrize("solver", ["ipopt", "sqp"])
 def test_compiled_solve_follows_the_interpreted_one(cache, solver):
@@ -123,6 +180,7 @@ def test_compiled_derivatives_equal_the_interpreted_ones(cache):
 
 
 def test_compile_auto_skips_small_problems_and_says_why(monkeypatch):
+    monkeypatch.delenv("GPMFORM_COMPILE", raising=False)
     tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "ipopt")
     assert not tr.compiled and "below COMPILE_MIN_VARIABLES" in tr.compiled_reason
     monkeypatch.setenv("GPMFORM_COMPILE", "0")
@@ -132,10 +190,18 @@ def test_compile_auto_skips_small_problems_and_says_why(monkeypatch):
         ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "ipopt", compile="yes")
 
 
+class _Mallinfo2(ctypes.Structure):
+    _fields_ = [
+        (n, ctypes.c_size_t)
+        for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks")
+        + ("uordblks", "fordblks", "keepcost")
+    ]
+
+
 def _libc():
     try:
         libc = ctypes.CDLL("libc.so.6")
-        libc.mallopt  # noqa: B018 (glibc only)
+        libc.mallinfo2.restype = _Mallinfo2
         libc.malloc.restype = ctypes.c_void_p
         libc.malloc.argtypes = [ctypes.c_size_t]
         libc.free.argtypes = [ctypes.c_void_p]
@@ -149,11 +215,16 @@ def _rss_bytes() -> int:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-@pytest.mark.skipif(_libc() is None, reason="not glibc")
-def test_heap_padding_keeps_freed_memory_while_solving_and_returns_it_after():
+@pytest.mark.skipif(_libc() is None, reason="not glibc >= 2.33")
+def test_heap_padding_keeps_freed_memory_while_solving_and_returns_it_after(monkeypatch):
+    for var in ("MALLOC_TOP_PAD_", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.delenv("GLIBC_TUNABLES", raising=False)
     libc = _libc()
     size, count = 1 << 20, 64  # 64 MiB in 1 MiB pieces, the size of MUMPS's workspace
     with heap_padding():
+        with heap_padding():  # nested (a refinement inside a solve): one padding
+            pass
         before = _rss_bytes()
         blocks = [libc.malloc(size) for _ in range(count)]
         for b in blocks:
@@ -164,4 +235,21 @@ def test_heap_padding_keeps_freed_memory_while_solving_and_returns_it_after():
     given_back = before + kept - _rss_bytes()
     assert kept >= count * size // 2
     assert given_back >= kept // 2  # malloc_trim after the solve
-    assert HEAP_PAD_BYTES >= count * size
+    # afterwards a 1 MiB block still comes from the heap, as with glibc's own adjusted
+    # threshold (had the 128 KiB default been set back, every such block would be mmapped)
+    mmapped = libc.mallinfo2().hblks
+    b = libc.malloc(size)
+    assert libc.mallinfo2().hblks == mmapped
+    libc.free(b)
+
+
+@pytest.mark.skipif(_libc() is None, reason="not glibc")
+def test_heap_padding_leaves_a_users_malloc_tuning_alone(monkeypatch):
+    import gpmform.ocp.solvers as solvers
+
+    calls = []
+    monkeypatch.setenv("MALLOC_TOP_PAD_", "0")
+    monkeypatch.setattr(solvers._glibc(), "mallopt", lambda *a: calls.append(a), raising=False)
+    with heap_padding():
+        pass
+    assert calls == []

@@ -74,6 +74,7 @@ import functools
 import math
 import os
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -293,12 +294,22 @@ class _Solver:
             return {"return_status": "SQP_aborted", "success": False, "iter_count": -1}
 
 
-#: glibc ``mallopt`` parameter numbers (malloc.h); both defaults are 128 KiB
-_M_TOP_PAD, _M_MMAP_THRESHOLD, _GLIBC_DEFAULT = -2, -3, 128 * 1024
-#: the largest M_MMAP_THRESHOLD glibc accepts on 64-bit systems
-_MMAP_THRESHOLD_MAX = 32 * 2**20
+#: glibc ``mallopt`` parameter numbers (malloc.h)
+_M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD = -1, -2, -3
+#: glibc's default top pad, and the mmap threshold its own adjustment stops at on 64-bit
+#: systems (DEFAULT_MMAP_THRESHOLD_MAX; the trim threshold follows at twice it)
+_GLIBC_TOP_PAD, _MMAP_THRESHOLD_MAX = 128 * 1024, 32 * 2**20
 #: heap kept at the top while IPOPT runs
 HEAP_PAD_BYTES = 256 * 2**20
+#: environment variables through which a user tunes glibc's malloc: then gpmform does not
+_MALLOC_ENV = (
+    "MALLOC_TOP_PAD_",
+    "MALLOC_MMAP_THRESHOLD_",
+    "MALLOC_TRIM_THRESHOLD_",
+    "GLIBC_TUNABLES",
+)
+_heap_lock = threading.Lock()
+_heap_depth = 0
 
 
 @contextlib.contextmanager
@@ -308,22 +319,35 @@ def heap_padding() -> Iterator[None]:
     MUMPS allocates and frees its factorisation workspace at every iteration; with glibc's
     defaults the freed top of the heap goes back to the kernel and the next factorisation
     faults the pages in again. On the seed problem that was 0.2-0.25 s of system time in
-    a 2.2 s solve (IPOPT's timing statistics); with the pad it is 0.01 s. The pad is given
-    back (``malloc_trim``) afterwards, so the process does not keep it. Elsewhere than
-    glibc this does nothing.
+    a 2.2 s solve (IPOPT's timing statistics); with the pad it is 0.01 s.
+
+    Any ``mallopt`` of these parameters turns glibc's self-adjusting mmap threshold off
+    for the rest of the process, so afterwards the thresholds are left where that
+    adjustment ends for large blocks (mmap above 32 MiB, trim above 64 MiB) with the
+    default top pad, and ``malloc_trim`` gives the pad back. Nested and concurrent solves
+    share one padding (the outermost sets and restores it). Nothing is changed elsewhere
+    than glibc, or when the user tunes malloc through ``MALLOC_*_`` or ``GLIBC_TUNABLES``.
     """
+    global _heap_depth
     libc = _glibc()
-    if libc is None:
+    if libc is None or any(v in os.environ for v in _MALLOC_ENV):
         yield
         return
-    libc.mallopt(_M_TOP_PAD, HEAP_PAD_BYTES)
-    libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)
+    with _heap_lock:
+        if _heap_depth == 0:
+            libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)
+            libc.mallopt(_M_TRIM_THRESHOLD, 2 * HEAP_PAD_BYTES)
+            libc.mallopt(_M_TOP_PAD, HEAP_PAD_BYTES)
+        _heap_depth += 1
     try:
         yield
     finally:
-        libc.mallopt(_M_TOP_PAD, _GLIBC_DEFAULT)
-        libc.mallopt(_M_MMAP_THRESHOLD, _GLIBC_DEFAULT)
-        libc.malloc_trim(0)
+        with _heap_lock:
+            _heap_depth -= 1
+            if _heap_depth == 0:
+                libc.mallopt(_M_TOP_PAD, _GLIBC_TOP_PAD)
+                libc.mallopt(_M_TRIM_THRESHOLD, 2 * _MMAP_THRESHOLD_MAX)
+                libc.malloc_trim(0)
 
 
 @functools.cache

@@ -46,7 +46,8 @@ class Block:
     n: int
     args: tuple[Any, Any, Any, Any]  # MX: T (1, n), X (nx, n), U (nu, n), P (np, n or 1)
     sym: Any  # MX symbol (n_out * n, 1): the output, column-major (node after node)
-    value: Any  # MX (n_out * n, 1): vec of the mapped output
+    value: Any  # MX (n_out * n, 1): vec of the mapped output (compiled, if it was)
+    interpreted: Any = None  # the same, of the interpreted function (set when compiled)
 
 
 def _const(expr: Any) -> sp.csc_matrix:
@@ -117,6 +118,10 @@ def _flags(expr: Any, var: Any, order: int) -> np.ndarray:
     return np.array(ca.which_depends(expr, var, order, True), dtype=bool)
 
 
+def _unavailable(reason: str) -> tuple[None, str, str]:
+    return None, reason, reason  # nothing compiled either, for the same reason
+
+
 def structured_derivatives(
     x: Any,
     p: Any,
@@ -141,7 +146,7 @@ def structured_derivatives(
     """
     blocks = [b for b in blocks if b.n > 0]
     if not blocks:
-        return None, "no mapped node functions", ""
+        return _unavailable("no mapped node functions")
     nz, ng = x.shape[0], g_h.shape[0]
     hsyms = [b.sym for b in blocks]
     hv = ca.vertcat(*hsyms)
@@ -154,18 +159,18 @@ def structured_derivatives(
     for b in blocks:
         t, xx, uu, pp = b.args
         if ca.depends_on(t, x) or (pp.shape[0] and ca.depends_on(pp, x)):
-            return None, "node times or parameters depend on the unknowns", ""
+            return _unavailable("node times or parameters depend on the unknowns")
         y = ca.vec(ca.vertcat(xx, uu))
         jac = ca.jacobian(y, x)
         if ca.depends_on(jac, ca.vertcat(x, p)):
-            return None, "node states are not linear in the unknowns", ""
+            return _unavailable("node states are not linear in the unknowns")
         in_maps.append(sp.csr_matrix(_const(jac)))
     # --- rows: linear in (z, p, H) jointly, or nonlinear but free of H
     joint = ca.vertcat(x, p, hv)
     nl = _flags(g_h, joint, 2)
     nl_rows = np.flatnonzero(nl)
     if nl_rows.size and np.any(_flags(g_h[nl_rows.tolist(), :], hv, 1)):
-        return None, "a constraint is nonlinear in a node function's output", ""
+        return _unavailable("a constraint is nonlinear in a node function's output")
     zero = ca.Function("jl", [x, p, hv], [ca.jacobian(g_h, x), ca.jacobian(g_h, hv)])
     g0_full, b_full = zero(np.zeros(nz), np.zeros(p.shape[0]), np.zeros(hv.shape[0]))
     sel = sp.diags((~nl).astype(float))
@@ -173,7 +178,7 @@ def structured_derivatives(
     bmat = sp.csc_matrix(sel @ sp.csc_matrix(b_full.sparse()))
     b_f = ca.jacobian(f_h, hv)
     if ca.depends_on(b_f, ca.vertcat(x, hv)):
-        return None, "the objective is not linear in the node functions' outputs", ""
+        return _unavailable("the objective is not linear in the node functions' outputs")
     lam_f = ca.MX.sym("lam_f")
     lam_g = ca.MX.sym("lam_g", ng)
     l_rest = lam_f * f_h
@@ -183,7 +188,7 @@ def structured_derivatives(
     if not full_hessian:
         h_rest = ca.triu(h_rest)
     if ca.depends_on(h_rest, hv):
-        return None, "the objective's curvature depends on the node functions' outputs", ""
+        return _unavailable("the objective's curvature depends on the node functions' outputs")
 
     # --- per-node SX Jacobians and weighted Hessians of every block
     node = []
@@ -215,6 +220,7 @@ def structured_derivatives(
                 for i, (js, _, hs, _) in enumerate(node)
             ]
             for b, f in zip(blocks, values_of, strict=True):
+                b.interpreted = b.value
                 b.value = ca.vec(f.map(b.n)(*b.args))
     values = [b.value for b in blocks]
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import os
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -537,8 +538,15 @@ class Transcription:
             else:
                 self.derivatives_reason = self.compiled_reason = why
         self.compiled = self._derivatives is not None and not self.compiled_reason
-        # the blocks' values (compiled or interpreted) replace their symbols
-        self.g, objective = self._real([g_h, objective_h])
+        if self._compile_mode is True and not self.compiled:
+            warnings.warn(
+                f"compile=True, but the node functions are interpreted: {self.compiled_reason}",
+                stacklevel=3,
+            )
+        # the blocks' values replace their symbols: the solver's NLP uses the compiled ones,
+        # the public g and objective the interpreted ones (CasADi AD through them is exact)
+        nlp_g, nlp_f = self._real([g_h, objective_h])
+        self.g, objective = self._real([g_h, objective_h], interpreted=True)
         self.lbg = np.concatenate(lbg) if lbg else np.zeros(0)
         self.ubg = np.concatenate(ubg) if ubg else np.zeros(0)
         self.g_scale = np.concatenate(g_scale) if g_scale else np.zeros(0)
@@ -548,7 +556,7 @@ class Transcription:
         self._g_fun = ca.Function("g", [z, c], [self.g])
         self._objective_scale_mode = objective_scale
         self.objective_scale = 1.0 if objective_scale == "auto" else float(objective_scale)
-        self._nlp = {"x": z, "p": p_nlp, "f": self._scale_sym * objective, "g": self.g}
+        self._nlp = {"x": z, "p": p_nlp, "f": self._scale_sym * nlp_f, "g": nlp_g}
         self._bounds()
 
     def _no_compile(self, n_unknowns: int) -> str:
@@ -570,11 +578,16 @@ class Transcription:
         self._blocks.append(Block(fun, n, (T, X, U, P), sym, ca.vec(value)))
         return ca.reshape(sym, value.shape[0], value.shape[1])
 
-    def _real(self, exprs: list[Any]) -> list[Any]:
-        """``exprs`` with every mapped function's symbol replaced by its evaluation."""
+    def _real(self, exprs: list[Any], interpreted: bool = False) -> list[Any]:
+        """``exprs`` with every mapped function's symbol replaced by its evaluation (the
+        interpreted one with ``interpreted``, else the compiled one where there is one)."""
         if not self._blocks:
             return exprs
-        return ca.substitute(exprs, [b.sym for b in self._blocks], [b.value for b in self._blocks])
+        vals = [
+            b.interpreted if interpreted and b.interpreted is not None else b.value
+            for b in self._blocks
+        ]
+        return ca.substitute(exprs, [b.sym for b in self._blocks], vals)
 
     def _segment_end_rows(
         self,
