@@ -8,8 +8,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -20,6 +18,7 @@ import numpy as np
 from scipy.spatial.distance import pdist
 
 from gpmform import ocp
+from gpmform._files import atomic_path
 from gpmform._json import finite_or_null
 from gpmform.formation import (
     Disk,
@@ -206,28 +205,14 @@ def _without(options: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
 
 
 def _atomic_write(path: Path, writer: Callable[[Any], None], newline: str | None = None) -> Path:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline=newline, encoding="utf-8") as fh:
-            writer(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "w", newline=newline, encoding="utf-8") as fh:
+        writer(fh)
     return path
 
 
 def _atomic_write_npz(path: Path, arrays: dict[str, np.ndarray]) -> Path:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
     return path
 
 

@@ -30,10 +30,8 @@ The plan is duck-typed; the attributes read are (V vehicles, M dense samples):
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -45,6 +43,8 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon
+
+from gpmform._files import atomic_path
 
 __all__ = [
     "FIGURE_FILES",
@@ -593,15 +593,8 @@ FIGURE_FILES: dict[str, Callable[[Any], Figure]] = {
 
 
 def _save_atomic(fig: Figure, path: Path, dpi: int) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png.tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def write_figures(plan: Any, out_dir: str | os.PathLike[str], *, dpi: int = 120) -> list[Path]:

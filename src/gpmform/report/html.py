@@ -43,12 +43,12 @@ from __future__ import annotations
 import html
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from gpmform._files import atomic_path
 
 from .plandir import PlanDir, load_plan_dir
 
@@ -82,15 +82,8 @@ def write_report(plan_dir: str | Path, out: str | Path | None = None) -> Path:
     target = Path(out) if out is not None else pd.path / "report.html"
     text = report_html(pd)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(target) as tmp:
+        tmp.write_text(text, encoding="utf-8")
     return target
 
 

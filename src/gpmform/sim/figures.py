@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+
+from gpmform._files import atomic_path
 
 __all__ = ["MONTE_CARLO_FIGURES", "fig_envelope", "fig_worst_errors", "write_monte_carlo_figures"]
 
@@ -70,13 +70,7 @@ def write_monte_carlo_figures(result: dict[str, Any], directory: str | Path) -> 
     for name, make in zip(MONTE_CARLO_FIGURES, (fig_envelope, fig_worst_errors), strict=True):
         fig = make(result)
         path = out / name
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=".tmp")
-        os.close(fd)
-        try:
+        with atomic_path(path) as tmp:
             fig.savefig(tmp, dpi=120, format="png")
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
         written.append(path)
     return written
