@@ -10,7 +10,7 @@ from .problem import Endpoint, Free, Phase, Problem, ProblemError, Vars
 from .refine import RESTART_OPTIONS, RefineOptions, estimate_errors, solve
 from .solution import PhaseSolution, Solution
 from .solvers import SOLVERS, SolverError, default_options
-from .transcription import Transcription
+from .transcription import COMPILE_MIN_VARIABLES, Transcription
 
 __all__ = [
     "Problem",
@@ -21,6 +21,7 @@ __all__ = [
     "ProblemError",
     "Mesh",
     "Transcription",
+    "COMPILE_MIN_VARIABLES",
     "Solution",
     "PhaseSolution",
     "RefineOptions",
