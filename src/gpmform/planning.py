@@ -31,6 +31,7 @@ from gpmform.formation import (
     shortest_path,
     timed_guess,
 )
+from gpmform.ocp.solvers import merged_options
 from gpmform.scenario import Scenario, load_scenario
 from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES, shaft_power
 from gpmform.verify import Check, verify_samples
@@ -371,7 +372,9 @@ def _ipopt_planner_options() -> dict[str, Any]:
     # monotone barrier: on the seed scenario (35 segments then) 147 IPOPT iterations over
     # four meshes, against 317 with the adaptive rule (2026-12-13). mu_init 1e-3: the
     # obstacle-aware guess is close enough that IPOPT's 0.1 only costs barrier stages
-    # (seed's first mesh: 39 iterations, against 54 with 0.1 and 49 with 1e-4; same J)
+    # (seed's first mesh: 39 iterations, against 54 with 0.1 and 49 with 1e-4; same J).
+    # mumps_pivot_order 0 (AMD): the seed's linear algebra 1.3-1.4 s against 2.0-2.1 s with
+    # IPOPT's automatic choice (benchmarks/seed_repeat.py --timing --ipopt ...)
     return {
         "tol": 1e-7,
         "acceptable_tol": 1e-5,
@@ -420,15 +423,7 @@ def planner_options(scn: Scenario) -> dict[str, Any]:
         base = {"max_wall_time_s": SQP_PLANNER_WALL_TIME_S}
     else:
         base = _sqp_planner_options()
-    return _merged(base, scn.solver.options)
-
-
-def _merged(base: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
-    """``base`` updated by ``user``; nested option tables are merged one level down."""
-    out = dict(base)
-    for k, v in user.items():
-        out[k] = {**out[k], **v} if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
+    return merged_options(base, scn.solver.options)
 
 
 def plan(
@@ -555,7 +550,7 @@ def plan(
 
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
-        # (seed, 2026-12-13: verified on the transformed plan's 360-node mesh, 16 its)
+        # (seed, 2026-12-13: verified on the transformed plan's 360-node mesh, 20 its)
         sol = solve_stage(jprob, jopts, jrefine, scn)
     timings["total_s"] = time.perf_counter() - t_all
     checked = last_check["result"] if last_check.get("sol") is sol else None

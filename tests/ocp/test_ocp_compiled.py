@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import ctypes
 import os
-import subprocess
 
 import casadi as ca
 import numpy as np
@@ -53,7 +52,7 @@ def test_library_is_cached_and_not_compiled_again(cache, monkeypatch):
     def no_compiler(*a, **k):
         raise AssertionError("the cached library should have been used")
 
-    monkeypatch.setattr(subprocess, "run", no_compiler)
+    monkeypatch.setattr(compiled, "_run", no_compiler)  # the compiler call itself
     out, reason = compiled.compile_functions(_node_functions())
     assert reason == "" and out is not None
 

@@ -4,9 +4,11 @@ A transcription evaluates a few small SX functions (dynamics, path constraints, 
 cost and their per-node derivatives, see :mod:`.structure`) at every node, at every
 iteration. CasADi's virtual machine interprets them; compiled C runs the same operations
 in the same order (``-ffp-contract=off``: no fused multiply-adds; identical results on the
-seed problem, checked) about 4x faster. :func:`compile_functions` writes all of one
-transcription's functions into one C file, compiles it with the system C compiler
-(``$CC``, else ``cc``) and loads the library with :func:`casadi.external`.
+seed problem, checked) faster: the seed's function evaluations took 0.24 s per solve
+instead of 0.59 s, its Lagrangian Hessian 0.06 s instead of 0.25 s.
+:func:`compile_functions` writes all of one transcription's functions into one C file,
+compiles it with the system C compiler (``$CC``, else ``cc``) and loads the library with
+:func:`casadi.external`.
 
 The library is cached under a name that hashes the C source, the compiler (its path and
 ``--version``), its flags, the platform and the CasADi version, so a problem of the same

@@ -207,12 +207,8 @@ class _Solver:
         self._auto_qpsol = name == "sqp" and "qpsol" not in options
         if name == "sqp" and options.get("qpsol", plugin["qpsol"]) != plugin["qpsol"]:
             plugin["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS.get(options["qpsol"], {}))
-        for k, v in options.items():
-            if isinstance(v, dict) and isinstance(plugin.get(k), dict):
-                plugin[k] = {**plugin[k], **v}
-            else:
-                plugin[k] = v
-        plugin = {k: v for k, v in plugin.items() if v is not None}  # None: drop a default
+        merged = merged_options(plugin, options)
+        plugin = {k: v for k, v in merged.items() if v is not None}  # None: drop a default
         self._nlp = nlp
         self._expand = expand
         self._plugin = plugin
@@ -361,6 +357,14 @@ def _glibc() -> Any:
         return libc
     except (OSError, AttributeError):  # musl and others have no mallopt
         return None
+
+
+def merged_options(base: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``user``; nested option tables are merged one level down."""
+    out = dict(base)
+    for k, v in user.items():
+        out[k] = {**out[k], **v} if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
 
 
 def make_solver(

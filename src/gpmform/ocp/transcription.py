@@ -40,10 +40,11 @@ from .structure import Block, structured_derivatives
 
 __all__ = ["COMPILE_MIN_VARIABLES", "Transcription", "PhaseLayout"]
 
-#: ``compile="auto"`` compiles NLPs with at least this many unknowns. Compiling takes 0.5-2 s
-#: once per machine (then the library is cached) and saves about 8 ms per IPOPT iteration
-#: on the seed's 6492 unknowns; below about 2000 unknowns a whole solve is faster than the
-#: first compilation.
+#: ``compile="auto"`` compiles NLPs with at least this many unknowns. The compilation runs
+#: once per machine and problem structure (then the library is cached): measured, the seed
+#: (6492 unknowns) compiles in about 1.1 s and then solves 0.35 s faster (39 iterations);
+#: the tiny CI scenario (2388) compiles in 0.67 s and solves 0.04 s faster (19 iterations).
+#: Below the threshold (the engine's examples) compiling is not worth it.
 COMPILE_MIN_VARIABLES = 2000
 
 
@@ -517,10 +518,11 @@ class Transcription:
         p_nlp = ca.vertcat(c, self._scale_sym)
         self._derivatives: dict[str, Any] | None = None
         self.derivatives_reason = "CasADi automatic differentiation requested"
-        self.compiled_reason = "CasADi automatic differentiation requested"
+        #: why the node functions are interpreted ("" when they were compiled)
+        self.compiled_reason = self.derivatives_reason
         if self._derivative_mode != "casadi":
             no_compile = self._no_compile(z.shape[0])
-            funs, why, self.compiled_reason = structured_derivatives(
+            funs, self.derivatives_reason, compiled_why = structured_derivatives(
                 z,
                 p_nlp,
                 self._scale_sym * objective_h,
@@ -529,15 +531,12 @@ class Transcription:
                 full_hessian=self.solver_name == "sqp",
                 compile=not no_compile,
             )
-            self.compiled_reason = no_compile or self.compiled_reason
-            if funs is not None:
-                self._derivatives = funs
-                self.derivatives_reason = ""
-            elif self._derivative_mode == "structured":
-                raise ProblemError(f"structured derivatives are not available: {why}")
-            else:
-                self.derivatives_reason = self.compiled_reason = why
-        self.compiled = self._derivatives is not None and not self.compiled_reason
+            if funs is None and self._derivative_mode == "structured":
+                raise ProblemError(
+                    f"structured derivatives are not available: {self.derivatives_reason}"
+                )
+            self._derivatives = funs
+            self.compiled_reason = compiled_why if funs is None else no_compile or compiled_why
         if self._compile_mode is True and not self.compiled:
             warnings.warn(
                 f"compile=True, but the node functions are interpreted: {self.compiled_reason}",
@@ -558,6 +557,11 @@ class Transcription:
         self.objective_scale = 1.0 if objective_scale == "auto" else float(objective_scale)
         self._nlp = {"x": z, "p": p_nlp, "f": self._scale_sym * nlp_f, "g": nlp_g}
         self._bounds()
+
+    @property
+    def compiled(self) -> bool:
+        """The node functions run as compiled C (:mod:`.compiled`)."""
+        return not self.compiled_reason
 
     def _no_compile(self, n_unknowns: int) -> str:
         """Why the node functions are not to be compiled, or "" if they are."""
