@@ -2,6 +2,7 @@
 
     python benchmarks/seed_scenario.py                 # transformed + joint with IPOPT
     python benchmarks/seed_scenario.py --solvers ipopt sqp
+    python benchmarks/seed_scenario.py --joint-cold     # + the joint without the warm start
 
 Prints a Markdown table: NLP size, iterations, build and solve time, the seed's objective
 J, verification status, and the ratios joint / transformed. Times are wall-clock seconds
@@ -27,6 +28,11 @@ def main() -> None:
     ap.add_argument("--scenario", default="seed")
     forms = ["transformed", "joint"]
     ap.add_argument("--formulations", nargs="+", default=forms, choices=forms)
+    ap.add_argument(
+        "--joint-cold",
+        action="store_true",
+        help="also solve the joint problem from the obstacle-aware guess (about 30 s)",
+    )
     args = ap.parse_args()
     rows = []
     for solver in args.solvers:
@@ -57,13 +63,61 @@ def main() -> None:
     for solver in args.solvers:
         tr, jo = by.get(("transformed", solver)), by.get(("joint", solver))
         if tr and jo:
+            chain = jo["solve_time_s"] + tr["solve_time_s"]  # the joint's start is a plan
             print(
                 f"\n{solver}: joint/transformed NLP variables "
-                f"{jo['nlp_variables'] / tr['nlp_variables']:.1f}x, solve time "
-                f"{jo['solve_time_s'] / tr['solve_time_s']:.1f}x; objective gap "
+                f"{jo['nlp_variables'] / tr['nlp_variables']:.1f}x; solve time of the joint "
+                f"stage (warm from the transformed optimum) "
+                f"{jo['solve_time_s'] / tr['solve_time_s']:.1f}x, with that start "
+                f"{chain / tr['solve_time_s']:.1f}x; objective gap "
                 f"(transformed - joint)/joint = "
                 f"{(tr['objective'] - jo['objective']) / jo['objective'] * 100:+.3f} %"
             )
+    if args.joint_cold:
+        tr = by.get(("transformed", "ipopt"))
+        it, t, j, status = joint_cold(args.scenario)
+        ratio = f", {t / tr['solve_time_s']:.1f}x the transformed solve" if tr else ""
+        print(
+            f"\njoint from the obstacle-aware guess (no transformed start), IPOPT with the "
+            f"planner's options: {status}, {it} iterations, {t:.2f} s{ratio}, J {j:.6g}"
+        )
+
+
+class _GuessAsLeader:
+    """The obstacle-aware guess in the shape of a leader solution (``interpolate``)."""
+
+    def __init__(self, t, x, u):
+        from gpmform.planning import guess_function
+
+        self.t0, self.tf = float(t[0]), float(t[-1])
+        self._f = guess_function(t, x, u)
+
+    def interpolate(self, t):
+        x, u = self._f(t)
+        return x, u
+
+
+def joint_cold(scenario: str) -> tuple[int, float, float, str]:
+    """The joint formulation solved on its own: the planner's mesh and IPOPT options, from
+    every vehicle's share of the obstacle-aware guess (what the formulation costs without
+    the transformed plan as its start)."""
+    from gpmform import ocp
+    from gpmform.formation import build_joint, joint_guess_from_transformed
+    from gpmform.planning import (
+        _ipopt_planner_options,
+        build_model,
+        initial_guess,
+        planning_mesh,
+    )
+    from gpmform.scenario import load_scenario
+
+    scn = load_scenario(scenario)
+    model = build_model(scn)
+    prob = build_joint(model, planning_mesh(scn))
+    leader = _GuessAsLeader(*initial_guess(model))
+    prob.phases[0].set_guess(function=joint_guess_from_transformed(model, leader))
+    sol = ocp.Transcription(prob, "ipopt", _ipopt_planner_options()).solve()
+    return sol.stats["iterations"], sol.stats["solve_time_s"], sol.stats["objective"], sol.status
 
 
 if __name__ == "__main__":

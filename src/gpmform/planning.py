@@ -374,7 +374,13 @@ def _ipopt_planner_options() -> dict[str, Any]:
     # obstacle-aware guess is close enough that IPOPT's 0.1 only costs barrier stages
     # (seed's first mesh: 39 iterations, against 54 with 0.1 and 49 with 1e-4; same J).
     # mumps_pivot_order 0 (AMD): the seed's linear algebra 1.3-1.4 s against 2.0-2.1 s with
-    # IPOPT's automatic choice (benchmarks/seed_repeat.py --timing --ipopt ...)
+    # IPOPT's automatic choice (benchmarks/seed_repeat.py --timing --ipopt ...).
+    # mumps_permuting_scaling 0 (no MC64 permutation before each factorisation) and the
+    # curvature test (neg_curv_test_tol 1e-12, in IPOPT's recommended range; most
+    # regularised iterations accepted): over the eight seed variants of
+    # benchmarks/seed_family.py 355 iterations in 12.4 s, against 378 in 14.9 s without
+    # both and 376 in 13.9 s with the scaling alone; 42-47 iterations each, against 42-59
+    # (2026-12-13, fourth session)
     return {
         "tol": 1e-7,
         "acceptable_tol": 1e-5,
@@ -382,6 +388,8 @@ def _ipopt_planner_options() -> dict[str, Any]:
         "mu_strategy": "monotone",
         "mu_init": 1e-3,
         "mumps_pivot_order": 0,
+        "mumps_permuting_scaling": 0,
+        "neg_curv_test_tol": 1e-12,
     }
 
 
@@ -413,6 +421,34 @@ def _sqp_planner_options() -> dict[str, Any]:
 #: Wall-clock budget of one SQP solve in the planner, seconds (the engine's is 120 s; the
 #: seed's transformed plan takes about 46 s)
 SQP_PLANNER_WALL_TIME_S = 600.0
+
+
+#: The joint stage's IPOPT start: the transformed optimum is feasible for the joint
+#: problem and near its optimum, so IPOPT starts at the end of the barrier path (monotone,
+#: mu 1e-8) and Newton polishes it (seed, 2026-12-13: 16 iterations against 23 with the
+#: adaptive rule; mu_init 1e-6 stopped "acceptable" and unverified after 57)
+JOINT_START = {"mu_init": 1e-8, "bound_push": 1e-6, "bound_frac": 1e-6}
+
+
+def _joint_stage_options(scn: Scenario) -> dict[str, Any]:
+    """Solver options the joint stage adds to the planner's (none that the scenario sets).
+
+    IPOPT: the start at the end of the barrier path (:data:`JOINT_START`). The planner's
+    ``neg_curv_test_tol`` matters most here: near its start the joint Hessian has
+    directions of slightly negative curvature, and IPOPT's inertia test regularised most
+    iterations (27 iterations, 22.5 s on the seed, against 20 with the curvature test).
+
+    SQP: ``start_multipliers`` "least-squares": the transformed optimum is a solution-
+    quality start, and from zero multipliers the first Hessians miss the constraints'
+    curvature (tiny scenario: 10 SQP iterations against 22).
+    """
+    user = set(scn.solver.options)
+    if scn.solver.name == "sqp":
+        return {} if "start_multipliers" in user else {"start_multipliers": "least-squares"}
+    out: dict[str, Any] = {}
+    if not {"mu_strategy", "mu_init"} & user:
+        out.update(mu_strategy="monotone", **JOINT_START)
+    return out
 
 
 def planner_options(scn: Scenario) -> dict[str, Any]:
@@ -528,25 +564,12 @@ def plan(
         jprob = build_joint(model, prob.phases[0].mesh)
         jprob.phases[0].set_guess(function=joint_guess_from_transformed(model, sol.phase()))
         say(f"solving joint problem ({len(model.names)} vehicles), warm-started")
-        jopts = dict(options)
-        if scn.solver.name == "ipopt" and not {"mu_strategy", "mu_init"} & set(scn.solver.options):
-            # the transformed optimum is feasible for the joint problem and near its
-            # optimum: start at the end of the barrier path (monotone, mu 1e-8) and let
-            # Newton polish it (seed, 2026-12-13: 16 iterations against 23 with the
-            # adaptive rule; mu_init 1e-6 stopped "acceptable" and unverified after 57);
-            # a refined joint mesh starts from the previous joint optimum: the same start
-            start = {"mu_init": 1e-8, "bound_push": 1e-6, "bound_frac": 1e-6}
-            jopts.update(mu_strategy="monotone", **start)
-            jrefine = replace(refine, restart_options=_without(start, scn.solver.options))
+        extra = _joint_stage_options(scn)
+        jopts = {**options, **extra}
+        if "mu_init" in extra:  # a refined joint mesh starts from the previous joint optimum
+            jrefine = replace(refine, restart_options=_without(JOINT_START, scn.solver.options))
         else:
             jrefine = refine
-        if scn.solver.name == "ipopt" and "neg_curv_test_tol" not in scn.solver.options:
-            # near its start the joint Hessian has directions of slightly negative
-            # curvature: IPOPT's inertia test regularised most iterations (27 iterations,
-            # 22.5 s on the seed); Zavala & Chiang's curvature test with IPOPT's recommended
-            # tolerance accepts such steps when they curve upwards (20 iterations, 12-14 s;
-            # no effect on the transformed problem: 40 against 39)
-            jopts["neg_curv_test_tol"] = 1e-12
 
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined

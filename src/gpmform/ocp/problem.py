@@ -330,11 +330,12 @@ class Phase:
         """Also impose path constraints and bounds at both ends of every mesh segment.
 
         LG collocation has no control at a segment's ends, and nothing keeps the control
-        polynomial, extrapolated there, within bounds; nor the state polynomial at the
-        segment's end. With this on, the path constraints, the control bounds (on the
-        extrapolated controls) and the state bounds (on the state polynomial at tau = 1) are
-        added at every segment start and end: a plan then holds its constraints wherever a
-        user samples it, at the price of 2 S more constraint evaluations.
+        polynomial, extrapolated there, within bounds. With this on, the path constraints
+        and the control bounds (on the extrapolated controls) are added at every segment
+        start and end: a plan then holds its constraints wherever a user samples it, at the
+        price of 2 S more constraint evaluations. The state bounds need no rows: a segment's
+        ends are support points (its start, and the next start or the final point, equal to
+        the state polynomial at tau = 1 by the quadrature row), bounded like every point.
 
         Parameters
         ----------

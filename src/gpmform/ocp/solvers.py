@@ -146,6 +146,10 @@ def default_options(name: str) -> dict[str, Any]:
     raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
 
 
+#: Values of gpmform's SQP option ``start_multipliers``: "auto" (least-squares when the
+#: solve starts from a solution, else zero), "least-squares" (always), "zero" (never).
+START_MULTIPLIERS = ("auto", "least-squares", "zero")
+
 #: Wall-clock budget of one SQP solve, seconds (gpmform option ``max_wall_time_s``).
 SQP_MAX_WALL_TIME_S = 120.0
 
@@ -198,10 +202,18 @@ class _Solver:
             expand = False  # the given functions are already per-node SX
         options = dict(options)
         self._clock: _WallClock | None = None
+        #: SQP's start multipliers: "auto", "least-squares" or "zero" (gpmform's option)
+        self.start_multipliers = "auto"
         if name == "sqp":
             limit = options.pop("max_wall_time_s", SQP_MAX_WALL_TIME_S)
             if limit is not None and math.isfinite(limit):
                 self._clock = _WallClock(nlp, limit)
+            self.start_multipliers = options.pop("start_multipliers", "auto")
+            if self.start_multipliers not in START_MULTIPLIERS:
+                raise SolverError(
+                    f"sqp option start_multipliers must be one of {START_MULTIPLIERS} "
+                    f"(got {self.start_multipliers!r})"
+                )
         plugin = default_options(name)
         # switch to the warm QP solver only while the user has not chosen a QP solver
         self._auto_qpsol = name == "sqp" and "qpsol" not in options

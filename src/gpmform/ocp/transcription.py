@@ -33,7 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .mesh import Mesh
-from .nodes import differentiation_matrix, lagrange_matrix, lg_nodes, support_points
+from .nodes import differentiation_matrix, lagrange_matrix, lg_nodes
 from .problem import Endpoint, Free, Phase, Problem, ProblemError, Vars
 from .solvers import SolverError, make_solver, read_stats
 from .structure import Block, structured_derivatives
@@ -607,40 +607,66 @@ class Transcription:
         ubg: list,
         g_scale: list,
     ) -> int:
-        """Path constraints and bounds at both ends of every segment (see
-        :meth:`Phase.enforce_at_segment_ends`). Ends: the state polynomial of the segment
-        and its control polynomial, both linear in the unknowns."""
+        """Path constraints at both ends of every segment, and the control bounds there (see
+        :meth:`Phase.enforce_at_segment_ends`).
+
+        The state at a segment's ends is its support point: the segment's start, and the
+        next segment's start (or the final point) at its end, which the quadrature row
+        makes equal to the state polynomial at tau = 1 (k-point Gauss quadrature integrates
+        the polynomial's derivative exactly). Those points carry the state bounds as
+        variable bounds, so no state-bound rows are added here: on the seed they were 1200
+        of 6480 inequality rows, duplicates of variable bounds (degenerate where active).
+        The control is the segment's control polynomial extrapolated to tau = -1 and 1,
+        linear in the unknowns. A path row that does not depend on the control is imposed
+        once per boundary point (S + 1 rows), not at both neighbours' ends: those would be
+        the same row twice (degenerate where active; the joint's formation rows)."""
         ph, mesh = lay.phase, lay.mesh
         n_s = mesh.n_segments
         offs, noffs = mesh.point_offsets(), mesh.node_offsets()
-        ex = sp.lil_matrix((2 * n_s, lay.n_points))
         eu = sp.lil_matrix((2 * n_s, lay.n_nodes))
         frac = np.empty(2 * n_s)
+        ends = np.empty(2 * n_s, dtype=int)
         for s, k in enumerate(mesh.orders):
             for j, tau in enumerate((-1.0, 1.0)):
                 r = 2 * s + j
-                ex[r, offs[s] : offs[s] + k + 1] = lagrange_matrix(support_points(k), [tau])
+                ends[r] = offs[s + j]
                 eu[r, noffs[s] : noffs[s] + k] = lagrange_matrix(lg_nodes(k)[0], [tau])
                 frac[r] = mesh.fractions[s + j]
-        Xe = ca.mtimes(X, _to_dm_sparse(ex.T))
+        Xe = X[:, ends.tolist()]
         Ue = ca.mtimes(U, _to_dm_sparse(eu.T)) if lay.nu else ca.MX(0, 2 * n_s)
         Te = t0 + (tf - t0) * ca.DM(frac).T
         start = row
         if lay.end_c is not None:
+            # rows that depend on the control: at both ends of every segment (the control
+            # polynomials of two neighbours differ at their shared boundary); the others
+            # once per boundary point, since both neighbours' ends are the same point
             c_end, lo, hi, sc = lay.end_c
-            C = self._mapped(c_end, 2 * n_s, Te, Xe, Ue, p_all)
-            g_parts.append(ca.vec(C))
-            lbg.append(np.tile(lo, 2 * n_s))
-            ubg.append(np.tile(hi, 2 * n_s))
-            g_scale.append(np.tile(sc, 2 * n_s))
-            row += C.numel()
-        for mat, vars_, ref in ((Ue, ph.controls, lay.u_ref), (Xe, ph.states, lay.x_ref)):
-            lo = np.array([v.lower for v in vars_])
-            hi = np.array([v.upper for v in vars_])
-            keep = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
-            if keep.size == 0:
-                continue
-            rows = ca.mtimes(ca.diag(ca.DM(1.0 / ref[keep])), mat[keep.tolist(), :])
+            with_u = np.zeros(c_end.numel_out(0), dtype=bool)
+            with_u[c_end.sparsity_jac(2, 0).row()] = True
+            n_b = n_s + 1
+            Tb = t0 + (tf - t0) * ca.DM(mesh.fractions).T
+            sym_in = c_end.sx_in()
+            out = c_end(*sym_in)
+            for mask, name, n, T_, X_, U_ in (
+                (with_u, "u", 2 * n_s, Te, Xe, Ue),
+                (~with_u, "x", n_b, Tb, X[:, offs.tolist()], ca.MX(lay.nu, n_b)),
+            ):
+                sel = np.flatnonzero(mask)
+                if sel.size == 0:
+                    continue
+                fun = ca.Function(f"{c_end.name()}_{name}", sym_in, [out[sel.tolist()]])
+                C = self._mapped(fun, n, T_, X_, U_, p_all)
+                g_parts.append(ca.vec(C))
+                lbg.append(np.tile(lo[sel], n))
+                ubg.append(np.tile(hi[sel], n))
+                g_scale.append(np.tile(sc[sel], n))
+                row += C.numel()
+        lo = np.array([v.lower for v in ph.controls])
+        hi = np.array([v.upper for v in ph.controls])
+        keep = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
+        if keep.size:
+            ref = lay.u_ref
+            rows = ca.mtimes(ca.diag(ca.DM(1.0 / ref[keep])), Ue[keep.tolist(), :])
             g_parts.append(ca.vec(rows))
             lbg.append(np.tile(lo[keep] / ref[keep], 2 * n_s))
             ubg.append(np.tile(hi[keep] / ref[keep], 2 * n_s))
@@ -711,6 +737,56 @@ class Transcription:
                 raise ProblemError(f"constant {k!r} needs {vals[k].size} values, got {arr.size}")
             vals[k] = arr
         return np.concatenate(list(vals.values())) if vals else np.zeros(0)
+
+    # ------------------------------------------------------------------ multipliers
+    def multiplier_estimate(
+        self, z: np.ndarray, constants: dict[str, Any] | None = None, *, active_tol: float = 1e-6
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Least-squares multipliers ``(lam_x, lam_g)`` at the scaled point ``z``.
+
+        The multipliers of the rows active at ``z`` (equalities, and inequalities and
+        bounds within ``active_tol`` of a bound, in scaled units) that minimise the dual
+        residual ``|grad f + J_A' lam_A|`` (Nocedal & Wright, *Numerical Optimization*,
+        eq. 18.21), from one sparse solve of ``[[I, J_A'], [J_A, -1e-10 I]]``; the others
+        are zero. They are in the NLP's units (scaled rows, the objective times
+        :attr:`objective_scale`), as ``nlpsol`` takes them. An active inequality's
+        multiplier keeps the sign the fit gives it: clipped to its sign (CasADi: negative
+        at a lower bound), the tiny scenario's transformed SQP took 44 iterations, against
+        27 unclipped and 36 from zero multipliers.
+
+        SQP starts with them when it has no multipliers of its own (see :meth:`solve`):
+        from zero multipliers its first Hessians miss the constraints' curvature.
+        """
+        import scipy.sparse.linalg as spla
+
+        cvec = self.constants_vector(constants)
+        pvec = np.concatenate((cvec, [self.objective_scale]))
+        d = self._derivatives or {}
+        if "jac_fg" in d:
+            _, grad, g, jac = d["jac_fg"](z, pvec)
+        else:
+            if getattr(self, "_first_order_fun", None) is None:
+                x, pn = self._nlp["x"], self._nlp["p"]
+                f_i, g_i = self._scale_sym * self._objective_raw, self.g
+                self._first_order_fun = ca.Function(
+                    "first_order", [x, pn], [ca.gradient(f_i, x), g_i, ca.jacobian(g_i, x)]
+                )
+            grad, g, jac = self._first_order_fun(z, pvec)
+        grad, g = np.asarray(grad).ravel(), np.asarray(g).ravel()
+        jac = sp.csc_matrix(
+            (np.asarray(jac.nonzeros()), jac.row(), jac.colind()), shape=jac.shape
+        ).tocsr()
+        rows = np.flatnonzero((g - self.lbg <= active_tol) | (self.ubg - g <= active_tol))
+        cols = np.flatnonzero((z - self.lbz <= active_tol) | (self.ubz - z <= active_tol))
+        n, m = z.size, rows.size + cols.size
+        lam_g, lam_x = np.zeros(g.size), np.zeros(n)
+        if m:
+            a = sp.vstack([jac[rows], sp.identity(n, format="csr")[cols]])
+            kkt = sp.bmat([[sp.identity(n), a.T], [a, -1e-10 * sp.identity(m)]], format="csc")
+            lam = spla.spsolve(kkt, np.concatenate([-grad, np.zeros(m)]))[n:]
+            if np.all(np.isfinite(lam)):
+                lam_g[rows], lam_x[cols] = lam[: rows.size], lam[rows.size :]
+        return lam_x, lam_g
 
     # ------------------------------------------------------------------ guess
     def initial_vector(self, guess: Any = None) -> np.ndarray:
@@ -786,6 +862,12 @@ class Transcription:
             point (the fastest re-plan). With ``guess`` as well, the primal start is
             ``guess`` and only the multipliers come from ``warm`` (a re-plan whose
             trajectory has moved on the same mesh).
+
+        Without ``warm``, SQP starts from the least-squares multipliers of the start point
+        (:meth:`multiplier_estimate`) when that point comes from a solution (``guess``, or
+        a phase guess from one), else from zero; its option ``start_multipliers``
+        ("auto", "least-squares", "zero") overrides that. IPOPT fits its own.
+        ``stats["start_multipliers"]`` says which were used.
         """
         from .solution import Solution
 
@@ -806,14 +888,24 @@ class Transcription:
             ubg=self.ubg,
             p=np.concatenate((cvec, [self.objective_scale])),
         )
+        from_solution = guess is not None or any(
+            lay.phase.guess.solution is not None for lay in self.layouts
+        )
+        t_start = time.perf_counter()
+        # IPOPT fits its own; SQP's default: the fit where the start is a solution's
+        multipliers = "solution" if lam_x0 is not None else "solver"
+        start = getattr(self._solver, "start_multipliers", "zero")
+        if lam_x0 is None and self.solver_name == "sqp":
+            multipliers = "zero"
+            if start == "least-squares" or (start == "auto" and from_solution):
+                lam_x0, lam_g0 = self.multiplier_estimate(z0, constants)
+                multipliers = "least-squares"
         if lam_x0 is not None:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
-        t_start = time.perf_counter()
         try:
-            from_solution = guess is not None or any(
-                lay.phase.guess.solution is not None for lay in self.layouts
+            res = self._solver.solve(
+                args, warm=multipliers == "solution", from_solution=from_solution
             )
-            res = self._solver.solve(args, warm=lam_x0 is not None, from_solution=from_solution)
         except RuntimeError as exc:  # CasADi raises on evaluation errors (NaN, etc.)
             raise SolverError(f"{self.solver_name} failed: {str(exc).splitlines()[-1]}") from exc
         solve_time = time.perf_counter() - t_start
@@ -828,6 +920,7 @@ class Transcription:
             build_time_s=self.build_time_s,
             compiled=self.compiled,
             solve_time_s=solve_time,
+            start_multipliers=multipliers,
             objective=float(res["f"]) / self.objective_scale,
             constraint_violation=float(
                 max(np.max(viol * self.g_scale, initial=0.0), np.max(zviol, initial=0.0))
