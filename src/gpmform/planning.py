@@ -372,7 +372,8 @@ def _ipopt_planner_options() -> dict[str, Any]:
     # monotone barrier: on the seed scenario (35 segments then) 147 IPOPT iterations over
     # four meshes, against 317 with the adaptive rule (2026-12-13). mu_init 1e-3: the
     # obstacle-aware guess is close enough that IPOPT's 0.1 only costs barrier stages
-    # (seed's first mesh: 39 iterations, against 54 with 0.1 and 49 with 1e-4; same J).
+    # (seed's first mesh, third session: 39 iterations, against 54 with 0.1 and 49 with
+    # 1e-4; same J).
     # mumps_pivot_order 0 (AMD): the seed's linear algebra 1.3-1.4 s against 2.0-2.1 s with
     # IPOPT's automatic choice (benchmarks/seed_repeat.py --timing --ipopt ...).
     # mumps_permuting_scaling 0 (no MC64 permutation before each factorisation) and the
@@ -400,7 +401,9 @@ def _sqp_planner_options() -> dict[str, Any]:
     # PIQP 9 s, and with clipping the steps converged linearly (tiny scenario: 0.86 per
     # iteration, no convergence in 200 iterations). Without clipping, tiny: 20 SQP
     # iterations, 7.3 s; seed: 23 iterations (2026-12-13). QP tolerance 1e-7: 1e-9 took
-    # 41 iterations on tiny for the same optimum.
+    # 41 iterations on tiny for the same optimum. Fourth session, without the state rows
+    # at segment ends: tiny 36 iterations (27 from least-squares multipliers, not used
+    # for cold starts: with the old rows they took 30 against 20), seed 22.
     qp_ipopt = {
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
@@ -442,13 +445,13 @@ def _joint_stage_options(scn: Scenario) -> dict[str, Any]:
     quality start, and from zero multipliers the first Hessians miss the constraints'
     curvature (tiny scenario: 10 SQP iterations against 22).
     """
-    user = set(scn.solver.options)
+    user = scn.solver.options
     if scn.solver.name == "sqp":
-        return {} if "start_multipliers" in user else {"start_multipliers": "least-squares"}
+        return _without({"start_multipliers": "least-squares"}, user)
     out: dict[str, Any] = {}
-    if not {"mu_strategy", "mu_init"} & user:
+    if not {"mu_strategy", "mu_init"} & set(user):
         out.update(mu_strategy="monotone", **JOINT_START)
-    return out
+    return _without(out, user)  # e.g. a scenario's bound_push wins
 
 
 def planner_options(scn: Scenario) -> dict[str, Any]:
@@ -552,9 +555,9 @@ def plan(
 
     if scn.solver.name == "sqp" and scn.solver.formulation == "joint":
         say(
-            "warning: SQP has not converged on the seed's joint problem (measured: 53 "
-            "iterations in 900 s; README 'Known limits'); the transformed stage is fine. "
-            "Prefer --solver ipopt"
+            "warning: SQP has not converged on the seed's joint problem (measured: no "
+            "convergence in 600-900 s; README 'Known limits'); the transformed stage is "
+            "fine. Prefer --solver ipopt"
         )
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
     sol = solve_stage(prob, options, refine, scn.with_solver(formulation="transformed"))
@@ -573,7 +576,7 @@ def plan(
 
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
-        # (seed, 2026-12-13: verified on the transformed plan's 360-node mesh, 20 its)
+        # (seed, 2026-12-13: verified on the transformed plan's 360-node mesh, 13 its)
         sol = solve_stage(jprob, jopts, jrefine, scn)
     timings["total_s"] = time.perf_counter() - t_all
     checked = last_check["result"] if last_check.get("sol") is sol else None

@@ -75,7 +75,15 @@ class Replanner:
         mesh = plan.solution.phase().mesh
         self.problem = build_transformed(self.model, mesh, replan=True)
         user = dict(options or {})
-        self._polish_options = {**_ipopt_planner_options(), "mu_init": 1e-4, **user}
+        # no curvature test (IPOPT's default, 0): it helps the cold plan's barrier path,
+        # but from a warm primal-dual start it took 8-24 iterations per seed re-plan,
+        # against 4-7 without (benchmarks/replan.py, 2026-12-13)
+        self._polish_options = {
+            **_ipopt_planner_options(),
+            "mu_init": 1e-4,
+            "neg_curv_test_tol": 0.0,
+            **user,
+        }
         # a fast pass with a looser optimality tolerance (feasibility as tight as ever),
         # and the planner's tolerance only where the fast plan fails its verification:
         # on the seed, warm re-plans took 3-4 iterations at tol 1e-5 against about 20.

@@ -77,11 +77,12 @@ def test_state_polynomial_at_segment_end_is_the_next_support_point(solved):
         np.testing.assert_allclose(end.ravel(), pts[offs[s + 1]], atol=1e-8)
 
 
-def test_objective_matches_closed_form_bound_with_end_rows(solved):
-    # J* = 4 with only the ceiling; the control bound raises it. Both must stay above 4,
-    # and the state constraint must hold on a dense grid (it is a state-only row)
-    for _, sol in solved.values():
-        assert sol.stats["objective"] > 4.0
+def test_end_rows_only_add_constraints(solved):
+    # J* = 4 with the state constraint alone (Bryson & Ho); the control bound and then the
+    # end rows can only raise it. The state-only row holds on a dense grid with end rows.
+    j_nodes = solved[False][1].stats["objective"]
+    j_ends = solved[True][1].stats["objective"]
+    assert 4.0 < j_nodes <= j_ends + 1e-9
     ph = solved[True][1].phase()
     x, _ = ph.interpolate(np.linspace(0.0, 1.0, 2001))
     assert float(np.max(x[:, 0])) <= X_MAX + 1e-4

@@ -31,3 +31,18 @@ def test_joint_plan_is_verified_and_matches_the_transformed_optimum(plans):
     # formation to +-0.1 m, so it can only be as good or slightly better)
     gap = (tr.summary["objective"] - jo.summary["objective"]) / jo.summary["objective"]
     assert abs(gap) <= 0.01
+
+
+def test_the_joint_stage_options_leave_the_scenarios_own():
+    from gpmform.planning import JOINT_START, _ipopt_planner_options, _joint_stage_options
+    from gpmform.scenario import load_scenario
+
+    scn = load_scenario(Path(__file__).parents[1] / "data" / "tiny.toml")
+    assert _joint_stage_options(scn) == {"mu_strategy": "monotone", **JOINT_START}
+    mine = _joint_stage_options(scn.with_solver(options={"bound_push": 0.01}))
+    assert "bound_push" not in mine and mine["mu_init"] == JOINT_START["mu_init"]
+    assert _joint_stage_options(scn.with_solver(options={"mu_init": 1e-4})) == {}
+    sqp = scn.with_solver(name="sqp")
+    assert _joint_stage_options(sqp) == {"start_multipliers": "least-squares"}
+    assert _joint_stage_options(sqp.with_solver(options={"start_multipliers": "zero"})) == {}
+    assert _ipopt_planner_options()["neg_curv_test_tol"] == 1e-12  # every IPOPT stage

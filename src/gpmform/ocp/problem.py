@@ -333,7 +333,8 @@ class Phase:
         polynomial, extrapolated there, within bounds. With this on, the path constraints
         and the control bounds (on the extrapolated controls) are added at every segment
         start and end: a plan then holds its constraints wherever a user samples it, at the
-        price of 2 S more constraint evaluations. The state bounds need no rows: a segment's
+        price of 2 S more evaluations of the rows that depend on the control and S + 1 of
+        the others (imposed once per boundary). The state bounds need no rows: a segment's
         ends are support points (its start, and the next start or the final point, equal to
         the state polynomial at tau = 1 by the quadrature row), bounded like every point.
 
@@ -341,7 +342,8 @@ class Phase:
         ----------
         on : bool
         path : "all" or sequence of str
-            Which path constraints (by name) to impose at the ends too; bounds always are.
+            Which path constraints (by name) to impose at the ends too; the control bounds
+            always are.
             Cheap linear ones are the usual choice: nonlinear ones double the build time.
         """
         self.segment_end_checks = bool(on)

@@ -204,6 +204,11 @@ class _Solver:
         self._clock: _WallClock | None = None
         #: SQP's start multipliers: "auto", "least-squares" or "zero" (gpmform's option)
         self.start_multipliers = "auto"
+        if name != "sqp" and "start_multipliers" in options:
+            raise SolverError(
+                "start_multipliers is an SQP option; IPOPT fits its own start multipliers "
+                "(remove it, or use solver 'sqp')"
+            )
         if name == "sqp":
             limit = options.pop("max_wall_time_s", SQP_MAX_WALL_TIME_S)
             if limit is not None and math.isfinite(limit):

@@ -784,7 +784,7 @@ class Transcription:
             a = sp.vstack([jac[rows], sp.identity(n, format="csr")[cols]])
             kkt = sp.bmat([[sp.identity(n), a.T], [a, -1e-10 * sp.identity(m)]], format="csc")
             lam = spla.spsolve(kkt, np.concatenate([-grad, np.zeros(m)]))[n:]
-            if np.all(np.isfinite(lam)):
+            if np.all(np.isfinite(lam)):  # else zero, as without a fit
                 lam_g[rows], lam_x[cols] = lam[: rows.size], lam[rows.size :]
         return lam_x, lam_g
 
@@ -899,7 +899,8 @@ class Transcription:
             multipliers = "zero"
             if start == "least-squares" or (start == "auto" and from_solution):
                 lam_x0, lam_g0 = self.multiplier_estimate(z0, constants)
-                multipliers = "least-squares"
+                # all zero when nothing is active or the fit failed (non-finite)
+                multipliers = "least-squares" if np.any(lam_g0) or np.any(lam_x0) else "zero"
         if lam_x0 is not None:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
         try:
