@@ -381,7 +381,11 @@ def _ipopt_planner_options() -> dict[str, Any]:
     # regularised iterations accepted): over the eight seed variants of
     # benchmarks/seed_family.py 355 iterations in 12.4 s, against 378 in 14.9 s without
     # both and 376 in 13.9 s with the scaling alone; 42-47 iterations each, against 42-59
-    # (2026-12-13, fourth session)
+    # (2026-12-13, fourth session). mu_superlinear_decrease_power 1.8 (IPOPT's 1.5): mu
+    # goes 1e-3 -> 4e-6 -> 1e-8, three barrier stages instead of four; the eight
+    # variants 321 iterations (39-42 each); 1.7 and 1.9 took 321 and 319. A smaller
+    # mu_init with it was faster on some variants and slower on others (mu_init 2e-4 and
+    # 1.9: 29-32 or 43-50 iterations, 295 in all).
     return {
         "tol": 1e-7,
         "acceptable_tol": 1e-5,
@@ -391,6 +395,7 @@ def _ipopt_planner_options() -> dict[str, Any]:
         "mumps_pivot_order": 0,
         "mumps_permuting_scaling": 0,
         "neg_curv_test_tol": 1e-12,
+        "mu_superlinear_decrease_power": 1.8,
     }
 
 
