@@ -30,9 +30,7 @@ from gpmform.planning import (  # noqa: E402
     _ipopt_planner_options,
     _joint_stage_options,
     build_model,
-    build_transformed,
-    guess_function,
-    initial_guess,
+    first_problem,
     planning_mesh,
 )
 from gpmform.scenario.schema import scenario_from_dict, seed_toml_text  # noqa: E402
@@ -76,9 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     for change in VARIANTS[: args.variants]:
         scn = scenario_from_dict(variant(change))
         model = build_model(scn)
-        tg, xg, ug = initial_guess(model)
-        prob = build_transformed(model, planning_mesh(scn))
-        prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
+        prob = first_problem(model)
         opts = {**base, **extra}
         if args.formulation == "joint":  # from the transformed optimum, as the planner
             leader = ocp.Transcription(prob, "ipopt", base).solve()

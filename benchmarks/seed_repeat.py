@@ -25,10 +25,7 @@ from gpmform import ocp  # noqa: E402
 from gpmform.planning import (  # noqa: E402
     _ipopt_planner_options,
     build_model,
-    build_transformed,
-    guess_function,
-    initial_guess,
-    planning_mesh,
+    first_problem,
 )
 from gpmform.scenario import load_scenario  # noqa: E402
 
@@ -52,9 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     scn = load_scenario(args.scenario)
     model = build_model(scn)
-    tg, xg, ug = initial_guess(model)
-    prob = build_transformed(model, planning_mesh(scn))
-    prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
+    prob = first_problem(model)
     opts = {**_ipopt_planner_options(), **dict(_pair(p) for p in args.ipopt)}
     tr = ocp.Transcription(prob, "ipopt", opts)
     print(

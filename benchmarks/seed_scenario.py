@@ -90,11 +90,7 @@ class _GuessAsLeader:
         from gpmform.planning import guess_function
 
         self.t0, self.tf = float(t[0]), float(t[-1])
-        self._f = guess_function(t, x, u)
-
-    def interpolate(self, t):
-        x, u = self._f(t)
-        return x, u
+        self.interpolate = guess_function(t, x, u)
 
 
 def joint_cold(scenario: str) -> tuple[int, float, float, str]:

@@ -27,10 +27,7 @@ from gpmform.planning import (  # noqa: E402
     _sample,
     _sqp_planner_options,
     build_model,
-    build_transformed,
-    guess_function,
-    initial_guess,
-    planning_mesh,
+    first_problem,
 )
 from gpmform.scenario import load_scenario  # noqa: E402
 from gpmform.verify import verify_samples  # noqa: E402
@@ -71,9 +68,7 @@ def main() -> None:
     args = ap.parse_args()
     scn = load_scenario(args.scenario)
     model = build_model(scn)
-    tg, xg, ug = initial_guess(model)
-    prob = build_transformed(model, planning_mesh(scn))
-    prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
+    prob = first_problem(model)
     rows = []
     for name in ["ipopt", *args.qpsol]:
         if name == "ipopt":

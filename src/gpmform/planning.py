@@ -353,6 +353,16 @@ def planning_mesh(scn: Scenario) -> ocp.Mesh:
     )
 
 
+def first_problem(model: FormationModel, guess: tuple | None = None) -> ocp.Problem:
+    """The problem a plan solves first: the transformed formulation on
+    :func:`planning_mesh`, started from the obstacle-aware ``guess`` (``(t, x, u)`` of
+    :func:`initial_guess`, computed if not given)."""
+    tg, xg, ug = initial_guess(model) if guess is None else guess
+    prob = build_transformed(model, planning_mesh(model.scenario))
+    prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
+    return prob
+
+
 def graded_breaks(T: float, reach_s: float, max_per_end: int | None = None) -> list[float]:
     """Segment boundaries growing x1.5 from 0.05 s after the start and 0.25 s before the
     end, up to ``reach_s`` from each end (at most ``max_per_end`` per end)."""
@@ -509,9 +519,8 @@ def plan(
     tg, xg, ug = initial_guess(model)
     timings["guess_s"] = time.perf_counter() - t0
     say(f"guess: obstacle-aware path, {model.n_vehicles} vehicles")
-    mesh = planning_mesh(scn)
-    prob = build_transformed(model, mesh)
-    prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
+    prob = first_problem(model, (tg, xg, ug))
+    mesh = prob.phases[0].mesh
     options = planner_options(scn)
     refine = ocp.RefineOptions(
         tol=scn.solver.refine_tol,

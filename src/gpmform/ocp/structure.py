@@ -133,7 +133,7 @@ def structured_derivatives(
     compile: bool = False,
 ) -> tuple[dict[str, ca.Function] | None, str, str]:
     """``(options, "", compiled)``: the derivative Functions as ``nlpsol`` options, or
-    ``(None, reason, "")``.
+    ``(None, reason, reason)`` (nothing compiled either).
 
     ``f_h``, ``g_h``: the objective and constraints written with each block's ``sym``
     standing for its output. For IPOPT: ``jac_g`` ``(x, p) -> (g, jac_g_x)`` and
@@ -291,9 +291,8 @@ def structured_derivatives(
     else:
         hes = ca.MX(nz, nz)
     hes = hes + real(h_rest)
-    g_real = real(g_h)
+    g_real, f_real = real(g_h), real(f_h)
     if full_hessian:  # sqpmethod: (f, grad f, g, jac g) and the full Hessian
-        f_real = real(f_h)
         jac_fun = ca.Function(
             "nlp_jac_fg",
             [x, p],
@@ -304,7 +303,7 @@ def structured_derivatives(
     else:  # IPOPT: (g, jac g), (f, grad f) and the upper triangle
         jac_fun = ca.Function("nlp_jac_g", [x, p], [g_real, jac], ["x", "p"], ["g", "jac_g_x"])
         grad_fun = ca.Function(
-            "nlp_grad_f", [x, p], [real(f_h), grad_f], ["x", "p"], ["f", "grad_f_x"]
+            "nlp_grad_f", [x, p], [f_real, grad_f], ["x", "p"], ["f", "grad_f_x"]
         )
     funs = {
         "jac_fg" if full_hessian else "jac_g": jac_fun,

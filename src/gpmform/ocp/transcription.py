@@ -762,8 +762,10 @@ class Transcription:
         cvec = self.constants_vector(constants)
         pvec = np.concatenate((cvec, [self.objective_scale]))
         d = self._derivatives or {}
-        if "jac_fg" in d:
+        if "jac_fg" in d:  # the solver's structured derivatives: SQP's, IPOPT's
             _, grad, g, jac = d["jac_fg"](z, pvec)
+        elif "jac_g" in d:
+            (g, jac), (_, grad) = d["jac_g"](z, pvec), d["grad_f"](z, pvec)
         else:
             if getattr(self, "_first_order_fun", None) is None:
                 x, pn = self._nlp["x"], self._nlp["p"]
@@ -894,7 +896,7 @@ class Transcription:
         t_start = time.perf_counter()
         # IPOPT fits its own; SQP's default: the fit where the start is a solution's
         multipliers = "solution" if lam_x0 is not None else "solver"
-        start = getattr(self._solver, "start_multipliers", "zero")
+        start = self._solver.start_multipliers
         if lam_x0 is None and self.solver_name == "sqp":
             multipliers = "zero"
             if start == "least-squares" or (start == "auto" and from_solution):
