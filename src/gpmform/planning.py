@@ -393,15 +393,21 @@ def _ipopt_planner_options() -> dict[str, Any]:
     # both and 376 in 13.9 s with the scaling alone; 42-47 iterations each, against 42-59
     # (2026-12-13, fourth session). mu_superlinear_decrease_power 1.8 (IPOPT's 1.5): mu
     # goes 1e-3 -> 4e-6 -> 1e-8, three barrier stages instead of four; the eight
-    # variants 321 iterations (39-42 each); 1.7 and 1.9 took 321 and 319. A smaller
-    # mu_init with it was faster on some variants and slower on others (mu_init 2e-4 and
-    # 1.9: 29-32 or 43-50 iterations, 295 in all).
+    # variants 321 iterations (39-42 each); 1.7 and 1.9 took 321 and 319.
+    # bound_mult_init_method "mu-based" with mu_init 3e-6 (fifth session): the bound
+    # multipliers start at mu / slack, on the barrier path of the small mu, instead of 1.
+    # With IPOPT's constant 1, a small mu_init only helped some variants (2e-4 and power
+    # 1.9: 29-32 or 43-50 iterations); with mu-based ones the eight variants took 182
+    # iterations (22-24 each) against 321, with the same J (to 5e-8) or lower; mu_init
+    # 1e-5 189 (22-27; one J 1e-5 higher), 1e-6 198, 1e-4 227 (three J 1.5e-5 higher),
+    # mu-based with mu_init 1e-3 304.
     return {
         "tol": 1e-7,
         "acceptable_tol": 1e-5,
         "acceptable_iter": 5,
         "mu_strategy": "monotone",
-        "mu_init": 1e-3,
+        "mu_init": 3e-6,
+        "bound_mult_init_method": "mu-based",
         "mumps_pivot_order": 0,
         "mumps_permuting_scaling": 0,
         "neg_curv_test_tol": 1e-12,
@@ -444,8 +450,22 @@ SQP_PLANNER_WALL_TIME_S = 600.0
 #: The joint stage's IPOPT start: the transformed optimum is feasible for the joint
 #: problem and near its optimum, so IPOPT starts at the end of the barrier path (monotone,
 #: mu 1e-8) and Newton polishes it (seed, 2026-12-13: 16 iterations against 23 with the
-#: adaptive rule; mu_init 1e-6 stopped "acceptable" and unverified after 57)
-JOINT_START = {"mu_init": 1e-8, "bound_push": 1e-6, "bound_frac": 1e-6}
+#: adaptive rule; mu_init 1e-6 stopped "acceptable" and unverified after 57), with IPOPT's
+#: constant start of the bound multipliers (the first solve's "mu-based" one took 20, 32
+#: and 23 iterations on the seed and two variants, against 13, 12 and 13)
+JOINT_START = {
+    "mu_init": 1e-8,
+    "bound_push": 1e-6,
+    "bound_frac": 1e-6,
+    "bound_mult_init_method": "constant",
+}
+
+
+#: IPOPT options of the planner's solves on refined meshes: the engine's restart near the
+#: end of the barrier path, with IPOPT's constant start of the bound multipliers. The
+#: first solve's "mu-based" start (mu / slack) made these restarts crawl: on order-3 to
+#: order-5 seed meshes 142-457 iterations per refined mesh, against 35-43 (fifth session)
+RESTART = {**ocp.RESTART_OPTIONS, "bound_mult_init_method": "constant"}
 
 
 def _joint_stage_options(scn: Scenario) -> dict[str, Any]:
@@ -527,7 +547,7 @@ def plan(
         max_iterations=scn.solver.max_mesh_iterations,
         min_order=scn.solver.order,
         max_order=max(10, scn.solver.order),
-        restart_options=_without(ocp.RESTART_OPTIONS, scn.solver.options),
+        restart_options=_without(RESTART, scn.solver.options),
     )
 
     def on_mesh(it: int, sol: ocp.Solution, errors: dict[str, np.ndarray]) -> None:

@@ -81,6 +81,7 @@ class Replanner:
         self._polish_options = {
             **_ipopt_planner_options(),
             "mu_init": 1e-4,
+            "bound_mult_init_method": "constant",  # a warm start: not the cold plan's
             "neg_curv_test_tol": 0.0,
             **user,
         }

@@ -47,6 +47,22 @@ def test_refinement_stops_at_the_first_verified_mesh(tiny_plan):
     assert s["objective"] == pytest.approx(fine["objective"], rel=1e-4)
 
 
+def test_refined_meshes_restart_at_the_end_of_the_barrier_path():
+    """The first solve starts the bound multipliers at mu / slack ("mu-based", with a small
+    mu_init); a refined mesh restarts from the previous optimum with IPOPT's constant start
+    (``planning.RESTART``). With the first solve's start, tiny's refined order-3 mesh took
+    50 iterations, against 23 (fifth session; the seed's refined meshes 142-457 against
+    35-43). The bound (35) sits between the two."""
+    d = _tiny_dict()
+    d["solver"]["order"], d["solver"]["segments"] = 3, 16
+    messages: list[str] = []
+    p = plan(scenario_from_dict(d), progress=messages.append)
+    its = [int(m.split(", ")[1].split()[0]) for m in messages if m.startswith("mesh ")]
+    assert p.status == "verified"
+    assert len(its) >= 2, messages  # order 3 needs a refined mesh here
+    assert max(its[1:]) <= 35, its
+
+
 def test_a_large_bound_margin_keeps_the_rotor_floor_reachable():
     """The rotor floor is min(5 bound_margin, 5 %) of the hover share: with bound_margin
     0.3 an uncapped floor (150 % of hover) made the tiny scenario infeasible."""
