@@ -23,6 +23,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from gpmform import ocp  # noqa: E402
 from gpmform.planning import (  # noqa: E402
+    RESTART,
     _ipopt_planner_options,
     build_model,
     first_problem,
@@ -72,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"median {statistics.median(times):.3f} s, min {min(times):.3f}, max {max(times):.3f}")
     if args.from_optimum and sol is not None:
         for mu in (1e-3, 1e-5, 1e-7):
-            restart = {**opts, "mu_init": mu, "bound_push": 1e-6, "bound_frac": 1e-6}
+            restart = {**opts, **RESTART, "mu_init": mu}  # as the planner's restarts
             s = ocp.Transcription(prob, "ipopt", restart).solve(guess=sol)
             print(
                 f"from the optimum's primal point, mu_init {mu:g}: "

@@ -380,10 +380,10 @@ def graded_breaks(T: float, reach_s: float, max_per_end: int | None = None) -> l
 # ---------------------------------------------------------------------- planning
 def _ipopt_planner_options() -> dict[str, Any]:
     # monotone barrier: on the seed scenario (35 segments then) 147 IPOPT iterations over
-    # four meshes, against 317 with the adaptive rule (2026-12-13). mu_init 1e-3: the
-    # obstacle-aware guess is close enough that IPOPT's 0.1 only costs barrier stages
-    # (seed's first mesh, third session: 39 iterations, against 54 with 0.1 and 49 with
-    # 1e-4; same J).
+    # four meshes, against 317 with the adaptive rule (2026-12-13). Third session, with
+    # IPOPT's constant bound-multiplier start: mu_init 1e-3, because the obstacle-aware
+    # guess is close enough that IPOPT's 0.1 only costs barrier stages (seed's first mesh:
+    # 39 iterations, against 54 with 0.1 and 49 with 1e-4; same J).
     # mumps_pivot_order 0 (AMD): the seed's linear algebra 1.3-1.4 s against 2.0-2.1 s with
     # IPOPT's automatic choice (benchmarks/seed_repeat.py --timing --ipopt ...).
     # mumps_permuting_scaling 0 (no MC64 permutation before each factorisation) and the
@@ -392,13 +392,14 @@ def _ipopt_planner_options() -> dict[str, Any]:
     # benchmarks/seed_family.py 355 iterations in 12.4 s, against 378 in 14.9 s without
     # both and 376 in 13.9 s with the scaling alone; 42-47 iterations each, against 42-59
     # (2026-12-13, fourth session). mu_superlinear_decrease_power 1.8 (IPOPT's 1.5): mu
-    # goes 1e-3 -> 4e-6 -> 1e-8, three barrier stages instead of four; the eight
+    # went 1e-3 -> 4e-6 -> 1e-8, three barrier stages instead of four; the eight
     # variants 321 iterations (39-42 each); 1.7 and 1.9 took 321 and 319.
     # bound_mult_init_method "mu-based" with mu_init 3e-6 (fifth session): the bound
     # multipliers start at mu / slack, on the barrier path of the small mu, instead of 1.
     # With IPOPT's constant 1, a small mu_init only helped some variants (2e-4 and power
     # 1.9: 29-32 or 43-50 iterations); with mu-based ones the eight variants took 182
-    # iterations (22-24 each) against 321, with the same J (to 5e-8) or lower; mu_init
+    # iterations (22-24 each) against 321, J the same to 5e-8 on six variants, 0.056
+    # lower on one and 0.0027 higher on one (with it mu goes 3e-6 -> 1e-8); mu_init
     # 1e-5 189 (22-27; one J 1e-5 higher), 1e-6 198, 1e-4 227 (three J 1.5e-5 higher),
     # mu-based with mu_init 1e-3 304.
     return {
@@ -483,7 +484,9 @@ def _joint_stage_options(scn: Scenario) -> dict[str, Any]:
     user = scn.solver.options
     if scn.solver.name == "sqp":
         return _without({"start_multipliers": "least-squares"}, user)
-    out: dict[str, Any] = {}
+    # the constant start of the bound multipliers even when the scenario sets its own mu:
+    # the first solve's mu-based start does not suit a start from a solution
+    out: dict[str, Any] = {"bound_mult_init_method": JOINT_START["bound_mult_init_method"]}
     if not {"mu_strategy", "mu_init"} & set(user):
         out.update(mu_strategy="monotone", **JOINT_START)
     return _without(out, user)  # e.g. a scenario's bound_push wins

@@ -41,7 +41,10 @@ def test_the_joint_stage_options_leave_the_scenarios_own():
     assert _joint_stage_options(scn) == {"mu_strategy": "monotone", **JOINT_START}
     mine = _joint_stage_options(scn.with_solver(options={"bound_push": 0.01}))
     assert "bound_push" not in mine and mine["mu_init"] == JOINT_START["mu_init"]
-    assert _joint_stage_options(scn.with_solver(options={"mu_init": 1e-4})) == {}
+    # a scenario's own mu: no barrier start, but still the constant multiplier start
+    constant = {"bound_mult_init_method": "constant"}
+    assert _joint_stage_options(scn.with_solver(options={"mu_init": 1e-4})) == constant
+    assert _joint_stage_options(scn.with_solver(options=constant | {"mu_init": 1e-4})) == {}
     sqp = scn.with_solver(name="sqp")
     assert _joint_stage_options(sqp) == {"start_multipliers": "least-squares"}
     assert _joint_stage_options(sqp.with_solver(options={"start_multipliers": "zero"})) == {}

@@ -47,12 +47,12 @@ def test_refinement_stops_at_the_first_verified_mesh(tiny_plan):
     assert s["objective"] == pytest.approx(fine["objective"], rel=1e-4)
 
 
-def test_refined_meshes_restart_at_the_end_of_the_barrier_path():
+def test_refined_meshes_restart_with_constant_bound_multipliers():
     """The first solve starts the bound multipliers at mu / slack ("mu-based", with a small
     mu_init); a refined mesh restarts from the previous optimum with IPOPT's constant start
-    (``planning.RESTART``). With the first solve's start, tiny's refined order-3 mesh took
-    50 iterations, against 23 (fifth session; the seed's refined meshes 142-457 against
-    35-43). The bound (35) sits between the two."""
+    (``planning.RESTART``). With the first solve's start, the refined mesh of an order-3,
+    16-segment tiny plan took 50 iterations, against 23 (fifth session; the seed's refined
+    meshes 142-457 against 35-43). The bound (35) sits between the two."""
     d = _tiny_dict()
     d["solver"]["order"], d["solver"]["segments"] = 3, 16
     messages: list[str] = []
