@@ -398,8 +398,8 @@ def _ipopt_planner_options() -> dict[str, Any]:
     # multipliers start at mu / slack, on the barrier path of the small mu, instead of 1.
     # With IPOPT's constant 1, a small mu_init only helped some variants (2e-4 and power
     # 1.9: 29-32 or 43-50 iterations); with mu-based ones the eight variants took 182
-    # iterations (22-24 each) against 321, J the same to 5e-8 on six variants, 0.056
-    # lower on one and 0.0027 higher on one (with it mu goes 3e-6 -> 1e-8); mu_init
+    # iterations (22-24 each) against 321, J the same on five variants, 0.056 and 0.003
+    # lower on two and 0.0027 higher on one (with it mu goes 3e-6 -> 1e-8); mu_init
     # 1e-5 189 (22-27; one J 1e-5 higher), 1e-6 198, 1e-4 227 (three J 1.5e-5 higher),
     # mu-based with mu_init 1e-3 304.
     return {
