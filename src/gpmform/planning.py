@@ -469,6 +469,25 @@ JOINT_START = {
 RESTART = {**ocp.RESTART_OPTIONS, "bound_mult_init_method": "constant"}
 
 
+#: The joint stage's SQP (over the planner's SQP options): eigenvalue clipping of the exact
+#: Hessian with margin 1e-3, and tol_pr 1e-8. From the transformed optimum the energy is
+#: nearly flat in each vehicle's yaw near the start; the unconvexified QP step moved every
+#: yaw by up to 14 deg, the linearisation failed there, and the l1-merit line search took
+#: 30 backtracks per iteration: no convergence in 600-900 s on the seed. Clipped at 1e-3,
+#: full steps are accepted from the first iteration, but the flat direction converges
+#: linearly (the step is the gradient / 1e-3): the primal infeasibility fell below 1e-8
+#: after about 36 iterations and 1e-9 only after far more (4.4e-9 at 60). So the stage
+#: stops at 1e-8 (scaled rows; the planner's IPOPT stages stop at 1e-7 on the scaled
+#: error): seed 36 SQP iterations, 280 s, verified, J 51318.70 against IPOPT's 51318.83.
+#: Margin 1e-4: 1.2e-7 after 23 iterations, slower (fifth session)
+JOINT_SQP = {
+    "convexify_strategy": "eigen-clip",
+    "convexify_margin": 1e-3,
+    "max_iter_eig": 5000,
+    "tol_pr": 1e-8,
+}
+
+
 def _joint_stage_options(scn: Scenario) -> dict[str, Any]:
     """Solver options the joint stage adds to the planner's (none that the scenario sets).
 
@@ -479,11 +498,12 @@ def _joint_stage_options(scn: Scenario) -> dict[str, Any]:
 
     SQP: ``start_multipliers`` "least-squares": the transformed optimum is a solution-
     quality start, and from zero multipliers the first Hessians miss the constraints'
-    curvature (tiny scenario: 10 SQP iterations against 22).
+    curvature (tiny scenario: 10 SQP iterations against 22). And the clipped Hessian and
+    primal tolerance of :data:`JOINT_SQP`.
     """
     user = scn.solver.options
     if scn.solver.name == "sqp":
-        return _without({"start_multipliers": "least-squares"}, user)
+        return _without({"start_multipliers": "least-squares", **JOINT_SQP}, user)
     # the constant start of the bound multipliers even when the scenario sets its own mu:
     # the first solve's mu-based start does not suit a start from a solution
     out: dict[str, Any] = {"bound_mult_init_method": JOINT_START["bound_mult_init_method"]}
@@ -592,9 +612,8 @@ def plan(
 
     if scn.solver.name == "sqp" and scn.solver.formulation == "joint":
         say(
-            "warning: SQP has not converged on the seed's joint problem (measured: no "
-            "convergence in 600-900 s; README 'Known limits'); the transformed stage is "
-            "fine. Prefer --solver ipopt"
+            "note: the joint stage with SQP is slow (the seed: about 5 min, against 7 s "
+            "with IPOPT; README 'Known limits')"
         )
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
     sol = solve_stage(prob, options, refine, scn.with_solver(formulation="transformed"))

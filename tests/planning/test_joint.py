@@ -34,7 +34,12 @@ def test_joint_plan_is_verified_and_matches_the_transformed_optimum(plans):
 
 
 def test_the_joint_stage_options_leave_the_scenarios_own():
-    from gpmform.planning import JOINT_START, _ipopt_planner_options, _joint_stage_options
+    from gpmform.planning import (
+        JOINT_SQP,
+        JOINT_START,
+        _ipopt_planner_options,
+        _joint_stage_options,
+    )
     from gpmform.scenario import load_scenario
 
     scn = load_scenario(Path(__file__).parents[1] / "data" / "tiny.toml")
@@ -46,6 +51,9 @@ def test_the_joint_stage_options_leave_the_scenarios_own():
     assert _joint_stage_options(scn.with_solver(options={"mu_init": 1e-4})) == constant
     assert _joint_stage_options(scn.with_solver(options=constant | {"mu_init": 1e-4})) == {}
     sqp = scn.with_solver(name="sqp")
-    assert _joint_stage_options(sqp) == {"start_multipliers": "least-squares"}
-    assert _joint_stage_options(sqp.with_solver(options={"start_multipliers": "zero"})) == {}
+    assert _joint_stage_options(sqp) == {"start_multipliers": "least-squares", **JOINT_SQP}
+    # a scenario's own convexification wins
+    own = _joint_stage_options(sqp.with_solver(options={"convexify_strategy": "regularize"}))
+    assert "convexify_strategy" not in own and own["convexify_margin"] == 1e-3
+    assert _joint_stage_options(sqp.with_solver(options={"start_multipliers": "zero"})) == JOINT_SQP
     assert _ipopt_planner_options()["neg_curv_test_tol"] == 1e-12  # every IPOPT stage
