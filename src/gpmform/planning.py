@@ -448,6 +448,12 @@ def _sqp_planner_options() -> dict[str, Any]:
 SQP_PLANNER_WALL_TIME_S = 600.0
 
 
+#: IPOPT's constant start of the bound multipliers, for every planner solve that starts from
+#: a solution (the joint stage, refined meshes, the re-planner), over the first solve's
+#: "mu-based" start (see :func:`_ipopt_planner_options` and the constants below)
+FROM_SOLUTION = {"bound_mult_init_method": "constant"}
+
+
 #: The joint stage's IPOPT start: the transformed optimum is feasible for the joint
 #: problem and near its optimum, so IPOPT starts at the end of the barrier path (monotone,
 #: mu 1e-8) and Newton polishes it (seed, 2026-12-13: 16 iterations against 23 with the
@@ -458,7 +464,7 @@ JOINT_START = {
     "mu_init": 1e-8,
     "bound_push": 1e-6,
     "bound_frac": 1e-6,
-    "bound_mult_init_method": "constant",
+    **FROM_SOLUTION,
 }
 
 
@@ -466,7 +472,7 @@ JOINT_START = {
 #: end of the barrier path, with IPOPT's constant start of the bound multipliers. The
 #: first solve's "mu-based" start (mu / slack) made these restarts crawl: on order-3 to
 #: order-5 seed meshes 142-457 iterations per refined mesh, against 35-43 (fifth session)
-RESTART = {**ocp.RESTART_OPTIONS, "bound_mult_init_method": "constant"}
+RESTART = {**ocp.RESTART_OPTIONS, **FROM_SOLUTION}
 
 
 #: The joint stage's SQP (over the planner's SQP options): eigenvalue clipping of the exact
@@ -506,7 +512,7 @@ def _joint_stage_options(scn: Scenario) -> dict[str, Any]:
         return _without({"start_multipliers": "least-squares", **JOINT_SQP}, user)
     # the constant start of the bound multipliers even when the scenario sets its own mu:
     # the first solve's mu-based start does not suit a start from a solution
-    out: dict[str, Any] = {"bound_mult_init_method": JOINT_START["bound_mult_init_method"]}
+    out: dict[str, Any] = dict(FROM_SOLUTION)
     if not {"mu_strategy", "mu_init"} & set(user):
         out.update(mu_strategy="monotone", **JOINT_START)
     return _without(out, user)  # e.g. a scenario's bound_push wins

@@ -23,7 +23,14 @@ import numpy as np
 
 from gpmform import ocp
 from gpmform.formation import build_model, build_transformed
-from gpmform.planning import Plan, PlanningError, Progress, _ipopt_planner_options, _make_plan
+from gpmform.planning import (
+    FROM_SOLUTION,
+    Plan,
+    PlanningError,
+    Progress,
+    _ipopt_planner_options,
+    _make_plan,
+)
 from gpmform.scenario import Scenario
 from gpmform.wind import ForecastWind
 
@@ -81,7 +88,7 @@ class Replanner:
         self._polish_options = {
             **_ipopt_planner_options(),
             "mu_init": 1e-4,
-            "bound_mult_init_method": "constant",  # a warm start: not the cold plan's
+            **FROM_SOLUTION,  # a warm start: not the cold plan's multiplier start
             "neg_curv_test_tol": 0.0,
             **user,
         }

@@ -187,6 +187,7 @@ class Transcription:
             raise ProblemError(f"compile must be True, False or 'auto' (got {compile!r})")
         self._compile_mode = compile
         self._blocks: list[Block] = []
+        self._first_order_fun: Any = None  # multiplier_estimate's AD fallback, built once
         self._build(objective_scale)
         self._solver = make_solver(
             solver, self._nlp, options or {}, expand=expand, derivatives=self._derivatives
@@ -767,7 +768,7 @@ class Transcription:
         elif "jac_g" in d:
             (g, jac), (_, grad) = d["jac_g"](z, pvec), d["grad_f"](z, pvec)
         else:
-            if getattr(self, "_first_order_fun", None) is None:
+            if self._first_order_fun is None:
                 x, pn = self._nlp["x"], self._nlp["p"]
                 f_i, g_i = self._scale_sym * self._objective_raw, self.g
                 self._first_order_fun = ca.Function(
