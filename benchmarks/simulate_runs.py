@@ -15,8 +15,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from gpmform import read_plan as load_plan
 from gpmform.planning import plan
-from gpmform.sim import dask_client, load_plan, monte_carlo
+from gpmform.sim import dask_client, monte_carlo
 
 TINY = Path(__file__).parents[1] / "tests" / "data" / "tiny.toml"
 
@@ -42,10 +43,10 @@ def main() -> None:
         cases.append((args.plan_dir, load_plan(args.plan_dir)))
     else:
         tmp = Path(tempfile.mkdtemp(prefix="gpmform-bench-"))
-        plan(TINY).write(tmp / "tiny", figures=False)
+        plan(TINY).write(tmp / "tiny")
         cases.append(("tiny", load_plan(tmp / "tiny")))
         if args.seed_scenario:
-            plan("seed").write(tmp / "seed", figures=False)
+            plan("seed").write(tmp / "seed")
             cases.append(("seed", load_plan(tmp / "seed")))
     print("| plan | workers | runs | wall [s] | runs/s |")
     print("|---|---|---|---|---|")

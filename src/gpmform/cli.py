@@ -271,7 +271,9 @@ def _cmd_scenario(args: argparse.Namespace, ap: argparse.ArgumentParser) -> int:
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     from gpmform.ocp import ProblemError, SolverError
+    from gpmform.planfolder import PlanFolderError, writing
     from gpmform.planning import PlanningError, plan
+    from gpmform.report import plan_outputs
     from gpmform.scenario import ScenarioError, load_scenario
 
     t0 = time.perf_counter()
@@ -281,30 +283,27 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             print(f"[{time.perf_counter() - t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        _error(f"--out {str(out)!r} exists and is not a directory; choose another path")
-        return EXIT_BAD_INPUT
     try:
-        scn = load_scenario(args.scenario)
-        progress(
-            f"scenario {scn.name!r} ({args.scenario}): {len(scn.keepouts)} keep-out "
-            f"cylinders, {scn.mission.duration_s:g} s"
-        )
-        result = plan(scn, formulation=args.formulation, solver=args.solver, progress=progress)
-    except (ScenarioError, PlanningError, ProblemError) as exc:
+        with writing(out):  # held from before the solve: a second writer stops at once
+            scn = load_scenario(args.scenario)
+            progress(
+                f"scenario {scn.name!r} ({args.scenario}): {len(scn.keepouts)} keep-out "
+                f"cylinders, {scn.mission.duration_s:g} s"
+            )
+            result = plan(scn, formulation=args.formulation, solver=args.solver, progress=progress)
+            progress(f"writing {out}/")
+            result.write(
+                out,
+                outputs=plan_outputs(
+                    figures=not args.no_figures, report=not args.no_report, progress=progress
+                ),
+            )
+    except (ScenarioError, PlanningError, ProblemError, PlanFolderError) as exc:
         _error(str(exc))
         return EXIT_BAD_INPUT
     except SolverError as exc:
         _error(f"{exc}; try --solver ipopt or a finer mesh (solver.segments)")
         return EXIT_UNVERIFIED
-    progress(f"writing {out}/")
-    try:
-        result.write(out, figures=not args.no_figures)
-        if not args.no_report:
-            from gpmform.report.html import write_report
-
-            progress(f"writing {out / 'report.html'}")
-            write_report(out)
     except OSError as exc:
         _error(f"cannot write to {str(out)!r}: {exc.strerror or exc}; choose another --out")
         return EXIT_BAD_INPUT
@@ -405,12 +404,13 @@ def _flight_settings(args: argparse.Namespace):
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from gpmform.sim import PlanFileError, load_plan, monte_carlo, write_monte_carlo
+    from gpmform.planfolder import PlanFolderError, read_plan
+    from gpmform.sim import monte_carlo, write_monte_carlo
 
     try:
         settings = _flight_settings(args)
-        fp = load_plan(args.dir)
-    except (PlanFileError, ValueError) as exc:
+        fp = read_plan(args.dir)
+    except (PlanFolderError, ValueError) as exc:
         _error(str(exc))
         return EXIT_BAD_INPUT
     if not args.quiet:

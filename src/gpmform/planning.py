@@ -5,12 +5,10 @@
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -18,8 +16,6 @@ import numpy as np
 from scipy.spatial.distance import pdist
 
 from gpmform import ocp
-from gpmform._files import atomic_path
-from gpmform._json import finite_or_null
 from gpmform.formation import (
     Disk,
     FormationModel,
@@ -32,8 +28,9 @@ from gpmform.formation import (
     timed_guess,
 )
 from gpmform.ocp.solvers import merged_options
+from gpmform.planfolder import Plan
 from gpmform.scenario import Scenario, load_scenario
-from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES, shaft_power
+from gpmform.vehicle import shaft_power
 from gpmform.verify import Check, verify_samples
 
 __all__ = ["Plan", "PlanningError", "plan", "precheck", "initial_guess", "planning_mesh"]
@@ -43,149 +40,6 @@ Progress = Callable[[str], None]
 
 class PlanningError(ValueError):
     """The scenario cannot be planned as given (found before solving); says why and the fix."""
-
-
-# ---------------------------------------------------------------------- the plan
-@dataclass
-class Plan:
-    """A solved, verified (or not) formation plan, sampled on the verification grid."""
-
-    scenario: Scenario
-    model: FormationModel
-    formulation: str
-    solver: str
-    solution: ocp.Solution
-    t: np.ndarray  # (M,)
-    states: np.ndarray  # (V, M, 12)
-    controls: np.ndarray  # (V, M, 4)
-    rotor_speeds: np.ndarray  # (V, M, 4)
-    checks: list[Check]
-    details: dict[str, Any]
-    summary: dict[str, Any]
-    timings: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def status(self) -> str:
-        return self.summary["status"]
-
-    @property
-    def vehicle_names(self) -> list[str]:
-        return self.model.names
-
-    @property
-    def formation_error(self) -> np.ndarray:
-        return self.details["formation_error"]
-
-    @property
-    def offsets(self) -> np.ndarray:
-        return self.model.offsets
-
-    @property
-    def control_bounds(self) -> np.ndarray:
-        return self.model.control_bounds
-
-    @property
-    def state_bounds(self) -> np.ndarray:
-        return self.model.state_bounds
-
-    @property
-    def formation_tolerance_m(self) -> float:
-        return self.scenario.formation.tolerance_m
-
-    @property
-    def terrain(self):
-        return self.model.terrain
-
-    @property
-    def keepouts(self):
-        return self.model.keepouts
-
-    @property
-    def ceiling_m(self) -> float:
-        return self.scenario.limits.ceiling_m
-
-    @property
-    def safety_distance_m(self) -> float:
-        return self.scenario.limits.safety_distance_m
-
-    @property
-    def start_m(self) -> np.ndarray:
-        return np.asarray(self.scenario.mission.start_m)
-
-    @property
-    def goal_m(self) -> np.ndarray:
-        return np.asarray(self.scenario.mission.goal_m)
-
-    @property
-    def wind_world(self) -> np.ndarray:
-        """Wind at the leader on the grid, shape (M, 3) [m/s]."""
-        from gpmform.wind import wind_function
-
-        f = wind_function(self.scenario.wind).map(self.t.size)
-        return np.asarray(f(self.t[None, :], self.states[0, :, 0:3].T)).T
-
-    # ------------------------------------------------------------------ output
-    def write(self, out_dir: str | Path, *, figures: bool = True) -> list[Path]:
-        """Write ``summary.json``, ``trajectory.csv`` and the figures into ``out_dir``.
-
-        Each file is written to a temporary name and moved into place, so an interrupted
-        write never leaves a half-written file.
-        """
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        written = [
-            _atomic_write(
-                out / "summary.json",
-                lambda fh: json.dump(finite_or_null(self.summary), fh, indent=2, allow_nan=False),
-            )
-        ]
-        written.append(_atomic_write(out / "trajectory.csv", self._write_csv, newline=""))
-        if self.scenario.source_text:  # the scenario as given, for `gpmform report DIR`
-            text = self.scenario.source_text
-            written.append(_atomic_write(out / "scenario.toml", lambda fh: fh.write(text)))
-        # what `gpmform simulate DIR` needs to rebuild the plan (gpmform.sim.load_plan)
-        written.append(
-            _atomic_write(
-                out / "scenario.json", lambda fh: json.dump(self.scenario.source, fh, indent=2)
-            )
-        )
-        written.append(_atomic_write_npz(out / "plan.npz", self._npz_arrays()))
-        if figures:
-            from gpmform.report.figures import write_figures
-
-            written.extend(write_figures(self, out))
-        return written
-
-    def _npz_arrays(self) -> dict[str, np.ndarray]:
-        ps = self.solution.phase()
-        arrays = {f"phase_{k}": v for k, v in ps.to_arrays().items()}
-        arrays.update(
-            t=self.t,
-            states=self.states,
-            controls=self.controls,
-            rotor_speeds=self.rotor_speeds,
-            offsets=self.model.offsets,
-            formulation=np.array(self.formulation),
-            phase_name=np.array(ps.name),
-            phase_state_names=np.array(ps.state_names),
-            phase_control_names=np.array(ps.control_names),
-            phase_t0_tf=np.array([ps.t0, ps.tf]),
-            mesh_fractions=np.array(ps.mesh.fractions),
-            mesh_orders=np.array(ps.mesh.orders),
-        )
-        return arrays
-
-    def _write_csv(self, fh: Any) -> None:
-        w = csv.writer(fh)
-        w.writerow(
-            ["vehicle", "t", *STATE_NAMES, *CONTROL_NAMES, "omega1", "omega2", "omega3", "omega4"]
-        )
-        for i, name in enumerate(self.vehicle_names):
-            block = np.column_stack(
-                (self.t, self.states[i], self.controls[i], self.rotor_speeds[i])
-            )
-            for row in block:
-                w.writerow([name, *(f"{v:.10g}" for v in row)])
 
 
 def _refinement_stop(sol: ocp.Solution) -> str:
@@ -203,18 +57,6 @@ def _refinement_stop(sol: ocp.Solution) -> str:
 def _without(options: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
     """``options`` less the keys the user set (the user's solver options win)."""
     return {k: v for k, v in options.items() if k not in user}
-
-
-def _atomic_write(path: Path, writer: Callable[[Any], None], newline: str | None = None) -> Path:
-    with atomic_path(path) as tmp, open(tmp, "w", newline=newline, encoding="utf-8") as fh:
-        writer(fh)
-    return path
-
-
-def _atomic_write_npz(path: Path, arrays: dict[str, np.ndarray]) -> Path:
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **arrays)
-    return path
 
 
 # ---------------------------------------------------------------------- before solving
@@ -766,17 +608,21 @@ def _make_plan(
             f"[{'pass' if c.passed else 'FAIL'}]"
         )
     return Plan(
-        scn,
-        model,
-        scn.solver.formulation,
-        scn.solver.name,
-        sol,
-        t,
-        states,
-        controls,
-        omega,
-        checks,
-        details,
-        summary,
-        timings,
+        scenario=scn,
+        formulation=scn.solver.formulation,
+        solver=scn.solver.name,
+        t=t,
+        vehicle_names=list(model.names),
+        states=states,
+        controls=controls,
+        rotor_speeds=omega,
+        offsets=model.offsets,
+        formation_error=details["formation_error"],
+        checks=checks,
+        summary=summary,
+        phase=sol.phase(),
+        solution=sol,
+        details=details,
+        timings=timings,
+        _model=model,
     )

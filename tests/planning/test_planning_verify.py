@@ -83,7 +83,7 @@ def test_single_vehicle_without_keepouts_is_verified(tmp_path):
     p = plan(scenario_from_dict(d))
     assert not p.model.keepouts and p.states.shape[0] == 1
     assert p.status == "verified", [c.as_dict() for c in p.checks if not c.passed]
-    p.write(tmp_path, figures=False)
+    p.write(tmp_path)
 
     def reject(token):
         raise ValueError(f"non-standard JSON constant {token}")
@@ -165,7 +165,7 @@ def _rates(p):
 
 
 def test_outputs_are_written(tiny_plan, tmp_path):
-    files = tiny_plan.write(tmp_path, figures=False)
+    files = tiny_plan.write(tmp_path)
     names = {f.name for f in files}
     assert {"summary.json", "trajectory.csv"} <= names
     summary = json.loads((tmp_path / "summary.json").read_text())

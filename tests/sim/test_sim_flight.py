@@ -8,14 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gpmform.planfolder import Plan, read_plan
 from gpmform.planning import plan
 from gpmform.scenario import load_scenario
 from gpmform.sim import (
-    FlightPlan,
     WindPerturbation,
     flight_wind,
     fly,
-    load_plan,
     phase_rhs,
     propagation_check,
 )
@@ -27,13 +26,13 @@ TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 def tiny_written(tmp_path_factory):
     out = tmp_path_factory.mktemp("tiny-plan")
     p = plan(TINY)
-    p.write(out, figures=False)
+    p.write(out)
     return p, out
 
 
 def test_load_plan_round_trip(tiny_written):
     p, out = tiny_written
-    fp = load_plan(out)
+    fp = read_plan(out)
     np.testing.assert_array_equal(fp.states, p.states)
     np.testing.assert_array_equal(fp.controls, p.controls)
     np.testing.assert_allclose(fp.offsets, p.model.offsets)
@@ -52,7 +51,7 @@ def test_planning_wind_reproduces_tiny_plan(tiny_written):
 
 def test_propagation_check_per_segment(tiny_written):
     p, out = tiny_written
-    fp = load_plan(out)
+    fp = read_plan(out)
     rep = propagation_check(fp.phase, phase_rhs(fp.model, fp.formulation))
     assert rep.success.all()
     assert rep.mismatch.shape == (fp.phase.mesh.n_segments, 12)
@@ -66,7 +65,7 @@ def test_propagation_check_per_segment(tiny_written):
     assert rep2.position_mismatch_m()[0] > 10 * rep.position_mismatch_m()[3]
 
 
-def _hover_plan(duration_s: float = 30.0) -> FlightPlan:
+def _hover_plan(duration_s: float = 30.0) -> Plan:
     """A hand-made plan: the tiny formation hovering in still air at 5 m."""
     from gpmform.formation import build_model
 
@@ -82,7 +81,7 @@ def _hover_plan(duration_s: float = 30.0) -> FlightPlan:
     states[:, :, 0:3] = np.array([10.0, 10.0, 5.0]) - model.offsets[:, None, :]
     controls = np.zeros((model.n_vehicles, t.size, 4))
     controls[..., 0] = model.params.mass_kg * model.params.gravity
-    return FlightPlan(t, states, controls, model, "transformed")
+    return Plan.from_trajectory(model.scenario, t, states, controls, model=model)
 
 
 def test_hover_rejects_a_wind_step():

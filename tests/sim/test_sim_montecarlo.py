@@ -26,7 +26,7 @@ TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 @pytest.fixture(scope="module")
 def tiny_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("tiny-mc")
-    plan(TINY).write(out, figures=False)
+    plan(TINY).write(out)
     return out
 
 
@@ -41,7 +41,7 @@ def _strip(result):
 
 
 def test_monte_carlo_on_local_cluster_is_deterministic(tiny_dir, client):
-    from gpmform.sim import load_plan
+    from gpmform import read_plan as load_plan
     from gpmform.sim.flight_wind import WindPerturbation
 
     fp = load_plan(tiny_dir)
@@ -77,7 +77,7 @@ def _flaky(payload, task):
 
 
 def test_failed_run_is_reported_and_others_kept(tiny_dir, client):
-    from gpmform.sim import load_plan
+    from gpmform import read_plan as load_plan
 
     r = monte_carlo(load_plan(tiny_dir), 3, seed=20, client=client, task=_flaky)
     assert r["completed"] == 2 and r["failed"] == 1

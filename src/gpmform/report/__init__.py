@@ -17,6 +17,7 @@ from .figures import (
     write_figures,
 )
 from .html import read_montecarlo, write_report
+from .outputs import plan_outputs
 from .plandir import PlanDir, PlanDirError, load_plan_dir
 
 __all__ = [
@@ -24,6 +25,7 @@ __all__ = [
     "PlanDir",
     "PlanDirError",
     "load_plan_dir",
+    "plan_outputs",
     "read_montecarlo",
     "write_animation",
     "write_report",

@@ -21,11 +21,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from gpmform.planfolder import Plan
 from gpmform.vehicle import rhs, shaft_power
 from gpmform.wind import WindField
 
 from .controller import TrackingGains, control_law
-from .flightplan import FlightPlan, flight_plan
 
 __all__ = ["Flight", "fly"]
 
@@ -118,7 +118,7 @@ def fly(
 
     Parameters
     ----------
-    plan : gpmform.Plan or FlightPlan
+    plan : gpmform.Plan
     wind : WindField, optional
         NumPy-evaluable field; default the planning wind (the scenario's own). A field that
         depends on time only (every seed component but shear, and Dryden turbulence) is
@@ -133,7 +133,7 @@ def fly(
     -------
     Flight
     """
-    fp: FlightPlan = flight_plan(plan)
+    fp = plan
     if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1 (got {substeps!r})")
     substeps = int(substeps)
@@ -290,9 +290,7 @@ def _time_only(field: Any) -> bool:
         return False
 
 
-def _record(
-    fp: FlightPlan, states: np.ndarray, controls: np.ndarray, saturated: np.ndarray
-) -> Flight:
+def _record(fp: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.ndarray) -> Flight:
     model = fp.model
     scn = model.scenario
     params = model.params

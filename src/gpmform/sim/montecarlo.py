@@ -23,12 +23,12 @@ from typing import Any
 import numpy as np
 
 from gpmform._json import finite_or_null
+from gpmform.planfolder import Plan
 
 from .cluster import dask_client, map_tasks
 from .controller import TrackingGains
 from .flight import fly
 from .flight_wind import WindPerturbation, flight_wind
-from .flightplan import FlightPlan, flight_plan
 
 __all__ = [
     "METRICS",
@@ -68,17 +68,17 @@ class MonteCarloSettings:
 
 
 # ---------------------------------------------------------------------- one run (a task)
-_PLANS: dict[str, FlightPlan] = {}
+_PLANS: dict[str, Plan] = {}
 
 
-def _plan_from(payload: dict[str, Any]) -> FlightPlan:
+def _plan_from(payload: dict[str, Any]) -> Plan:
     """The plan of a payload, built once per process (models hold CasADi functions)."""
     key = payload["key"]
     fp = _PLANS.get(key)
     if fp is None:
         if len(_PLANS) > 4:
             _PLANS.clear()
-        fp = _PLANS[key] = FlightPlan.from_payload(payload)
+        fp = _PLANS[key] = payload["plan"]
     return fp
 
 
@@ -100,13 +100,13 @@ def run_one(payload: dict[str, Any], task: tuple[int, int, MonteCarloSettings]) 
     return rec
 
 
-def _payload(fp: FlightPlan) -> dict[str, Any]:
-    p = fp.payload()
-    h = hashlib.sha1(json.dumps(p["scenario"], sort_keys=True, default=str).encode())
-    for k in ("t", "states", "controls"):
-        h.update(np.ascontiguousarray(p[k]).tobytes())
-    p["key"] = h.hexdigest()
-    return p
+def _payload(fp: Plan) -> dict[str, Any]:
+    """The plan as a task argument, keyed so each worker rebuilds its model once."""
+    h = hashlib.sha1(json.dumps(fp.scenario.source, sort_keys=True, default=str).encode())
+    h.update(fp.formulation.encode())
+    for a in (fp.t, fp.states, fp.controls):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return {"plan": fp, "key": h.hexdigest()}
 
 
 # ---------------------------------------------------------------------- the study
@@ -127,7 +127,7 @@ def monte_carlo(
 
     Parameters
     ----------
-    plan : gpmform.Plan or FlightPlan
+    plan : gpmform.Plan
     runs : int
         Number of realisations, >= 1.
     seed : int
@@ -156,7 +156,7 @@ def monte_carlo(
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer (got {seed!r})")
     settings = settings or MonteCarloSettings()
-    fp = flight_plan(plan)
+    fp = plan
     payload = _payload(fp)
     items = [(i, int(seed) + i, settings) for i in range(int(runs))]
     t0 = time.perf_counter()
@@ -201,7 +201,7 @@ def _dist(values: np.ndarray) -> dict[str, float]:
 
 
 def summarise_runs(
-    fp: FlightPlan, records: list[dict[str, Any]], *, seed: int, settings: MonteCarloSettings
+    fp: Plan, records: list[dict[str, Any]], *, seed: int, settings: MonteCarloSettings
 ) -> dict[str, Any]:
     """Distributions, constraint shares, envelopes and per-run records (JSON-ready)."""
     ok = [r for r in records if r.get("status") == "ok"]
@@ -254,16 +254,12 @@ def write_monte_carlo(
     result: dict[str, Any], directory: str | Path, *, figures: bool = True
 ) -> list[Path]:
     """Write ``montecarlo.json`` (and the two figures) into ``directory``."""
-    from gpmform.planning import _atomic_write
+    from gpmform._files import write_text
 
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
-    written = [
-        _atomic_write(
-            out / "montecarlo.json",
-            lambda fh: json.dump(finite_or_null(result), fh, indent=1, allow_nan=False),
-        )
-    ]
+    text = json.dumps(finite_or_null(result), indent=1, allow_nan=False)
+    written = [write_text(out / "montecarlo.json", text)]
     if figures:
         from .figures import write_monte_carlo_figures
 

@@ -17,7 +17,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomli_w
 
+from gpmform._files import write_text
 from gpmform._json import finite_or_null
 from gpmform.scenario import ScenarioError, scenario_from_dict
 
@@ -114,7 +116,6 @@ def plan_variant(_shared: Any, item: tuple[int, dict, dict, int, int, MonteCarlo
     """One sweep task: plan the variant, verify it, optionally fly ``runs`` realisations."""
     from gpmform.planning import plan
 
-    from .flightplan import flight_plan
     from .montecarlo import _payload
 
     index, over, source, runs, seed, settings = item
@@ -124,11 +125,11 @@ def plan_variant(_shared: Any, item: tuple[int, dict, dict, int, int, MonteCarlo
         "index": index,
         "overrides": over,
         "summary": p.summary,
-        "npz": p._npz_arrays(),
+        "plan": p,
         "source": source,
     }
     if runs > 0 and p.solution.success:
-        fp = flight_plan(p)
+        fp = p
         payload = _payload(fp)
         recs = []
         for i in range(runs):
@@ -162,8 +163,6 @@ def sweep(
     objective, shaft energy, verification extremes and (with ``runs``) the Monte Carlo
     share within tolerance; failed variants carry their error.
     """
-    from gpmform.planning import _atomic_write, _atomic_write_npz
-
     variants = variant_sources(source, vary)
     settings = settings or MonteCarloSettings()
     items = [(i, o, d, int(runs), int(seed), settings) for i, (o, d) in enumerate(variants)]
@@ -176,19 +175,19 @@ def sweep(
     for (i, over, d, *_), o in zip(items, outcomes, strict=True):
         row: dict[str, Any] = {"variant": i, "overrides": over, "dir": f"variant-{i:03d}"}
         vdir = out / row["dir"]
-        vdir.mkdir(exist_ok=True)
-        _atomic_write(vdir / "scenario.json", lambda fh, d=d: json.dump(d, fh, indent=2))
         if not o["ok"]:
+            vdir.mkdir(exist_ok=True)  # the variant's scenario, to reproduce the error
+            write_text(vdir / "scenario.toml", tomli_w.dumps(d))
             row.update(status="error", error=o["error"])
             rows.append(row)
             continue
         r = o["result"]
         s = r["summary"]
-        _atomic_write(
-            vdir / "summary.json",
-            lambda fh, s=s: json.dump(finite_or_null(s), fh, indent=2, allow_nan=False),
-        )
-        _atomic_write_npz(vdir / "plan.npz", r["npz"])
+        mc_out = []
+        if "montecarlo" in r:
+            mc = r["montecarlo"]
+            mc_out.append(lambda _p, f, mc=mc: [write_text(f / "montecarlo.json", _json(mc, 1))])
+        r["plan"].write(vdir, outputs=mc_out)
         row.update(
             status=s["status"],
             objective=s["objective"],
@@ -200,10 +199,6 @@ def sweep(
         )
         if "montecarlo" in r:
             mc = r["montecarlo"]
-            _atomic_write(
-                vdir / "montecarlo.json",
-                lambda fh, mc=mc: json.dump(finite_or_null(mc), fh, indent=1, allow_nan=False),
-            )
             row["montecarlo"] = {
                 "runs": mc["runs"],
                 "failed": mc["failed"],
@@ -221,8 +216,9 @@ def sweep(
         "variants": rows,
         "timing": {"wall_s": time.perf_counter() - t0},
     }
-    _atomic_write(
-        out / "sweep.json",
-        lambda fh: json.dump(finite_or_null(result), fh, indent=2, allow_nan=False),
-    )
+    write_text(out / "sweep.json", _json(result, 2))
     return result
+
+
+def _json(obj: Any, indent: int) -> str:
+    return json.dumps(finite_or_null(obj), indent=indent, allow_nan=False)

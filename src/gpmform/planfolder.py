@@ -1,0 +1,623 @@
+"""The plan record and its folder: what planning produces and what report and sim read.
+
+:class:`Plan` is one type for a plan fresh from :func:`gpmform.plan` and for a plan read
+back from disk with :func:`read_plan`; the report, the simulator and the exports take it.
+
+A plan folder (``format_version`` 2) holds:
+
+==================  =========================================================================
+``summary.json``    ``format_version``, status, formulation, solver, objective, the
+                    verification table, timings
+``plan.npz``        full-precision arrays: time, every vehicle's states, controls and rotor
+                    speeds, the formation offsets, the formation error, the vehicle names and
+                    the solved phase (nodes, costates, mesh)
+``scenario.toml``   the scenario as given (its TOML text, or the TOML of its table when it
+                    was built in Python); read back with the plan's formulation and solver
+``trajectory.csv``  every vehicle's samples for tools that read CSV (never read back)
+==================  =========================================================================
+
+:meth:`Plan.write` builds the whole folder beside its target and swaps it into place at
+the end, holding a lock file (``.NAME.lock`` beside the folder) so that a second writer of
+the same folder stops at once; the previous plan stays intact until the new one is
+complete, and what an interrupted writer left behind is cleaned by the next one.
+Folders of format 1 (the same files with ``scenario.json``, no ``format_version``) load.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from gpmform._files import atomic_path, current_umask, write_text
+from gpmform._json import finite_or_null
+from gpmform.ocp import Mesh, PhaseSolution
+from gpmform.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
+from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES
+from gpmform.verify import Check
+
+__all__ = [
+    "FORMAT_VERSION",
+    "Plan",
+    "PlanFolderError",
+    "check_out_dir",
+    "read_plan",
+    "writing",
+]
+
+#: The folder layout this version writes; :func:`read_plan` reads this one and format 1.
+FORMAT_VERSION = 2
+
+#: An extra output drawn into the folder being written: ``(plan, folder) -> files``.
+Output = Callable[["Plan", Path], Iterable[Path]]
+
+_PHASE_ARRAYS = (
+    "t_points",
+    "x_points",
+    "t_nodes",
+    "x_nodes",
+    "u_nodes",
+    "costate_nodes",
+    "costate_t0",
+    "costate_tf",
+    "hamiltonian_nodes",
+)
+
+
+class PlanFolderError(ValueError):
+    """A plan folder that cannot be read or written; the message names the file and the fix."""
+
+
+# ---------------------------------------------------------------------- the record
+@dataclass(eq=False)
+class Plan:
+    """A solved formation plan, verified (or not), sampled on the verification grid.
+
+    Dimensions: V vehicles (leader first), M samples.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario, with the formulation and solver the plan was made with.
+    formulation, solver : str
+        ``"transformed"`` or ``"joint"``; ``"ipopt"`` or ``"sqp"``.
+    t : ndarray, shape (M,)
+        Sample times [s], uniform.
+    vehicle_names : list of str, (V,)
+    states : ndarray, shape (V, M, 12)
+        x, y, z [m], vx, vy, vz [m/s], phi, theta, psi [rad], their rates [rad/s].
+    controls : ndarray, shape (V, M, 4)
+        U1 [N], U2, U3, U4 [N m].
+    rotor_speeds : ndarray, shape (V, M, 4)
+        [rad/s].
+    offsets : ndarray, shape (V, 3)
+        The formation's offsets p_leader - p_i [m].
+    formation_error : ndarray, shape (V, M, 3)
+        Each vehicle's deviation from its slot [m], as the verification measured it.
+    checks : list of Check
+        The verification table.
+    summary : dict
+        What ``summary.json`` holds.
+    phase : PhaseSolution or None
+        The solved phase (nodes, costates, mesh); the transformed plan's is the leader's.
+    solution : ocp.Solution or None
+        The engine's solution; only on a plan fresh from the planner (not saved).
+    details : dict
+        The verification's arrays and extremes (fresh plans; a read plan has the
+        formation error only).
+    path : Path or None
+        The folder a plan was read from.
+    notes : list of str
+        What a reader should know about this plan (shown in the report).
+    """
+
+    scenario: Scenario
+    formulation: str
+    solver: str
+    t: np.ndarray
+    vehicle_names: list[str]
+    states: np.ndarray
+    controls: np.ndarray
+    rotor_speeds: np.ndarray
+    offsets: np.ndarray
+    formation_error: np.ndarray
+    checks: list[Check]
+    summary: dict[str, Any]
+    phase: PhaseSolution | None = None
+    solution: Any = None
+    details: dict[str, Any] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+    path: Path | None = None
+    notes: list[str] = field(default_factory=list)
+    _model: Any = field(default=None, repr=False)
+    _wind: np.ndarray | None = field(default=None, repr=False)
+
+    @classmethod
+    def from_trajectory(
+        cls,
+        scenario: Scenario,
+        t: np.ndarray,
+        states: np.ndarray,
+        controls: np.ndarray,
+        *,
+        formulation: str = "transformed",
+        model: Any = None,
+    ) -> Plan:
+        """A plan from given trajectories (not solved, not verified): to fly or draw one.
+
+        The offsets are the scenario's formation; ``model`` (optional) is its
+        :class:`~gpmform.formation.FormationModel` when the caller has it.
+        """
+        plan = cls(
+            scenario=scenario,
+            formulation=formulation,
+            solver=scenario.solver.name,
+            t=np.asarray(t, dtype=float),
+            vehicle_names=[],
+            states=np.asarray(states, dtype=float),
+            controls=np.asarray(controls, dtype=float),
+            rotor_speeds=np.full(np.shape(controls), np.nan),
+            offsets=np.zeros((np.shape(states)[0], 3)),
+            formation_error=np.zeros((*np.shape(states)[:2], 3)),
+            checks=[],
+            summary={"status": "unverified", "formulation": formulation},
+            _model=model,
+        )
+        plan.vehicle_names = list(plan.model.names)
+        plan.offsets = np.asarray(plan.model.offsets, dtype=float)
+        p = plan.states[:, :, 0:3]
+        plan.formation_error = p[0][None] - p - plan.offsets[:, None, :]
+        return plan
+
+    # -------------------------------------------------------------- derived views
+    @property
+    def status(self) -> str:
+        return str(self.summary.get("status", "unknown"))
+
+    @property
+    def model(self):
+        """The scenario's :class:`~gpmform.formation.FormationModel` (built on first use)."""
+        if self._model is None:
+            from gpmform.formation import build_model
+
+            self._model = build_model(self.scenario)
+        return self._model
+
+    @property
+    def n_vehicles(self) -> int:
+        return int(self.states.shape[0])
+
+    @property
+    def leader_index(self) -> int:
+        return 0
+
+    @property
+    def formation_tolerance_m(self) -> float:
+        return self.scenario.formation.tolerance_m
+
+    @property
+    def terrain(self):
+        return self.scenario.terrain
+
+    @property
+    def keepouts(self):
+        return self.scenario.keepouts
+
+    @property
+    def ceiling_m(self) -> float:
+        return self.scenario.limits.ceiling_m
+
+    @property
+    def safety_distance_m(self) -> float:
+        return self.scenario.limits.safety_distance_m
+
+    @property
+    def ground_clearance_m(self) -> float:
+        return self.scenario.limits.ground_clearance_m
+
+    @property
+    def start_m(self) -> np.ndarray:
+        return np.asarray(self.scenario.mission.start_m, dtype=float)
+
+    @property
+    def goal_m(self) -> np.ndarray:
+        return np.asarray(self.scenario.mission.goal_m, dtype=float)
+
+    @property
+    def control_bounds(self) -> np.ndarray:
+        return self.scenario.limits.control_bounds()
+
+    @property
+    def state_bounds(self) -> np.ndarray:
+        return self.scenario.limits.state_bounds()
+
+    @property
+    def wind_world(self) -> np.ndarray:
+        """Wind at the leader on the sample grid, shape (M, 3) [m/s]."""
+        if self._wind is None:
+            from gpmform.wind import wind_function
+
+            f = wind_function(self.scenario.wind).map(self.t.size)
+            self._wind = np.asarray(f(self.t[None, :], self.states[0, :, 0:3].T)).T
+        return self._wind
+
+    def __getstate__(self) -> dict[str, Any]:
+        # what travels to Dask workers is plain data: the scenario as its table (its wind
+        # and model hold CasADi functions, rebuilt on the other side); the engine's
+        # solution stays behind
+        state = dict(self.__dict__)
+        scn = state.pop("scenario")
+        state.update(_model=None, solution=None, _wind=None)
+        state["_scenario_source"] = (scn.source, scn.source_text, scn.solver.name)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        source, text, solver = state.pop("_scenario_source")
+        scn = scenario_from_dict(source)
+        state["scenario"] = replace(scn, source_text=text).with_solver(
+            formulation=state["formulation"], name=solver
+        )
+        self.__dict__.update(state)
+
+    # -------------------------------------------------------------- writing
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The arrays of ``plan.npz``."""
+        out: dict[str, np.ndarray] = {
+            "format_version": np.array(FORMAT_VERSION),
+            "t": self.t,
+            "states": self.states,
+            "controls": self.controls,
+            "rotor_speeds": self.rotor_speeds,
+            "offsets": np.asarray(self.offsets, dtype=float),
+            "formation_error": self.formation_error,
+            "vehicle_names": np.array(self.vehicle_names),
+            "formulation": np.array(self.formulation),
+        }
+        ps = self.phase
+        if ps is not None:
+            out.update({f"phase_{k}": v for k, v in ps.to_arrays().items()})
+            out.update(
+                phase_name=np.array(ps.name),
+                phase_state_names=np.array(ps.state_names),
+                phase_control_names=np.array(ps.control_names),
+                phase_t0_tf=np.array([ps.t0, ps.tf]),
+                mesh_fractions=np.array(ps.mesh.fractions),
+                mesh_orders=np.array(ps.mesh.orders),
+            )
+        return out
+
+    def write(self, out_dir: str | Path, *, outputs: Iterable[Output] = ()) -> list[Path]:
+        """Write the plan folder ``out_dir`` whole, replacing a previous plan there.
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            The folder; created, or swapped for the previous plan folder at the end.
+        outputs : iterable of callables, optional
+            Extra outputs ``(plan, folder) -> files`` drawn into the new folder before it
+            is swapped in (figures, the report).
+
+        Returns
+        -------
+        list of Path
+            The files written, as paths inside ``out_dir``.
+
+        Raises
+        ------
+        PlanFolderError
+            ``out_dir`` is not a plan folder, or another process is writing it.
+        OSError
+            The folder cannot be written.
+        """
+        out = Path(out_dir)
+        with writing(out):
+            stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
+            try:
+                os.chmod(stage, 0o777 & ~current_umask())
+                files = self._write_data(stage)
+                for draw in outputs:
+                    files.extend(draw(self, stage))
+                _swap_in(stage, out)
+            except BaseException:
+                shutil.rmtree(stage, ignore_errors=True)
+                raise
+        return [out / Path(f).relative_to(stage) for f in files]
+
+    def _write_data(self, d: Path) -> list[Path]:
+        summary = {"format_version": FORMAT_VERSION, **self.summary}
+        files = [
+            write_text(d / "summary.json", _json_text(summary)),
+            write_text(d / "scenario.toml", scenario_toml(self.scenario)),
+            d / "plan.npz",
+            write_text(d / "trajectory.csv", self.csv_text()),
+        ]
+        with atomic_path(files[2]) as tmp, open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **self.arrays())
+        return files
+
+    def csv_text(self) -> str:
+        """``trajectory.csv``: one row per vehicle and sample, ``%.10g`` numbers."""
+        header = ["vehicle", "t", *STATE_NAMES, *CONTROL_NAMES, *_OMEGA_NAMES]
+        lines = [",".join(header)]
+        row = ",".join(["%.10g"] * (len(header) - 1))
+        for i, name in enumerate(self.vehicle_names):
+            block = np.column_stack(
+                (self.t, self.states[i], self.controls[i], self.rotor_speeds[i])
+            )
+            prefix = f"{name},"
+            lines.extend(prefix + row % tuple(r) for r in block.tolist())
+        return "\r\n".join(lines) + "\r\n"
+
+
+_OMEGA_NAMES = ("omega1", "omega2", "omega3", "omega4")
+
+
+def scenario_toml(scn: Scenario) -> str:
+    """The scenario as TOML: its text as given, else its table written out."""
+    if scn.source_text:
+        return scn.source_text
+    return tomli_w.dumps(_toml_ready(scn.source))
+
+
+def _toml_ready(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _toml_ready(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_toml_ready(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def _json_text(obj: Any) -> str:
+    return json.dumps(finite_or_null(obj), indent=2, allow_nan=False)
+
+
+# ---------------------------------------------------------------------- the folder
+_HELD: dict[Path, int] = {}  # lock files this process holds, by folder, with their depth
+
+
+def check_out_dir(out: str | Path) -> Path:
+    """``out`` as a place :meth:`Plan.write` can write, checked before any solving.
+
+    Raises
+    ------
+    PlanFolderError
+        ``out`` is a file, a folder with other content than a plan, or its parent
+        cannot be written.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise PlanFolderError(f"--out {str(out)!r} exists and is not a folder; choose another path")
+    if out.is_dir() and any(out.iterdir()) and not (out / "summary.json").is_file():
+        raise PlanFolderError(
+            f"--out {str(out)!r} is a folder that holds no plan (no summary.json); a plan "
+            "folder is replaced whole, so choose an empty or new folder"
+        )
+    parent = out.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PlanFolderError(
+            f"--out {str(out)!r}: cannot create {str(parent)!r} ({exc.strerror or exc}); "
+            "choose another --out"
+        ) from None
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise PlanFolderError(
+            f"--out {str(out)!r}: {str(parent)!r} is not writable; choose another --out"
+        )
+    return out
+
+
+@contextlib.contextmanager
+def writing(out: str | Path) -> Iterator[Path]:
+    """Hold the write lock of plan folder ``out`` (re-entrant within a process).
+
+    Take it before solving, so a second process planning into the same folder stops at
+    once instead of after its solve. Leftovers of an interrupted writer are cleaned here.
+
+    Raises
+    ------
+    PlanFolderError
+        Another process holds the lock, or ``out`` is not a place for a plan folder.
+    """
+    out = check_out_dir(out)
+    key = out.resolve()
+    if key in _HELD:
+        yield out
+        return
+    lock = out.parent / f".{out.name}.lock"
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno in (errno.EWOULDBLOCK, errno.EACCES):
+                raise PlanFolderError(
+                    f"another gpmform process is writing {str(out)!r}; wait for it or "
+                    "choose another --out"
+                ) from None
+            raise
+        _clean_leftovers(out)
+        _HELD[key] = fd
+        try:
+            yield out
+        finally:
+            del _HELD[key]
+    finally:
+        os.close(fd)
+
+
+def _leftovers(out: Path, kind: str) -> list[Path]:
+    return sorted(out.parent.glob(f".{out.name}.{kind}-*"))
+
+
+def _clean_leftovers(out: Path) -> None:
+    """Remove what an interrupted writer left; put back a previous plan it had moved aside."""
+    for stage in _leftovers(out, "staging"):
+        shutil.rmtree(stage, ignore_errors=True)
+    olds = _leftovers(out, "old")
+    if olds and not out.exists():
+        os.rename(olds.pop(), out)
+    for old in olds:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _swap_in(stage: Path, out: Path) -> None:
+    """Move the complete folder ``stage`` to ``out``; a previous plan there goes last."""
+    if not out.exists():
+        os.rename(stage, out)
+        return
+    old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
+    os.rmdir(old)
+    os.rename(out, old)
+    os.rename(stage, out)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+# ---------------------------------------------------------------------- reading
+def read_plan(path: str | Path) -> Plan:
+    """Read a plan folder written by ``gpmform plan --out`` (or :meth:`Plan.write`).
+
+    Raises
+    ------
+    PlanFolderError
+        The folder, or one of its files, is missing, incomplete or from a newer gpmform;
+        the message names the file and what to run.
+    """
+    d = Path(path)
+    if not d.is_dir():
+        raise PlanFolderError(
+            f"{str(d)!r} is not a folder; give the --out folder of `gpmform plan`"
+        )
+    summary = _read_summary(d / "summary.json")
+    version = summary.pop("format_version", 1)
+    if version not in (1, FORMAT_VERSION):
+        raise PlanFolderError(
+            f"{d / 'summary.json'}: format_version {version!r}, but this gpmform reads "
+            f"1 and {FORMAT_VERSION}; re-run `gpmform plan` or update gpmform"
+        )
+    data = _read_npz(d / "plan.npz")
+    scn = _read_scenario(d, version)
+    formulation = str(data["formulation"])
+    scn = scn.with_solver(formulation=formulation, name=str(summary.get("solver", scn.solver.name)))
+    states = data["states"]
+    n_v = states.shape[0]
+    if "vehicle_names" in data:
+        names = [str(s) for s in data["vehicle_names"]]
+    else:
+        names = [str(s) for s in summary.get("vehicles", [])]
+    offsets = np.asarray(data["offsets"], dtype=float)
+    if len(names) != n_v or offsets.shape != (n_v, 3):
+        raise PlanFolderError(
+            f"{d / 'plan.npz'}: {n_v} vehicles in the states but {len(names)} names and "
+            f"offsets of shape {offsets.shape}; re-run `gpmform plan`"
+        )
+    if "formation_error" in data:
+        form = data["formation_error"]
+    else:  # format 1: a translating formation, measured against the stored offsets
+        p = states[:, :, 0:3]
+        form = p[0][None] - p - offsets[:, None, :]
+    checks = [
+        Check(c["name"], _num(c["value"]), _num(c["limit"]), c["sense"], c["unit"])
+        for c in summary.get("verification", {}).get("checks", [])
+    ]
+    omega = data.get("rotor_speeds")
+    if omega is None:
+        omega = np.full(data["controls"].shape, np.nan)
+    return Plan(
+        scenario=scn,
+        formulation=formulation,
+        solver=str(summary.get("solver", scn.solver.name)),
+        t=data["t"],
+        vehicle_names=names,
+        states=states,
+        controls=data["controls"],
+        rotor_speeds=omega,
+        offsets=offsets,
+        formation_error=form,
+        checks=checks,
+        summary=summary,
+        phase=_phase(data),
+        details={"formation_error": form},
+        path=d,
+    )
+
+
+def _num(v: Any) -> float:
+    return float("nan") if v is None else float(v)
+
+
+def _read_summary(f: Path) -> dict[str, Any]:
+    if not f.is_file():
+        raise PlanFolderError(
+            f"{f} not found; this is not a plan folder (run `gpmform plan SCENARIO --out "
+            f"{f.parent}` first)"
+        )
+    try:
+        data = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise PlanFolderError(
+            f"{f} is not complete JSON ({exc}); re-run `gpmform plan ... --out {f.parent}`"
+        ) from None
+    if not isinstance(data, dict) or "status" not in data:
+        raise PlanFolderError(f"{f} is not a plan summary; re-run `gpmform plan`")
+    return data
+
+
+def _read_npz(f: Path) -> dict[str, np.ndarray]:
+    if not f.is_file():
+        raise PlanFolderError(f"{f} not found; re-run `gpmform plan ... --out {f.parent}`")
+    try:
+        with np.load(f, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise PlanFolderError(
+            f"{f} is not a readable plan.npz ({exc}); re-run `gpmform plan`"
+        ) from None
+    missing = [k for k in ("t", "states", "controls", "offsets", "formulation") if k not in data]
+    if missing:
+        raise PlanFolderError(f"{f} lacks {', '.join(missing)}; re-run `gpmform plan`")
+    v, m = data["states"].shape[0], data["t"].shape[0]
+    if data["states"].shape != (v, m, 12) or data["controls"].shape != (v, m, 4):
+        raise PlanFolderError(f"{f}: states or controls of the wrong shape; re-run `gpmform plan`")
+    return data
+
+
+def _read_scenario(d: Path, version: int) -> Scenario:
+    toml_f, json_f = d / "scenario.toml", d / "scenario.json"
+    try:
+        if version == 1 and json_f.is_file():  # format 1 kept the parsed table here
+            return scenario_from_dict(json.loads(json_f.read_text(encoding="utf-8")))
+        if toml_f.is_file():
+            return load_scenario(toml_f)
+    except (ScenarioError, OSError, ValueError) as exc:
+        raise PlanFolderError(f"the scenario in {d} cannot be read: {exc}") from None
+    raise PlanFolderError(f"{toml_f} not found; re-run `gpmform plan ... --out {d}`")
+
+
+def _phase(data: dict[str, np.ndarray]) -> PhaseSolution | None:
+    if "mesh_fractions" not in data:
+        return None
+    mesh = Mesh(tuple(data["mesh_fractions"].tolist()), tuple(data["mesh_orders"].tolist()))
+    t0, tf = data["phase_t0_tf"].tolist()
+    return PhaseSolution(
+        name=str(data["phase_name"]),
+        state_names=tuple(str(s) for s in data["phase_state_names"]),
+        control_names=tuple(str(s) for s in data["phase_control_names"]),
+        mesh=mesh,
+        t0=float(t0),
+        tf=float(tf),
+        **{k: data[f"phase_{k}"] for k in _PHASE_ARRAYS},
+    )
