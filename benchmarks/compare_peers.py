@@ -42,8 +42,8 @@ from gpmform import ocp  # noqa: E402
 from gpmform.formation import build_model, build_transformed, guess_function  # noqa: E402
 from gpmform.ocp.problem import Vars  # noqa: E402
 from gpmform.ocp.transcription import _column, _n_rows, _ref_of_bounds  # noqa: E402
+from gpmform.options import stage_options  # noqa: E402
 from gpmform.planning import (  # noqa: E402
-    _ipopt_planner_options,
     formation_samples,
     initial_guess,
     planning_mesh,
@@ -184,7 +184,7 @@ def run_rockit(scn, method: str, n: int) -> dict:
 
     o.set_initial(xs, ca.vertcat(*[curve(gx[:, j] / xref[j]) for j in range(nx)]))
     o.set_initial(us, ca.vertcat(*[curve(gu[:, j] / uref[j]) for j in range(nu)]))
-    ipopt = {**_ipopt_planner_options(), "print_level": 0, "sb": "yes", "max_iter": 3000}
+    ipopt = {**stage_options("first"), "print_level": 0, "sb": "yes", "max_iter": 3000}
     o.solver("ipopt", {"ipopt": ipopt, "print_time": False, "expand": True, "error_on_fail": False})
     t0 = time.perf_counter()
     try:

@@ -70,7 +70,8 @@ def case_followers(n_followers: int, formulation: str) -> dict:
 def case_nodes(n_nodes: int, kind: str) -> dict:
     from gpmform import ocp
     from gpmform.formation import build_model, build_transformed, guess_function
-    from gpmform.planning import _ipopt_planner_options, graded_breaks, initial_guess
+    from gpmform.options import stage_options
+    from gpmform.planning import graded_breaks, initial_guess
     from gpmform.scenario import load_scenario
 
     scn = load_scenario("seed")
@@ -89,7 +90,7 @@ def case_nodes(n_nodes: int, kind: str) -> dict:
     prob = build_transformed(model, mesh)
     prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
     t0 = time.perf_counter()
-    tr = ocp.Transcription(prob, "ipopt", _ipopt_planner_options())
+    tr = ocp.Transcription(prob, "ipopt", stage_options("first"))
     build = time.perf_counter() - t0
     sol = tr.solve()
     return {

@@ -26,9 +26,8 @@ from seed_repeat import _value  # noqa: E402  (benchmarks/ is the script's direc
 
 from gpmform import ocp  # noqa: E402
 from gpmform.formation import build_joint, joint_guess_from_transformed  # noqa: E402
+from gpmform.options import stage_options  # noqa: E402
 from gpmform.planning import (  # noqa: E402
-    _ipopt_planner_options,
-    _joint_stage_options,
     build_model,
     first_problem,
     planning_mesh,
@@ -66,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", type=int, default=len(VARIANTS))
     args = ap.parse_args(argv)
     extra = {k: _value(v) for k, v in (p.split("=", 1) for p in args.ipopt)}
-    base = _ipopt_planner_options()
+    base = stage_options("first")
     print(f"{args.formulation}, IPOPT options {base}, overridden by {extra}")
     print("| variant | status | iterations | solve s | ms/iteration | J |")
     print("|---|---|---|---|---|---|")
@@ -80,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
             leader = ocp.Transcription(prob, "ipopt", base).solve()
             prob = build_joint(model, planning_mesh(scn))
             prob.phases[0].set_guess(function=joint_guess_from_transformed(model, leader.phase()))
-            opts = {**base, **_joint_stage_options(scn), **extra}
+            opts = {**stage_options("joint", "ipopt", scn.solver.options), **extra}
         sol = ocp.Transcription(prob, "ipopt", opts).solve()
         it, t = sol.stats["iterations"], sol.stats["solve_time_s"]
         total_it, total_t = total_it + it, total_t + t

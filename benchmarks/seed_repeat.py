@@ -22,9 +22,8 @@ import statistics
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from gpmform import ocp  # noqa: E402
+from gpmform.options import stage_options  # noqa: E402
 from gpmform.planning import (  # noqa: E402
-    RESTART,
-    _ipopt_planner_options,
     build_model,
     first_problem,
 )
@@ -51,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     scn = load_scenario(args.scenario)
     model = build_model(scn)
     prob = first_problem(model)
-    opts = {**_ipopt_planner_options(), **dict(_pair(p) for p in args.ipopt)}
+    opts = {**stage_options("first"), **dict(_pair(p) for p in args.ipopt)}
     tr = ocp.Transcription(prob, "ipopt", opts)
     print(
         f"NLP {tr.nz} x {tr.n_constraints}, build {tr.build_time_s:.2f} s, "
@@ -73,7 +72,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"median {statistics.median(times):.3f} s, min {min(times):.3f}, max {max(times):.3f}")
     if args.from_optimum and sol is not None:
         for mu in (1e-3, 1e-5, 1e-7):
-            restart = {**opts, **RESTART, "mu_init": mu}  # as the planner's restarts
+            restart = {
+                **opts,
+                **stage_options("refined"),
+                "mu_init": mu,
+            }  # as the planner's restarts
             s = ocp.Transcription(prob, "ipopt", restart).solve(guess=sol)
             print(
                 f"from the optimum's primal point, mu_init {mu:g}: "

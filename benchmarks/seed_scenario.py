@@ -99,12 +99,8 @@ def joint_cold(scenario: str) -> tuple[int, float, float, str]:
     the transformed plan as its start)."""
     from gpmform import ocp
     from gpmform.formation import build_joint, joint_guess_from_transformed
-    from gpmform.planning import (
-        _ipopt_planner_options,
-        build_model,
-        initial_guess,
-        planning_mesh,
-    )
+    from gpmform.options import stage_options
+    from gpmform.planning import build_model, initial_guess, planning_mesh
     from gpmform.scenario import load_scenario
 
     scn = load_scenario(scenario)
@@ -112,7 +108,7 @@ def joint_cold(scenario: str) -> tuple[int, float, float, str]:
     prob = build_joint(model, planning_mesh(scn))
     leader = _GuessAsLeader(*initial_guess(model))
     prob.phases[0].set_guess(function=joint_guess_from_transformed(model, leader))
-    sol = ocp.Transcription(prob, "ipopt", _ipopt_planner_options()).solve()
+    sol = ocp.Transcription(prob, "ipopt", stage_options("first")).solve()
     return sol.stats["iterations"], sol.stats["solve_time_s"], sol.stats["objective"], sol.status
 
 

@@ -23,9 +23,9 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from gpmform import ocp  # noqa: E402
+from gpmform.options import stage_options  # noqa: E402
 from gpmform.planning import (  # noqa: E402
     _sample,
-    _sqp_planner_options,
     build_model,
     first_problem,
 )
@@ -36,7 +36,7 @@ from gpmform.verify import verify_samples  # noqa: E402
 def qp_options(name: str, eps: float) -> dict:
     quiet = {"error_on_fail": False}
     if name == "planner":  # the planner's SQP: exact Hessian, no clipping, IPOPT per QP
-        return _sqp_planner_options()
+        return stage_options("first", "sqp")
     if name == "piqp":
         return {
             "qpsol": "piqp",

@@ -27,7 +27,7 @@ from gpmform.formation import (
     shortest_path,
     timed_guess,
 )
-from gpmform.ocp.solvers import merged_options
+from gpmform.options import stage_options
 from gpmform.planfolder import Plan
 from gpmform.scenario import Scenario, load_scenario
 from gpmform.vehicle import shaft_power
@@ -52,11 +52,6 @@ def _refinement_stop(sol: ocp.Solution) -> str:
     if not sol.success:
         return "solver failure"
     return "limit"
-
-
-def _without(options: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
-    """``options`` less the keys the user set (the user's solver options win)."""
-    return {k: v for k, v in options.items() if k not in user}
 
 
 # ---------------------------------------------------------------------- before solving
@@ -220,157 +215,6 @@ def graded_breaks(T: float, reach_s: float, max_per_end: int | None = None) -> l
 
 
 # ---------------------------------------------------------------------- planning
-def _ipopt_planner_options() -> dict[str, Any]:
-    # monotone barrier: on the seed scenario (35 segments then) 147 IPOPT iterations over
-    # four meshes, against 317 with the adaptive rule (2026-12-13). Third session, with
-    # IPOPT's constant bound-multiplier start: mu_init 1e-3, because the obstacle-aware
-    # guess is close enough that IPOPT's 0.1 only costs barrier stages (seed's first mesh:
-    # 39 iterations, against 54 with 0.1 and 49 with 1e-4; same J).
-    # mumps_pivot_order 0 (AMD): the seed's linear algebra 1.3-1.4 s against 2.0-2.1 s with
-    # IPOPT's automatic choice (benchmarks/seed_repeat.py --timing --ipopt ...).
-    # mumps_permuting_scaling 0 (no MC64 permutation before each factorisation) and the
-    # curvature test (neg_curv_test_tol 1e-12, in IPOPT's recommended range; most
-    # regularised iterations accepted): over the eight seed variants of
-    # benchmarks/seed_family.py 355 iterations in 12.4 s, against 378 in 14.9 s without
-    # both and 376 in 13.9 s with the scaling alone; 42-47 iterations each, against 42-59
-    # (2026-12-13, fourth session). mu_superlinear_decrease_power 1.8 (IPOPT's 1.5): mu
-    # went 1e-3 -> 4e-6 -> 1e-8, three barrier stages instead of four; the eight
-    # variants 321 iterations (39-42 each); 1.7 and 1.9 took 321 and 319.
-    # bound_mult_init_method "mu-based" with mu_init 3e-6 (fifth session): the bound
-    # multipliers start at mu / slack, on the barrier path of the small mu, instead of 1.
-    # With IPOPT's constant 1, a small mu_init only helped some variants (2e-4 and power
-    # 1.9: 29-32 or 43-50 iterations); with mu-based ones the eight variants took 182
-    # iterations (22-24 each) against 321, J the same on five variants, 0.056 and 0.003
-    # lower on two and 0.0027 higher on one (with it mu goes 3e-6 -> 1e-8); mu_init
-    # 1e-5 189 (22-27; one J 1e-5 higher), 1e-6 198, 1e-4 227 (three J 1.5e-5 higher),
-    # mu-based with mu_init 1e-3 304.
-    return {
-        "tol": 1e-7,
-        "acceptable_tol": 1e-5,
-        "acceptable_iter": 5,
-        "mu_strategy": "monotone",
-        "mu_init": 3e-6,
-        "bound_mult_init_method": "mu-based",
-        "mumps_pivot_order": 0,
-        "mumps_permuting_scaling": 0,
-        "neg_curv_test_tol": 1e-12,
-        "mu_superlinear_decrease_power": 1.8,
-    }
-
-
-def _sqp_planner_options() -> dict[str, Any]:
-    # sqpmethod with the exact, unconvexified Hessian and IPOPT solving each QP (nonconvex
-    # QPs included: IPOPT's inertia correction). The engine's default (eigenvalue clipping,
-    # qpOASES/PIQP) did not solve a formation: qpOASES took 142 s per QP of the seed,
-    # PIQP 9 s, and with clipping the steps converged linearly (tiny scenario: 0.86 per
-    # iteration, no convergence in 200 iterations). Without clipping, tiny: 20 SQP
-    # iterations, 7.3 s; seed: 23 iterations (2026-12-13). QP tolerance 1e-7: 1e-9 took
-    # 41 iterations on tiny for the same optimum. Fourth session, without the state rows
-    # at segment ends: tiny 36 iterations (27 from least-squares multipliers, not used
-    # for cold starts: with the old rows they took 30 against 20), seed 22.
-    qp_ipopt = {
-        "ipopt.print_level": 0,
-        "ipopt.sb": "yes",
-        "ipopt.tol": 1e-7,
-        "ipopt.mumps_pivot_order": 0,
-        "print_time": False,
-    }
-    return {
-        "qpsol": "nlpsol",
-        "qpsol_options": {"nlpsol": "ipopt", "nlpsol_options": qp_ipopt, "error_on_fail": False},
-        "convexify_strategy": None,
-        "convexify_margin": None,
-        "max_iter_eig": None,
-        "max_wall_time_s": SQP_PLANNER_WALL_TIME_S,
-    }
-
-
-#: Wall-clock budget of one SQP solve in the planner, seconds (the engine's is 120 s; the
-#: seed's transformed plan takes about 46 s)
-SQP_PLANNER_WALL_TIME_S = 600.0
-
-
-#: IPOPT's constant start of the bound multipliers, for every planner solve that starts from
-#: a solution (the joint stage, refined meshes, the re-planner), over the first solve's
-#: "mu-based" start (see :func:`_ipopt_planner_options` and the constants below)
-FROM_SOLUTION = {"bound_mult_init_method": "constant"}
-
-
-#: The joint stage's IPOPT start: the transformed optimum is feasible for the joint
-#: problem and near its optimum, so IPOPT starts at the end of the barrier path (monotone,
-#: mu 1e-8) and Newton polishes it (seed, 2026-12-13: 16 iterations against 23 with the
-#: adaptive rule; mu_init 1e-6 stopped "acceptable" and unverified after 57), with IPOPT's
-#: constant start of the bound multipliers (the first solve's "mu-based" one took 20, 32
-#: and 23 iterations on the seed and two variants, against 13, 12 and 13)
-JOINT_START = {
-    "mu_init": 1e-8,
-    "bound_push": 1e-6,
-    "bound_frac": 1e-6,
-    **FROM_SOLUTION,
-}
-
-
-#: IPOPT options of the planner's solves on refined meshes: the engine's restart near the
-#: end of the barrier path, with IPOPT's constant start of the bound multipliers. The
-#: first solve's "mu-based" start (mu / slack) made these restarts crawl: on order-3 to
-#: order-5 seed meshes 142-457 iterations per refined mesh, against 35-43 (fifth session)
-RESTART = {**ocp.RESTART_OPTIONS, **FROM_SOLUTION}
-
-
-#: The joint stage's SQP (over the planner's SQP options): eigenvalue clipping of the exact
-#: Hessian with margin 1e-3, and tol_pr 1e-8. From the transformed optimum the energy is
-#: nearly flat in each vehicle's yaw near the start; the unconvexified QP step moved every
-#: yaw by up to 14 deg, the linearisation failed there, and the l1-merit line search took
-#: 30 backtracks per iteration: no convergence in 600-900 s on the seed. Clipped at 1e-3,
-#: full steps are accepted from the first iteration, but the flat direction converges
-#: linearly (the step is the gradient / 1e-3): the primal infeasibility fell below 1e-8
-#: after about 36 iterations and 1e-9 only after far more (4.4e-9 at 60). So the stage
-#: stops at 1e-8 (scaled rows; the planner's IPOPT stages stop at 1e-7 on the scaled
-#: error): seed 36 SQP iterations, 280 s, verified, J 51318.70 against IPOPT's 51318.83.
-#: Margin 1e-4: 1.2e-7 after 23 iterations, slower (fifth session)
-JOINT_SQP = {
-    "convexify_strategy": "eigen-clip",
-    "convexify_margin": 1e-3,
-    "max_iter_eig": 5000,
-    "tol_pr": 1e-8,
-}
-
-
-def _joint_stage_options(scn: Scenario) -> dict[str, Any]:
-    """Solver options the joint stage adds to the planner's (none that the scenario sets).
-
-    IPOPT: the start at the end of the barrier path (:data:`JOINT_START`). The planner's
-    ``neg_curv_test_tol`` matters most here: near its start the joint Hessian has
-    directions of slightly negative curvature, and IPOPT's inertia test regularised most
-    iterations (27 iterations, 22.5 s on the seed, against 20 with the curvature test).
-
-    SQP: ``start_multipliers`` "least-squares": the transformed optimum is a solution-
-    quality start, and from zero multipliers the first Hessians miss the constraints'
-    curvature (tiny scenario: 10 SQP iterations against 22). And the clipped Hessian and
-    primal tolerance of :data:`JOINT_SQP`.
-    """
-    user = scn.solver.options
-    if scn.solver.name == "sqp":
-        return _without({"start_multipliers": "least-squares", **JOINT_SQP}, user)
-    # the constant start of the bound multipliers even when the scenario sets its own mu:
-    # the first solve's mu-based start does not suit a start from a solution
-    out: dict[str, Any] = dict(FROM_SOLUTION)
-    if not {"mu_strategy", "mu_init"} & set(user):
-        out.update(mu_strategy="monotone", **JOINT_START)
-    return _without(out, user)  # e.g. a scenario's bound_push wins
-
-
-def planner_options(scn: Scenario) -> dict[str, Any]:
-    """The solver options of a plan's first mesh: the planner's, then the scenario's."""
-    if scn.solver.name == "ipopt":
-        base = _ipopt_planner_options()
-    elif "qpsol" in scn.solver.options:  # the user's QP solver: the engine's SQP around it
-        base = {"max_wall_time_s": SQP_PLANNER_WALL_TIME_S}
-    else:
-        base = _sqp_planner_options()
-    return merged_options(base, scn.solver.options)
-
-
 def plan(
     scenario: Scenario | str | Path = "seed",
     *,
@@ -412,13 +256,17 @@ def plan(
     say(f"guess: obstacle-aware path, {model.n_vehicles} vehicles")
     prob = first_problem(model, (tg, xg, ug))
     mesh = prob.phases[0].mesh
-    options = planner_options(scn)
+    name, user = scn.solver.name, scn.solver.options
+
+    def refined(stage: str) -> dict[str, Any]:  # refined meshes restart from a solution
+        return stage_options(stage, name, user) if name == "ipopt" else {}
+
     refine = ocp.RefineOptions(
         tol=scn.solver.refine_tol,
         max_iterations=scn.solver.max_mesh_iterations,
         min_order=scn.solver.order,
         max_order=max(10, scn.solver.order),
-        restart_options=_without(RESTART, scn.solver.options),
+        restart_options=refined("refined"),
     )
 
     def on_mesh(it: int, sol: ocp.Solution, errors: dict[str, np.ndarray]) -> None:
@@ -433,7 +281,7 @@ def plan(
     # stays high at the kinks where the roll rate meets and leaves its bound; three more
     # meshes met it and changed J by 1.1e-5 relative, at 8.6 s more solve)
     by_checks = scn.solver.refine_until == "verified"
-    last_check: dict[str, Any] = {}  # the latest acceptance test, reused by _make_plan
+    last_check: dict[str, Any] = {}  # the latest acceptance test, reused by make_plan
 
     def verified_as(as_scn: Scenario) -> Callable[[ocp.Solution], bool]:
         def verified(s: ocp.Solution) -> bool:
@@ -464,19 +312,16 @@ def plan(
             "with IPOPT; README 'Known limits')"
         )
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
-    sol = solve_stage(prob, options, refine, scn.with_solver(formulation="transformed"))
+    first = stage_options("first", name, user)
+    sol = solve_stage(prob, first, refine, scn.with_solver(formulation="transformed"))
     timings["transformed_build_s"] = sol.stats["total_build_time_s"]
     timings["transformed_solve_s"] = sol.stats["total_solve_time_s"]
     if scn.solver.formulation == "joint":
         jprob = build_joint(model, prob.phases[0].mesh)
         jprob.phases[0].set_guess(function=joint_guess_from_transformed(model, sol.phase()))
         say(f"solving joint problem ({len(model.names)} vehicles), warm-started")
-        extra = _joint_stage_options(scn)
-        jopts = {**options, **extra}
-        if "mu_init" in extra:  # a refined joint mesh starts from the previous joint optimum
-            jrefine = replace(refine, restart_options=_without(JOINT_START, scn.solver.options))
-        else:
-            jrefine = refine
+        jopts = stage_options("joint", name, user)
+        jrefine = replace(refine, restart_options=refined("joint"))
 
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
@@ -484,7 +329,7 @@ def plan(
         sol = solve_stage(jprob, jopts, jrefine, scn)
     timings["total_s"] = time.perf_counter() - t_all
     checked = last_check["result"] if last_check.get("sol") is sol else None
-    return _make_plan(model, scn, sol, timings, say, checked)
+    return make_plan(model, scn, sol, timings, say, checked)
 
 
 def _sample(
@@ -540,7 +385,7 @@ def _seed_objective(model: FormationModel, scn: Scenario, sol: ocp.Solution) -> 
     return float(total)
 
 
-def _make_plan(
+def make_plan(
     model: FormationModel,
     scn: Scenario,
     sol: ocp.Solution,

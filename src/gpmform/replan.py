@@ -23,21 +23,16 @@ import numpy as np
 
 from gpmform import ocp
 from gpmform.formation import build_model, build_transformed
-from gpmform.planning import (
-    FROM_SOLUTION,
-    Plan,
-    PlanningError,
-    Progress,
-    _ipopt_planner_options,
-    _make_plan,
-)
+from gpmform.options import stage_options, warm_options
+from gpmform.planfolder import Plan
+from gpmform.planning import PlanningError, Progress, make_plan
 from gpmform.scenario import Scenario
 from gpmform.wind import ForecastWind
 
 __all__ = ["Replanner", "FAST_TOL"]
 
 #: IPOPT ``tol`` of a re-plan's fast pass (the planner's is 1e-7).
-FAST_TOL = 1e-5
+FAST_TOL = stage_options("replan-fast")["tol"]
 
 
 class _Clocked:
@@ -82,21 +77,16 @@ class Replanner:
         mesh = plan.solution.phase().mesh
         self.problem = build_transformed(self.model, mesh, replan=True)
         user = dict(options or {})
-        # no curvature test (IPOPT's default, 0): it helps the cold plan's barrier path,
-        # but from a warm primal-dual start it took 8-24 iterations per seed re-plan,
-        # against 4-7 without (benchmarks/replan.py, 2026-12-13)
+        # a fast pass with a looser optimality tolerance, and the planner's tolerance only
+        # where the fast plan fails its verification (presets in gpmform.options)
         self._polish_options = {
-            **_ipopt_planner_options(),
-            "mu_init": 1e-4,
-            **FROM_SOLUTION,  # a warm start: not the cold plan's multiplier start
-            "neg_curv_test_tol": 0.0,
-            **user,
+            **stage_options("replan-polish", "ipopt", user),
+            "warm_options": warm_options("replan-polish", user),
         }
-        # a fast pass with a looser optimality tolerance (feasibility as tight as ever),
-        # and the planner's tolerance only where the fast plan fails its verification:
-        # on the seed, warm re-plans took 3-4 iterations at tol 1e-5 against about 20.
-        # The user's options win over both.
-        fast = {**self._polish_options, "tol": FAST_TOL, "constr_viol_tol": 1e-8, **user}
+        fast = {
+            **stage_options("replan-fast", "ipopt", user),
+            "warm_options": warm_options("replan-fast", user),
+        }
         t0 = time.perf_counter()
         self.transcription = ocp.Transcription(self.problem, "ipopt", fast)
         self.build_time_s = time.perf_counter() - t0
@@ -186,7 +176,7 @@ class Replanner:
     def _result(self, model, scn, sol, scale, solve_s, say) -> Plan:
         sol.stats.update(total_build_time_s=0.0, total_solve_time_s=solve_s)
         timings = {"replan_solve_s": solve_s, "nlp_build_s_once": self.build_time_s}
-        return _make_plan(model, scn, sol.retimed(0.0, scale), timings, say)
+        return make_plan(model, scn, sol.retimed(0.0, scale), timings, say)
 
 
 def _derived_scenario(scn: Scenario, t_now: float, x: np.ndarray, bias: np.ndarray) -> Scenario:

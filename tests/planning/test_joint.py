@@ -31,29 +31,3 @@ def test_joint_plan_is_verified_and_matches_the_transformed_optimum(plans):
     # formation to +-0.1 m, so it can only be as good or slightly better)
     gap = (tr.summary["objective"] - jo.summary["objective"]) / jo.summary["objective"]
     assert abs(gap) <= 0.01
-
-
-def test_the_joint_stage_options_leave_the_scenarios_own():
-    from gpmform.planning import (
-        JOINT_SQP,
-        JOINT_START,
-        _ipopt_planner_options,
-        _joint_stage_options,
-    )
-    from gpmform.scenario import load_scenario
-
-    scn = load_scenario(Path(__file__).parents[1] / "data" / "tiny.toml")
-    assert _joint_stage_options(scn) == {"mu_strategy": "monotone", **JOINT_START}
-    mine = _joint_stage_options(scn.with_solver(options={"bound_push": 0.01}))
-    assert "bound_push" not in mine and mine["mu_init"] == JOINT_START["mu_init"]
-    # a scenario's own mu: no barrier start, but still the constant multiplier start
-    constant = {"bound_mult_init_method": "constant"}
-    assert _joint_stage_options(scn.with_solver(options={"mu_init": 1e-4})) == constant
-    assert _joint_stage_options(scn.with_solver(options=constant | {"mu_init": 1e-4})) == {}
-    sqp = scn.with_solver(name="sqp")
-    assert _joint_stage_options(sqp) == {"start_multipliers": "least-squares", **JOINT_SQP}
-    # a scenario's own convexification wins
-    own = _joint_stage_options(sqp.with_solver(options={"convexify_strategy": "regularize"}))
-    assert "convexify_strategy" not in own and own["convexify_margin"] == 1e-3
-    assert _joint_stage_options(sqp.with_solver(options={"start_multipliers": "zero"})) == JOINT_SQP
-    assert _ipopt_planner_options()["neg_curv_test_tol"] == 1e-12  # every IPOPT stage

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from gpmform import examples, ocp, plan
-from gpmform.planning import _sqp_planner_options, planner_options
+from gpmform.options import stage_options
 from gpmform.scenario import load_scenario
 
 TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
@@ -46,12 +46,11 @@ def test_sqp_plans_the_joint_problem(ipopt_plan):
 
 def test_a_users_sqp_options_merge_into_the_planners():
     """Nested QP options merge one level down; a user's own QP solver gets the engine's SQP."""
-    scn = load_scenario(TINY).with_solver(name="sqp")
-    assert _sqp_planner_options()["convexify_strategy"] is None  # the exact Hessian
-    mine = planner_options(scn.with_solver(options={"qpsol_options": {"error_on_fail": True}}))
+    assert stage_options("first", "sqp")["convexify_strategy"] is None  # the exact Hessian
+    mine = stage_options("first", "sqp", {"qpsol_options": {"error_on_fail": True}})
     assert mine["qpsol_options"]["nlpsol"] == "ipopt"
     assert mine["qpsol_options"]["error_on_fail"] is True
-    own = planner_options(scn.with_solver(options={"qpsol": "piqp"}))
+    own = stage_options("first", "sqp", {"qpsol": "piqp"})
     assert own == {"qpsol": "piqp", "max_wall_time_s": own["max_wall_time_s"]}
     # and CasADi accepts it (before, the planner's nlpsol options were left in: an error)
     tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "sqp", own)

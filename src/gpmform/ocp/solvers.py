@@ -81,7 +81,15 @@ from typing import Any
 
 import casadi as ca
 
-__all__ = ["SolverError", "make_solver", "read_stats", "SOLVERS", "default_options"]
+__all__ = [
+    "SolverError",
+    "make_solver",
+    "merged_options",
+    "read_stats",
+    "SOLVERS",
+    "WARM_OPTIONS",
+    "default_options",
+]
 
 
 class SolverError(RuntimeError):
@@ -201,6 +209,11 @@ class _Solver:
         if self._given:
             expand = False  # the given functions are already per-node SX
         options = dict(options)
+        #: IPOPT options of primal-dual warm re-solves (gpmform's option), else WARM_OPTIONS
+        #: over the cold solve's
+        warm_given = options.pop("warm_options", None)
+        if warm_given is not None and name != "ipopt":
+            raise SolverError("warm_options is an IPOPT option (remove it, or use 'ipopt')")
         self._clock: _WallClock | None = None
         #: SQP's start multipliers: "auto", "least-squares" or "zero" (gpmform's option)
         self.start_multipliers = "auto"
@@ -231,6 +244,11 @@ class _Solver:
         self._plugin = plugin
         self._cold = self._make(plugin)
         self._warm: Any = None
+        if warm_given is None:
+            self._warm_plugin = {**plugin, **WARM_OPTIONS}
+        else:
+            warm = merged_options(default_options(name), dict(warm_given))
+            self._warm_plugin = {k: v for k, v in warm.items() if v is not None}
         self.last: Any = self._cold
         self.used_qpsol = plugin.get("qpsol")
 
@@ -278,17 +296,7 @@ class _Solver:
             self.used_qpsol = SQP_WARM_QPSOL
         if warm and self.name == "ipopt":
             if self._warm is None:
-                w = {
-                    **self._plugin,
-                    "warm_start_init_point": "yes",
-                    "warm_start_bound_push": 1e-9,
-                    "warm_start_bound_frac": 1e-9,
-                    "warm_start_slack_bound_frac": 1e-9,
-                    "warm_start_slack_bound_push": 1e-9,
-                    "warm_start_mult_bound_push": 1e-9,
-                    "mu_init": 1e-6,
-                }
-                self._warm = self._make(w)
+                self._warm = self._make(self._warm_plugin)
             solver = self._warm
         self.last = solver
         if self.name == "sqp":
@@ -374,6 +382,19 @@ def _glibc() -> Any:
         return libc
     except (OSError, AttributeError):  # musl and others have no mallopt
         return None
+
+
+#: IPOPT's primal-dual warm start, 1e-9 off the bounds, over a cold solve's options: what a
+#: warm re-solve uses unless the caller gives ``warm_options``
+WARM_OPTIONS: dict[str, Any] = {
+    "warm_start_init_point": "yes",
+    "warm_start_bound_push": 1e-9,
+    "warm_start_bound_frac": 1e-9,
+    "warm_start_slack_bound_frac": 1e-9,
+    "warm_start_slack_bound_push": 1e-9,
+    "warm_start_mult_bound_push": 1e-9,
+    "mu_init": 1e-6,
+}
 
 
 def merged_options(base: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:

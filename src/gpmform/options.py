@@ -1,0 +1,250 @@
+"""The planner's solver options: one named preset per stage, and one rule for the user's.
+
+Every solve the planner and the re-planner run takes its options from
+:func:`stage_options`: the stage's preset, then the scenario's ``solver.options`` over it
+(nested tables such as ``qpsol_options`` merged one level down). That is the only rule:
+the user's options win, in every stage, including warm re-solves.
+
+==================  ===========================================================================
+stage               when
+==================  ===========================================================================
+``first``           the transformed problem's first mesh, from the obstacle-aware guess
+``refined``         a refined mesh, started from the previous mesh's solution
+``joint``           the joint problem (and its refined meshes), from the transformed optimum
+``warm``            a primal-dual warm re-solve of an NLP already solved (the re-planner)
+``replan-fast``     a re-plan's first pass, with a looser optimality tolerance
+``replan-polish``   a re-plan's second pass, where the fast plan fails its verification
+==================  ===========================================================================
+
+Each preset carries one line of why and the benchmark that chose it; ``docs/architecture.md``
+has the measured table.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+from gpmform.ocp.solvers import WARM_OPTIONS, merged_options
+
+__all__ = [
+    "PRESETS",
+    "STAGES",
+    "Preset",
+    "SQP_WALL_TIME_S",
+    "preset",
+    "stage_options",
+    "warm_options",
+]
+
+STAGES = ("first", "refined", "joint", "warm", "replan-fast", "replan-polish")
+
+#: Wall-clock budget of one SQP solve in the planner [s] (the seed's joint stage takes
+#: about 5 min; benchmarks/seed_scenario.py --solvers sqp)
+SQP_WALL_TIME_S = 600.0
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Solver options of one stage, with the reason for them."""
+
+    solver: str
+    stage: str
+    options: Mapping[str, Any]
+    why: str
+
+
+def _p(solver: str, stage: str, why: str, *bases: Mapping[str, Any], **options: Any) -> Preset:
+    merged: dict[str, Any] = {}
+    for b in bases:
+        merged.update(b)
+    merged.update(options)
+    return Preset(solver, stage, MappingProxyType(merged), why)
+
+
+# ---------------------------------------------------------------------- IPOPT
+_IPOPT_FIRST = _p(
+    "ipopt",
+    "first",
+    "monotone barrier from mu 3e-6 with bound multipliers on its path (mu-based), MUMPS "
+    "with AMD and no MC64 scaling, IPOPT's curvature test, three barrier stages: the "
+    "fewest iterations over the eight seed variants (benchmarks/seed_family.py)",
+    {},
+    tol=1e-7,
+    acceptable_tol=1e-5,
+    acceptable_iter=5,
+    mu_strategy="monotone",
+    mu_init=3e-6,
+    bound_mult_init_method="mu-based",
+    mumps_pivot_order=0,
+    mumps_permuting_scaling=0,
+    neg_curv_test_tol=1e-12,
+    mu_superlinear_decrease_power=1.8,
+)
+
+#: a start from a solution: IPOPT's constant bound-multiplier start (the first solve's
+#: mu-based one made these crawl; benchmarks/seed_repeat.py --from-optimum)
+_FROM_SOLUTION = {"bound_mult_init_method": "constant"}
+
+_IPOPT_REFINED = _p(
+    "ipopt",
+    "refined",
+    "near the end of the barrier path, variables pushed little off their bounds, constant "
+    "bound multipliers (benchmarks/seed_repeat.py --from-optimum)",
+    _IPOPT_FIRST.options,
+    _FROM_SOLUTION,
+    mu_init=1e-5,
+    bound_push=1e-6,
+    bound_frac=1e-6,
+)
+
+_IPOPT_JOINT = _p(
+    "ipopt",
+    "joint",
+    "the transformed optimum is feasible and near the joint optimum: start at the end of "
+    "the barrier path (mu 1e-8) and let Newton polish it (benchmarks/seed_scenario.py "
+    "--formulations joint)",
+    _IPOPT_FIRST.options,
+    _FROM_SOLUTION,
+    mu_strategy="monotone",
+    mu_init=1e-8,
+    bound_push=1e-6,
+    bound_frac=1e-6,
+)
+
+_IPOPT_REPLAN_POLISH = _p(
+    "ipopt",
+    "replan-polish",
+    "the planner's tolerance from a warm trajectory: mu 1e-4, constant bound multipliers, "
+    "no curvature test (it took 8-24 iterations per warm re-plan against 4-7; "
+    "benchmarks/replan.py)",
+    _IPOPT_FIRST.options,
+    _FROM_SOLUTION,
+    mu_init=1e-4,
+    neg_curv_test_tol=0.0,
+)
+
+_IPOPT_REPLAN_FAST = _p(
+    "ipopt",
+    "replan-fast",
+    "optimality to 1e-5 and feasibility to 1e-8: 3-4 iterations per warm re-plan against "
+    "about 20 (benchmarks/replan.py)",
+    _IPOPT_REPLAN_POLISH.options,
+    tol=1e-5,
+    constr_viol_tol=1e-8,
+)
+
+_IPOPT_WARM = _p(
+    "ipopt",
+    "warm",
+    "IPOPT's warm start from the previous primal-dual solution (benchmarks/replan.py)",
+    _IPOPT_REPLAN_FAST.options,
+    WARM_OPTIONS,
+)
+
+# ---------------------------------------------------------------------- SQP
+_SQP_QP_IPOPT = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "ipopt.tol": 1e-7,
+    "ipopt.mumps_pivot_order": 0,
+    "print_time": False,
+}
+
+_SQP_FIRST = _p(
+    "sqp",
+    "first",
+    "the exact, unconvexified Hessian with IPOPT solving each (nonconvex) QP: qpOASES and "
+    "PIQP did not solve a formation in time, clipping converged linearly "
+    "(benchmarks/sqp_qpsolvers.py)",
+    {},
+    qpsol="nlpsol",
+    qpsol_options={"nlpsol": "ipopt", "nlpsol_options": _SQP_QP_IPOPT, "error_on_fail": False},
+    convexify_strategy=None,
+    convexify_margin=None,
+    max_iter_eig=None,
+    max_wall_time_s=SQP_WALL_TIME_S,
+)
+
+_SQP_JOINT = _p(
+    "sqp",
+    "joint",
+    "least-squares multipliers from the transformed optimum, the Hessian clipped at 1e-3 "
+    "(unclipped steps moved every yaw by up to 14 deg and the line search stalled) and "
+    "tol_pr 1e-8 (benchmarks/seed_scenario.py --solvers sqp --formulations joint)",
+    _SQP_FIRST.options,
+    start_multipliers="least-squares",
+    convexify_strategy="eigen-clip",
+    convexify_margin=1e-3,
+    max_iter_eig=5000,
+    tol_pr=1e-8,
+)
+
+#: (solver, stage) -> preset
+PRESETS: Mapping[tuple[str, str], Preset] = MappingProxyType(
+    {
+        (p.solver, p.stage): p
+        for p in (
+            _IPOPT_FIRST,
+            _IPOPT_REFINED,
+            _IPOPT_JOINT,
+            _IPOPT_WARM,
+            _IPOPT_REPLAN_FAST,
+            _IPOPT_REPLAN_POLISH,
+            _SQP_FIRST,
+            _SQP_JOINT,
+        )
+    }
+)
+
+
+def preset(stage: str, solver: str = "ipopt") -> Preset:
+    """The preset of ``stage`` for ``solver``; a stage SQP has no preset of its own for
+    takes SQP's first-solve options.
+
+    Raises
+    ------
+    KeyError
+        An unknown stage or solver.
+    """
+    if stage not in STAGES:
+        raise KeyError(f"unknown stage {stage!r}; one of {', '.join(STAGES)}")
+    if solver == "sqp":
+        return PRESETS.get(("sqp", stage), _SQP_FIRST)
+    if solver != "ipopt":
+        raise KeyError(f"unknown solver {solver!r}; 'ipopt' or 'sqp'")
+    return PRESETS[("ipopt", stage)]
+
+
+def stage_options(
+    stage: str, solver: str = "ipopt", user: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """The options of one solve: the stage's preset, then ``user`` (the scenario's) over it.
+
+    With SQP and a ``qpsol`` of the user's own, the planner's QP settings are left out:
+    the engine's defaults for that QP solver apply, under the user's.
+
+    Parameters
+    ----------
+    stage : str
+        One of :data:`STAGES`.
+    solver : {"ipopt", "sqp"}
+    user : mapping, optional
+        The scenario's ``solver.options``.
+    """
+    user = dict(user or {})
+    base = dict(preset(stage, solver).options)
+    if solver == "sqp" and "qpsol" in user:  # keep only what the stage adds to the first
+        first = _SQP_FIRST.options
+        own = {k: v for k, v in base.items() if k not in first or first[k] != v}
+        base = {"max_wall_time_s": SQP_WALL_TIME_S, **own}
+    return merged_options(base, user)
+
+
+def warm_options(stage: str, user: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The ``warm_options`` of an NLP built with ``stage``'s options (IPOPT): the engine's
+    warm start over the stage's preset, then the user's."""
+    base = {**preset(stage).options, **WARM_OPTIONS}
+    return merged_options(base, dict(user or {}))
