@@ -8,7 +8,6 @@ import pytest
 
 from gpmform import examples, ocp, plan
 from gpmform.options import stage_options
-from gpmform.scenario import load_scenario
 
 TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 
