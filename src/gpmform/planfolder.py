@@ -32,6 +32,7 @@ import json
 import os
 import shutil
 import tempfile
+import zipfile
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -582,7 +583,7 @@ def _read_npz(f: Path) -> dict[str, np.ndarray]:
     try:
         with np.load(f, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise PlanFolderError(
             f"{f} is not a readable plan.npz ({exc}); re-run `gpmform plan`"
         ) from None
