@@ -343,8 +343,10 @@ class Plan:
             d / "plan.npz",
             write_text(d / "trajectory.csv", self.csv_text()),
         ]
+        # uncompressed: deflating the seed's 8 MB took 0.9 s and saved 20 %
+        # (benchmarks/outputs.py)
         with atomic_path(files[2]) as tmp, open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **self.arrays())
+            np.savez(fh, **self.arrays())
         return files
 
     def csv_text(self) -> str:
