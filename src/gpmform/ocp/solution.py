@@ -28,8 +28,8 @@ from .nodes import (
 )
 
 if TYPE_CHECKING:
+    from .layout import PhaseLayout, Transcribed
     from .mesh import Mesh
-    from .transcription import PhaseLayout, Transcription
 
 __all__ = ["Solution", "PhaseSolution"]
 
@@ -180,7 +180,7 @@ class Solution:
 
     def __init__(
         self,
-        tr: Transcription,
+        tr: Transcribed,
         z: np.ndarray,
         lam_x: np.ndarray,
         lam_g: np.ndarray,
@@ -284,7 +284,7 @@ class Solution:
 
 
 def _phase_solution(
-    tr: Transcription, lay: PhaseLayout, z: np.ndarray, lam_g: np.ndarray, p_all: np.ndarray
+    tr: Transcribed, lay: PhaseLayout, z: np.ndarray, lam_g: np.ndarray, p_all: np.ndarray
 ) -> PhaseSolution:
     ph = lay.phase
     nx, nu, n, npts = lay.nx, lay.nu, lay.n_nodes, lay.n_points

@@ -32,19 +32,18 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from .mesh import Mesh
+from .layout import PhaseLayout, Rows, layout_variables
 from .nodes import differentiation_matrix, lagrange_matrix, lg_nodes
 from .problem import Endpoint, Free, Phase, Problem, ProblemError, Vars
+from .solution import Solution
 from .solvers import SolverError, make_solver, read_stats
 from .structure import Block, structured_derivatives
 
 __all__ = ["COMPILE_MIN_VARIABLES", "Transcription", "PhaseLayout"]
 
-#: ``compile="auto"`` compiles NLPs with at least this many unknowns. The compilation runs
-#: once per machine and problem structure (then the library is cached): measured, the seed
-#: (6492 unknowns) compiles in about 1.1 s and then solves 0.35 s faster (39 iterations);
-#: the tiny CI scenario (2388) compiles in 0.67 s and solves 0.04 s faster (19 iterations).
-#: Below the threshold (the engine's examples) compiling is not worth it.
+#: ``compile="auto"`` compiles NLPs with at least this many unknowns: compiling costs about
+#: a second, once per machine and problem structure (then the library is cached), which the
+#: seed-sized NLPs win back in their solves and the engine's small examples do not.
 COMPILE_MIN_VARIABLES = 2000
 
 
@@ -79,44 +78,96 @@ def _ref_of_bounds(lo: np.ndarray, hi: np.ndarray, given: np.ndarray | None) -> 
 
 
 @dataclass
-class PhaseLayout:
-    """Where one phase's unknowns and constraints sit in the NLP, and its mesh constants."""
+class _PhaseSymbols:
+    """One phase's symbols while its rows are written: MX in the NLP's unknowns (physical
+    units unless noted), and the SX arguments of its per-node functions."""
 
-    phase: Phase
-    mesh: Mesh
-    nx: int
-    nu: int
-    n_nodes: int
-    n_points: int
-    x_slice: slice
-    u_slice: slice
-    t0_index: int | None
-    tf_index: int | None
-    n_lift: int  # lifted global unknowns per node (free t0, free tf, parameters); 0: none
-    lift_slice: slice  # their per-node copies, node-major, shape (n_lift, N) column-major
-    x_ref: np.ndarray
-    u_ref: np.ndarray
-    t0_ref: float
-    tf_ref: float
-    node_frac: np.ndarray
-    point_frac: np.ndarray
-    node_points: np.ndarray  # index of each node among the support points, shape (N,)
-    quad_weights: np.ndarray  # (dsigma_s / 2) w_k per node; times (tf - t0) gives dt weights
-    defect_rows: slice
-    quad_rows: slice
-    path_rows: slice
-    event_rows: slice
-    n_path: int
-    path_scale: np.ndarray | None = None
-    path_bounds: tuple[np.ndarray, np.ndarray] | None = None  # scaled (lower, upper)
-    segment_end_rows: slice | None = None  # rows imposed at segment ends, if enabled
-    end_c: Any = None  # (function, lower, upper, scale) of path rows at segment ends
-    f_fun: Any = None  # casadi.Function (t, x, u, p) -> dx/dt of one node
-    l_fun: Any = None  # casadi.Function (t, x, u, p) -> running cost of one node, or None
-    c_fun: Any = None  # casadi.Function (t, x, u, p) -> scaled path constraints, or None
+    xt: Any  # scaled states at the support points, (nx, P)
+    X: Any  # states at the support points, (nx, P)
+    U: Any  # controls at the nodes, (nu, N)
+    t0: Any
+    tf: Any
+    X_nodes: Any  # states at the nodes, (nx, N)
+    T_nodes: Any  # times of the nodes, (1, N)
+    span_row: Any  # tf - t0 per node (lifted), else the scalar
+    P_nodes: Any  # parameters and constants per node (lifted), else one column
+    p_all: Any  # parameters and constants, one column
+    t: Any  # SX arguments of a node function (t, x, u, p)
+    x: Any
+    u: Any
+    p: Any
+    xv: Vars  # the same by name, as the user's functions take them
+    uv: Vars
+    pv: Vars
+    lift: list[tuple[Any, np.ndarray]]  # rows tying the lifted copies to their masters, scale
 
-    def times(self, t0: float, tf: float) -> tuple[np.ndarray, np.ndarray]:
-        return t0 + (tf - t0) * self.point_frac, t0 + (tf - t0) * self.node_frac
+    def node_function(self, name: str, expr: Any) -> ca.Function:
+        """``expr`` of one node as a function ``(t, x, u, p)``."""
+        return ca.Function(name, [self.t, self.x, self.u, self.p], [expr])
+
+
+def _parameter_names(prob: Problem) -> list[str]:
+    """Names of the entries of the parameter vector: the parameters, then each constant's
+    values (``name_i`` for a multi-valued one)."""
+    names: list[str] = [v.name for v in prob.parameters]
+    for name, val in prob.constants.items():
+        names.extend([name] if val.size == 1 else [f"{name}_{i}" for i in range(val.size)])
+    return names
+
+
+def _collocation_matrices(lay: PhaseLayout) -> tuple[sp.lil_matrix, sp.lil_matrix, sp.lil_matrix]:
+    """The phase's block-diagonal differentiation matrix (N x P), the segment start-to-end
+    difference (S x P) and the Gauss weights per segment (S x N)."""
+    mesh, n_nodes, n_pts = lay.mesh, lay.n_nodes, lay.n_points
+    D_all = sp.lil_matrix((n_nodes, n_pts))
+    E = sp.lil_matrix((mesh.n_segments, n_pts))
+    Wq = sp.lil_matrix((mesh.n_segments, n_nodes))
+    offs, noffs = mesh.point_offsets(), mesh.node_offsets()
+    for s, k in enumerate(mesh.orders):
+        D_all[noffs[s] : noffs[s] + k, offs[s] : offs[s] + k + 1] = differentiation_matrix(k)
+        E[s, offs[s]] = -1.0
+        E[s, offs[s + 1]] = 1.0
+        Wq[s, noffs[s] : noffs[s] + k] = 2.0 * lay.quad_weights[noffs[s] : noffs[s] + k]
+    return D_all, E, Wq
+
+
+def _segment_end_interpolation(lay: PhaseLayout) -> tuple[sp.lil_matrix, np.ndarray, np.ndarray]:
+    """Per segment end (two per segment, tau = -1 then 1): the row that extrapolates the
+    segment's control polynomial from the nodes, the time fraction, and the support point."""
+    mesh = lay.mesh
+    n_s = mesh.n_segments
+    offs, noffs = mesh.point_offsets(), mesh.node_offsets()
+    eu = sp.lil_matrix((2 * n_s, lay.n_nodes))
+    frac = np.empty(2 * n_s)
+    ends = np.empty(2 * n_s, dtype=int)
+    for s, k in enumerate(mesh.orders):
+        for j, tau in enumerate((-1.0, 1.0)):
+            r = 2 * s + j
+            ends[r] = offs[s + j]
+            eu[r, noffs[s] : noffs[s] + k] = lagrange_matrix(lg_nodes(k)[0], [tau])
+            frac[r] = mesh.fractions[s + j]
+    return eu, frac, ends
+
+
+def _path_expressions(
+    ph: Phase, s: _PhaseSymbols
+) -> tuple[list[Any], np.ndarray, np.ndarray, np.ndarray]:
+    """Each path constraint of one node (SX), and the bounds and scales of all their rows."""
+    exprs, los, his, scs = [], [], [], []
+    for con in ph.path:
+        raw = con.fun(s.t, s.xv, s.uv, s.pv)
+        e = _column(raw, _n_rows(raw), f"path constraint {con.name!r}")
+        if con.lower.size not in (1, e.shape[0]):
+            raise ProblemError(
+                f"path constraint {con.name!r}: {e.shape[0]} rows but {con.lower.size} bounds"
+            )
+        lo = np.broadcast_to(con.lower, (e.shape[0],))
+        hi = np.broadcast_to(con.upper, (e.shape[0],))
+        exprs.append(e)
+        los.append(lo)
+        his.append(hi)
+        scs.append(_ref_of_bounds(lo, hi, con.scale))
+    return exprs, np.concatenate(los), np.concatenate(his), np.concatenate(scs)
 
 
 class Transcription:
@@ -196,300 +247,314 @@ class Transcription:
 
     # ------------------------------------------------------------------ building
     def _build(self, objective_scale: float | str) -> None:
-        prob = self.problem
-        nz = 0
-        for ph in prob.phases:
-            nx, nu = len(ph.states), len(ph.controls)
-            m = ph.mesh
-            xs = slice(nz, nz + nx * m.n_points)
-            nz = xs.stop
-            us = slice(nz, nz + nu * m.n_nodes)
-            nz = us.stop
-            t0i = tfi = None
-            if isinstance(ph.t0, Free):
-                t0i, nz = nz, nz + 1
-            if isinstance(ph.tf, Free):
-                tfi, nz = nz, nz + 1
-            n_lift = (t0i is not None) + (tfi is not None) + len(prob.parameters)
-            if not self.lift:
-                n_lift = 0
-            lift_slice = slice(nz, nz + n_lift * m.n_nodes)
-            nz = lift_slice.stop
-            offs = m.point_offsets()
-            node_points = np.concatenate(
-                [offs[s] + 1 + np.arange(k) for s, k in enumerate(m.orders)]
-            )
-            qw = np.concatenate(
-                [
-                    0.5 * (m.fractions[s + 1] - m.fractions[s]) * lg_nodes(k)[1]
-                    for s, k in enumerate(m.orders)
-                ]
-            )
-            self.layouts.append(
-                PhaseLayout(
-                    phase=ph,
-                    mesh=m,
-                    nx=nx,
-                    nu=nu,
-                    n_nodes=m.n_nodes,
-                    n_points=m.n_points,
-                    x_slice=xs,
-                    u_slice=us,
-                    t0_index=t0i,
-                    tf_index=tfi,
-                    n_lift=n_lift,
-                    lift_slice=lift_slice,
-                    x_ref=np.array([v.ref for v in ph.states]),
-                    u_ref=np.array([v.ref for v in ph.controls]),
-                    t0_ref=_time_ref(ph.t0),
-                    tf_ref=_time_ref(ph.tf),
-                    node_frac=m.node_fractions(),
-                    point_frac=m.point_fractions(),
-                    node_points=node_points,
-                    quad_weights=qw,
-                    defect_rows=slice(0),
-                    quad_rows=slice(0),
-                    path_rows=slice(0),
-                    event_rows=slice(0),
-                    n_path=0,
-                )
-            )
-        self.p_slice = slice(nz, nz + len(prob.parameters))
-        nz = self.p_slice.stop
-        self.p_ref = np.array([v.ref for v in prob.parameters])
-        self.nz = nz
-        n_const = sum(v.size for v in prob.constants.values())
-        self.n_const = n_const
+        """Write the NLP: lay out the unknowns, add each phase's rows and cost, then the
+        linkages and lifted copies, and hook up the derivatives.
 
-        z = ca.MX.sym("z", nz)
-        c = ca.MX.sym("c", n_const)
+        The order of the steps is the order of the rows and of the mapped node functions
+        (:attr:`_blocks`); changing it changes the NLP that the solver iterates on.
+        """
+        prob = self.problem
+        self.layouts, self.p_slice, self.nz = layout_variables(prob, self.lift)
+        self.p_ref = np.array([v.ref for v in prob.parameters])
+        self.n_const = sum(v.size for v in prob.constants.values())
+        z = ca.MX.sym("z", self.nz)
+        c = ca.MX.sym("c", self.n_const)
         p_opt = z[self.p_slice] * ca.DM(self.p_ref) if prob.parameters else ca.MX(0, 1)
         p_all = ca.vertcat(p_opt, c)
-        p_names: list[str] = [v.name for v in prob.parameters]
-        for name, val in prob.constants.items():
-            p_names.extend([name] if val.size == 1 else [f"{name}_{i}" for i in range(val.size)])
-        self._p_names = p_names
+        self._p_names = _parameter_names(prob)
         p_sym = ca.SX.sym("p", p_all.shape[0])
         p_vars = _ParamVars(p_sym, prob, [v.name for v in prob.parameters])
 
-        g_parts: list[Any] = []
-        lbg: list[np.ndarray] = []
-        ubg: list[np.ndarray] = []
-        g_scale: list[np.ndarray] = []
-        row = 0
+        rows = Rows()
         objective = ca.MX(0)
         self._endpoints: dict[str, tuple[Any, Any, Any, Any]] = {}
-        lift_parts: list[Any] = []
-        lift_scale: list[np.ndarray] = []
-
+        lift_pending: list[tuple[Any, np.ndarray]] = []
         for lay in self.layouts:
-            ph = lay.phase
-            nx, nu, n_nodes, n_pts = lay.nx, lay.nu, lay.n_nodes, lay.n_points
-            xt = ca.reshape(z[lay.x_slice], nx, n_pts)
-            ut = ca.reshape(z[lay.u_slice], nu, n_nodes) if nu else ca.MX(0, n_nodes)
-            X = ca.mtimes(ca.diag(ca.DM(lay.x_ref)), xt)
-            U = ca.mtimes(ca.diag(ca.DM(lay.u_ref)), ut) if nu else ut
-            t0 = z[lay.t0_index] * lay.t0_ref if lay.t0_index is not None else ca.MX(ph.t0)
-            tf = z[lay.tf_index] * lay.tf_ref if lay.tf_index is not None else ca.MX(ph.tf)
-            X_nodes = X[:, lay.node_points.tolist()]
-            # Per-node values of the global unknowns: the lifted copies, else the masters.
-            t0_row, tf_row, P_nodes = t0, tf, p_all
+            s = self._phase_symbols(lay, z, c, p_all, p_sym, p_vars)
+            lift_pending.extend(s.lift)
+            self._collocation_rows(lay, s, rows)
+            self._path_rows(lay, s, rows)
+            if lay.phase.segment_end_checks:
+                self._segment_end_rows(lay, s, rows)
+            self._duration_row(lay, s, rows)
+            ends = self._event_rows(lay, s, rows)
+            for term in self._cost_terms(lay, s, *ends):
+                objective = objective + term
+        self._link_rows(rows)
+        # the lifted copies' rows come last: they tie the phases' copies to the masters
+        first = rows.n
+        for expr, scale in lift_pending:
+            rows.add(expr, 0.0, 0.0, scale, "lift")
+        self.lift_rows = slice(first, rows.n)
+
+        done = rows.finish()
+        self.lbg, self.ubg = done.lower, done.upper
+        #: per row: its scale (a row times it is in the constraint's units) and its kind
+        self.g_scale, self.row_kinds = done.scale, done.kinds
+        self._hook_derivatives(z, c, done.g, objective, objective_scale)
+        self._bounds()
+
+    def _phase_symbols(
+        self, lay: PhaseLayout, z: Any, c: Any, p_all: Any, p_sym: Any, p_vars: _ParamVars
+    ) -> _PhaseSymbols:
+        """A phase's unknowns as physical values: at the support points, at the nodes, and the
+        per-node values of its global unknowns (the lifted copies, else the masters)."""
+        ph, prob = lay.phase, self.problem
+        nx, nu, n_nodes, n_pts = lay.nx, lay.nu, lay.n_nodes, lay.n_points
+        xt = ca.reshape(z[lay.x_slice], nx, n_pts)
+        ut = ca.reshape(z[lay.u_slice], nu, n_nodes) if nu else ca.MX(0, n_nodes)
+        X = ca.mtimes(ca.diag(ca.DM(lay.x_ref)), xt)
+        U = ca.mtimes(ca.diag(ca.DM(lay.u_ref)), ut) if nu else ut
+        t0 = z[lay.t0_index] * lay.t0_ref if lay.t0_index is not None else ca.MX(ph.t0)
+        tf = z[lay.tf_index] * lay.tf_ref if lay.tf_index is not None else ca.MX(ph.tf)
+        X_nodes = X[:, lay.node_points.tolist()]
+        t0_row, tf_row, P_nodes = t0, tf, p_all
+        lift: list[tuple[Any, np.ndarray]] = []
+        if lay.n_lift:
+            G = ca.reshape(z[lay.lift_slice], lay.n_lift, n_nodes)
+            j = 0
+            masters: list[tuple[int, float]] = []
+            if lay.t0_index is not None:
+                t0_row = G[j, :] * lay.t0_ref
+                masters.append((lay.t0_index, lay.t0_ref))
+                j += 1
+            if lay.tf_index is not None:
+                tf_row = G[j, :] * lay.tf_ref
+                masters.append((lay.tf_index, lay.tf_ref))
+                j += 1
+            if prob.parameters:
+                p_nodes = ca.mtimes(ca.diag(ca.DM(self.p_ref)), G[j:, :])
+                P_nodes = ca.vertcat(p_nodes, ca.repmat(c, 1, n_nodes))
+                masters.extend(
+                    (self.p_slice.start + i, float(self.p_ref[i]))
+                    for i in range(len(prob.parameters))
+                )
+            # copies equal their master (in scaled units: rows of the variable's scale)
+            lift = [
+                ((G[jj, :] - z[idx]).T, np.full(n_nodes, ref))
+                for jj, (idx, ref) in enumerate(masters)
+            ]
+        span_row = tf_row - t0_row
+        ts, xs, us = ca.SX.sym("t"), ca.SX.sym("x", nx), ca.SX.sym("u", nu)
+        return _PhaseSymbols(
+            xt=xt,
+            X=X,
+            U=U,
+            t0=t0,
+            tf=tf,
+            X_nodes=X_nodes,
+            T_nodes=t0_row + span_row * ca.DM(lay.node_frac).T,
+            span_row=span_row,
+            P_nodes=P_nodes,
+            p_all=p_all,
+            t=ts,
+            x=xs,
+            u=us,
+            p=p_sym,
+            xv=Vars(xs, ph.state_names),
+            uv=Vars(us, ph.control_names),
+            pv=p_vars,
+            lift=lift,
+        )
+
+    def _at_nodes(self, fun: Any, lay: PhaseLayout, s: _PhaseSymbols) -> Any:
+        """A node function evaluated at all collocation nodes of the phase."""
+        return self._mapped(fun, lay.n_nodes, s.T_nodes, s.X_nodes, s.U, s.P_nodes)
+
+    def _collocation_rows(self, lay: PhaseLayout, s: _PhaseSymbols, rows: Rows) -> None:
+        """The dynamics at the nodes, then the collocation rows (nx per node) and the
+        quadrature rows (nx per segment), both scaled by the state reference."""
+        ph, nx, n_nodes = lay.phase, lay.nx, lay.n_nodes
+        fdyn = ph.dynamics(s.t, s.xv, s.uv, s.pv)
+        if isinstance(fdyn, dict):
+            missing = set(ph.state_names) - set(fdyn)
+            if missing:
+                raise ProblemError(f"phase {ph.name!r} dynamics: no derivative for {missing}")
+            fdyn = [fdyn[n] for n in ph.state_names]
+        f_fun = s.node_function(f"f_{ph.name}", _column(fdyn, nx, f"phase {ph.name!r} dynamics"))
+        F = self._at_nodes(f_fun, lay, s)
+        lay.f_fun = f_fun
+
+        D_all, E, Wq = _collocation_matrices(lay)
+        dsig = np.repeat(np.diff(lay.mesh.fractions), lay.mesh.orders)
+        F_scaled = ca.mtimes(ca.diag(ca.DM(1.0 / lay.x_ref)), F)
+        if lay.n_lift:  # each node's own copy of the time span
+            F_scaled = F_scaled * ca.repmat(0.5 * s.span_row, nx, 1)
+            half_span = 1.0
+        else:
+            half_span = 0.5 * (s.tf - s.t0)
+        defect = ca.mtimes(s.xt, _to_dm_sparse(D_all.T)) - half_span * ca.mtimes(
+            F_scaled, ca.diag(ca.DM(dsig))
+        )
+        quad = ca.mtimes(s.xt, _to_dm_sparse(E.T)) - half_span * ca.mtimes(
+            F_scaled, _to_dm_sparse(Wq.T)
+        )
+        n_seg = lay.mesh.n_segments
+        lay.defect_rows = rows.add(ca.vec(defect), 0.0, 0.0, np.tile(lay.x_ref, n_nodes), "defect")
+        lay.quad_rows = rows.add(ca.vec(quad), 0.0, 0.0, np.tile(lay.x_ref, n_seg), "quadrature")
+
+    def _path_rows(self, lay: PhaseLayout, s: _PhaseSymbols, rows: Rows) -> None:
+        """The path constraints at the nodes, scaled by their bounds (or given scale): rows
+        (n_path, N) column-major. Also chooses the rows imposed at segment ends."""
+        ph = lay.phase
+        if not ph.path:
+            lay.path_rows = slice(rows.n, rows.n)
+            return
+        exprs, lo, hi, sc = _path_expressions(ph, s)
+        cexpr = ca.vertcat(*exprs)
+        c_fun = s.node_function(f"c_{ph.name}", cexpr / ca.DM(sc))
+        C = self._at_nodes(c_fun, lay, s)
+        lay.c_fun = c_fun
+        lay.n_path = cexpr.shape[0]
+        n_nodes = lay.n_nodes
+        lay.path_rows = rows.add(
+            ca.vec(C),
+            np.tile(lo / sc, n_nodes),
+            np.tile(hi / sc, n_nodes),
+            np.tile(sc, n_nodes),
+            "path",
+        )
+        lay.path_scale = sc
+        lay.path_bounds = (lo / sc, hi / sc)
+        sel = ph.segment_end_path
+        if not ph.segment_end_checks or sel == "all":
+            lay.end_c = (c_fun, lo / sc, hi / sc, sc)
+            return
+        keep = [i for i, con in enumerate(ph.path) if con.name in sel]
+        if not keep:
+            lay.end_c = None
+            return
+        rows_of = np.cumsum([0] + [e.shape[0] for e in exprs])
+        idx = np.concatenate([np.arange(rows_of[i], rows_of[i + 1]) for i in keep]).astype(int)
+        c_end = s.node_function(f"c_end_{ph.name}", (cexpr / ca.DM(sc))[idx.tolist()])
+        lay.end_c = (c_end, (lo / sc)[idx], (hi / sc)[idx], sc[idx])
+
+    def _segment_end_rows(self, lay: PhaseLayout, s: _PhaseSymbols, rows: Rows) -> None:
+        """Path constraints at both ends of every segment, and the control bounds there (see
+        :meth:`Phase.enforce_at_segment_ends`).
+
+        The state at a segment's ends is its support point: the segment's start, and the
+        next segment's start (or the final point) at its end, which the quadrature row
+        makes equal to the state polynomial at tau = 1 (k-point Gauss quadrature integrates
+        the polynomial's derivative exactly). Those points carry the state bounds as
+        variable bounds, so no state-bound rows are added here: they would duplicate
+        variable bounds (degenerate where active). The control is the segment's control
+        polynomial extrapolated to tau = -1 and 1, linear in the unknowns. A path row that
+        does not depend on the control is imposed once per boundary point (S + 1 rows), not
+        at both neighbours' ends: those would be the same row twice (degenerate where
+        active)."""
+        ph, mesh = lay.phase, lay.mesh
+        n_s = mesh.n_segments
+        offs = mesh.point_offsets()
+        eu, frac, ends = _segment_end_interpolation(lay)
+        X, t0, tf = s.X, s.t0, s.tf
+        Xe = X[:, ends.tolist()]
+        Ue = ca.mtimes(s.U, _to_dm_sparse(eu.T)) if lay.nu else ca.MX(0, 2 * n_s)
+        Te = t0 + (tf - t0) * ca.DM(frac).T
+        start = rows.n
+        if lay.end_c is not None:
+            # rows that depend on the control: at both ends of every segment (the control
+            # polynomials of two neighbours differ at their shared boundary); the others
+            # once per boundary point, since both neighbours' ends are the same point
+            c_end, lo, hi, sc = lay.end_c
+            with_u = np.zeros(c_end.numel_out(0), dtype=bool)
+            with_u[c_end.sparsity_jac(2, 0).row()] = True
+            n_b = n_s + 1
+            Tb = t0 + (tf - t0) * ca.DM(mesh.fractions).T
+            sym_in = c_end.sx_in()
+            out = c_end(*sym_in)
+            for mask, name, n, T_, X_, U_ in (
+                (with_u, "u", 2 * n_s, Te, Xe, Ue),
+                (~with_u, "x", n_b, Tb, X[:, offs.tolist()], ca.MX(lay.nu, n_b)),
+            ):
+                sel = np.flatnonzero(mask)
+                if sel.size == 0:
+                    continue
+                fun = ca.Function(f"{c_end.name()}_{name}", sym_in, [out[sel.tolist()]])
+                C = self._mapped(fun, n, T_, X_, U_, s.p_all)
+                rows.add(
+                    ca.vec(C),
+                    np.tile(lo[sel], n),
+                    np.tile(hi[sel], n),
+                    np.tile(sc[sel], n),
+                    "segment end",
+                )
+        lo = np.array([v.lower for v in ph.controls])
+        hi = np.array([v.upper for v in ph.controls])
+        keep = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
+        if keep.size:
+            ref = lay.u_ref
+            u_rows = ca.mtimes(ca.diag(ca.DM(1.0 / ref[keep])), Ue[keep.tolist(), :])
+            rows.add(
+                ca.vec(u_rows),
+                np.tile(lo[keep] / ref[keep], 2 * n_s),
+                np.tile(hi[keep] / ref[keep], 2 * n_s),
+                np.tile(ref[keep], 2 * n_s),
+                "segment end",
+            )
+        lay.segment_end_rows = slice(start, rows.n)
+
+    def _duration_row(self, lay: PhaseLayout, s: _PhaseSymbols, rows: Rows) -> None:
+        """``tf >= t0`` where the time bounds allow otherwise: a free phase time could run the
+        phase backwards, the collocation rows then met by integrating the dynamics in reverse."""
+        ph = lay.phase
+        lo_dur = (ph.tf.lower if isinstance(ph.tf, Free) else ph.tf) - (
+            ph.t0.upper if isinstance(ph.t0, Free) else ph.t0
+        )
+        if lo_dur <= 0:
+            ref_dur = max(lay.t0_ref, lay.tf_ref)
+            rows.add((s.tf - s.t0) / ref_dur, 0.0, np.inf, ref_dur, "duration")
+
+    def _event_rows(
+        self, lay: PhaseLayout, s: _PhaseSymbols, rows: Rows
+    ) -> tuple[Endpoint, Endpoint, _ParamVars]:
+        """The phase's event constraints on its endpoints, scaled by their bounds (or given
+        scale); returns the endpoints and the parameters the user's functions see."""
+        ph, prob = lay.phase, self.problem
+        x0, xf = s.X[:, 0], s.X[:, lay.n_points - 1]
+        start = Endpoint(s.t0, Vars(x0, ph.state_names))
+        end = Endpoint(s.tf, Vars(xf, ph.state_names))
+        p_mx = _ParamVars(s.p_all, prob, [v.name for v in prob.parameters])
+        self._endpoints[ph.name] = (start, end, p_mx, None)
+        first = rows.n
+        for con in ph.events:
+            raw = con.fun(start, end, p_mx)
+            e = _column(raw, _n_rows(raw), f"event constraint {con.name!r}")
+            lo = np.broadcast_to(con.lower, (e.shape[0],))
+            hi = np.broadcast_to(con.upper, (e.shape[0],))
+            sc = _ref_of_bounds(lo, hi, con.scale)
+            rows.add(e / ca.DM(sc), lo / sc, hi / sc, sc, "event")
+        lay.event_rows = slice(first, rows.n)
+        return start, end, p_mx
+
+    def _cost_terms(
+        self, lay: PhaseLayout, s: _PhaseSymbols, start: Endpoint, end: Endpoint, p_mx: _ParamVars
+    ) -> list[Any]:
+        """The phase's cost terms in the order they are summed: the Gauss quadrature of the
+        Lagrange term, then the Mayer term."""
+        ph = lay.phase
+        terms: list[Any] = []
+        if ph.lagrange is not None:
+            l_fun = s.node_function(f"l_{ph.name}", ca.vertcat(ph.lagrange(s.t, s.xv, s.uv, s.pv)))
+            if l_fun.size1_out(0) != 1 or l_fun.size2_out(0) != 1:
+                raise ProblemError(f"phase {ph.name!r}: the Lagrange term must be a scalar")
+            L = self._at_nodes(l_fun, lay, s)
+            lay.l_fun = l_fun
             if lay.n_lift:
-                G = ca.reshape(z[lay.lift_slice], lay.n_lift, n_nodes)
-                j = 0
-                masters: list[tuple[int, float]] = []
-                if lay.t0_index is not None:
-                    t0_row = G[j, :] * lay.t0_ref
-                    masters.append((lay.t0_index, lay.t0_ref))
-                    j += 1
-                if lay.tf_index is not None:
-                    tf_row = G[j, :] * lay.tf_ref
-                    masters.append((lay.tf_index, lay.tf_ref))
-                    j += 1
-                if prob.parameters:
-                    p_nodes = ca.mtimes(ca.diag(ca.DM(self.p_ref)), G[j:, :])
-                    P_nodes = ca.vertcat(p_nodes, ca.repmat(c, 1, n_nodes))
-                    masters.extend(
-                        (self.p_slice.start + i, float(self.p_ref[i]))
-                        for i in range(len(prob.parameters))
-                    )
-                # copies equal their master (in scaled units: rows of the variable's scale)
-                for jj, (idx, ref) in enumerate(masters):
-                    lift_parts.append((G[jj, :] - z[idx]).T)
-                    lift_scale.append(np.full(n_nodes, ref))
-            span_row = tf_row - t0_row
-            T_nodes = t0_row + span_row * ca.DM(lay.node_frac).T
-
-            ts, xs_, us_ = ca.SX.sym("t"), ca.SX.sym("x", nx), ca.SX.sym("u", nu)
-            xv, uv = Vars(xs_, ph.state_names), Vars(us_, ph.control_names)
-            fdyn = ph.dynamics(ts, xv, uv, p_vars)
-            if isinstance(fdyn, dict):
-                missing = set(ph.state_names) - set(fdyn)
-                if missing:
-                    raise ProblemError(f"phase {ph.name!r} dynamics: no derivative for {missing}")
-                fdyn = [fdyn[n] for n in ph.state_names]
-            fcol = _column(fdyn, nx, f"phase {ph.name!r} dynamics")
-            f_fun = ca.Function(f"f_{ph.name}", [ts, xs_, us_, p_sym], [fcol])
-            F = self._mapped(f_fun, n_nodes, T_nodes, X_nodes, U, P_nodes)
-            lay.f_fun = f_fun
-
-            # collocation defects, scaled by the state reference: rows (nx, N)
-            D_all = sp.lil_matrix((n_nodes, n_pts))
-            E = sp.lil_matrix((lay.mesh.n_segments, n_pts))
-            Wq = sp.lil_matrix((lay.mesh.n_segments, n_nodes))
-            offs, noffs = lay.mesh.point_offsets(), lay.mesh.node_offsets()
-            for s, k in enumerate(lay.mesh.orders):
-                D_all[noffs[s] : noffs[s] + k, offs[s] : offs[s] + k + 1] = differentiation_matrix(
-                    k
-                )
-                E[s, offs[s]] = -1.0
-                E[s, offs[s + 1]] = 1.0
-                Wq[s, noffs[s] : noffs[s] + k] = 2.0 * lay.quad_weights[noffs[s] : noffs[s] + k]
-            dsig = np.repeat(np.diff(lay.mesh.fractions), lay.mesh.orders)
-            F_scaled = ca.mtimes(ca.diag(ca.DM(1.0 / lay.x_ref)), F)
-            if lay.n_lift:  # each node's own copy of the time span
-                F_scaled = F_scaled * ca.repmat(0.5 * span_row, nx, 1)
-                half_span = 1.0
+                terms.append(ca.mtimes(L * s.span_row, ca.DM(lay.quad_weights)))
             else:
-                half_span = 0.5 * (tf - t0)
-            defect = ca.mtimes(xt, _to_dm_sparse(D_all.T)) - half_span * ca.mtimes(
-                F_scaled, ca.diag(ca.DM(dsig))
-            )
-            quad = ca.mtimes(xt, _to_dm_sparse(E.T)) - half_span * ca.mtimes(
-                F_scaled, _to_dm_sparse(Wq.T)
-            )
-            n_def = nx * n_nodes
-            lay.defect_rows = slice(row, row + n_def)
-            row += n_def
-            g_parts.append(ca.vec(defect))
-            lbg.append(np.zeros(n_def))
-            ubg.append(np.zeros(n_def))
-            g_scale.append(np.tile(lay.x_ref, n_nodes))
-            n_quad = nx * lay.mesh.n_segments
-            lay.quad_rows = slice(row, row + n_quad)
-            row += n_quad
-            g_parts.append(ca.vec(quad))
-            lbg.append(np.zeros(n_quad))
-            ubg.append(np.zeros(n_quad))
-            g_scale.append(np.tile(lay.x_ref, lay.mesh.n_segments))
+                terms.append((s.tf - s.t0) * ca.mtimes(L, ca.DM(lay.quad_weights)))
+        if ph.mayer is not None:
+            mexpr = ca.vertcat(ph.mayer(start, end, p_mx))
+            if mexpr.shape != (1, 1):
+                raise ProblemError(f"phase {ph.name!r}: the Mayer term must be a scalar")
+            terms.append(mexpr)
+        return terms
 
-            # path constraints at the nodes: rows (n_path, N) column-major
-            if ph.path:
-                exprs, los, his, scs = [], [], [], []
-                for con in ph.path:
-                    raw = con.fun(ts, xv, uv, p_vars)
-                    e = _column(raw, _n_rows(raw), f"path constraint {con.name!r}")
-                    if con.lower.size not in (1, e.shape[0]):
-                        raise ProblemError(
-                            f"path constraint {con.name!r}: {e.shape[0]} rows but "
-                            f"{con.lower.size} bounds"
-                        )
-                    lo = np.broadcast_to(con.lower, (e.shape[0],))
-                    hi = np.broadcast_to(con.upper, (e.shape[0],))
-                    exprs.append(e)
-                    los.append(lo)
-                    his.append(hi)
-                    scs.append(_ref_of_bounds(lo, hi, con.scale))
-                cexpr = ca.vertcat(*exprs)
-                lo, hi, sc = np.concatenate(los), np.concatenate(his), np.concatenate(scs)
-                n_path = cexpr.shape[0]
-                c_fun = ca.Function(f"c_{ph.name}", [ts, xs_, us_, p_sym], [cexpr / ca.DM(sc)])
-                C = self._mapped(c_fun, n_nodes, T_nodes, X_nodes, U, P_nodes)
-                lay.c_fun = c_fun
-                lay.n_path = n_path
-                lay.path_rows = slice(row, row + n_path * n_nodes)
-                row += n_path * n_nodes
-                g_parts.append(ca.vec(C))
-                lbg.append(np.tile(lo / sc, n_nodes))
-                ubg.append(np.tile(hi / sc, n_nodes))
-                g_scale.append(np.tile(sc, n_nodes))
-                lay.path_scale = sc
-                lay.path_bounds = (lo / sc, hi / sc)
-                sel = ph.segment_end_path
-                if ph.segment_end_checks and sel != "all":
-                    keep = [i for i, con in enumerate(ph.path) if con.name in sel]
-                    rows_of = np.cumsum([0] + [e.shape[0] for e in exprs])
-                    idx = (
-                        np.concatenate(
-                            [np.arange(rows_of[i], rows_of[i + 1]) for i in keep]
-                        ).astype(int)
-                        if keep
-                        else np.zeros(0, dtype=int)
-                    )
-                    lay.end_c = (
-                        (
-                            ca.Function(
-                                f"c_end_{ph.name}",
-                                [ts, xs_, us_, p_sym],
-                                [(cexpr / ca.DM(sc))[idx.tolist()]],
-                            ),
-                            (lo / sc)[idx],
-                            (hi / sc)[idx],
-                            sc[idx],
-                        )
-                        if keep
-                        else None
-                    )
-                else:
-                    lay.end_c = (c_fun, lo / sc, hi / sc, sc)
-            else:
-                lay.path_rows = slice(row, row)
-
-            if ph.segment_end_checks:
-                row = self._segment_end_rows(
-                    lay, X, U, t0, tf, p_all, row, g_parts, lbg, ubg, g_scale
-                )
-
-            # a free phase time could otherwise run the phase backwards (tf < t0): the
-            # collocation equations are then met by integrating the dynamics in reverse
-            lo_dur = (ph.tf.lower if isinstance(ph.tf, Free) else ph.tf) - (
-                ph.t0.upper if isinstance(ph.t0, Free) else ph.t0
-            )
-            if lo_dur <= 0:
-                ref_dur = max(lay.t0_ref, lay.tf_ref)
-                g_parts.append((tf - t0) / ref_dur)
-                lbg.append(np.zeros(1))
-                ubg.append(np.full(1, np.inf))
-                g_scale.append(np.full(1, ref_dur))
-                row += 1
-            x0, xf = X[:, 0], X[:, n_pts - 1]
-            start = Endpoint(t0, Vars(x0, ph.state_names))
-            end = Endpoint(tf, Vars(xf, ph.state_names))
-            p_mx = _ParamVars(p_all, prob, [v.name for v in prob.parameters])
-            self._endpoints[ph.name] = (start, end, p_mx, None)
-            ev_start = row
-            for con in ph.events:
-                raw = con.fun(start, end, p_mx)
-                e = _column(raw, _n_rows(raw), f"event constraint {con.name!r}")
-                lo = np.broadcast_to(con.lower, (e.shape[0],))
-                hi = np.broadcast_to(con.upper, (e.shape[0],))
-                sc = _ref_of_bounds(lo, hi, con.scale)
-                g_parts.append(e / ca.DM(sc))
-                lbg.append(lo / sc)
-                ubg.append(hi / sc)
-                g_scale.append(sc)
-                row += e.shape[0]
-            lay.event_rows = slice(ev_start, row)
-
-            if ph.lagrange is not None:
-                lexpr = ph.lagrange(ts, xv, uv, p_vars)
-                l_fun = ca.Function(f"l_{ph.name}", [ts, xs_, us_, p_sym], [ca.vertcat(lexpr)])
-                if l_fun.size1_out(0) != 1 or l_fun.size2_out(0) != 1:
-                    raise ProblemError(f"phase {ph.name!r}: the Lagrange term must be a scalar")
-                L = self._mapped(l_fun, n_nodes, T_nodes, X_nodes, U, P_nodes)
-                lay.l_fun = l_fun
-                if lay.n_lift:
-                    objective = objective + ca.mtimes(L * span_row, ca.DM(lay.quad_weights))
-                else:
-                    objective = objective + (tf - t0) * ca.mtimes(L, ca.DM(lay.quad_weights))
-            if ph.mayer is not None:
-                mexpr = ca.vertcat(ph.mayer(start, end, p_mx))
-                if mexpr.shape != (1, 1):
-                    raise ProblemError(f"phase {ph.name!r}: the Mayer term must be a scalar")
-                objective = objective + mexpr
-
-        link_start = row
-        for lk in prob.linkages:
+    def _link_rows(self, rows: Rows) -> None:
+        """The linkages between a phase's end and the next one's start, scaled by their bounds."""
+        first = rows.n
+        for lk in self.problem.linkages:
             ea = self._endpoints[lk.a.name][1]
             sb = self._endpoints[lk.b.name][0]
             p_mx = self._endpoints[lk.a.name][2]
@@ -498,23 +563,18 @@ class Transcription:
             lo = np.broadcast_to(lk.lower, (e.shape[0],))
             hi = np.broadcast_to(lk.upper, (e.shape[0],))
             sc = _ref_of_bounds(lo, hi, None)
-            g_parts.append(e / ca.DM(sc))
-            lbg.append(lo / sc)
-            ubg.append(hi / sc)
-            g_scale.append(sc)
-            row += e.shape[0]
-        self.link_rows = slice(link_start, row)
-        n_lift_rows = sum(int(np.size(sc)) for sc in lift_scale)
-        self.lift_rows = slice(row, row + n_lift_rows)
-        if lift_parts:
-            g_parts.extend(lift_parts)
-            lbg.append(np.zeros(n_lift_rows))
-            ubg.append(np.zeros(n_lift_rows))
-            g_scale.extend(lift_scale)
-            row += n_lift_rows
+            rows.add(e / ca.DM(sc), lo / sc, hi / sc, sc, "linkage")
+        self.link_rows = slice(first, rows.n)
 
-        g_h = ca.vertcat(*g_parts)  # written with the mapped functions' output symbols
-        objective_h = objective
+    def _hook_derivatives(
+        self, z: Any, c: Any, g_h: Any, objective_h: Any, objective_scale: float | str
+    ) -> None:
+        """Build the derivatives (structured where possible), then the NLP and its functions.
+
+        ``g_h`` and ``objective_h`` are written with the mapped functions' output symbols;
+        the blocks' values replace them: the solver's NLP uses the compiled ones, the public
+        g and objective the interpreted ones (CasADi AD through them is exact).
+        """
         self._scale_sym = ca.MX.sym("objscale")
         p_nlp = ca.vertcat(c, self._scale_sym)
         self._derivatives: dict[str, Any] | None = None
@@ -541,15 +601,10 @@ class Transcription:
         if self._compile_mode is True and not self.compiled:
             warnings.warn(
                 f"compile=True, but the node functions are interpreted: {self.compiled_reason}",
-                stacklevel=3,
+                stacklevel=4,  # the caller of __init__ (through _build)
             )
-        # the blocks' values replace their symbols: the solver's NLP uses the compiled ones,
-        # the public g and objective the interpreted ones (CasADi AD through them is exact)
         nlp_g, nlp_f = self._real([g_h, objective_h])
         self.g, objective = self._real([g_h, objective_h], interpreted=True)
-        self.lbg = np.concatenate(lbg) if lbg else np.zeros(0)
-        self.ubg = np.concatenate(ubg) if ubg else np.zeros(0)
-        self.g_scale = np.concatenate(g_scale) if g_scale else np.zeros(0)
         self._objective_raw = objective
         self._z, self._c = z, c
         self._obj_fun = ca.Function("J", [z, c], [objective])
@@ -557,7 +612,6 @@ class Transcription:
         self._objective_scale_mode = objective_scale
         self.objective_scale = 1.0 if objective_scale == "auto" else float(objective_scale)
         self._nlp = {"x": z, "p": p_nlp, "f": self._scale_sym * nlp_f, "g": nlp_g}
-        self._bounds()
 
     @property
     def compiled(self) -> bool:
@@ -593,88 +647,6 @@ class Transcription:
             for b in self._blocks
         ]
         return ca.substitute(exprs, [b.sym for b in self._blocks], vals)
-
-    def _segment_end_rows(
-        self,
-        lay: PhaseLayout,
-        X: Any,
-        U: Any,
-        t0: Any,
-        tf: Any,
-        p_all: Any,
-        row: int,
-        g_parts: list,
-        lbg: list,
-        ubg: list,
-        g_scale: list,
-    ) -> int:
-        """Path constraints at both ends of every segment, and the control bounds there (see
-        :meth:`Phase.enforce_at_segment_ends`).
-
-        The state at a segment's ends is its support point: the segment's start, and the
-        next segment's start (or the final point) at its end, which the quadrature row
-        makes equal to the state polynomial at tau = 1 (k-point Gauss quadrature integrates
-        the polynomial's derivative exactly). Those points carry the state bounds as
-        variable bounds, so no state-bound rows are added here: on the seed they were 1200
-        of 6480 inequality rows, duplicates of variable bounds (degenerate where active).
-        The control is the segment's control polynomial extrapolated to tau = -1 and 1,
-        linear in the unknowns. A path row that does not depend on the control is imposed
-        once per boundary point (S + 1 rows), not at both neighbours' ends: those would be
-        the same row twice (degenerate where active; the joint's formation rows)."""
-        ph, mesh = lay.phase, lay.mesh
-        n_s = mesh.n_segments
-        offs, noffs = mesh.point_offsets(), mesh.node_offsets()
-        eu = sp.lil_matrix((2 * n_s, lay.n_nodes))
-        frac = np.empty(2 * n_s)
-        ends = np.empty(2 * n_s, dtype=int)
-        for s, k in enumerate(mesh.orders):
-            for j, tau in enumerate((-1.0, 1.0)):
-                r = 2 * s + j
-                ends[r] = offs[s + j]
-                eu[r, noffs[s] : noffs[s] + k] = lagrange_matrix(lg_nodes(k)[0], [tau])
-                frac[r] = mesh.fractions[s + j]
-        Xe = X[:, ends.tolist()]
-        Ue = ca.mtimes(U, _to_dm_sparse(eu.T)) if lay.nu else ca.MX(0, 2 * n_s)
-        Te = t0 + (tf - t0) * ca.DM(frac).T
-        start = row
-        if lay.end_c is not None:
-            # rows that depend on the control: at both ends of every segment (the control
-            # polynomials of two neighbours differ at their shared boundary); the others
-            # once per boundary point, since both neighbours' ends are the same point
-            c_end, lo, hi, sc = lay.end_c
-            with_u = np.zeros(c_end.numel_out(0), dtype=bool)
-            with_u[c_end.sparsity_jac(2, 0).row()] = True
-            n_b = n_s + 1
-            Tb = t0 + (tf - t0) * ca.DM(mesh.fractions).T
-            sym_in = c_end.sx_in()
-            out = c_end(*sym_in)
-            for mask, name, n, T_, X_, U_ in (
-                (with_u, "u", 2 * n_s, Te, Xe, Ue),
-                (~with_u, "x", n_b, Tb, X[:, offs.tolist()], ca.MX(lay.nu, n_b)),
-            ):
-                sel = np.flatnonzero(mask)
-                if sel.size == 0:
-                    continue
-                fun = ca.Function(f"{c_end.name()}_{name}", sym_in, [out[sel.tolist()]])
-                C = self._mapped(fun, n, T_, X_, U_, p_all)
-                g_parts.append(ca.vec(C))
-                lbg.append(np.tile(lo[sel], n))
-                ubg.append(np.tile(hi[sel], n))
-                g_scale.append(np.tile(sc[sel], n))
-                row += C.numel()
-        lo = np.array([v.lower for v in ph.controls])
-        hi = np.array([v.upper for v in ph.controls])
-        keep = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
-        if keep.size:
-            ref = lay.u_ref
-            rows = ca.mtimes(ca.diag(ca.DM(1.0 / ref[keep])), Ue[keep.tolist(), :])
-            g_parts.append(ca.vec(rows))
-            lbg.append(np.tile(lo[keep] / ref[keep], 2 * n_s))
-            ubg.append(np.tile(hi[keep] / ref[keep], 2 * n_s))
-            g_scale.append(np.tile(ref[keep], 2 * n_s))
-            row += keep.size * 2 * n_s
-        lay.segment_end_rows = slice(start, row)
-        return row
 
     def _bounds(self) -> None:
         lbz = np.full(self.nz, -np.inf)
@@ -872,8 +844,6 @@ class Transcription:
         ("auto", "least-squares", "zero") overrides that. IPOPT fits its own.
         ``stats["start_multipliers"]`` says which were used.
         """
-        from .solution import Solution
-
         cvec = self.constants_vector(constants)
         if warm is not None and getattr(warm, "_transcription", None) is self:
             z0 = warm._z_scaled if guess is None else self.initial_vector(guess)
@@ -976,15 +946,6 @@ def _n_rows(value: Any) -> int:
         shp = value.shape
         return int(np.prod(shp)) if len(shp) else 1
     return 1
-
-
-def _time_ref(t: float | Free) -> float:
-    if isinstance(t, Free):
-        if t.scale is not None:
-            return float(t.scale)
-        m = max(abs(t.lower), abs(t.upper))
-        return m if m > 0 else 1.0
-    return 1.0
 
 
 def _mid(lo: float, hi: float) -> float:
