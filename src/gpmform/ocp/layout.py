@@ -95,59 +95,63 @@ def layout_variables(problem: Problem, lift: bool) -> tuple[list[PhaseLayout], s
     layouts: list[PhaseLayout] = []
     nz = 0
     for ph in problem.phases:
-        nx, nu = len(ph.states), len(ph.controls)
-        m = ph.mesh
-        xs = slice(nz, nz + nx * m.n_points)
-        nz = xs.stop
-        us = slice(nz, nz + nu * m.n_nodes)
-        nz = us.stop
-        t0i = tfi = None
-        if isinstance(ph.t0, Free):
-            t0i, nz = nz, nz + 1
-        if isinstance(ph.tf, Free):
-            tfi, nz = nz, nz + 1
-        n_lift = (t0i is not None) + (tfi is not None) + len(problem.parameters) if lift else 0
-        lift_slice = slice(nz, nz + n_lift * m.n_nodes)
-        nz = lift_slice.stop
-        offs = m.point_offsets()
-        node_points = np.concatenate([offs[s] + 1 + np.arange(k) for s, k in enumerate(m.orders)])
-        qw = np.concatenate(
-            [
-                0.5 * (m.fractions[s + 1] - m.fractions[s]) * lg_nodes(k)[1]
-                for s, k in enumerate(m.orders)
-            ]
-        )
-        layouts.append(
-            PhaseLayout(
-                phase=ph,
-                mesh=m,
-                nx=nx,
-                nu=nu,
-                n_nodes=m.n_nodes,
-                n_points=m.n_points,
-                x_slice=xs,
-                u_slice=us,
-                t0_index=t0i,
-                tf_index=tfi,
-                n_lift=n_lift,
-                lift_slice=lift_slice,
-                x_ref=np.array([v.ref for v in ph.states]),
-                u_ref=np.array([v.ref for v in ph.controls]),
-                t0_ref=time_ref(ph.t0),
-                tf_ref=time_ref(ph.tf),
-                node_frac=m.node_fractions(),
-                point_frac=m.point_fractions(),
-                node_points=node_points,
-                quad_weights=qw,
-                defect_rows=slice(0),
-                quad_rows=slice(0),
-                path_rows=slice(0),
-                event_rows=slice(0),
-                n_path=0,
-            )
-        )
+        layouts.append(_phase_layout(ph, nz, len(problem.parameters) if lift else None))
+        nz = layouts[-1].lift_slice.stop
     p_slice = slice(nz, nz + len(problem.parameters))
     return layouts, p_slice, p_slice.stop
+
+
+def _phase_layout(ph: Phase, start: int, n_lifted_parameters: int | None) -> PhaseLayout:
+    """One phase's unknowns from index ``start``: states, controls, free t0, free tf, then
+    (``n_lifted_parameters`` not None) the per-node copies of the free times and parameters."""
+    nx, nu = len(ph.states), len(ph.controls)
+    m = ph.mesh
+    xs = slice(start, start + nx * m.n_points)
+    us = slice(xs.stop, xs.stop + nu * m.n_nodes)
+    nz = us.stop
+    t0i = tfi = None
+    if isinstance(ph.t0, Free):
+        t0i, nz = nz, nz + 1
+    if isinstance(ph.tf, Free):
+        tfi, nz = nz, nz + 1
+    n_lift = 0
+    if n_lifted_parameters is not None:
+        n_lift = (t0i is not None) + (tfi is not None) + n_lifted_parameters
+    offs = m.point_offsets()
+    node_points = np.concatenate([offs[s] + 1 + np.arange(k) for s, k in enumerate(m.orders)])
+    qw = np.concatenate(
+        [
+            0.5 * (m.fractions[s + 1] - m.fractions[s]) * lg_nodes(k)[1]
+            for s, k in enumerate(m.orders)
+        ]
+    )
+    return PhaseLayout(
+        phase=ph,
+        mesh=m,
+        nx=nx,
+        nu=nu,
+        n_nodes=m.n_nodes,
+        n_points=m.n_points,
+        x_slice=xs,
+        u_slice=us,
+        t0_index=t0i,
+        tf_index=tfi,
+        n_lift=n_lift,
+        lift_slice=slice(nz, nz + n_lift * m.n_nodes),
+        x_ref=np.array([v.ref for v in ph.states]),
+        u_ref=np.array([v.ref for v in ph.controls]),
+        t0_ref=time_ref(ph.t0),
+        tf_ref=time_ref(ph.tf),
+        node_frac=m.node_fractions(),
+        point_frac=m.point_fractions(),
+        node_points=node_points,
+        quad_weights=qw,
+        defect_rows=slice(0),
+        quad_rows=slice(0),
+        path_rows=slice(0),
+        event_rows=slice(0),
+        n_path=0,
+    )
 
 
 def time_ref(t: float | Free) -> float:

@@ -299,7 +299,7 @@ class Transcription:
     ) -> _PhaseSymbols:
         """A phase's unknowns as physical values: at the support points, at the nodes, and the
         per-node values of its global unknowns (the lifted copies, else the masters)."""
-        ph, prob = lay.phase, self.problem
+        ph = lay.phase
         nx, nu, n_nodes, n_pts = lay.nx, lay.nu, lay.n_nodes, lay.n_points
         xt = ca.reshape(z[lay.x_slice], nx, n_pts)
         ut = ca.reshape(z[lay.u_slice], nu, n_nodes) if nu else ca.MX(0, n_nodes)
@@ -308,32 +308,7 @@ class Transcription:
         t0 = z[lay.t0_index] * lay.t0_ref if lay.t0_index is not None else ca.MX(ph.t0)
         tf = z[lay.tf_index] * lay.tf_ref if lay.tf_index is not None else ca.MX(ph.tf)
         X_nodes = X[:, lay.node_points.tolist()]
-        t0_row, tf_row, P_nodes = t0, tf, p_all
-        lift: list[tuple[Any, np.ndarray]] = []
-        if lay.n_lift:
-            G = ca.reshape(z[lay.lift_slice], lay.n_lift, n_nodes)
-            j = 0
-            masters: list[tuple[int, float]] = []
-            if lay.t0_index is not None:
-                t0_row = G[j, :] * lay.t0_ref
-                masters.append((lay.t0_index, lay.t0_ref))
-                j += 1
-            if lay.tf_index is not None:
-                tf_row = G[j, :] * lay.tf_ref
-                masters.append((lay.tf_index, lay.tf_ref))
-                j += 1
-            if prob.parameters:
-                p_nodes = ca.mtimes(ca.diag(ca.DM(self.p_ref)), G[j:, :])
-                P_nodes = ca.vertcat(p_nodes, ca.repmat(c, 1, n_nodes))
-                masters.extend(
-                    (self.p_slice.start + i, float(self.p_ref[i]))
-                    for i in range(len(prob.parameters))
-                )
-            # copies equal their master (in scaled units: rows of the variable's scale)
-            lift = [
-                ((G[jj, :] - z[idx]).T, np.full(n_nodes, ref))
-                for jj, (idx, ref) in enumerate(masters)
-            ]
+        t0_row, tf_row, P_nodes, lift = self._lifted_globals(lay, z, c, t0, tf, p_all)
         span_row = tf_row - t0_row
         ts, xs, us = ca.SX.sym("t"), ca.SX.sym("x", nx), ca.SX.sym("u", nu)
         return _PhaseSymbols(
@@ -356,6 +331,32 @@ class Transcription:
             pv=p_vars,
             lift=lift,
         )
+
+    def _lifted_globals(
+        self, lay: PhaseLayout, z: Any, c: Any, t0: Any, tf: Any, p_all: Any
+    ) -> tuple[Any, Any, Any, list[tuple[Any, np.ndarray]]]:
+        """Per-node values of the phase's t0, tf and parameters (with the constants), and the
+        rows tying each lifted copy to its master; without lifting, the masters, no rows."""
+        if not lay.n_lift:
+            return t0, tf, p_all, []
+        n_nodes = lay.n_nodes
+        G = ca.reshape(z[lay.lift_slice], lay.n_lift, n_nodes)
+        j = 0
+        if lay.t0_index is not None:
+            t0, j = G[j, :] * lay.t0_ref, j + 1
+        if lay.tf_index is not None:
+            tf, j = G[j, :] * lay.tf_ref, j + 1
+        if self.problem.parameters:
+            p_nodes = ca.mtimes(ca.diag(ca.DM(self.p_ref)), G[j:, :])
+            p_all = ca.vertcat(p_nodes, ca.repmat(c, 1, n_nodes))
+        times = ((lay.t0_index, lay.t0_ref), (lay.tf_index, lay.tf_ref))
+        refs = [ref for idx, ref in times if idx is not None] + [float(r) for r in self.p_ref]
+        # copies equal their master (in scaled units: rows of the variable's scale)
+        lift = [
+            ((G[jj, :] - z[idx]).T, np.full(n_nodes, ref))
+            for jj, (idx, ref) in enumerate(zip(self._master_indices(lay), refs, strict=True))
+        ]
+        return t0, tf, p_all, lift
 
     def _at_nodes(self, fun: Any, lay: PhaseLayout, s: _PhaseSymbols) -> Any:
         """A node function evaluated at all collocation nodes of the phase."""
@@ -865,15 +866,9 @@ class Transcription:
             lay.phase.guess.solution is not None for lay in self.layouts
         )
         t_start = time.perf_counter()
-        # IPOPT fits its own; SQP's default: the fit where the start is a solution's
-        multipliers = "solution" if lam_x0 is not None else "solver"
-        start = self._solver.start_multipliers
-        if lam_x0 is None and self.solver_name == "sqp":
-            multipliers = "zero"
-            if start == "least-squares" or (start == "auto" and from_solution):
-                lam_x0, lam_g0 = self.multiplier_estimate(z0, constants)
-                # all zero when nothing is active or the fit failed (non-finite)
-                multipliers = "least-squares" if np.any(lam_g0) or np.any(lam_x0) else "zero"
+        lam_x0, lam_g0, multipliers = self._start_multipliers(
+            z0, lam_x0, lam_g0, constants, from_solution
+        )
         if lam_x0 is not None:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
         try:
@@ -882,7 +877,39 @@ class Transcription:
             )
         except RuntimeError as exc:  # CasADi raises on evaluation errors (NaN, etc.)
             raise SolverError(f"{self.solver_name} failed: {str(exc).splitlines()[-1]}") from exc
-        solve_time = time.perf_counter() - t_start
+        stats = self._result_stats(res, multipliers, time.perf_counter() - t_start)
+        z = np.asarray(res["x"]).ravel()
+        return Solution(
+            self, z, np.asarray(res["lam_x"]).ravel(), np.asarray(res["lam_g"]).ravel(), cvec, stats
+        )
+
+    def _start_multipliers(
+        self,
+        z0: np.ndarray,
+        lam_x0: np.ndarray | None,
+        lam_g0: np.ndarray | None,
+        constants: dict[str, Any] | None,
+        from_solution: bool,
+    ) -> tuple[np.ndarray | None, np.ndarray | None, str]:
+        """The multipliers to start from and what they are ("solution", "solver",
+        "least-squares", "zero"): IPOPT fits its own; SQP's default is the least-squares
+        fit where the start point is a solution's, else zero."""
+        if lam_x0 is not None:
+            return lam_x0, lam_g0, "solution"
+        if self.solver_name != "sqp":
+            return None, None, "solver"
+        start = self._solver.start_multipliers
+        if start == "least-squares" or (start == "auto" and from_solution):
+            lam_x0, lam_g0 = self.multiplier_estimate(z0, constants)
+            # all zero when nothing is active or the fit failed (non-finite)
+            if np.any(lam_g0) or np.any(lam_x0):
+                return lam_x0, lam_g0, "least-squares"
+            return lam_x0, lam_g0, "zero"
+        return None, None, "zero"
+
+    def _result_stats(self, res: dict[str, Any], multipliers: str, solve_time: float) -> dict:
+        """The solver's statistics with the objective and the largest constraint violation
+        (in the constraints' units and in the NLP's scaled units) of the result ``res``."""
         stats = read_stats(self._solver, res)
         z = np.asarray(res["x"]).ravel()
         g = np.asarray(res["g"]).ravel()
@@ -904,9 +931,7 @@ class Transcription:
             n_constraints=self.n_constraints,
             nodes=sum(lay.n_nodes for lay in self.layouts),
         )
-        return Solution(
-            self, z, np.asarray(res["lam_x"]).ravel(), np.asarray(res["lam_g"]).ravel(), cvec, stats
-        )
+        return stats
 
 
 class _ParamVars(Vars):
