@@ -122,6 +122,24 @@ def _unavailable(reason: str) -> tuple[None, str, str]:
     return None, reason, reason  # nothing compiled either, for the same reason
 
 
+class _Unavailable(Exception):
+    """An assumption of the structured derivatives fails; the message says which."""
+
+
+@dataclass
+class _LinearPart:
+    """The rows' dependence on the block outputs: ``G0`` and ``B`` of the linear rows, the
+    nonlinear rows, ``b`` of the objective, and the curvature of everything but the blocks."""
+
+    nl_rows: np.ndarray  # rows nonlinear in (z, p, H) (free of H)
+    g0: sp.csc_matrix  # G0 (linear rows only)
+    bmat: sp.csc_matrix  # B (linear rows only)
+    b_f: Any  # MX (1, n_H): the objective's coefficients of the block outputs
+    lam_f: Any  # MX symbols of the Lagrangian's objective weight and multipliers
+    lam_g: Any
+    h_rest: Any  # MX: the Hessian of lam_f f_nl + lam_g' g_nl (upper triangle for IPOPT)
+
+
 def structured_derivatives(
     x: Any,
     p: Any,
@@ -147,30 +165,54 @@ def structured_derivatives(
     blocks = [b for b in blocks if b.n > 0]
     if not blocks:
         return _unavailable("no mapped node functions")
-    nz, ng = x.shape[0], g_h.shape[0]
     hsyms = [b.sym for b in blocks]
     hv = ca.vertcat(*hsyms)
+    try:
+        in_maps = _input_maps(x, p, blocks)
+        lin = _linear_part(x, p, f_h, g_h, hv, full_hessian)
+    except _Unavailable as exc:
+        return _unavailable(str(exc))
+    node = _node_derivatives(blocks)
+    compiled_reason = "compilation not requested"
+    if compile:
+        node, compiled_reason = _compile_blocks(blocks, node)
+    values = [b.value for b in blocks]
 
     def real(expr: Any) -> Any:
         return ca.substitute([expr], hsyms, values)[0]
 
-    # --- the inputs of every block: times and parameters constant, states linear in z
+    jac, grad_f = _first_derivatives(x, f_h, g_h, hv, blocks, in_maps, node, lin, real)
+    hes = _hessian(x, blocks, in_maps, node, lin, full_hessian, real)
+    funs = _nlp_functions(x, p, real(f_h), grad_f, real(g_h), jac, hes, lin, full_hessian)
+    return funs, "", compiled_reason
+
+
+def _input_maps(x: Any, p: Any, blocks: list[Block]) -> list[sp.csr_matrix]:
+    """``A_b`` of every block: the inputs' times and parameters constant, states and
+    controls linear in z (raises :class:`_Unavailable` otherwise)."""
     in_maps = []
     for b in blocks:
         t, xx, uu, pp = b.args
         if ca.depends_on(t, x) or (pp.shape[0] and ca.depends_on(pp, x)):
-            return _unavailable("node times or parameters depend on the unknowns")
+            raise _Unavailable("node times or parameters depend on the unknowns")
         y = ca.vec(ca.vertcat(xx, uu))
         jac = ca.jacobian(y, x)
         if ca.depends_on(jac, ca.vertcat(x, p)):
-            return _unavailable("node states are not linear in the unknowns")
+            raise _Unavailable("node states are not linear in the unknowns")
         in_maps.append(sp.csr_matrix(_const(jac)))
-    # --- rows: linear in (z, p, H) jointly, or nonlinear but free of H
+    return in_maps
+
+
+def _linear_part(x: Any, p: Any, f_h: Any, g_h: Any, hv: Any, full_hessian: bool) -> _LinearPart:
+    """Split the rows into linear in (z, p, H) jointly, or nonlinear but free of H; the
+    objective must be linear in H with constant coefficients (raises :class:`_Unavailable`
+    otherwise)."""
+    nz, ng = x.shape[0], g_h.shape[0]
     joint = ca.vertcat(x, p, hv)
     nl = _flags(g_h, joint, 2)
     nl_rows = np.flatnonzero(nl)
     if nl_rows.size and np.any(_flags(g_h[nl_rows.tolist(), :], hv, 1)):
-        return _unavailable("a constraint is nonlinear in a node function's output")
+        raise _Unavailable("a constraint is nonlinear in a node function's output")
     zero = ca.Function("jl", [x, p, hv], [ca.jacobian(g_h, x), ca.jacobian(g_h, hv)])
     g0_full, b_full = zero(np.zeros(nz), np.zeros(p.shape[0]), np.zeros(hv.shape[0]))
     sel = sp.diags((~nl).astype(float))
@@ -178,7 +220,7 @@ def structured_derivatives(
     bmat = sp.csc_matrix(sel @ sp.csc_matrix(b_full.sparse()))
     b_f = ca.jacobian(f_h, hv)
     if ca.depends_on(b_f, ca.vertcat(x, hv)):
-        return _unavailable("the objective is not linear in the node functions' outputs")
+        raise _Unavailable("the objective is not linear in the node functions' outputs")
     lam_f = ca.MX.sym("lam_f")
     lam_g = ca.MX.sym("lam_g", ng)
     l_rest = lam_f * f_h
@@ -188,9 +230,13 @@ def structured_derivatives(
     if not full_hessian:
         h_rest = ca.triu(h_rest)
     if ca.depends_on(h_rest, hv):
-        return _unavailable("the objective's curvature depends on the node functions' outputs")
+        raise _Unavailable("the objective's curvature depends on the node functions' outputs")
+    return _LinearPart(nl_rows, g0, bmat, b_f, lam_f, lam_g, h_rest)
 
-    # --- per-node SX Jacobians and weighted Hessians of every block
+
+def _node_derivatives(blocks: list[Block]) -> list[tuple[Any, Any, Any, Any]]:
+    """Per block: the sparsity and SX function of the Jacobian of one node's output in its
+    (x, u), and of the output's weighted Hessian ``d2/dy2 (mu' h)``."""
     node = []
     for b in blocks:
         t, xx, uu, pp = b.args
@@ -206,115 +252,169 @@ def structured_derivatives(
         jfun = ca.Function("node_jac", [ts, xs, us, ps], [ca.vertcat(*jy.nonzeros())])
         hfun = ca.Function("node_hess", [ts, xs, us, ps, mus], [ca.vertcat(*hy.nonzeros())])
         node.append((jy.sparsity(), jfun, hy.sparsity(), hfun))
-    values_of = [b.fun for b in blocks]
-    compiled_reason = "compilation not requested"
-    if compile:
-        funs_c, compiled_reason = compile_functions(
-            values_of + [j for _, j, _, _ in node] + [h for _, _, _, h in node]
-        )
-        if funs_c is not None:
-            nb = len(blocks)
-            values_of = funs_c[:nb]
-            node = [
-                (js, funs_c[nb + i], hs, funs_c[2 * nb + i])
-                for i, (js, _, hs, _) in enumerate(node)
-            ]
-            for b, f in zip(blocks, values_of, strict=True):
-                b.interpreted = b.value
-                b.value = ca.vec(f.map(b.n)(*b.args))
-    values = [b.value for b in blocks]
+    return node
 
+
+def _compile_blocks(
+    blocks: list[Block], node: list[tuple[Any, Any, Any, Any]]
+) -> tuple[list[tuple[Any, Any, Any, Any]], str]:
+    """Compile the blocks' functions and per-node derivatives; on success every block's
+    ``value`` becomes the compiled map (its ``interpreted`` keeps the other). Returns the
+    node derivatives to use and why nothing was compiled ("" when it was)."""
+    funs_c, reason = compile_functions(
+        [b.fun for b in blocks] + [j for _, j, _, _ in node] + [h for _, _, _, h in node]
+    )
+    if funs_c is None:
+        return node, reason
+    nb = len(blocks)
+    node = [(js, funs_c[nb + i], hs, funs_c[2 * nb + i]) for i, (js, _, hs, _) in enumerate(node)]
+    for b, f in zip(blocks, funs_c[:nb], strict=True):
+        b.interpreted = b.value
+        b.value = ca.vec(f.map(b.n)(*b.args))
+    return node, reason
+
+
+def _node_index(b: Block, sparsity: Any, rows_of: int, cols_of: int) -> tuple:
+    """Per nonzero of a per-node derivative, over the block's calls (call-major): its row in
+    ``rows_of`` stacked outputs and its column in ``cols_of`` stacked inputs."""
+    r, c = sparsity.get_triplet()
+    k_call = np.arange(b.n)[:, None]
+    return (
+        (k_call * rows_of + np.asarray(r)[None, :]).ravel(),
+        (k_call * cols_of + np.asarray(c)[None, :]).ravel(),
+    )
+
+
+def _first_derivatives(
+    x: Any,
+    f_h: Any,
+    g_h: Any,
+    hv: Any,
+    blocks: list[Block],
+    in_maps: list[sp.csr_matrix],
+    node: list[tuple[Any, Any, Any, Any]],
+    lin: _LinearPart,
+    real: Any,
+) -> tuple[Any, Any]:
+    """``dg/dz = G0 + B blockdiag(dh/dy) A + dg_nl/dz`` and the objective's gradient."""
+    nz, ng = x.shape[0], g_h.shape[0]
     jac_sc = _Scatter((ng, nz))
-    hes_sc = _Scatter((nz, nz))
     n_hv = hv.shape[0]
     # the objective's gradient (dH_f/dz)^T b_f over the blocks the objective reads (the
     # running cost), so that no compiled node value is differentiated by CasADi
     in_f = np.asarray(ca.which_depends(f_h, hv, 1, False), dtype=bool)
     grad_sc = _Scatter((nz, n_hv))
     grad_parts = []
-    g0c = g0.tocoo()
+    g0c = lin.g0.tocoo()
     jac_sc.add(g0c.row, g0c.col, np.full(g0c.nnz, -1), g0c.data)
-    jac_parts, hes_parts = [], []
-    mu_all = ca.mtimes(_to_dm(bmat.T), lam_g) + lam_f * b_f.T
+    jac_parts = []
     h_off = 0
-    for b, amap, (jsp, jfun, hsp, hfun) in zip(blocks, in_maps, node, strict=True):
+    for b, amap, (jsp, jfun, _, _) in zip(blocks, in_maps, node, strict=True):
         t, xx, uu, pp = b.args
         n_in = xx.shape[0] + uu.shape[0]
         n_out = b.sym.shape[0] // b.n
-        n_blk = b.n
-        k_call = np.arange(n_blk)
         if jsp.nnz():
-            jac_parts.append(ca.vec(jfun.map(n_blk)(t, xx, uu, pp)))
-            r, c = jsp.get_triplet()
-            r, c = np.asarray(r), np.asarray(c)
-            e = jsp.nnz()
-            o = (k_call[:, None] * n_out + r[None, :]).ravel()
-            q = (k_call[:, None] * n_in + c[None, :]).ravel()
-            i, j, ee, val = _pair_products(bmat[:, (h_off + o).tolist()], amap[q, :])
+            jac_parts.append(ca.vec(jfun.map(b.n)(t, xx, uu, pp)))
+            o, q = _node_index(b, jsp, n_out, n_in)
+            i, j, ee, val = _pair_products(lin.bmat[:, (h_off + o).tolist()], amap[q, :])
             jac_sc.add(i, j, jac_sc.n_v + ee, val)
-            jac_sc.n_v += n_blk * e
-            if np.any(in_f[h_off : h_off + n_out * n_blk]):
+            jac_sc.n_v += b.n * jsp.nnz()
+            if np.any(in_f[h_off : h_off + n_out * b.n]):
                 grad_parts.append(jac_parts[-1])
                 pick_o = sp.csc_matrix(
                     (np.ones(o.size), (h_off + o, np.arange(o.size))), shape=(n_hv, o.size)
                 )
                 i, j, ee, val = _pair_products(pick_o, amap[q, :])
                 grad_sc.add(j, i, grad_sc.n_v + ee, val)
-                grad_sc.n_v += n_blk * e
-        if hsp.nnz():
-            mu = ca.reshape(mu_all[h_off : h_off + n_out * n_blk], n_out, n_blk)
-            hes_parts.append(ca.vec(hfun.map(n_blk)(t, xx, uu, pp, mu)))
-            r, c = hsp.get_triplet()
-            r, c = np.asarray(r), np.asarray(c)
-            q1 = (k_call[:, None] * n_in + r[None, :]).ravel()
-            q2 = (k_call[:, None] * n_in + c[None, :]).ravel()
-            i, j, ee, val = _pair_products(amap[q1, :].T, amap[q2, :])
-            hes_sc.add(i, j, hes_sc.n_v + ee, val)
-            hes_sc.n_v += n_blk * hsp.nnz()
-        h_off += n_out * n_blk
-
+                grad_sc.n_v += b.n * jsp.nnz()
+        h_off += n_out * b.n
     jac_v = ca.vertcat(*jac_parts) if jac_parts else ca.MX(0, 1)
     jac = jac_sc.build(jac_v)
     # the objective's gradient without differentiating the (possibly compiled) node values
     grad_f = real(ca.gradient(f_h, x))
     if grad_parts:
-        grad_f = grad_f + ca.mtimes(grad_sc.build(ca.vertcat(*grad_parts)), b_f.T)
+        grad_f = grad_f + ca.mtimes(grad_sc.build(ca.vertcat(*grad_parts)), lin.b_f.T)
+    nl_rows = lin.nl_rows
     if nl_rows.size:
         pick = sp.csc_matrix(
             (np.ones(nl_rows.size), (nl_rows, np.arange(nl_rows.size))), shape=(ng, nl_rows.size)
         )
         jac = jac + ca.mtimes(_to_dm(pick), real(ca.jacobian(g_h[nl_rows.tolist()], x)))
+    return jac, grad_f
+
+
+def _hessian(
+    x: Any,
+    blocks: list[Block],
+    in_maps: list[sp.csr_matrix],
+    node: list[tuple[Any, Any, Any, Any]],
+    lin: _LinearPart,
+    full_hessian: bool,
+    real: Any,
+) -> Any:
+    """``d2L/dz2 = sum_b sum_k A_b,k' [d2/dy2 (mu_b,k' h_b)] A_b,k + d2(lam_f f_nl +
+    lam' g_nl)/dz2`` with ``mu_b = B_b' lam_g + lam_f b_b`` (upper triangle for IPOPT)."""
+    nz = x.shape[0]
+    hes_sc = _Scatter((nz, nz))
+    hes_parts = []
+    mu_all = ca.mtimes(_to_dm(lin.bmat.T), lin.lam_g) + lin.lam_f * lin.b_f.T
+    h_off = 0
+    for b, amap, (_, _, hsp, hfun) in zip(blocks, in_maps, node, strict=True):
+        t, xx, uu, pp = b.args
+        n_in = xx.shape[0] + uu.shape[0]
+        n_out = b.sym.shape[0] // b.n
+        if hsp.nnz():
+            mu = ca.reshape(mu_all[h_off : h_off + n_out * b.n], n_out, b.n)
+            hes_parts.append(ca.vec(hfun.map(b.n)(t, xx, uu, pp, mu)))
+            q1, q2 = _node_index(b, hsp, n_in, n_in)
+            i, j, ee, val = _pair_products(amap[q1, :].T, amap[q2, :])
+            hes_sc.add(i, j, hes_sc.n_v + ee, val)
+            hes_sc.n_v += b.n * hsp.nnz()
+        h_off += n_out * b.n
     if hes_parts:
         hes = hes_sc.build(
             ca.vertcat(*hes_parts), keep=None if full_hessian else (lambda i, j: i <= j)
         )
     else:
         hes = ca.MX(nz, nz)
-    hes = hes + real(h_rest)
-    g_real, f_real = real(g_h), real(f_h)
+    return hes + real(lin.h_rest)
+
+
+def _nlp_functions(
+    x: Any,
+    p: Any,
+    f_real: Any,
+    grad_f: Any,
+    g_real: Any,
+    jac: Any,
+    hes: Any,
+    lin: _LinearPart,
+    full_hessian: bool,
+) -> dict[str, ca.Function]:
+    """The derivatives as the ``nlpsol`` options of IPOPT, or of sqpmethod (``full_hessian``)."""
     if full_hessian:  # sqpmethod: (f, grad f, g, jac g) and the full Hessian
-        jac_fun = ca.Function(
-            "nlp_jac_fg",
-            [x, p],
-            [f_real, grad_f, g_real, jac],
-            ["x", "p"],
-            ["f", "grad_f_x", "g", "jac_g_x"],
-        )
+        funs = {
+            "jac_fg": ca.Function(
+                "nlp_jac_fg",
+                [x, p],
+                [f_real, grad_f, g_real, jac],
+                ["x", "p"],
+                ["f", "grad_f_x", "g", "jac_g_x"],
+            )
+        }
     else:  # IPOPT: (g, jac g), (f, grad f) and the upper triangle
-        jac_fun = ca.Function("nlp_jac_g", [x, p], [g_real, jac], ["x", "p"], ["g", "jac_g_x"])
-        grad_fun = ca.Function(
+        funs = {
+            "jac_g": ca.Function("nlp_jac_g", [x, p], [g_real, jac], ["x", "p"], ["g", "jac_g_x"])
+        }
+    funs["hess_lag"] = ca.Function(
+        "nlp_hess_l",
+        [x, p, lin.lam_f, lin.lam_g],
+        [hes],
+        ["x", "p", "lam_f", "lam_g"],
+        ["hess_gamma_x_x" if full_hessian else "triu_hess_gamma_x_x"],
+    )
+    if not full_hessian:
+        funs["grad_f"] = ca.Function(
             "nlp_grad_f", [x, p], [f_real, grad_f], ["x", "p"], ["f", "grad_f_x"]
         )
-    funs = {
-        "jac_fg" if full_hessian else "jac_g": jac_fun,
-        "hess_lag": ca.Function(
-            "nlp_hess_l",
-            [x, p, lam_f, lam_g],
-            [hes],
-            ["x", "p", "lam_f", "lam_g"],
-            ["hess_gamma_x_x" if full_hessian else "triu_hess_gamma_x_x"],
-        ),
-    }
-    if not full_hessian:
-        funs["grad_f"] = grad_fun
-    return funs, "", compiled_reason
+    return funs
