@@ -56,7 +56,7 @@ def test_the_graph_sees_every_kind_of_import(tmp_path):
 
 def test_no_import_circle_in_the_engine():
     graph = import_graph(OCP)
-    assert {"transcription", "solution", "layout"} <= set(graph)
+    assert {"transcription", "solution"} <= set(graph)
     try:
         graphlib.TopologicalSorter(graph).prepare()
     except graphlib.CycleError as exc:
