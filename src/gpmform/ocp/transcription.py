@@ -42,8 +42,8 @@ from .structure import Block, structured_derivatives
 __all__ = ["COMPILE_MIN_VARIABLES", "Transcription", "PhaseLayout"]
 
 #: ``compile="auto"`` compiles NLPs with at least this many unknowns: compiling costs about
-#: a second, once per machine and problem structure (then the library is cached), which the
-#: seed-sized NLPs win back in their solves and the engine's small examples do not.
+#: a second, once per machine and problem structure (then the library is cached), which
+#: NLPs of thousands of unknowns win back in their solves and the small examples do not.
 COMPILE_MIN_VARIABLES = 2000
 
 
@@ -281,7 +281,7 @@ class Transcription:
             for term in self._cost_terms(lay, s, *ends):
                 objective = objective + term
         self._link_rows(rows)
-        # the lifted copies' rows come last: they tie the phases' copies to the masters
+        # rows tying lifted copies to their masters come last: each phase keeps its rows together
         first = rows.n
         for expr, scale in lift_pending:
             rows.add(expr, 0.0, 0.0, scale, "lift")
@@ -724,9 +724,8 @@ class Transcription:
         eq. 18.21), from one sparse solve of ``[[I, J_A'], [J_A, -1e-10 I]]``; the others
         are zero. They are in the NLP's units (scaled rows, the objective times
         :attr:`objective_scale`), as ``nlpsol`` takes them. An active inequality's
-        multiplier keeps the sign the fit gives it: clipped to its sign (CasADi: negative
-        at a lower bound), the tiny scenario's transformed SQP took 44 iterations, against
-        27 unclipped and 36 from zero multipliers.
+        multiplier keeps the sign the fit gives it: clipping it to its sign (CasADi:
+        negative at a lower bound) made SQP slower than no start multipliers at all.
 
         SQP starts with them when it has no multipliers of its own (see :meth:`solve`):
         from zero multipliers its first Hessians miss the constraints' curvature.
