@@ -84,3 +84,7 @@ def test_plan_tiny_end_to_end(tmp_path):
     assert summary["status"] == "verified"
     assert "verified" in r.stdout
     assert "mesh 0" in r.stderr  # progress display
+    # by default the scenario as given and the report are written beside the plan
+    assert (out / "scenario.toml").read_text() == TINY.read_text()
+    assert (out / "report.html").is_file()
+    assert not list(out.glob("*.png"))  # --no-figures

@@ -12,8 +12,11 @@ TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 
 
 @pytest.fixture(scope="module")
-def plans():
-    return plan(TINY, formulation="transformed"), plan(TINY, formulation="joint")
+def plans(tiny_plan):
+    """The tiny plan (transformed, the scenario's formulation; tests/conftest.py) and the
+    same scenario in the joint formulation."""
+    assert tiny_plan.formulation == "transformed"
+    return tiny_plan, plan(TINY, formulation="joint")
 
 
 def test_joint_plan_is_verified_and_matches_the_transformed_optimum(plans):

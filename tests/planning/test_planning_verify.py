@@ -20,11 +20,6 @@ from gpmform.verify import verify_samples
 TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 
 
-@pytest.fixture(scope="module")
-def tiny_plan():
-    return plan(TINY)
-
-
 def test_refinement_stops_at_the_first_verified_mesh(tiny_plan):
     """refine_until = "verified" (the default) against "tolerance" on the same scenario.
 
@@ -228,7 +223,22 @@ def test_start_below_terrain_clearance_is_reported():
 
 
 def test_seed_precheck_passes():
-    precheck(build_model(load_scenario("seed")))
+    """The seed meets the pre-checks' conditions (measured here on its own geometry), the
+    pre-check passes it, and at 90 % of the straight-line time at top speed it is refused."""
+    model = build_model(load_scenario("seed"))
+    scn, lim = model.scenario, model.scenario.limits
+    for p in (scn.mission.start_m, scn.mission.goal_m):
+        q = np.asarray(p) - model.offsets  # every vehicle's position, (V, 3)
+        for k in model.keepouts:
+            outside = np.hypot(q[:, 0] - k.x_m, q[:, 1] - k.y_m) - k.radius_m
+            assert outside.min() >= lim.safety_distance_m
+        assert q[:, 2].max() <= lim.ceiling_m
+    assert precheck(model) is None
+    straight = np.linalg.norm(np.subtract(scn.mission.goal_m, scn.mission.start_m))
+    d = copy.deepcopy(scn.source)
+    d["mission"]["duration_s"] = 0.9 * straight / (lim.velocity_mps * np.sqrt(2.0))
+    with pytest.raises(PlanningError, match="mission.duration_s"):
+        precheck(build_model(scenario_from_dict(d)))
 
 
 def test_dense_grid_states_match_solution_nodes(tiny_plan):

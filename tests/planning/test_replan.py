@@ -8,16 +8,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from gpmform import PlanningError, Replanner, plan
+from gpmform import PlanningError, Replanner
 from gpmform.scenario import load_scenario
 from gpmform.wind import ForecastWind
 
 TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
-
-
-@pytest.fixture(scope="module")
-def tiny_plan():
-    return plan(TINY)
 
 
 @pytest.fixture(scope="module")

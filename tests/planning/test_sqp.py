@@ -13,9 +13,10 @@ from gpmform.scenario import load_scenario
 TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 
 
-@pytest.fixture(scope="module")
-def ipopt_plan():
-    return plan(TINY)
+@pytest.fixture
+def ipopt_plan(tiny_plan):
+    """The independent reference: the tiny plan by IPOPT (tests/conftest.py)."""
+    return tiny_plan
 
 
 def _same_optimum(sqp, ipopt) -> None:

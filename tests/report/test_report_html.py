@@ -1,8 +1,9 @@
-"""report.html and the animation, from a tiny plan solved once per session.
+"""report.html and the animation, from the session's tiny plan (tests/conftest.py).
 
-The plan is made through the command line (``gpmform plan tests/data/tiny.toml --out DIR``),
-which also checks that ``plan`` writes scenario.toml and report.html by default. A headless
-Chromium opens the report (skipped, with the reason, where Chromium is not installed).
+The plan folder is written as ``gpmform plan tests/data/tiny.toml --out DIR --no-figures``
+writes it (the plan's files, then report.html; tests/cli/test_cli.py checks that the command
+does so by default). A headless Chromium opens the report (skipped, with the reason, where
+Chromium is not installed).
 """
 
 from __future__ import annotations
@@ -21,10 +22,12 @@ TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 
 
 @pytest.fixture(scope="session")
-def plan_dir(tmp_path_factory) -> Path:
+def plan_dir(tmp_path_factory, tiny_plan) -> Path:
+    from gpmform.report.html import write_report
+
     out = tmp_path_factory.mktemp("tiny_plan")
-    code = main(["plan", str(TINY), "--out", str(out), "--no-figures", "--quiet"])
-    assert code == 0, "the tiny scenario must plan to a verified result"
+    tiny_plan.write(out, figures=False)
+    write_report(out)
     return out
 
 

@@ -24,11 +24,10 @@ TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 
 
 @pytest.fixture(scope="module")
-def tiny_written(tmp_path_factory):
+def tiny_written(tmp_path_factory, tiny_plan):
     out = tmp_path_factory.mktemp("tiny-plan")
-    p = plan(TINY)
-    p.write(out, figures=False)
-    return p, out
+    tiny_plan.write(out, figures=False)
+    return tiny_plan, out
 
 
 def test_load_plan_round_trip(tiny_written):
@@ -141,9 +140,9 @@ def test_saturation_keeps_rotors_non_negative():
 
 
 @pytest.mark.slow
-def test_planning_wind_reproduces_seed_plan():
+def test_planning_wind_reproduces_seed_plan(tiny_plan):
     # full size (the seed, about a minute to plan) with GPMFORM_FULL=1; CI runs it small
-    p = plan("seed" if os.environ.get("GPMFORM_FULL") == "1" else TINY)
+    p = plan("seed") if os.environ.get("GPMFORM_FULL") == "1" else tiny_plan
     m = fly(p).metrics()
     assert m["max_formation_error_m"] <= 0.01
     assert m["max_tracking_error_m"] <= 0.01

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from gpmform.cli import main
-from gpmform.planning import plan
 from gpmform.sim import (
     MonteCarloSettings,
     SweepError,
@@ -24,9 +23,9 @@ TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 
 
 @pytest.fixture(scope="module")
-def tiny_dir(tmp_path_factory):
+def tiny_dir(tmp_path_factory, tiny_plan):
     out = tmp_path_factory.mktemp("tiny-mc")
-    plan(TINY).write(out, figures=False)
+    tiny_plan.write(out, figures=False)
     return out
 
 
@@ -98,9 +97,13 @@ def test_parse_vary():
 
 
 def test_cli_simulate_and_bad_input(tiny_dir, tmp_path, capsys):
+    # a folder without a plan: one line naming the folder and the fix, exit 2
     assert main(["simulate", str(tmp_path), "--runs", "2"]) == 2
-    assert "plan.npz" in capsys.readouterr().err or True
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert str(tmp_path) in err and "gpmform plan" in err, err
     assert main(["simulate", str(tiny_dir), "--runs", "0"]) == 2
+    assert "--runs must be >= 1" in capsys.readouterr().err
     assert main(["simulate", str(tiny_dir), "--runs", "2", "--seed", "4", "--workers", "1",
                  "--quiet", "--no-figures"]) == 0  # fmt: skip
     data = json.loads((tiny_dir / "montecarlo.json").read_text())

@@ -67,7 +67,10 @@ def test_bad_weights_give_a_clear_error(weights, message):
 
 
 def test_weights_within_tolerance_are_accepted():
-    HybridWind([SteadyWind(1.0), SteadyWind(2.0)], [0.5, 0.5 + 5e-10])
+    w = HybridWind([SteadyWind(1.0), SteadyWind(2.0)], [0.5, 0.5 + 5e-10])
+    # the weighted sum as given: 0.5 * 1 + (0.5 + 5e-10) * 2 m/s along x
+    v = np.asarray(w.velocity_world(np.array([0.0, 30.0]), np.zeros((3, 2))))
+    np.testing.assert_allclose(v, [[1.5 + 1e-9] * 2, [0.0] * 2, [0.0] * 2], rtol=0, atol=1e-15)
     with pytest.raises(ValueError, match="sum to 1"):
         HybridWind([SteadyWind(1.0), SteadyWind(2.0)], [0.5, 0.5 + 5e-9])
 
