@@ -245,3 +245,11 @@ def test_dense_grid_states_match_solution_nodes(tiny_plan):
     ps = tiny_plan.solution.phase()
     x, _ = ps.interpolate(ps.t_nodes)
     np.testing.assert_allclose(x, ps.x_nodes, atol=1e-9)
+
+
+def test_the_shared_tiny_plan_is_read_only(tiny_plan):
+    """The session's tiny plan (tests/conftest.py) refuses in-place changes."""
+    p = tiny_plan
+    for a in (p.states, p.controls, p.t, p.model.offsets, p.solution.phase().u_nodes):
+        with pytest.raises(ValueError, match="read-only"):
+            a[0, ...] = 0.0
