@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from gpmform.cli import main
-from gpmform.planning import plan
 from gpmform.sim import (
     MonteCarloSettings,
     SweepError,
@@ -24,9 +23,9 @@ TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 
 
 @pytest.fixture(scope="module")
-def tiny_dir(tmp_path_factory):
+def tiny_dir(tmp_path_factory, tiny_plan):
     out = tmp_path_factory.mktemp("tiny-mc")
-    plan(TINY).write(out)
+    tiny_plan.write(out)
     return out
 
 
@@ -41,10 +40,10 @@ def _strip(result):
 
 
 def test_monte_carlo_on_local_cluster_is_deterministic(tiny_dir, client):
-    from gpmform import read_plan as load_plan
+    from gpmform import read_plan
     from gpmform.sim.flight_wind import WindPerturbation
 
-    fp = load_plan(tiny_dir)
+    fp = read_plan(tiny_dir)
     s = MonteCarloSettings(perturbation=WindPerturbation(turbulence_w20_mps=7.7))
     a = monte_carlo(fp, 3, seed=11, settings=s, client=client)
     b = monte_carlo(fp, 3, seed=11, settings=s, client=client)
@@ -77,9 +76,9 @@ def _flaky(payload, task):
 
 
 def test_failed_run_is_reported_and_others_kept(tiny_dir, client):
-    from gpmform import read_plan as load_plan
+    from gpmform import read_plan
 
-    r = monte_carlo(load_plan(tiny_dir), 3, seed=20, client=client, task=_flaky)
+    r = monte_carlo(read_plan(tiny_dir), 3, seed=20, client=client, task=_flaky)
     assert r["completed"] == 2 and r["failed"] == 1
     assert r["failures"] == [{"run": 1, "seed": 21, "error": "RuntimeError: planted failure"}]
     assert [x["status"] for x in r["per_run"]] == ["ok", "failed", "ok"]
@@ -98,9 +97,13 @@ def test_parse_vary():
 
 
 def test_cli_simulate_and_bad_input(tiny_dir, tmp_path, capsys):
+    # a folder without a plan: one line naming the folder and the fix, exit 2
     assert main(["simulate", str(tmp_path), "--runs", "2"]) == 2
-    assert "plan.npz" in capsys.readouterr().err or True
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert str(tmp_path) in err and "gpmform plan" in err, err
     assert main(["simulate", str(tiny_dir), "--runs", "0"]) == 2
+    assert "--runs must be >= 1" in capsys.readouterr().err
     assert main(["simulate", str(tiny_dir), "--runs", "2", "--seed", "4", "--workers", "1",
                  "--quiet", "--no-figures"]) == 0  # fmt: skip
     data = json.loads((tiny_dir / "montecarlo.json").read_text())

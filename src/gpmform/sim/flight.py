@@ -270,7 +270,7 @@ def _time_only(field: Any) -> bool:
     """True if ``field`` provably ignores position (then it can be sampled on a time grid)."""
     from gpmform.wind import DrydenTurbulence, HybridWind
 
-    from .flight_wind import ShiftedWind, SuperposedWind, _Partial
+    from .flight_wind import ShiftedWind, SuperposedWind, PartialWind
 
     if isinstance(field, DrydenTurbulence):
         return True
@@ -278,7 +278,7 @@ def _time_only(field: Any) -> bool:
         return _time_only(field.field)
     if isinstance(field, SuperposedWind):
         return all(_time_only(f) for f in field.fields)
-    if isinstance(field, _Partial):
+    if isinstance(field, PartialWind):
         return all(_time_only(c) for c, _ in field.parts)
     if isinstance(field, HybridWind):
         return all(_time_only(c) for c in field.components)

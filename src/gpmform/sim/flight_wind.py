@@ -210,7 +210,7 @@ def flight_wind(
     return wind, realised
 
 
-class _Partial:
+class PartialWind:
     """Some components of a hybrid wind with their weights (they need not sum to 1)."""
 
     def __init__(self, hybrid: Any, names: list[str]) -> None:
@@ -224,4 +224,4 @@ class _Partial:
 
 
 def _weighted_sum(hybrid: Any, names: list[str]) -> WindField:
-    return _Partial(hybrid, names)
+    return PartialWind(hybrid, names)

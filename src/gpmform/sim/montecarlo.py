@@ -100,7 +100,7 @@ def run_one(payload: dict[str, Any], task: tuple[int, int, MonteCarloSettings]) 
     return rec
 
 
-def _payload(fp: Plan) -> dict[str, Any]:
+def task_payload(fp: Plan) -> dict[str, Any]:
     """The plan as a task argument, keyed so each worker rebuilds its model once."""
     h = hashlib.sha1(json.dumps(fp.scenario.source, sort_keys=True, default=str).encode())
     h.update(fp.formulation.encode())
@@ -157,7 +157,7 @@ def monte_carlo(
         raise ValueError(f"seed must be a non-negative integer (got {seed!r})")
     settings = settings or MonteCarloSettings()
     fp = plan
-    payload = _payload(fp)
+    payload = task_payload(fp)
     items = [(i, int(seed) + i, settings) for i in range(int(runs))]
     t0 = time.perf_counter()
     with dask_client(scheduler, workers, processes=processes, client=client) as c:

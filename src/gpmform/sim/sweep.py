@@ -116,7 +116,7 @@ def plan_variant(_shared: Any, item: tuple[int, dict, dict, int, int, MonteCarlo
     """One sweep task: plan the variant, verify it, optionally fly ``runs`` realisations."""
     from gpmform.planning import plan
 
-    from .montecarlo import _payload
+    from .montecarlo import task_payload
 
     index, over, source, runs, seed, settings = item
     t0 = time.perf_counter()
@@ -130,7 +130,7 @@ def plan_variant(_shared: Any, item: tuple[int, dict, dict, int, int, MonteCarlo
     }
     if runs > 0 and p.solution.success:
         fp = p
-        payload = _payload(fp)
+        payload = task_payload(fp)
         recs = []
         for i in range(runs):
             try:
