@@ -270,7 +270,7 @@ def _time_only(field: Any) -> bool:
     """True if ``field`` provably ignores position (then it can be sampled on a time grid)."""
     from gpmform.wind import DrydenTurbulence, HybridWind
 
-    from .flight_wind import ShiftedWind, SuperposedWind, PartialWind
+    from .flight_wind import PartialWind, ShiftedWind, SuperposedWind
 
     if isinstance(field, DrydenTurbulence):
         return True
