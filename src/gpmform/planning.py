@@ -335,6 +335,7 @@ def initial_guess(model: FormationModel) -> tuple[np.ndarray, np.ndarray, np.nda
         _z_cruise(model),
         model.params.mass_kg,
         model.params.gravity,
+        track_yaw=math.radians(scn.mission.start_attitude_deg[2]) if model.rotating else None,
     )
 
 
@@ -659,16 +660,43 @@ def _sample(
         controls = np.stack([u[:, 4 * i : 4 * (i + 1)] for i in range(n_v)])
         rates = np.stack([xd[:, 12 * i : 12 * (i + 1)] for i in range(n_v)])
     else:
-        states, controls, rates = formation_samples(model, t, x, u, xd)
+        ud = ps.control_rate(t) if model.rotating else None
+        states, controls, rates = formation_samples(model, t, x, u, xd, ud)
     return t, states, controls, rates
 
 
 def formation_samples(
-    model: FormationModel, t: np.ndarray, x: np.ndarray, u: np.ndarray, xd: np.ndarray
+    model: FormationModel,
+    t: np.ndarray,
+    x: np.ndarray,
+    u: np.ndarray,
+    xd: np.ndarray,
+    ud: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every vehicle of a transformed plan from the leader's samples x, u, dx/dt (m, .):
-    states, controls (in each follower's own wind) and rates, shapes (V, m, .)."""
+    states, controls (in each follower's own wind) and rates, shapes (V, m, .).
+
+    In the ``heading`` frame each follower is :func:`gpmform.formation.model.follower_motion`
+    of the leader's samples (the functions the optimiser used), and its rates are the exact
+    time derivative of that derived trajectory along the leader's polynomials (``ud``, the
+    leader's du/dt, is then needed): the verification flies every follower in its own
+    dynamics with them.
+    """
     n_v = model.n_vehicles
+    if model.rotating:
+        if ud is None:
+            raise ValueError("formation_samples: the heading frame needs the leader's du/dt")
+        states = np.empty((n_v, t.size, 12))
+        controls = np.empty((n_v, t.size, 4))
+        rates = np.empty((n_v, t.size, 12))
+        states[0], controls[0], rates[0] = x, u, xd
+        ff = model.follower_fun.map(t.size)
+        fr = model.follower_rate_fun.map(t.size)
+        for i in range(1, n_v):
+            xi, ui, _ = ff(t[None, :], x.T, u.T, model.slots[i])
+            states[i], controls[i] = np.asarray(xi).T, np.asarray(ui).T
+            rates[i] = np.asarray(fr(t[None, :], x.T, u.T, xd.T, ud.T, model.slots[i])).T
+        return states, controls, rates
     states = np.repeat(x[None], n_v, axis=0)
     states[:, :, 0:3] -= model.offsets[:, None, :]
     rates = np.repeat(xd[None], n_v, axis=0)
@@ -688,6 +716,13 @@ def _seed_objective(model: FormationModel, scn: Scenario, sol: ocp.Solution) -> 
     u = ps.u_nodes
     if scn.solver.formulation == "joint":
         return float(w @ np.sum(u**2, axis=1))
+    if model.rotating:
+        total = w @ np.sum(u**2, axis=1)
+        ff = model.follower_fun.map(ps.t_nodes.size)
+        for r in model.slots[1:]:
+            ui = np.asarray(ff(ps.t_nodes[None, :], ps.x_nodes.T, u.T, r)[1]).T
+            total += w @ np.sum(ui**2, axis=1)
+        return float(total)
     if model.uniform_wind:
         return float(model.n_vehicles * (w @ np.sum(u**2, axis=1)))
     fu = model.follower_u_fun.map(ps.t_nodes.size)

@@ -130,9 +130,9 @@ def verify_samples(
         d = np.linalg.norm(pos[a + 1 :] - pos[a], axis=-1)
         min_sep = min(min_sep, float(d.min()))
     # formation and terminal errors
-    form = states[0:1, :, 0:3] - states[:, :, 0:3] - model.offsets[:, None, :]
+    form = model.formation_error(states)
     max_form = float(np.abs(form[1:]).max(initial=0.0))
-    goal = np.asarray(scn.mission.goal_m) - model.offsets
+    goal = model.slot_positions(np.asarray(scn.mission.goal_m), float(states[0, -1, 8]))
     term = float(np.max(np.linalg.norm(states[:, -1, 0:3] - goal, axis=1)))
     kin = np.abs(resid[..., [0, 1, 2, 6, 7, 8]]).max()
     dyn = np.abs(resid[..., [3, 4, 5, 9, 10, 11]]).max()
@@ -158,7 +158,11 @@ def verify_samples(
         Check("vehicle separation", min_sep, scn.formation.min_separation_m, ">=", "m"),
         Check("terminal position error", term, ver.max_terminal_error_m, "<=", "m"),
     ]
+    per_vehicle = _per_vehicle(
+        model, resid, s_viol, c_viol, bank_viol, w2, states, a_lat, obs, ground, form
+    )
     details = {
+        "per_vehicle": per_vehicle,
         "residual": resid,
         "rotor_speeds_squared": w2,  # (V, M, 4) [(rad/s)^2], may be negative if infeasible
         "formation_error": form,
@@ -175,3 +179,35 @@ def verify_samples(
         "terminal_position_error_m": term,
     }
     return checks, details
+
+
+def _per_vehicle(model, resid, s_viol, c_viol, bank_viol, w2, states, a_lat, obs, ground,
+                 form) -> list[dict[str, Any]]:  # fmt: skip
+    """Every check's extreme for each vehicle: in a transformed plan the followers are
+    derived, so each one's residual and margins are reported, not assumed."""
+    kin, dyn = [0, 1, 2, 6, 7, 8], [3, 4, 5, 9, 10, 11]
+    v_max = model.state_bounds[3:6, 1]
+    out = []
+    for i, name in enumerate(model.names):
+        out.append(
+            {
+                "vehicle": name,
+                "residual_kinematic": float(np.abs(resid[i][:, kin]).max()),
+                "residual_acceleration": float(np.abs(resid[i][:, dyn]).max()),
+                "bound_violation": float(
+                    max(
+                        s_viol[i].max(initial=0.0),
+                        c_viol[i].max(initial=0.0),
+                        bank_viol[i].max(initial=0.0),
+                        np.maximum(-w2[i] * model.params.k_thrust, 0.0).max(initial=0.0),
+                    )
+                ),
+                "max_speed_ratio": float(np.max(np.abs(states[i][:, 3:6]) / v_max)),
+                "max_bank_ratio": float(np.max(np.abs(a_lat[i])) / model.max_lateral_accel),
+                "min_rotor_thrust_N": float(np.min(w2[i]) * model.params.k_thrust),
+                "min_obstacle_clearance_m": float(np.min(obs[i])),
+                "min_terrain_clearance_m": float(np.min(ground[i])),
+                "max_formation_error_m": float(np.abs(form[i]).max()),
+            }
+        )
+    return out

@@ -110,8 +110,14 @@ def timed_guess(
     gravity: float,
     ramp_s: float = 20.0,
     samples: int = 2001,
+    track_yaw: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Time the path and derive the full 12-state and 4-control guess.
+
+    With ``track_yaw`` (the start yaw, rad) the yaw turns from it to the direction of the
+    horizontal velocity over the first ``ramp_s`` (and holds that direction's first and
+    last well-defined values where the guess is nearly at rest), as the ``heading``
+    formation frame asks; otherwise the yaw is 0.
 
     Returns
     -------
@@ -153,14 +159,34 @@ def timed_guess(
     force = mass_kg * (acc + np.array([0.0, 0.0, gravity]))
     u1 = np.linalg.norm(force, axis=1)
     n = force / u1[:, None]
-    phi = np.arcsin(np.clip(-n[:, 1], -1, 1))
-    theta = np.arctan2(n[:, 0], n[:, 2])
-    psi = np.zeros_like(t)
+    if track_yaw is None:
+        psi = np.zeros_like(t)
+    else:
+        track = _track_yaw(vel)
+        track += 2 * np.pi * np.round((track_yaw - track[0]) / (2 * np.pi))
+        psi = track_yaw + (track - track_yaw) * smoothstep(t / ramp)
+    c, s_ = np.cos(psi), np.sin(psi)
+    n_fwd = c * n[:, 0] + s_ * n[:, 1]  # thrust axis in the heading frame
+    n_left = -s_ * n[:, 0] + c * n[:, 1]
+    phi = np.arcsin(np.clip(-n_left, -1, 1))
+    theta = np.arctan2(n_fwd, n[:, 2])
     att = np.column_stack((phi, theta, psi))
     rates = np.gradient(att, dt, axis=0)
     x = np.column_stack((pos, vel, att, rates))
     u = np.column_stack((u1, np.zeros((samples, 3))))
     return t, x, u
+
+
+def _track_yaw(vel: np.ndarray, min_speed_mps: float = 0.2) -> np.ndarray:
+    """Unwrapped direction of the horizontal velocity; held where the speed is below
+    ``min_speed_mps`` (the ends of the guess, at rest)."""
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    ok = speed > min_speed_mps
+    if not np.any(ok):
+        return np.zeros(vel.shape[0])
+    idx = np.flatnonzero(ok)
+    ang = np.unwrap(np.arctan2(vel[idx, 1], vel[idx, 0]))
+    return np.interp(np.arange(vel.shape[0]), idx, ang)
 
 
 def guess_function(

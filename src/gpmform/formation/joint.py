@@ -30,7 +30,12 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     prob = ocp.Problem(f"{scn.name}-joint")
     ph = prob.add_phase("formation", t0=0.0, tf=scn.mission.duration_s)
     for i, name in enumerate(model.names):
-        add_vehicle_states(ph, model, f"{name}_", off[i], lim.ceiling_m)
+        if model.rotating and i > 0:  # the slot at the start's heading; the goal's is free
+            add_vehicle_states(
+                ph, model, f"{name}_", _start_offset(model, i), lim.ceiling_m, free_goal=True
+            )
+        else:
+            add_vehicle_states(ph, model, f"{name}_", off[i], lim.ceiling_m)
 
     def xs(x):  # per-vehicle 12-state columns
         return [x.vec[12 * i : 12 * (i + 1)] for i in range(n)]
@@ -51,6 +56,14 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
 
     def formation(t, x, u, p):
         xl = xs(x)
+        if model.rotating:  # R_z(chi)^T (p_i - p_L) - r_i, chi the leader's yaw
+            c, s = ca.cos(xl[0][8]), ca.sin(xl[0][8])
+            out = []
+            for i in range(1, n):
+                d = xl[i][0:3] - xl[0][0:3]
+                r = model.slots[i]
+                out += [c * d[0] + s * d[1] - r[0], -s * d[0] + c * d[1] - r[1], d[2] - r[2]]
+            return out
         return [xl[0][k] - xl[i][k] - off[i][k] for i in range(1, n) for k in range(3)]
 
     if n > 1:
@@ -62,7 +75,7 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
         # instead of coupling all vehicles at every node (seed: all 15 rows implied; an
         # iteration of the joint's first mesh 1.07 s instead of 1.7 s). The verification
         # checks every pair.
-        slack = 2.0 * np.sqrt(3.0) * tol
+        slack = 2.0 * np.sqrt(3.0) * tol  # slots: |r_a - r_b| = |offset_a - offset_b|
         pairs = [
             (a, b)
             for a, b in itertools.combinations(range(n), 2)
@@ -107,9 +120,44 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     # bounds, the linear rotor rows and the (linear) formation rows at both segment ends:
     # at the nodes only, the optimum rides the 0.1 m tolerance and its polynomials cross
     # it between nodes (seed: 0.1022 m on the dense grid)
+    if model.rotating:  # the leader's yaw is the formation heading: the same rules
+        _add_heading_rows(ph, model, xs)
+    # bounds, the linear rotor rows and the formation rows at both segment ends:
     ph.enforce_at_segment_ends(path=("rotor_thrust", "formation_error"))
     ph.set_mesh(mesh)
     return prob
+
+
+def _start_offset(model: FormationModel, i: int) -> np.ndarray:
+    """``p_L - p_i`` at the start: the slot turned by the start yaw."""
+    psi0 = float(np.radians(model.scenario.mission.start_attitude_deg[2]))
+    return -np.asarray(model.slot_world(psi0, model.slots[i]), dtype=float)
+
+
+def _add_heading_rows(ph: ocp.Phase, model: FormationModel, xs) -> None:
+    """The leader's track alignment and yaw-acceleration limit, as in the transformed."""
+    fm = model.scenario.formation
+    side, t_align, yaw_acc = fm.max_sideslip_mps, fm.align_after_s, fm.max_yaw_accel_radps2
+
+    def sideslip(t, x, u, p):
+        xl = xs(x)[0]
+        v_side = -ca.sin(xl[8]) * xl[3] + ca.cos(xl[8]) * xl[4]
+        return ca.if_else(t >= t_align, v_side, 0.0) if t_align > 0 else v_side
+
+    ph.add_path_constraint(
+        "track_alignment",
+        sideslip,
+        lower=-side,
+        upper=side,
+        scale=model.scenario.limits.velocity_mps,
+    )
+    ph.add_path_constraint(
+        "formation_yaw_accel",
+        lambda t, x, u, p: model.rhs(t, xs(x)[0], u.vec[0:4])[11],
+        lower=-yaw_acc,
+        upper=yaw_acc,
+        scale=yaw_acc,
+    )
 
 
 def joint_guess_from_transformed(model: FormationModel, leader) -> tuple:
@@ -118,6 +166,14 @@ def joint_guess_from_transformed(model: FormationModel, leader) -> tuple:
 
     def f(t: np.ndarray):
         x_l, u_l = leader.interpolate(np.clip(t, leader.t0, leader.tf))
+        if model.rotating:  # every follower as the transformed plan derived it
+            ff = model.follower_fun.map(t.size)
+            xs, us = [x_l], [u_l]
+            for r in model.slots[1:]:
+                xi, ui, _ = ff(t[None, :], x_l.T, u_l.T, r)
+                xs.append(np.asarray(xi).T)
+                us.append(np.asarray(ui).T)
+            return np.hstack(xs), np.hstack(us)
         xs, us = [], []
         fu = model.follower_u_fun.map(t.size)
         for o in off:

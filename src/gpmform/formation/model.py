@@ -19,9 +19,9 @@ from gpmform.scenario import Scenario
 from gpmform.wind import HybridWind
 from gpmform.world import KeepOut, Terrain
 
-from .geometry import triangle_offsets, vehicle_names
+from .geometry import formation_slots, slots_to_offsets, vehicle_names
 
-__all__ = ["FormationModel", "build_model"]
+__all__ = ["FormationModel", "build_model", "follower_motion", "reference_heading_deg"]
 
 
 @dataclass(frozen=True)
@@ -33,13 +33,23 @@ class FormationModel:
     wind: HybridWind
     terrain: Terrain
     keepouts: tuple[KeepOut, ...]
-    offsets: np.ndarray  # (V, 3): p_L - p_i, leader first (zeros)
+    offsets: np.ndarray  # (V, 3): p_L - p_i in world axes at the reference heading
     names: list[str]
     state_bounds: np.ndarray  # (12, 2)
     control_bounds: np.ndarray  # (4, 2)
     uniform_wind: bool  # followers meet exactly the leader's wind (shift-invariant field)
     rhs_fun: ca.Function  # (t, x[12], u[4]) -> xdot[12] in the scenario's wind
-    follower_u_fun: ca.Function  # (t, x_L[12], u_L[4], offset[3]) -> u_i[4]
+    follower_u_fun: ca.Function  # (t, x_L[12], u_L[4], offset[3]) -> u_i[4] (world frame)
+    slots: np.ndarray = None  # type: ignore[assignment]  # (V, 3) formation frame, leader 0
+    frame: str = "world"  # "world" (chi = heading_ref) or "heading" (chi = leader's yaw)
+    heading_ref: float = 0.0  # reference heading chi_ref [rad] (start -> goal for "track")
+    follower_fun: ca.Function | None = None  # heading frame: see follower_motion
+    follower_rate_fun: ca.Function | None = None  # (t, x, u, x', u', slot) -> x_i'
+
+    @property
+    def rotating(self) -> bool:
+        """Whether the slots turn with the leader (``formation.frame = "heading"``)."""
+        return self.frame == "heading"
 
     @property
     def n_vehicles(self) -> int:
@@ -92,6 +102,43 @@ class FormationModel:
         """Horizontal acceleration across the horizontal velocity [m/s^2] (signed)."""
         return (v[0] * a[1] - v[1] * a[0]) / ca.sqrt(v[0] ** 2 + v[1] ** 2 + 1e-4)
 
+    def heading(self, x: Any) -> Any:
+        """The formation heading chi of a leader state: its yaw, or the constant reference."""
+        return x[8] if self.rotating else self.heading_ref
+
+    def slot_world(self, chi: Any, slot: Any) -> list[Any]:
+        """R_z(chi) r: a slot in world axes (CasADi or NumPy; chi scalar or array)."""
+        c, s = _cos(chi), _sin(chi)
+        return [c * slot[0] - s * slot[1], s * slot[0] + c * slot[1], slot[2] + 0.0 * c]
+
+    def formation_error(self, states: np.ndarray) -> np.ndarray:
+        """``R_z(chi)^T (p_i - p_L) - r_i`` of sampled states (V, M, 12): (V, M, 3) [m].
+
+        In the ``world`` frame this is ``p_L - p_i - offset_i`` up to sign, as before.
+        """
+        if not self.rotating:
+            return states[0:1, :, 0:3] - states[:, :, 0:3] - self.offsets[:, None, :]
+        d = states[:, :, 0:3] - states[0:1, :, 0:3]
+        chi = states[0, :, 8]
+        c, s = np.cos(chi), np.sin(chi)
+        local = np.stack((c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]))
+        return np.moveaxis(local, 0, -1) - self.slots[:, None, :]
+
+    def slot_positions(self, p_leader: np.ndarray, chi: float) -> np.ndarray:
+        """World positions (V, 3) of every slot for a leader at ``p_leader`` heading ``chi``."""
+        if not self.rotating:
+            return np.asarray(p_leader, dtype=float) - self.offsets
+        rw = np.array([self.slot_world(chi, r) for r in self.slots], dtype=float)
+        return np.asarray(p_leader, dtype=float) + rw
+
+
+def _cos(a: Any) -> Any:
+    return np.cos(a) if isinstance(a, float | int | np.ndarray) else ca.cos(a)
+
+
+def _sin(a: Any) -> Any:
+    return np.sin(a) if isinstance(a, float | int | np.ndarray) else ca.sin(a)
+
 
 def _rhs_in_wind(wind: HybridWind, params: veh.VehicleParams, t: Any, x: Any, u: Any) -> Any:
     """The vehicle model with the wind at the vehicle's own position (CasADi or NumPy)."""
@@ -115,6 +162,85 @@ def follower_controls(f: Any, t: Any, x: Any, u: Any, off: Any) -> Any:
     return u + du
 
 
+def follower_motion(
+    wind: Any,
+    params: veh.VehicleParams,
+    t: Any,
+    x: Any,
+    u: Any,
+    r: Any,
+    *,
+    uniform: bool = False,
+    xdot: Any = None,
+):
+    """The follower in slot ``r`` of a formation turning with the leader (x, u): CasADi.
+
+    With chi = psi_L, R = R_z(chi) and the leader's acceleration a_L and yaw acceleration
+    chi'' from its dynamics (in its wind), the follower flies
+
+    * p_i = p_L + R r,  v_i = v_L + chi' e_z x R r,
+      a_i = a_L + chi'' e_z x R r - chi'^2 (R r)_horizontal;
+    * its thrust axis n_i along T_i = m (a_i + g e_z) - f_drag(v_i - w_i) (w_i: the wind at
+      p_i), yaw chi, so roll and pitch follow from n_i' = R^T n_i = (c_phi s_theta, -s_phi,
+      c_theta c_phi);
+    * U1_i from U1 + F_w(U1, w_ax) = |T_i| (momentum theory's sqrt form solved in closed
+      form, then one Newton step on the model's smooth form);
+    * Euler rates: the leader's (the approximation: d/dt of the roll and pitch differences
+      to the leader is neglected; the verification measures it as the follower's attitude
+      residual), so the moments are the leader's corrected by the difference of the wind
+      moments: U3_i = U3_L + M_x,L - M_x,i, U2_i = U2_L + M_y,L - M_y,i, U4_i = U4_L.
+
+    ``uniform``: the wind is the same at every position (the leader's is used); ``xdot``:
+    the leader's state derivative, if already built.
+
+    Returns
+    -------
+    x_i : casadi (12, 1)
+    u_i : casadi (4, 1)
+    a_i : casadi (3, 1)
+        The follower's acceleration (world axes) [m/s^2].
+    """
+    p = params
+    w_lead = wind.velocity_world(t, x[0:3])
+    if xdot is None:
+        xdot = veh.rhs(x, u, w_lead, p)
+    psi, dpsi, ddpsi = x[8], x[11], xdot[11]
+    c, s = ca.cos(psi), ca.sin(psi)
+    rw = ca.vertcat(c * r[0] - s * r[1], s * r[0] + c * r[1], r[2])
+    perp = ca.vertcat(-rw[1], rw[0], 0.0)  # e_z x R r
+    pos = x[0:3] + rw
+    vel = x[3:6] + dpsi * perp
+    acc = xdot[3:6] + ddpsi * perp - dpsi**2 * ca.vertcat(rw[0], rw[1], 0.0)
+    w = w_lead if uniform else wind.velocity_world(t, pos)
+    probe = ca.vertcat(pos, vel, x[6:12])  # drag is independent of the attitude
+    drag = ca.vertcat(*veh.aero_forces(probe, u, w, p)["drag_world"])
+    force = p.mass_kg * (acc + ca.vertcat(0.0, 0.0, p.gravity)) - drag
+    mag = ca.sqrt(ca.sumsqr(force))
+    n = force / mag
+    nb_x = c * n[0] + s * n[1]
+    nb_y = -s * n[0] + c * n[1]
+    phi = ca.atan2(-nb_y, ca.sqrt(nb_x**2 + n[2] ** 2))
+    theta = ca.atan2(nb_x, n[2])
+    w_ax = -ca.dot(vel - w, n)
+    k = math.sqrt(2.0 * p.air_density * p.rotor_area_m2)
+    root = 0.5 * (-k * w_ax + ca.sqrt(k**2 * w_ax**2 + 4.0 * mag))
+    u1 = root**2
+
+    def residual(v):  # U1 + F_w(U1) - |T| with the model's smooth induced velocity
+        return v + k * w_ax * v / ca.sqrt(ca.sqrt(v * v + p.thrust_smooth_N**2)) - mag
+
+    g0 = residual(u1)
+    v1 = ca.SX.sym("v1") if isinstance(u1, ca.SX) else ca.MX.sym("v1")
+    dg = ca.substitute(ca.jacobian(residual(v1), v1), v1, u1)
+    u1 = u1 - g0 / dg
+    xi = ca.vertcat(pos, vel, phi, theta, psi, x[9:12])
+    m_lead = veh.aero_forces(x, u, w_lead, p)["wind_moment_body"]
+    ui_probe = ca.vertcat(u1, u[1:4])
+    m_fol = veh.aero_forces(xi, ui_probe, w, p)["wind_moment_body"]
+    ui = ca.vertcat(u1, u[1] + m_lead[1] - m_fol[1], u[2] + m_lead[0] - m_fol[0], u[3])
+    return xi, ui, acc
+
+
 def _wind_depends_on(field: HybridWind) -> tuple[bool, bool]:
     """(depends on horizontal position, depends on height) of the wind field."""
     t = ca.SX.sym("t")
@@ -124,18 +250,31 @@ def _wind_depends_on(field: HybridWind) -> tuple[bool, bool]:
     return bool(cols & {0, 1}), 2 in cols
 
 
-def build_model(scn: Scenario) -> FormationModel:
-    """Derive the :class:`FormationModel` of a scenario."""
+def reference_heading_deg(scn: Scenario) -> float:
+    """chi_ref: ``formation.heading_deg``, or the start -> goal bearing for "track" [deg]."""
     fm = scn.formation
     if fm.heading_deg == "track":
         d = np.subtract(scn.mission.goal_m, scn.mission.start_m)
-        heading = math.degrees(math.atan2(d[1], d[0]))
-    else:
-        heading = float(fm.heading_deg)
-    offsets = triangle_offsets(fm.rows, fm.spacing_m, heading)
+        return math.degrees(math.atan2(d[1], d[0]))
+    return float(fm.heading_deg)
+
+
+def build_model(scn: Scenario) -> FormationModel:
+    """Derive the :class:`FormationModel` of a scenario."""
+    fm = scn.formation
+    heading = reference_heading_deg(scn)
+    slots = formation_slots(
+        fm.shape,
+        spacing_m=fm.spacing_m,
+        rows=fm.rows,
+        n_vehicles=fm.n_vehicles,
+        offsets_m=fm.offsets_m,
+    )
+    offsets = slots_to_offsets(slots, heading)
     names = vehicle_names(len(offsets))
     horiz, vert = _wind_depends_on(scn.wind)
     uniform = not horiz and (not vert or bool(np.all(offsets[:, 2] == 0.0)))
+    rotating = fm.frame == "heading"
 
     params = scn.vehicle
     t = ca.SX.sym("t")
@@ -155,6 +294,30 @@ def build_model(scn: Scenario) -> FormationModel:
         ["u_follower"],
     )
     sb = scn.limits.state_bounds()
+    follower_fun = follower_rate_fun = None
+    if rotating:
+        # Table 2's yaw bound is read relative to the reference heading (docs/model.md)
+        sb[8] += math.radians(heading)
+        slot = ca.SX.sym("slot", 3)
+        xi, ui, ai = follower_motion(scn.wind, params, t, x, u, slot, uniform=uniform)
+        follower_fun = ca.Function(
+            "follower_motion",
+            [t, x, u, slot],
+            [xi, ui, ai],
+            ["t", "x_leader", "u_leader", "slot"],
+            ["x_follower", "u_follower", "a_follower"],
+        )
+        # d/dt of the follower's state along the leader's trajectory (x', u' given)
+        xd, ud = ca.SX.sym("xd", 12), ca.SX.sym("ud", 4)
+        z = ca.vertcat(t, x, u)
+        rate = ca.jtimes(xi, z, ca.vertcat(1.0, xd, ud))
+        follower_rate_fun = ca.Function(
+            "follower_rate",
+            [t, x, u, xd, ud, slot],
+            [rate],
+            ["t", "x_leader", "u_leader", "xdot_leader", "udot_leader", "slot"],
+            ["xdot_follower"],
+        )
     return FormationModel(
         scenario=scn,
         params=params,
@@ -168,4 +331,9 @@ def build_model(scn: Scenario) -> FormationModel:
         uniform_wind=uniform,
         rhs_fun=rhs_fun,
         follower_u_fun=follower_u_fun,
+        slots=slots,
+        frame=fm.frame,
+        heading_ref=math.radians(heading),
+        follower_fun=follower_fun,
+        follower_rate_fun=follower_rate_fun,
     )

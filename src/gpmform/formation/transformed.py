@@ -31,7 +31,7 @@ from gpmform.vehicle import (
 )
 from gpmform.wind import ForecastWind
 
-from .model import FormationModel, _rhs_in_wind, follower_controls
+from .model import FormationModel, _rhs_in_wind, follower_controls, follower_motion
 
 __all__ = ["build_transformed", "state_scales", "control_scales", "boundary_conditions"]
 
@@ -97,6 +97,7 @@ def add_vehicle_states(
     z_upper: float,
     *,
     free_start: bool = False,
+    free_goal: bool = False,
 ) -> None:
     """The 12 states and 4 controls of one vehicle (shifted by -offset) on a phase.
 
@@ -115,7 +116,7 @@ def add_vehicle_states(
         ini, fin = init[j], final[j]
         if j < 3:
             ini = ini - offset[j]
-            fin = None if fin is None else fin - offset[j]
+            fin = None if (fin is None or free_goal) else fin - offset[j]
         lo, hi = sb[j]
         if j == 2:
             hi = z_upper
@@ -233,6 +234,12 @@ def build_transformed(
 
     ph.set_dynamics(lambda t, x, u, p: speed(p) * rhs_in(p)(clock(t, p), x.vec, u.vec))
 
+    if model.rotating:
+        add_rotating_follower_constraints(ph, model, rhs_in, clock, speed, replan=replan)
+        ph.enforce_at_segment_ends(path=("rotor_thrust",))
+        ph.set_mesh(mesh)
+        return prob
+
     def obstacles(t, x, u, p):
         return model.obstacle_softmin([(x.vec[0] - o[0], x.vec[1] - o[1]) for o in off], margin)
 
@@ -276,3 +283,153 @@ def build_transformed(
     ph.enforce_at_segment_ends(path=("rotor_thrust",))  # bounds + the linear rotor rows
     ph.set_mesh(mesh)
     return prob
+
+
+def _wind_in(model: FormationModel, p, replan: bool):
+    return ForecastWind(model.wind, p["t_shift"], p["wind_bias"]) if replan else model.wind
+
+
+def add_rotating_follower_constraints(
+    ph: ocp.Phase, model: FormationModel, rhs_in, clock, speed, *, replan: bool = False
+) -> None:
+    """The ``heading`` frame: every follower constraint written in the leader's variables.
+
+    Follower i flies slot r_i turned with the leader's yaw chi = psi_L
+    (:func:`gpmform.formation.model.follower_motion` gives its state, controls and
+    acceleration from the leader's state, controls and dynamics). Rows per node: the
+    obstacle soft-minimum over every vehicle's slot; terrain clearance at every slot; the
+    leader's and every follower's bank limit |a_lat,i| <= g tan(phi_max); every follower's
+    horizontal velocity per axis (Table 2; v_z is the leader's), thrust U1_i <= U1_max,
+    pitch bound (roll too when Table 2's roll bound is below 90 deg) and rotor thrusts
+    k_T w_j^2 >= floor; the leader's track alignment |v_body,y| <= max_sideslip_mps. The
+    follower moment bounds are implied by the rotor rows and U1 <= U1_max (docs/model.md).
+    The cost is the seed's index summed over every vehicle's own controls.
+    """
+    scn = model.scenario
+    lim = scn.limits
+    margin = scn.solver.constraint_margin_m
+    frac = scn.solver.bound_margin
+    slots = model.slots
+    followers = [ca.DM(r) for r in slots[1:]]
+    memo: dict[int, tuple] = {}
+
+    def motion(t, x, u, p):
+        """(leader xdot, [(x_i, u_i, a_i) per follower]) once per symbolic node."""
+        key = id(x.vec)
+        if key not in memo:
+            tt = clock(t, p)
+            xdot = rhs_in(p)(tt, x.vec, u.vec)
+            wind = _wind_in(model, p, replan)
+            fol = [
+                follower_motion(
+                    wind, model.params, tt, x.vec, u.vec, r, uniform=model.uniform_wind, xdot=xdot
+                )
+                for r in followers
+            ]
+            memo[key] = (x.vec, xdot, fol)  # holding x.vec keeps the id unique
+        return memo[key][1], memo[key][2]
+
+    def positions(x):
+        chi = x.vec[8]
+        return [[x.vec[k] + w for k, w in enumerate(model.slot_world(chi, r))] for r in slots]
+
+    if model.keepouts:
+        ph.add_path_constraint(
+            "obstacle_clearance",
+            lambda t, x, u, p: model.obstacle_softmin([(q[0], q[1]) for q in positions(x)], margin),
+            lower=1.0,
+            upper=np.inf,
+            scale=1.0,
+        )
+    ph.add_path_constraint(
+        "terrain_clearance",
+        lambda t, x, u, p: [model.terrain_clearance(*q) for q in positions(x)],
+        lower=lim.ground_clearance_m + margin,
+        upper=np.inf,
+        scale=max(lim.ceiling_m, 1.0),
+    )
+    a_max = model.max_lateral_accel
+
+    def bank(t, x, u, p):
+        xdot, fol = motion(t, x, u, p)
+        out = [model.lateral_accel(x.vec[3:6], xdot[3:6])]
+        out.extend(model.lateral_accel(xi[3:6], ai) for xi, _, ai in fol)
+        return out
+
+    ph.add_path_constraint("bank_limit", bank, lower=-a_max, upper=a_max)
+    v_max = lim.velocity_mps * (1.0 - frac)
+    if followers:
+        ph.add_path_constraint(
+            "follower_velocity",
+            lambda t, x, u, p: [xi[k] for xi, _, _ in motion(t, x, u, p)[1] for k in (3, 4)],
+            lower=-v_max,
+            upper=v_max,
+            scale=lim.velocity_mps,
+        )
+        u1_max = model.control_bounds[0, 1] - frac * 0.5 * np.ptp(model.control_bounds[0])
+        ph.add_path_constraint(
+            "follower_thrust",
+            lambda t, x, u, p: [ui[0] for _, ui, _ in motion(t, x, u, p)[1]],
+            lower=-np.inf,
+            upper=u1_max,
+            scale=float(u1_max),
+        )
+        sb = _shrink(model.state_bounds, frac)
+        att = [7] if lim.roll_deg >= 90.0 else [6, 7]  # the derived roll is within +-90 deg
+        lo = np.tile(sb[att, 0], len(followers))
+        hi = np.tile(sb[att, 1], len(followers))
+        ph.add_path_constraint(
+            "follower_attitude",
+            lambda t, x, u, p: [xi[k] for xi, _, _ in motion(t, x, u, p)[1] for k in att],
+            lower=lo,
+            upper=hi,
+        )
+        p_v = model.params
+        floor = min(5.0 * frac, 0.05) * p_v.hover_thrust_N / 4
+
+        def rotors(t, x, u, p):
+            out = []
+            for _, ui, _ in motion(t, x, u, p)[1]:
+                w2 = rotor_speeds_squared(ui, p_v)
+                out.extend(p_v.k_thrust * w2[j] for j in range(4))
+            return out
+
+        ph.add_path_constraint(
+            "follower_rotor_thrust",
+            rotors,
+            lower=floor,
+            upper=np.inf,
+            scale=max(p_v.hover_thrust_N / 4, 1e-3),
+        )
+    side = scn.formation.max_sideslip_mps
+    t_align = scn.formation.align_after_s
+
+    def sideslip(t, x, u, p):  # the ground velocity across the leader's heading
+        psi = x.vec[8]
+        v_side = -ca.sin(psi) * x.vec[3] + ca.cos(psi) * x.vec[4]
+        return ca.if_else(clock(t, p) >= t_align, v_side, 0.0) if t_align > 0 else v_side
+
+    ph.add_path_constraint(
+        "track_alignment", sideslip, lower=-side, upper=side, scale=lim.velocity_mps
+    )
+    yaw_acc = scn.formation.max_yaw_accel_radps2
+    ph.add_path_constraint(
+        "formation_yaw_accel",
+        lambda t, x, u, p: motion(t, x, u, p)[0][11],
+        lower=-yaw_acc,
+        upper=yaw_acc,
+        scale=yaw_acc,
+    )
+    add_rotor_constraint(ph, model, [slice(0, 4)])
+    rho = scn.solver.rate_regularization
+    n_veh = len(slots)
+
+    def energy(t, x, u, p):
+        _, fol = motion(t, x, u, p)
+        total = ca.sumsqr(u.vec)
+        for _, ui, _ in fol:
+            total += ca.sumsqr(ui)
+        reg = rho * n_veh * ca.sumsqr(x.vec[9:12]) if rho > 0 else 0.0
+        return speed(p) * (total + reg)
+
+    ph.set_lagrange(energy)

@@ -140,6 +140,31 @@ class PhaseSolution:
             return x, u, xd
         return x, u
 
+    def control_rate(self, t: np.ndarray) -> np.ndarray:
+        """du/dt of the control polynomial of the segment each time falls in, (m, nu).
+
+        Within a segment the control is the degree-(K-1) polynomial through its K nodes;
+        at a segment boundary the next segment's polynomial is used (controls may jump
+        there, so no derivative across it is meant).
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        span = self.tf - self.t0
+        frac = (t - self.t0) / span
+        seg = self.mesh.segment_of(frac)
+        nu = self.u_nodes.shape[1]
+        ud = np.zeros((t.size, nu))
+        noffs = self.mesh.node_offsets()
+        for s in np.unique(seg):
+            sel = seg == s
+            k = self.mesh.orders[s]
+            a, b = self.mesh.fractions[s], self.mesh.fractions[s + 1]
+            tau = 2.0 * (frac[sel] - a) / (b - a) - 1.0
+            nodes = lg_nodes(k)[0]
+            d = point_differentiation_matrix(nodes)  # derivative at the nodes
+            us = self.u_nodes[noffs[s] : noffs[s] + k]
+            ud[sel] = (lagrange_matrix(nodes, tau) @ (d @ us)) * (2.0 / ((b - a) * span))
+        return ud
+
     # ------------------------------------------------------------------ export
     def to_arrays(self) -> dict[str, np.ndarray]:
         """All node data as plain arrays (a dict of name -> ndarray)."""

@@ -135,8 +135,14 @@ class Formation:
 
     shape: str = "triangle"
     rows: tuple[int, ...] = (1, 2, 3)
+    n_vehicles: int = 6
     spacing_m: float = 8.0
+    offsets_m: tuple[tuple[float, float, float], ...] = ()
     heading_deg: float | str = "track"
+    frame: str = "world"
+    max_sideslip_mps: float = 0.25
+    align_after_s: float = 0.0
+    max_yaw_accel_radps2: float = 0.02
     max_bank_deg: float = 60.0
     tolerance_m: float = 0.1
     min_separation_m: float = 3.0
@@ -146,7 +152,25 @@ class Formation:
         _known("formation", d, cls)
         kw: dict[str, Any] = {}
         if "shape" in d:
-            kw["shape"] = _choice("formation.shape", d["shape"], ("triangle",))
+            kw["shape"] = _choice("formation.shape", d["shape"], FORMATION_SHAPES)
+        if "frame" in d:
+            kw["frame"] = _choice("formation.frame", d["frame"], ("world", "heading"))
+        if "n_vehicles" in d:
+            kw["n_vehicles"] = _int("formation.n_vehicles", d["n_vehicles"])
+        if "offsets_m" in d:
+            kw["offsets_m"] = _slot_list(d["offsets_m"])
+            if kw.get("shape", "triangle") != "offsets":
+                raise ScenarioError(
+                    'formation.offsets_m needs formation.shape = "offsets" (the slots are then '
+                    "exactly these)"
+                )
+        elif kw.get("shape") == "offsets":
+            raise ScenarioError(
+                'formation.shape = "offsets" needs formation.offsets_m = [[dx, dy, dz], ...], '
+                "one slot per follower in the formation frame (x forward, y left, z up) [m]"
+            )
+        if kw.get("shape") == "diamond" and kw.get("n_vehicles", 4) != 4:
+            raise ScenarioError('formation.n_vehicles must be 4 for shape = "diamond"')
         if "rows" in d:
             rows = d["rows"]
             if not isinstance(rows, list) or not rows:
@@ -159,6 +183,9 @@ class Formation:
             ("max_bank_deg", ">0"),
             ("tolerance_m", ">0"),
             ("min_separation_m", ">=0"),
+            ("max_sideslip_mps", ">0"),
+            ("align_after_s", ">=0"),
+            ("max_yaw_accel_radps2", ">0"),
         ):
             if k in d:
                 kw[k] = _num(f"formation.{k}", d[k], rule)
@@ -171,7 +198,27 @@ class Formation:
             )
         if kw.get("max_bank_deg", 60.0) >= 90.0:
             raise ScenarioError("formation.max_bank_deg must be < 90")
+        if kw.get("shape") == "diamond":
+            kw.setdefault("n_vehicles", 4)
         return cls(**kw)
+
+
+#: formation.shape values (gpmform.formation.geometry.formation_slots)
+FORMATION_SHAPES = ("triangle", "line", "column", "vee", "echelon", "diamond", "offsets")
+
+
+def _slot_list(v: Any) -> tuple[tuple[float, float, float], ...]:
+    fix = "give one [dx, dy, dz] per follower in the formation frame (x forward, y left, z up)"
+    if not isinstance(v, list) or not v:
+        raise ScenarioError(f"formation.offsets_m must be a non-empty list of [dx, dy, dz]; {fix}")
+    out = tuple(_vec(f"formation.offsets_m[{i}]", r, 3, fix) for i, r in enumerate(v))
+    for i, r in enumerate(out):
+        if not any(r):
+            raise ScenarioError(
+                f"formation.offsets_m[{i}] is the leader's own position; {fix} (the leader is "
+                "not listed)"
+            )
+    return out
 
 
 @dataclass(frozen=True)

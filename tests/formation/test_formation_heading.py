@@ -1,0 +1,168 @@
+"""The ``heading`` frame: followers derived from the leader, checked against independent
+references (finite differences of a leader flight integrated by SciPy, and the vehicle
+model each follower has in the joint formulation)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from gpmform.formation import build_model
+from gpmform.formation.geometry import formation_slots, slots_to_offsets, triangle_offsets
+from gpmform.scenario import ScenarioError, load_scenario, scenario_from_dict
+
+
+@pytest.fixture(scope="module")
+def model():
+    scn = load_scenario("seed")
+    return build_model(replace(scn, formation=replace(scn.formation, frame="heading")))
+
+
+def _controls(t: float, hover: float) -> np.ndarray:
+    """Smooth leader controls: a slow yaw swing, small roll and pitch moments."""
+    return np.array(
+        [
+            hover * (1.0 + 0.02 * math.sin(0.7 * t)),
+            2e-4 * math.sin(1.3 * t),
+            -2e-4 * math.cos(0.9 * t),
+            3e-3 * math.sin(0.5 * t),
+        ]
+    )
+
+
+def _controls_rate(t: float, hover: float) -> np.ndarray:
+    return np.array(
+        [
+            hover * 0.02 * 0.7 * math.cos(0.7 * t),
+            2e-4 * 1.3 * math.cos(1.3 * t),
+            2e-4 * 0.9 * math.sin(0.9 * t),
+            3e-3 * 0.5 * math.cos(0.5 * t),
+        ]
+    )
+
+
+@pytest.fixture(scope="module")
+def flight(model):
+    """A leader flight integrated by SciPy (RK45, rtol 1e-11) from the model's dynamics."""
+    hover = model.params.hover_thrust_N
+    x0 = np.array([100.0, 120.0, 5.0, 3.0, 3.0, 0.0, 0.0, 0.0, 0.8, 0.0, 0.0, 0.05])
+
+    def f(t, x):
+        return np.asarray(model.rhs_fun(t, x, _controls(t, hover))).ravel()
+
+    t = np.linspace(10.0, 16.0, 601)
+    sol = solve_ivp(f, (t[0], t[-1]), x0, t_eval=t, rtol=1e-11, atol=1e-11, method="DOP853")
+    u = np.array([_controls(tk, hover) for tk in t])
+    ud = np.array([_controls_rate(tk, hover) for tk in t])
+    xd = np.array([f(tk, xk) for tk, xk in zip(t, sol.y.T, strict=True)])
+    return t, sol.y.T, u, xd, ud
+
+
+def _derived(model, t, x, u, slot):
+    ff = model.follower_fun.map(t.size)
+    xi, ui, ai = ff(t[None, :], x.T, u.T, slot)
+    return np.asarray(xi).T, np.asarray(ui).T, np.asarray(ai).T
+
+
+def test_follower_kinematics_match_finite_differences(model, flight):
+    """p_i = p_L + R r_i; v_i and a_i against central differences of p_i and v_i.
+
+    Step 0.01 s: the difference error is about h^2/6 |p'''| (below 1e-4 here); the
+    integrator's error is below 1e-8.
+    """
+    t, x, u, _, _ = flight
+    h = t[1] - t[0]
+    for slot in model.slots[1:]:
+        xi, _, ai = _derived(model, t, x, u, slot)
+        p_expected = x[:, 0:3] + np.array([model.slot_world(c, slot) for c in x[:, 8]])
+        np.testing.assert_allclose(xi[:, 0:3], p_expected, atol=1e-12)
+        v_fd = (xi[2:, 0:3] - xi[:-2, 0:3]) / (2 * h)
+        np.testing.assert_allclose(v_fd, xi[1:-1, 3:6], atol=2e-4)
+        a_fd = (xi[2:, 3:6] - xi[:-2, 3:6]) / (2 * h)
+        np.testing.assert_allclose(a_fd, ai[1:-1], atol=2e-4)
+        # the turn is real: the rear slots move relative to the leader
+        assert np.max(np.abs(xi[:, 3:6] - x[:, 3:6])) > 0.05
+
+
+def test_follower_flies_its_own_dynamics(model, flight):
+    """The derived state and controls, put into the vehicle model the joint formulation
+    gives each follower, produce the derived acceleration (to 1e-9) and the leader's
+    angular accelerations (the stated approximation keeps the leader's rates)."""
+    t, x, u, _, _ = flight
+    fmap = model.rhs_fun.map(t.size)
+    lead = np.asarray(fmap(t[None, :], x.T, u.T)).T
+    for slot in model.slots[1:]:
+        xi, ui, ai = _derived(model, t, x, u, slot)
+        own = np.asarray(fmap(t[None, :], xi.T, ui.T)).T
+        np.testing.assert_allclose(own[:, 3:6], ai, atol=1e-9)
+        np.testing.assert_allclose(own[:, 9:12], lead[:, 9:12], atol=1e-9)
+        np.testing.assert_allclose(xi[:, 8], x[:, 8], atol=0)  # yaw = chi
+        assert np.all(ui[:, 0] > 0)
+
+
+def test_follower_rate_is_the_time_derivative(model, flight):
+    """follower_rate_fun (the verification's dx_i/dt) against central differences of the
+    derived state; the attitude rows differ from the rates the model assigns by exactly
+    the neglected d/dt of the roll/pitch difference to the leader."""
+    t, x, u, xd, ud = flight
+    h = t[1] - t[0]
+    fr = model.follower_rate_fun.map(t.size)
+    for slot in model.slots[1:]:
+        xi, _, _ = _derived(model, t, x, u, slot)
+        rate = np.asarray(fr(t[None, :], x.T, u.T, xd.T, ud.T, slot)).T
+        fd = (xi[2:] - xi[:-2]) / (2 * h)
+        np.testing.assert_allclose(fd, rate[1:-1], atol=2e-4)
+
+
+def test_world_frame_keeps_the_seed_offsets():
+    scn = load_scenario("seed")
+    m = build_model(scn)
+    assert m.frame == "world" and m.follower_fun is None
+    np.testing.assert_array_equal(m.offsets, triangle_offsets((1, 2, 3), 8.0, 45.0))
+    np.testing.assert_allclose(slots_to_offsets(m.slots, 45.0), m.offsets, atol=0)
+
+
+def test_heading_frame_yaw_bound_is_relative_to_the_track(model):
+    np.testing.assert_allclose(np.degrees(model.state_bounds[8]), [45.0 - 60.0, 45.0 + 60.0])
+
+
+def test_formation_error_in_the_leader_frame(model):
+    """A follower exactly in its rotated slot has zero error; 0.3 m off along the leader's
+    left axis shows as 0.3 m in the frame's y."""
+    chi = 0.7
+    pos = model.slot_positions(np.array([5.0, 6.0, 3.0]), chi)
+    states = np.zeros((model.n_vehicles, 1, 12))
+    states[:, 0, 0:3] = pos
+    states[0, 0, 8] = chi
+    np.testing.assert_allclose(model.formation_error(states), 0.0, atol=1e-12)
+    states[2, 0, 0:2] += 0.3 * np.array([-math.sin(chi), math.cos(chi)])
+    err = model.formation_error(states)[2, 0]
+    np.testing.assert_allclose(err, [0.0, 0.3, 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize("shape", ["line", "column", "vee", "echelon", "diamond"])
+def test_shapes_keep_their_spacing(shape):
+    n = 4 if shape == "diamond" else 5
+    slots = formation_slots(shape, spacing_m=6.0, n_vehicles=n)
+    assert slots.shape == (n, 3)
+    np.testing.assert_array_equal(slots[0], 0.0)
+    d = np.linalg.norm(slots[:, None] - slots[None], axis=2) + np.eye(n) * 1e9
+    np.testing.assert_allclose(d.min(), 6.0, rtol=1e-12)  # nearest neighbours: the spacing
+
+
+def test_explicit_offsets_and_their_errors():
+    scn = scenario_from_dict(
+        {"formation": {"shape": "offsets", "offsets_m": [[-5, 3, 0], [-5, -3, 0]]}}
+    )
+    m = build_model(scn)
+    np.testing.assert_allclose(m.slots, [[0, 0, 0], [-5, 3, 0], [-5, -3, 0]])
+    with pytest.raises(ScenarioError, match="formation.offsets_m"):
+        scenario_from_dict({"formation": {"offsets_m": [[1, 0, 0]]}})
+    with pytest.raises(ScenarioError, match=r"formation.offsets_m\[0\]"):
+        scenario_from_dict({"formation": {"shape": "offsets", "offsets_m": [[0, 0, 0]]}})
+    with pytest.raises(ScenarioError, match="formation.frame"):
+        scenario_from_dict({"formation": {"frame": "body"}})
