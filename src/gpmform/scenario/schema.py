@@ -15,6 +15,8 @@ from gpmform.vehicle import VehicleParams
 from gpmform.wind import HybridWind, wind_from_dict
 from gpmform.world import KeepOut, Terrain, terrain_from_dict
 
+from . import limits as lim
+
 __all__ = [
     "Scenario",
     "ScenarioError",
@@ -57,9 +59,13 @@ def _vec(path: str, v: Any, n: int, fix: str = "") -> tuple[float, ...]:
     return tuple(_num(f"{path}[{i}]", x, fix=fix) for i, x in enumerate(v))
 
 
-def _int(path: str, v: Any, lo: int = 1) -> int:
+def _int(path: str, v: Any, lo: int = 1, hi: int | None = None) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or v < lo:
         raise ScenarioError(f"{path} must be an integer >= {lo} (got {v!r})")
+    if hi is not None and v > hi:
+        raise ScenarioError(
+            f"{path} = {v} is above the limit of {hi} (docs/scenario.md, Limits)"
+        )
     return int(v)
 
 
@@ -113,6 +119,11 @@ class Mission:
             kw["duration_s"] = _num(
                 "mission.duration_s", d["duration_s"], ">0", "set the flight time in seconds"
             )
+            if kw["duration_s"] > lim.MAX_DURATION_S:
+                raise ScenarioError(
+                    f"mission.duration_s = {kw['duration_s']:.6g} s is above the limit of "
+                    f"{lim.MAX_DURATION_S:g} s (docs/scenario.md, Limits)"
+                )
         for k in (
             "start_m",
             "start_velocity_mps",
@@ -151,9 +162,16 @@ class Formation:
             rows = d["rows"]
             if not isinstance(rows, list) or not rows:
                 raise ScenarioError("formation.rows must be a list like [1, 2, 3]")
-            kw["rows"] = tuple(_int(f"formation.rows[{i}]", r) for i, r in enumerate(rows))
+            kw["rows"] = tuple(
+                _int(f"formation.rows[{i}]", r, hi=lim.MAX_VEHICLES) for i, r in enumerate(rows)
+            )
             if kw["rows"][0] != 1:
                 raise ScenarioError("formation.rows[0] must be 1 (the leader alone at the apex)")
+            if sum(kw["rows"]) > lim.MAX_VEHICLES:
+                raise ScenarioError(
+                    f"formation.rows has {sum(kw['rows'])} vehicles, above the limit of "
+                    f"{lim.MAX_VEHICLES} (docs/scenario.md, Limits); use fewer or shorter rows"
+                )
         for k, rule in (
             ("spacing_m", ">0"),
             ("max_bank_deg", ">0"),
@@ -260,14 +278,22 @@ class SolverSettings:
         if "name" in d:
             kw["name"] = _choice("solver.name", d["name"], ("ipopt", "sqp"))
         if "segments" in d:
-            kw["segments"] = _int("solver.segments", d["segments"])
+            kw["segments"] = _int("solver.segments", d["segments"], hi=lim.MAX_SEGMENTS)
         if "order" in d:
-            kw["order"] = _int("solver.order", d["order"], 2)
+            kw["order"] = _int("solver.order", d["order"], 2, hi=lim.MAX_ORDER)
+        nodes = kw.get("segments", cls.segments) * kw.get("order", cls.order)
+        if nodes > lim.MAX_NODES:
+            raise ScenarioError(
+                f"solver.segments x solver.order = {nodes} collocation nodes, above the limit "
+                f"of {lim.MAX_NODES} (docs/scenario.md, Limits); use fewer segments or a "
+                "lower order"
+            )
         if "refine_tol" in d:
             kw["refine_tol"] = _num("solver.refine_tol", d["refine_tol"], ">0")
         if "max_mesh_iterations" in d:
             kw["max_mesh_iterations"] = _int(
-                "solver.max_mesh_iterations", d["max_mesh_iterations"], 0
+                "solver.max_mesh_iterations", d["max_mesh_iterations"], 0,
+                hi=lim.MAX_MESH_ITERATIONS,
             )
         if "refine_until" in d:
             kw["refine_until"] = _choice(
@@ -307,6 +333,11 @@ class Verification:
         kw = {k: _num(f"verification.{k}", v, ">0") for k, v in d.items()}
         if kw.get("samples_per_second", 20.0) < 20.0:
             raise ScenarioError("verification.samples_per_second must be >= 20")
+        if kw.get("samples_per_second", 20.0) > lim.MAX_SAMPLES_PER_SECOND:
+            raise ScenarioError(
+                f"verification.samples_per_second = {kw['samples_per_second']:.6g} is above "
+                f"the limit of {lim.MAX_SAMPLES_PER_SECOND:g} (docs/scenario.md, Limits)"
+            )
         return cls(**kw)
 
 
@@ -353,6 +384,10 @@ _SECTIONS = (
 def scenario_from_dict(d: dict[str, Any]) -> Scenario:
     """Validate a scenario given as a plain dict (the parsed TOML)."""
     d = _table("scenario", d)
+    try:
+        lim.check_tree(d)
+    except lim.LimitError as exc:
+        raise ScenarioError(str(exc)) from None
     for k in d:
         if k not in _SECTIONS:
             raise ScenarioError(
@@ -374,6 +409,7 @@ def scenario_from_dict(d: dict[str, Any]) -> Scenario:
         vehicle = VehicleParams.from_dict(_table("vehicle", d.get("vehicle", {})))
     except (TypeError, ValueError) as exc:
         raise ScenarioError(_prefixed("vehicle", exc)) from None
+    _check_counts(d, formation, verification, mission)
     try:
         wind = wind_from_dict(_table("wind", d.get("wind", {"steady": {"speed_mps": 0.0}})))
     except (TypeError, ValueError) as exc:
@@ -382,6 +418,7 @@ def scenario_from_dict(d: dict[str, Any]) -> Scenario:
         terrain = terrain_from_dict(_table("terrain", d.get("terrain", {})))
     except (TypeError, ValueError) as exc:
         raise ScenarioError(_prefixed("terrain", exc)) from None
+    _check_peak_overlaps(terrain, limits)
     try:
         keepouts = terrain.keepouts(limits.ceiling_m)
     except ValueError as exc:
@@ -405,6 +442,41 @@ def scenario_from_dict(d: dict[str, Any]) -> Scenario:
         verification,
         source=d,
     )
+
+
+def _check_counts(
+    d: dict[str, Any], formation: Formation, verification: Verification, mission: Mission
+) -> None:
+    """The counts that size the models: wind modes, peaks, dense-grid samples."""
+    rnd = d.get("wind", {}).get("random") if isinstance(d.get("wind"), dict) else None
+    if isinstance(rnd, dict) and "n_modes" in rnd:
+        _int("wind.random.n_modes", rnd["n_modes"], 1, hi=lim.MAX_WIND_MODES)
+    peaks = d.get("terrain", {}).get("peaks") if isinstance(d.get("terrain"), dict) else None
+    if isinstance(peaks, list) and len(peaks) > lim.MAX_PEAKS:
+        raise ScenarioError(
+            f"terrain.peaks has {len(peaks)} entries, above the limit of {lim.MAX_PEAKS} "
+            "(docs/scenario.md, Limits); merge neighbouring peaks"
+        )
+    n_vehicles = sum(formation.rows)
+    samples = n_vehicles * (mission.duration_s * verification.samples_per_second + 1)
+    if samples > lim.MAX_VEHICLE_SAMPLES:
+        raise ScenarioError(
+            f"verification.samples_per_second: {n_vehicles} vehicles x "
+            f"{mission.duration_s:g} s x {verification.samples_per_second:g} per second = "
+            f"{samples:.3g} dense-grid samples, above the limit of "
+            f"{lim.MAX_VEHICLE_SAMPLES:.3g}; lower the sampling rate, mission.duration_s or "
+            "formation.rows"
+        )
+
+
+def _check_peak_overlaps(terrain: Terrain, limits: Limits) -> None:
+    pairs = terrain.keepout_search_pairs(limits.ceiling_m)
+    if pairs > lim.MAX_PEAK_OVERLAPS:
+        raise ScenarioError(
+            f"terrain.peaks: {len(terrain.peaks)} peaks with {pairs} pairs within reach of "
+            f"each other, above the limit of {lim.MAX_PEAK_OVERLAPS} of the keep-out search "
+            "(docs/scenario.md, Limits); merge overlapping peaks"
+        )
 
 
 def _prefixed(section: str, exc: Exception) -> str:
@@ -435,13 +507,31 @@ def load_scenario(source: str | Path = "seed") -> Scenario:
                 "(see `gpmform scenario show seed`)"
             )
         try:
+            size = path.stat().st_size
+            if size > lim.MAX_FILE_BYTES:  # refused unread
+                raise lim.LimitError(
+                    f"scenario file {str(path)!r} is {size} bytes, above the limit of "
+                    f"{lim.MAX_FILE_BYTES} (docs/scenario.md, Limits); a scenario is a few "
+                    "kilobytes"
+                )
             text = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"cannot read scenario file {str(path)!r}: {exc}") from None
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+            raise ScenarioError(f"cannot read scenario file {str(path)!r}: {reason}") from None
+        except lim.LimitError as exc:
+            raise ScenarioError(str(exc)) from None
     try:
+        lim.check_text(text, str(source))
         data = tomllib.loads(text)
+    except lim.LimitError as exc:
+        raise ScenarioError(str(exc)) from None
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: not valid TOML ({exc})") from None
+        raise ScenarioError(f"scenario file {str(source)!r}: not valid TOML ({exc})") from None
+    except RecursionError:  # a nesting the estimate of check_text missed
+        raise ScenarioError(
+            f"scenario file {str(source)!r}: nested too deeply for the TOML parser; a "
+            "scenario nests 3 deep"
+        ) from None
     from dataclasses import replace
 
     return replace(scenario_from_dict(data), source_text=text)

@@ -212,25 +212,62 @@ class Terrain:
             )
         out = []
         for i, pk in enumerate(self.peaks):
-            s_max = max(pk.sigma_x_m, pk.sigma_y_m)
-            r_ell = 0.0
-            if pk.height_m > h_c - bound:
-                r_ell = s_max * math.sqrt(math.log(pk.height_m / (h_c - bound)))
-            r_search = max(3 * r_ell, r_ell + 3 * s_max)
+            r_ell, r_search = self._search_radius(pk, h_c, bound)
             r = np.linspace(0.0, r_search, n_radial)
             th = np.linspace(0.0, 2 * math.pi, n_angle, endpoint=False)
             rr, tt = np.meshgrid(r, th)
             xs = pk.x_m + rr * np.cos(tt)
             ys = pk.y_m + rr * np.sin(tt)
-            above = np.maximum(self.height_exact(xs, ys), self.height(xs, ys)) >= h_c
-            if self.peaks:
-                contrib = np.stack([q.height(xs, ys) for q in self.peaks])
-                above &= np.argmax(contrib, axis=0) == i
+            near = self._peaks_within(pk.x_m, pk.y_m, r_search)
+            contrib = np.stack([self.peaks[j].height(xs, ys) for j in near])
+            z2 = contrib[0]
+            for c in contrib[1:]:  # in the order of height(): the same sums
+                z2 = z2 + c
+            z_exact = self.base.height_exact(xs, ys) + z2
+            z_smooth = self.base.height(xs, ys) + z2
+            above = np.maximum(z_exact, z_smooth) >= h_c
+            above &= np.asarray(near)[np.argmax(contrib, axis=0)] == i
             r_num = float(rr[above].max()) + r[1] if np.any(above) else 0.0
             radius = float(max(r_ell, r_num))
             if radius > 0.0:
                 out.append(KeepOut(pk.x_m, pk.y_m, radius, peak_index=i))
         return tuple(out)
+
+    def keepout_search_pairs(self, ceiling_m: float) -> int:
+        """How many (peak, neighbour) pairs :meth:`keepouts` evaluates: its cost, in units
+        of one peak's 43 200 samples."""
+        bound = self.base.bound_m
+        if not float(ceiling_m) > bound:
+            return 0
+        return sum(
+            len(self._peaks_within(pk.x_m, pk.y_m, self._search_radius(pk, ceiling_m, bound)[1]))
+            for pk in self.peaks
+        )
+
+    @staticmethod
+    def _search_radius(pk: Peak, h_c: float, bound: float) -> tuple[float, float]:
+        """(R_ell, the radius of the sampled disk) of one peak (see :meth:`keepouts`)."""
+        s_max = max(pk.sigma_x_m, pk.sigma_y_m)
+        r_ell = 0.0
+        if pk.height_m > h_c - bound:
+            r_ell = s_max * math.sqrt(math.log(pk.height_m / (h_c - bound)))
+        return r_ell, max(3 * r_ell, r_ell + 3 * s_max)
+
+    def _peaks_within(self, x: float, y: float, radius: float) -> list[int]:
+        """Indices of the peaks whose height can exceed :data:`NEGLIGIBLE_HEIGHT_M` within
+        ``radius`` of (x, y) (each peak's own decay bounds it outside that disk)."""
+        out = []
+        for j, q in enumerate(self.peaks):
+            gap = max(0.0, math.hypot(q.x_m - x, q.y_m - y) - radius)
+            s = max(q.sigma_x_m, q.sigma_y_m)
+            if (gap / s) ** 2 < math.log(q.height_m / NEGLIGIBLE_HEIGHT_M):
+                out.append(j)
+        return out
+
+
+#: A peak's contribution below this [m] is left out of the keep-out search: added to
+#: heights of metres it changes no sum in double precision
+NEGLIGIBLE_HEIGHT_M = 1e-20
 
 
 def terrain_from_dict(d: Mapping[str, Any]) -> Terrain:
