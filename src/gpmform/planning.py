@@ -31,6 +31,7 @@ from gpmform.formation import (
     shortest_path,
     timed_guess,
 )
+from gpmform.formation.feasibility import FeasibilityError, check_feasible
 from gpmform.ocp.solvers import merged_options
 from gpmform.scenario import Scenario, load_scenario
 from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES, shaft_power
@@ -252,7 +253,9 @@ def precheck(model: FormationModel) -> None:
     PlanningError
         A start or goal of any vehicle inside a keep-out cylinder (plus R_s), below the
         terrain clearance or above the ceiling; formation slots closer together than the
-        minimum separation; or a goal out of reach in the flight time.
+        minimum separation; the checks of :func:`gpmform.formation.check_feasible` (start
+        state within the limits, thrust above the weight, room under the ceiling, solver
+        options); or a goal out of reach in the flight time.
     """
     scn = model.scenario
     lim = scn.limits
@@ -277,23 +280,31 @@ def precheck(model: FormationModel) -> None:
                         else f"only {d:.1f} m outside the keep-out cylinder at ({k.x_m:.0f}, "
                         f"{k.y_m:.0f}) m (radius {k.radius_m:.1f} m)"
                     )
+                    peak = (
+                        f"terrain.peaks[{k.peak_index}]" if k.peak_index is not None else "a peak"
+                    )
                     raise PlanningError(
-                        f"mission.{what}_m: {name} at ({q[0]:.1f}, {q[1]:.1f}) m is {where}; "
-                        f"it must stay limits.safety_distance_m = {lim.safety_distance_m} m "
-                        f"outside it; move the {what} away from the peak"
+                        f"mission.{what}_m: {name} at ({q[0]:.1f}, {q[1]:.1f}) m is {where} "
+                        f"of {peak}; it must stay limits.safety_distance_m = "
+                        f"{lim.safety_distance_m} m outside it; move the {what} away from the "
+                        f"peak{_slot_hint(name)}"
                     )
             ground = q[2] - float(scn.terrain.height_exact(q[0], q[1]))
             if ground < lim.ground_clearance_m:
                 raise PlanningError(
                     f"mission.{what}_m: {name} at ({q[0]:.1f}, {q[1]:.1f}, {q[2]:.1f}) m is "
                     f"{ground:.2f} m above the terrain, below limits.ground_clearance_m = "
-                    f"{lim.ground_clearance_m} m; raise the {what} altitude"
+                    f"{lim.ground_clearance_m} m; raise the {what} altitude{_slot_hint(name)}"
                 )
             if q[2] > lim.ceiling_m:
                 raise PlanningError(
                     f"mission.{what}_m: {name} is at {q[2]:.1f} m, above limits.ceiling_m = "
-                    f"{lim.ceiling_m} m; lower the {what} or raise the ceiling"
+                    f"{lim.ceiling_m} m; lower the {what} or raise the ceiling{_slot_hint(name)}"
                 )
+    try:
+        check_feasible(model)
+    except FeasibilityError as exc:
+        raise PlanningError(str(exc)) from None
     path = _guess_path(model)
     v_max = lim.velocity_mps * math.sqrt(2.0)  # per-axis bounds: the horizontal diagonal
     need = path.length_m / scn.mission.duration_s
@@ -304,6 +315,11 @@ def precheck(model: FormationModel) -> None:
             f"limit allows at most {v_max:.2f} m/s; lengthen the flight time to at least "
             f"{path.length_m / v_max:.0f} s or raise limits.velocity_mps"
         )
+
+
+def _slot_hint(name: str) -> str:
+    """For a follower: its slot comes from the formation's size."""
+    return "" if name == "leader" else ", or shrink the formation (formation.rows, spacing_m)"
 
 
 def _z_cruise(model: FormationModel) -> float:

@@ -180,8 +180,20 @@ FLOATS = st.sampled_from(
     ]
 )
 INTS = st.sampled_from(
-    [0, -1, -5, 2, 3, 10**4, 10**6, 10**9, 2**31, 2**53 + 1, 9223372036854775807,
-     -9223372036854775808]  # fmt: skip
+    [
+        0,
+        -1,
+        -5,
+        2,
+        3,
+        10**4,
+        10**6,
+        10**9,
+        2**31,
+        2**53 + 1,
+        9223372036854775807,
+        -9223372036854775808,
+    ]  # fmt: skip
 )
 WRONG = st.sampled_from(
     ["oops", "", "nan", "1e308", True, False, [], [1.0], [[1.0]], {}, {"a": 1}, [0]]
@@ -193,7 +205,7 @@ def _scaled(v: Any) -> st.SearchStrategy:
     if isinstance(v, bool) or not isinstance(v, int | float):
         return st.nothing()
     factors = st.sampled_from([-1.0, 0.0, 1e-6, 1e-3, 0.1, 0.5, 2.0, 10.0, 1e3, 1e6, 1e12])
-    return factors.map(lambda f, v=v: (type(v)(v * f) if isinstance(v, int) else v * f))
+    return factors.map(lambda f, v=v: type(v)(v * f) if isinstance(v, int) else v * f)
 
 
 def hostile_value(original: Any) -> st.SearchStrategy:
@@ -249,9 +261,13 @@ def hostile_texts(draw) -> Case:
         where = draw(st.sampled_from(["wind.steady.speed_mps", "solver.options", "name"]))
         section, _, key = where.rpartition(".")
         form = draw(st.sampled_from(["array", "table"]))
-        text = f"{key} = {_nested(depth, form)}\n" if not section else (
-            toml_text({k: v for k, v in SEED.items() if k != section.split(".")[0]})
-            + f"[{section}]\n{key} = {_nested(depth, form)}\n"
+        text = (
+            f"{key} = {_nested(depth, form)}\n"
+            if not section
+            else (
+                toml_text({k: v for k, v in SEED.items() if k != section.split(".")[0]})
+                + f"[{section}]\n{key} = {_nested(depth, form)}\n"
+            )
         )
         return Case(text, [where, "scenario file"], kind)
     if kind == "dotted":

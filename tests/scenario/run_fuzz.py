@@ -16,10 +16,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
+from hostile import CASES, problems, run_check  # noqa: E402
 from hypothesis import HealthCheck, Phase, given, settings  # noqa: E402
 from hypothesis import seed as hseed  # noqa: E402
-
-from hostile import CASES, problems, run_check  # noqa: E402
 
 
 class _Hang(Exception):

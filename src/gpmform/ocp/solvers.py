@@ -73,6 +73,7 @@ import ctypes
 import functools
 import math
 import os
+import re
 import sys
 import threading
 import time
@@ -81,11 +82,28 @@ from typing import Any
 
 import casadi as ca
 
-__all__ = ["SolverError", "make_solver", "read_stats", "SOLVERS", "default_options"]
+__all__ = [
+    "SolverError",
+    "OptionError",
+    "check_options",
+    "make_solver",
+    "read_stats",
+    "SOLVERS",
+    "default_options",
+]
 
 
 class SolverError(RuntimeError):
     """The NLP solver could not run (not: could not converge; that is a status)."""
+
+
+class OptionError(SolverError):
+    """A solver option the solver refuses; ``key`` names it, the message says why."""
+
+    def __init__(self, key: str, reason: str):
+        super().__init__(f"{key}: {reason}")
+        self.key = key
+        self.reason = reason
 
 
 SOLVERS = ("ipopt", "sqp")
@@ -382,6 +400,117 @@ def merged_options(base: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]
     for k, v in user.items():
         out[k] = {**out[k], **v} if isinstance(v, dict) and isinstance(out.get(k), dict) else v
     return out
+
+
+#: gpmform's own options of the SQP solver (not sqpmethod's)
+_SQP_OWN = ("max_wall_time_s", "start_multipliers")
+
+
+def check_options(name: str, options: dict[str, Any]) -> None:
+    """Check each of ``options`` of solver ``name`` on a one-variable NLP, before a solve.
+
+    Every option is given alone (over gpmform's defaults) to a solver built for
+    min x^2 s.t. -1 <= x <= 1 and run once, so that the solver's own checks of names,
+    types and ranges run in milliseconds instead of after the real problem is built.
+
+    Raises
+    ------
+    OptionError
+        Naming the first refused option and the solver's reason (one line).
+    """
+    if name not in SOLVERS:
+        raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
+    for key, value in options.items():
+        if name == "sqp" and key in _SQP_OWN:
+            _check_own_sqp_option(key, value)
+            continue
+        if name == "ipopt" and key in _SQP_OWN:
+            raise OptionError(key, "is an option of the SQP solver; remove it for IPOPT")
+        reason = _refusal(name, {key: value})
+        if reason:
+            raise OptionError(key, reason)
+
+
+def _check_own_sqp_option(key: str, value: Any) -> None:
+    if key == "start_multipliers" and value not in START_MULTIPLIERS:
+        raise OptionError(key, f"must be one of {', '.join(START_MULTIPLIERS)} (got {value!r})")
+    if key == "max_wall_time_s" and (
+        isinstance(value, bool) or not isinstance(value, int | float) or not value > 0
+    ):
+        raise OptionError(key, f"must be a number of seconds > 0 (got {value!r})")
+
+
+def _refusal(name: str, option: dict[str, Any]) -> str:
+    """Why the solver refuses ``option`` on a tiny NLP ("" if it accepts it)."""
+    x = ca.SX.sym("x")
+    nlp = {"x": x, "f": x * x, "g": x}
+    try:
+        with _captured_c_output() as text:
+            plugin = {k: v for k, v in merged_options(default_options(name), option).items()
+                      if v is not None}  # fmt: skip
+            if name == "ipopt":
+                opts = {"ipopt": plugin, "print_time": False, "error_on_fail": False}
+                solver = ca.nlpsol("gpm_check", "ipopt", nlp, opts)
+            else:
+                plugin.pop("max_iter", None)
+                plugin["max_iter"] = 1
+                solver = ca.nlpsol("gpm_check", "sqpmethod", nlp, {**plugin, "print_time": False})
+            solver(x0=0.5, lbg=-1, ubg=1)
+            status = str(solver.stats().get("return_status", ""))
+    except (RuntimeError, NotImplementedError, TypeError) as exc:
+        return _reason(str(exc), text())
+    if status in ("Invalid_Option", "Invalid_Problem_Definition", "Internal_Error"):
+        return f"the solver stops with {status} (e.g. a linear solver that is not installed)"
+    if name == "sqp" and isinstance(option.get("max_iter"), int) and option["max_iter"] < 0:
+        return f"must be >= 0 (got {option['max_iter']})"
+    return ""
+
+
+def _reason(error: str, printed: str) -> str:
+    """One line from what the solver raised or printed (source locations dropped)."""
+    lines = [ln.strip() for ln in printed.splitlines() if ln.strip()]
+    for i, line in enumerate(lines):
+        if line.startswith("Setting:"):
+            rest = lines[i + 1 :]
+            valid = [ln.split()[0] for ln in rest if ln and printed.find("\t" + ln) >= 0][:12]
+            rng = [ln for ln in rest if "<=" in ln or " < " in ln][:1]
+            hint = f"; valid: {', '.join(valid)}" if valid else (f"; range {rng[0]}" if rng else "")
+            m = re.match(r'Setting: "(.*)" is not a valid setting', line)
+            return (f'"{m.group(1)}" is not a valid setting' if m else line) + hint
+    for line in [*error.splitlines(), *lines]:
+        m = re.search(r"(Unknown option: .*|No such IPOPT option: .*|Plugin .* not found.*"
+                      r"|Illegal type .*|type mismatch.*)", line)  # fmt: skip
+        if m:
+            return m.group(1).strip()[:200]
+    for line in lines:
+        if "Exception" in line or "not" in line.lower() or "error" in line.lower():
+            return re.sub(r"^\S*\.(cpp|hpp):\d+: ", "", line)[:200]
+    last = error.strip().splitlines()[-1] if error.strip() else "refused by the solver"
+    return re.sub(r"^\S*\.(cpp|hpp):\d+: ", "", last.strip())[:200]
+
+
+@contextlib.contextmanager
+def _captured_c_output() -> Iterator[Any]:
+    """Capture what C libraries write to file descriptors 1 and 2 (the solver's option
+    diagnostics); yields a function returning the text."""
+    import tempfile
+
+    box = {"text": ""}
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = [os.dup(1), os.dup(2)]
+        try:
+            os.dup2(tmp.fileno(), 1)
+            os.dup2(tmp.fileno(), 2)
+            yield lambda: box["text"]
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            tmp.seek(0)
+            box["text"] = tmp.read(20000).decode("utf-8", "replace")
 
 
 def make_solver(

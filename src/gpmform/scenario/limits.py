@@ -180,9 +180,10 @@ def _check_magnitude(path: tuple[Any, ...], v: float) -> None:
     if isinstance(v, float) and not math.isfinite(v):
         raise LimitError(f"{key} must be a finite number (got {v!r})")
     a = abs(v)
+    shown = str(v) if isinstance(v, int) and a < 10**20 else f"{v:.4g}"
     if a > MAX_MAGNITUDE:
         raise LimitError(
-            f"{key} = {v:.4g} is beyond the limit |value| <= {MAX_MAGNITUDE:g} of every "
+            f"{key} = {shown} is beyond the limit |value| <= {MAX_MAGNITUDE:g} of every "
             "scenario number; give it in the key's unit (docs/scenario.md, Limits)"
         )
     if 0 < a < MIN_MAGNITUDE:

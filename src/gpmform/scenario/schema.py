@@ -63,9 +63,7 @@ def _int(path: str, v: Any, lo: int = 1, hi: int | None = None) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or v < lo:
         raise ScenarioError(f"{path} must be an integer >= {lo} (got {v!r})")
     if hi is not None and v > hi:
-        raise ScenarioError(
-            f"{path} = {v} is above the limit of {hi} (docs/scenario.md, Limits)"
-        )
+        raise ScenarioError(f"{path} = {v} is above the limit of {hi} (docs/scenario.md, Limits)")
     return int(v)
 
 
@@ -292,7 +290,9 @@ class SolverSettings:
             kw["refine_tol"] = _num("solver.refine_tol", d["refine_tol"], ">0")
         if "max_mesh_iterations" in d:
             kw["max_mesh_iterations"] = _int(
-                "solver.max_mesh_iterations", d["max_mesh_iterations"], 0,
+                "solver.max_mesh_iterations",
+                d["max_mesh_iterations"],
+                0,
                 hi=lim.MAX_MESH_ITERATIONS,
             )
         if "refine_until" in d:

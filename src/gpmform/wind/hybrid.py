@@ -192,6 +192,12 @@ def _weights(raw: Any, present: list[str]) -> list[float]:
         missing = [n for n in present if n not in raw]
         if missing:
             raise ValueError(f"wind.weights.{missing[0]} is missing; give every component a weight")
+        for n in present:
+            w = raw[n]
+            if isinstance(w, bool) or not isinstance(w, numbers.Real) or not math.isfinite(w):
+                raise ValueError(f"wind.weights.{n} must be a finite number (got {w!r})")
+            if w < 0:
+                raise ValueError(f"wind.weights.{n} must be >= 0 (got {w!r})")
         return [raw[n] for n in present]
     if isinstance(raw, Sequence) and not isinstance(raw, str):
         if len(raw) != len(present):

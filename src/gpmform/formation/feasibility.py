@@ -1,0 +1,130 @@
+"""Pre-solve feasibility checks of a formation scenario, in the keys and units the user wrote.
+
+Each check rejects only what cannot be planned (the optimiser would run and fail):
+a start state outside the Table-2 limits, a thrust limit below the weight, a flight
+corridor between terrain and ceiling that is closed, and solver options the solver
+refuses. :func:`check_feasible` runs them all; ``gpmform scenario check`` and ``plan``
+call it through :func:`gpmform.planning.precheck`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gpmform.ocp.solvers import OptionError, SolverError, check_options
+
+from .model import FormationModel
+
+__all__ = ["FeasibilityError", "check_feasible", "check_start_state", "check_hover",
+           "check_corridor", "check_solver_options"]  # fmt: skip
+
+
+class FeasibilityError(ValueError):
+    """A scenario that cannot be planned; the message names the keys and the fix."""
+
+
+_AXES = ("x", "y", "z")
+_ANGLES = (("roll", "roll_deg"), ("pitch", "pitch_deg"), ("yaw", "yaw_deg"))
+
+
+def check_feasible(model: FormationModel) -> None:
+    """Every check of this module, cheapest first.
+
+    Raises
+    ------
+    FeasibilityError
+    """
+    check_start_state(model)
+    check_hover(model)
+    check_corridor(model)
+    check_solver_options(model)
+
+
+def check_start_state(model: FormationModel) -> None:
+    """The start velocity, attitude and rates within the Table-2 limits (the NLP fixes the
+    start state, so a start outside its bounds has no solution)."""
+    m, lim = model.scenario.mission, model.scenario.limits
+    for i, v in enumerate(m.start_velocity_mps):
+        if abs(v) > lim.velocity_mps:
+            raise FeasibilityError(
+                f"mission.start_velocity_mps[{i}] ({_AXES[i]}) = {v:g} m/s is outside "
+                f"limits.velocity_mps = {lim.velocity_mps:g} m/s (per axis); lower the start "
+                "velocity or raise the limit"
+            )
+    for i, ((what, key), deg) in enumerate(zip(_ANGLES, m.start_attitude_deg, strict=True)):
+        bound = getattr(lim, key)
+        if abs(deg) > bound:
+            raise FeasibilityError(
+                f"mission.start_attitude_deg[{i}] ({what}) = {deg:g} deg is outside "
+                f"limits.{key} = {bound:g} deg; lower the start {what} or raise limits.{key}"
+            )
+    for i, rate in enumerate(m.start_rates_degps):
+        if abs(math.radians(rate)) > lim.rate_radps:
+            raise FeasibilityError(
+                f"mission.start_rates_degps[{i}] = {rate:g} deg/s "
+                f"({math.radians(rate):.4g} rad/s) is outside limits.rate_radps = "
+                f"{lim.rate_radps:g} rad/s ({math.degrees(lim.rate_radps):.4g} deg/s); lower "
+                "the start rate or raise the limit"
+            )
+
+
+def check_hover(model: FormationModel) -> None:
+    """The thrust limit above the weight m g: below it no vehicle can keep its height."""
+    p, lim = model.params, model.scenario.limits
+    weight = p.hover_thrust_N
+    if lim.u1_N[1] <= weight:
+        raise FeasibilityError(
+            f"limits.u1_N: the thrust limit {lim.u1_N[1]:g} N is not above the weight "
+            f"m g = {weight:.4g} N (vehicle.mass_kg = {p.mass_kg:g} kg, vehicle.gravity = "
+            f"{p.gravity:g} m/s^2): the vehicles cannot hold their height; raise "
+            f"limits.u1_N[1] above {weight:.4g} N or lower vehicle.mass_kg"
+        )
+    if lim.u1_N[0] >= weight:
+        raise FeasibilityError(
+            f"limits.u1_N: the lower thrust bound {lim.u1_N[0]:g} N is not below the weight "
+            f"m g = {weight:.4g} N: the vehicles could not stop climbing; lower "
+            "limits.u1_N[0]"
+        )
+
+
+def check_corridor(model: FormationModel) -> None:
+    """Room for the formation between terrain + clearance and the ceiling at the start and
+    at the goal, with the margin the NLP adds on both sides (``solver.constraint_margin_m``).
+
+    The formation moves vertically as one (the leader's height z_L minus each offset), so
+    z_L must clear the highest floor and stay under the lowest ceiling of all vehicles.
+    """
+    scn = model.scenario
+    lim, margin = scn.limits, scn.solver.constraint_margin_m
+    off = model.offsets
+    for what, p in (("start", scn.mission.start_m), ("goal", scn.mission.goal_m)):
+        q = np.asarray(p) - off
+        ground = np.asarray(scn.terrain.height(q[:, 0], q[:, 1]), dtype=float)
+        floor = ground + lim.ground_clearance_m + margin + off[:, 2]  # in z_L
+        top = lim.ceiling_m - margin + off[:, 2]
+        i = int(np.argmax(floor))
+        if floor[i] > top.min():
+            raise FeasibilityError(
+                f"limits.ceiling_m = {lim.ceiling_m:g} m: at the {what} there is no room for "
+                f"{model.names[i]} between the terrain ({ground[i]:.2f} m) + "
+                f"limits.ground_clearance_m + solver.constraint_margin_m (together "
+                f"{ground[i] + lim.ground_clearance_m + margin:.2f} m) and the ceiling - "
+                f"margin ({lim.ceiling_m - margin:.2f} m); raise limits.ceiling_m or lower "
+                "the clearance or the margin"
+            )
+
+
+def check_solver_options(model: FormationModel) -> None:
+    """``solver.options`` accepted by the chosen solver (names, types and ranges)."""
+    scn = model.scenario
+    try:
+        check_options(scn.solver.name, scn.solver.options)
+    except OptionError as exc:
+        raise FeasibilityError(
+            f"solver.options.{exc.key}: {exc.reason} (solver.name = {scn.solver.name!r}); fix "
+            "or remove it"
+        ) from None
+    except SolverError as exc:
+        raise FeasibilityError(f"solver.options: {exc}") from None
