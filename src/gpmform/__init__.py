@@ -11,9 +11,26 @@ The public face of the planner::
 
 __version__ = "0.1.0"
 
-from .planning import Plan, PlanningError, plan  # noqa: E402
-from .replan import Replanner  # noqa: E402
-from .scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
+#: public names and the module each comes from, imported on first use (so that
+#: ``gpmform --version`` and Ctrl-C during start-up do not wait for CasADi)
+_LAZY = {
+    "plan": "planning",
+    "Plan": "planning",
+    "PlanningError": "planning",
+    "Replanner": "replan",
+    "Scenario": "scenario",
+    "ScenarioError": "scenario",
+    "load_scenario": "scenario",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module 'gpmform' has no attribute {name!r}")
+
 
 __all__ = [
     "__version__",

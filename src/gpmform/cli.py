@@ -214,31 +214,51 @@ def _error(msg: str) -> None:
     print(f"gpmform: error: {msg}", file=sys.stderr)
 
 
+EXIT_INTERRUPTED = 130
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command. Ctrl-C at any moment ends with one line and exit 130; an
+    unexpected error with one line and exit 1 (``-v`` prints its traceback)."""
+    verbose = "-v" in (sys.argv[1:] if argv is None else argv) or "--verbose" in (
+        sys.argv[1:] if argv is None else argv
+    )
+    try:
+        return _run(argv)
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - the last resort: one line, not a traceback
+        if verbose:
+            import traceback
+
+            traceback.print_exc()
+        first = str(exc).splitlines()[0][:300] if str(exc) else ""
+        _error(
+            f"unexpected {type(exc).__name__}{': ' + first if first else ''}; this is a bug "
+            "in gpmform: run again with -v for the traceback and report it"
+        )
+        return EXIT_UNVERIFIED
+
+
+def _run(argv: list[str] | None) -> int:
     ap = _parser()
     try:
         args = ap.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on bad arguments, 0 on --help
         return int(exc.code or 0)
-    if args.command is None:
-        ap.print_help()
-        return EXIT_BAD_INPUT
-    try:
-        if args.command == "plan":
-            return _cmd_plan(args)
-        if args.command == "scenario":
-            return _cmd_scenario(args, ap)
-        if args.command == "simulate":
-            return _cmd_simulate(args)
-        if args.command == "sweep":
-            return _cmd_sweep(args)
-        if args.command == "report":
-            return _cmd_report(args)
-        if args.command == "animate":
-            return _cmd_animate(args)
-    except KeyboardInterrupt:
-        _error("interrupted")
-        return 130
+    commands = {
+        "plan": _cmd_plan,
+        "simulate": _cmd_simulate,
+        "sweep": _cmd_sweep,
+        "report": _cmd_report,
+        "animate": _cmd_animate,
+    }
+    if args.command == "scenario":
+        return _cmd_scenario(args, ap)
+    if args.command in commands:
+        return commands[args.command](args)
+    ap.print_help()
     return EXIT_BAD_INPUT
 
 
@@ -281,8 +301,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             print(f"[{time.perf_counter() - t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        _error(f"--out {str(out)!r} exists and is not a directory; choose another path")
+    unwritable = _unwritable(out)
+    if unwritable:
+        _error(f"--out {str(out)!r}: {unwritable}; choose another path")
         return EXIT_BAD_INPUT
     try:
         scn = load_scenario(args.scenario)
@@ -321,6 +342,31 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         if not args.no_report:
             print(f"open {out / 'report.html'} in a browser to look at the plan")
     return EXIT_OK if s["status"] == "verified" else EXIT_UNVERIFIED
+
+
+def _unwritable(out: Path) -> str:
+    """Why the plan folder ``out`` could not be written ("" if it can), checked before
+    solving without leaving anything: the folder, or its nearest existing parent, must be
+    a directory where a file can be created."""
+    import os
+    import tempfile
+
+    if out.exists() and not out.is_dir():
+        return "exists and is not a directory"
+    probe = out
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"{str(probe)!r} is not a directory"
+    try:  # a file created and removed at once: permissions, read-only or special file systems
+        fd, name = tempfile.mkstemp(prefix=".gpmform-probe-", dir=probe)
+        os.close(fd)
+        os.unlink(name)
+    except OSError as exc:
+        return f"{str(probe)!r} is not writable ({exc.strerror or exc})"
+    return ""
 
 
 def _cmd_report(args: argparse.Namespace) -> int:

@@ -101,12 +101,13 @@ def load_plan(directory: str | Path) -> FlightPlan:
     Raises
     ------
     PlanFileError
-        ``scenario.json`` or ``plan.npz`` missing or unreadable.
+        ``summary.json``, ``scenario.json`` or ``plan.npz`` missing or unreadable.
     """
     d = Path(directory)
     if not d.is_dir():
         raise PlanFileError(f"{str(d)!r} is not a directory; give the --out of `gpmform plan`")
     scn_path, npz_path = d / "scenario.json", d / "plan.npz"
+    _check_summary(d / "summary.json")
     for p in (scn_path, npz_path):
         if not p.is_file():
             raise PlanFileError(
@@ -141,6 +142,21 @@ def load_plan(directory: str | Path) -> FlightPlan:
         str(data["formulation"]),
         _phase_from_npz(data),
     )
+
+
+def _check_summary(f: Path) -> None:
+    """A plan folder is complete only with a whole summary.json (written last of the data)."""
+    if not f.is_file():
+        raise PlanFileError(f"{str(f)!r} not found; re-run `gpmform plan ... --out {f.parent}`")
+    try:
+        data = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise PlanFileError(
+            f"{str(f)!r} is not valid JSON ({exc}); the plan folder is incomplete: re-run "
+            "`gpmform plan`"
+        ) from None
+    if not isinstance(data, dict) or "status" not in data:
+        raise PlanFileError(f"{str(f)!r} is not a plan summary; re-run `gpmform plan`")
 
 
 def _phase_from_npz(data: dict[str, np.ndarray]) -> Any:
