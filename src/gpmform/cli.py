@@ -229,6 +229,9 @@ def main(argv: list[str] | None = None) -> int:
         _error("interrupted")
         return EXIT_INTERRUPTED
     except Exception as exc:  # noqa: BLE001 - the last resort: one line, not a traceback
+        if _interrupted(exc):  # e.g. an ImportError raised while Ctrl-C stopped an import
+            _error("interrupted")
+            return EXIT_INTERRUPTED
         if verbose:
             import traceback
 
@@ -239,6 +242,18 @@ def main(argv: list[str] | None = None) -> int:
             "in gpmform: run again with -v for the traceback and report it"
         )
         return EXIT_UNVERIFIED
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is among the causes of ``exc``."""
+    seen = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
 
 
 def _run(argv: list[str] | None) -> int:
