@@ -351,6 +351,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             f"shaft energy {s['shaft_energy_J']:.6g} J, {s['nodes']} nodes, "
             f"{s['iterations']} iterations, solve {s['solve_time_s']:.2f} s -> {out}/"
         )
+        if s.get("failure"):
+            print(f"  solver {s['solver_status']}: {s['failure']}")
         for c in result.checks:
             mark = "ok  " if c.passed else "FAIL"
             print(f"  [{mark}] {c.name}: {c.value:.4g} {c.sense} {c.limit:g} {c.unit}")

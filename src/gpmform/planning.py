@@ -31,7 +31,7 @@ from gpmform.formation import (
     shortest_path,
     timed_guess,
 )
-from gpmform.formation.feasibility import FeasibilityError, check_feasible
+from gpmform.formation.feasibility import FeasibilityError, check_feasible, explain_violation
 from gpmform.ocp.solvers import merged_options
 from gpmform.scenario import Scenario, load_scenario
 from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES, shaft_power
@@ -740,6 +740,9 @@ def _make_plan(
     verified = solved and all(c.passed for c in checks)
     status = "verified" if verified else ("unverified" if solved else "failed")
     hist = sol.stats.get("refinement", [])
+    why = "" if solved else explain_violation(sol.violations())
+    if why:
+        say(f"{sol.status}: {why}")
     summary = {
         "status": status,
         "scenario": scn.name,
@@ -776,6 +779,8 @@ def _make_plan(
         },
         "timings_s": timings,
     }
+    if why:
+        summary["failure"] = why
     for c in checks:
         say(
             f"check {c.name}: {c.value:.4g} {c.sense} {c.limit:g} {c.unit} "

@@ -128,3 +128,37 @@ def check_solver_options(model: FormationModel) -> None:
         ) from None
     except SolverError as exc:
         raise FeasibilityError(f"solver.options: {exc}") from None
+
+
+#: the scenario keys behind each constraint family of the formation problems
+_FAMILIES = {
+    "obstacle_clearance": "keep-out clearance (terrain.peaks, limits.safety_distance_m)",
+    "terrain_clearance": "terrain clearance (limits.ground_clearance_m, terrain)",
+    "rotor_thrust": "rotor thrust >= 0 (limits.u1_N, limits.u2_Nm..u4_Nm, vehicle)",
+    "bank_limit": "follower bank limit (formation.max_bank_deg)",
+    "formation_error": "formation keeping (formation.tolerance_m)",
+    "separation_sq": "vehicle separation (formation.min_separation_m)",
+    "start_state": "start state (mission.start_*)",
+}
+
+
+def explain_violation(violations: list[dict]) -> str:
+    """One line naming the most violated constraint family of a failed solve's last
+    iterate, where in time, and the scenario keys behind it ("" if nothing is violated).
+
+    ``violations``: :meth:`gpmform.ocp.Solution.violations` (largest first).
+    """
+    worst = next((v for v in violations if v["scaled"] > 0), None)
+    if worst is None:
+        return ""
+    if worst["kind"] == "dynamics":
+        what = (
+            f"the dynamics of state {worst['name']!r} (the vehicles cannot follow the path "
+            "within limits.u1_N, u2_Nm..u4_Nm, the attitude and rate limits)"
+        )
+    elif worst["kind"] == "path":
+        what = _FAMILIES.get(worst["name"], f"constraint {worst['name']!r}")
+    else:
+        what = f"{worst['kind']} {worst['name']!r}"
+    when = f" at t = {worst['time']:.2f} s" if worst.get("time") is not None else ""
+    return f"most violated at the last iterate: {what}{when}, by {worst['violation']:.3g}"

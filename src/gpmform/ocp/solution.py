@@ -191,6 +191,7 @@ class Solution:
         self._z_scaled = z
         self._lam_x = lam_x
         self._lam_g = lam_g
+        self._constants = constants
         self.stats = stats
         self.objective: float = stats["objective"]
         self.status: str = stats["status"]
@@ -231,6 +232,16 @@ class Solution:
             )
             for n, ps in self.phases.items()
         }
+        return out
+
+    def violations(self) -> list[dict[str, Any]]:
+        """The largest violation of each named group of rows at this solution's point
+        (:meth:`Transcription.row_violations`), largest first, with ``time``: the time of
+        the node where it is largest (None for rows not at one node)."""
+        out = self._transcription.row_violations(self._z_scaled, self._constants)
+        for v in out:
+            ph = self.phases.get(v["phase"]) if v["phase"] is not None else None
+            v["time"] = None if ph is None or v["node"] is None else float(ph.t_nodes[v["node"]])
         return out
 
     def phase(self, name: str | None = None) -> PhaseSolution:

@@ -111,6 +111,8 @@ class PhaseLayout:
     path_bounds: tuple[np.ndarray, np.ndarray] | None = None  # scaled (lower, upper)
     segment_end_rows: slice | None = None  # rows imposed at segment ends, if enabled
     end_c: Any = None  # (function, lower, upper, scale) of path rows at segment ends
+    path_names: tuple[str, ...] = ()  # the path constraint of each of the n_path rows
+    event_names: tuple[str, ...] = ()  # the event constraint of each event row
     f_fun: Any = None  # casadi.Function (t, x, u, p) -> dx/dt of one node
     l_fun: Any = None  # casadi.Function (t, x, u, p) -> running cost of one node, or None
     c_fun: Any = None  # casadi.Function (t, x, u, p) -> scaled path constraints, or None
@@ -397,6 +399,11 @@ class Transcription:
                 C = self._mapped(c_fun, n_nodes, T_nodes, X_nodes, U, P_nodes)
                 lay.c_fun = c_fun
                 lay.n_path = n_path
+                lay.path_names = tuple(
+                    con.name
+                    for con, e in zip(ph.path, exprs, strict=True)
+                    for _ in range(e.shape[0])
+                )
                 lay.path_rows = slice(row, row + n_path * n_nodes)
                 row += n_path * n_nodes
                 g_parts.append(ca.vec(C))
@@ -458,6 +465,7 @@ class Transcription:
             p_mx = _ParamVars(p_all, prob, [v.name for v in prob.parameters])
             self._endpoints[ph.name] = (start, end, p_mx, None)
             ev_start = row
+            event_names: list[str] = []
             for con in ph.events:
                 raw = con.fun(start, end, p_mx)
                 e = _column(raw, _n_rows(raw), f"event constraint {con.name!r}")
@@ -469,7 +477,9 @@ class Transcription:
                 ubg.append(hi / sc)
                 g_scale.append(sc)
                 row += e.shape[0]
+                event_names.extend([con.name] * e.shape[0])
             lay.event_rows = slice(ev_start, row)
+            lay.event_names = tuple(event_names)
 
             if ph.lagrange is not None:
                 lexpr = ph.lagrange(ts, xv, uv, p_vars)
@@ -738,6 +748,82 @@ class Transcription:
                 raise ProblemError(f"constant {k!r} needs {vals[k].size} values, got {arr.size}")
             vals[k] = arr
         return np.concatenate(list(vals.values())) if vals else np.zeros(0)
+
+    # ------------------------------------------------------------------ violations
+    def row_violations(self, z: np.ndarray, constants: np.ndarray) -> list[dict[str, Any]]:
+        """The largest violation of each named group of rows at the scaled unknowns ``z``.
+
+        Groups: per phase, the collocation defects and segment-end quadrature rows of each
+        state (``"dynamics"``, ``name`` the state), each path constraint (``"path"``) and
+        each event constraint (``"event"``); the segment-end rows, linkages and lifted
+        copies as one group each. Largest scaled violation first.
+
+        Returns
+        -------
+        list of dict
+            ``kind``, ``name``, ``phase`` (None for linkages and lifted copies),
+            ``violation`` (in the row's own units), ``scaled`` (in the NLP's scaled units,
+            what the solver measures), ``node`` (the collocation node of the largest
+            violation, or None) and ``row`` (its NLP row).
+        """
+        g = np.asarray(self._g_fun(z, constants), dtype=float).ravel()
+        viol = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0)
+        groups: list[tuple[str, str, str | None, np.ndarray, np.ndarray | None]] = []
+        for lay in self.layouts:
+            ph = lay.phase.name
+            nx = len(lay.phase.state_names)
+            rows = np.arange(lay.defect_rows.start, lay.defect_rows.stop)
+            nodes = (rows - lay.defect_rows.start) // max(nx, 1)
+            states = (rows - lay.defect_rows.start) % max(nx, 1)
+            quad = np.arange(lay.quad_rows.start, lay.quad_rows.stop)
+            for j, name in enumerate(lay.phase.state_names):
+                sel = rows[states == j]
+                qsel = quad[(quad - lay.quad_rows.start) % max(nx, 1) == j]
+                groups.append(
+                    ("dynamics", name, ph, np.concatenate([sel, qsel]),
+                     np.concatenate([nodes[states == j], np.full(qsel.size, -1)]))
+                )  # fmt: skip
+            prow = np.arange(lay.path_rows.start, lay.path_rows.stop)
+            for name in dict.fromkeys(lay.path_names):
+                mine = np.array([n == name for n in lay.path_names])
+                r = prow[np.tile(mine, max(prow.size // max(lay.n_path, 1), 0))]
+                groups.append(("path", name, ph, r, (r - lay.path_rows.start) // lay.n_path))
+            if lay.segment_end_rows is not None:
+                r = np.arange(lay.segment_end_rows.start, lay.segment_end_rows.stop)
+                groups.append(("path", "segment ends", ph, r, None))
+            erow = np.arange(lay.event_rows.start, lay.event_rows.stop)
+            for name in dict.fromkeys(lay.event_names):
+                r = erow[np.array([n == name for n in lay.event_names])]
+                groups.append(("event", name, ph, r, None))
+        groups.append(
+            (
+                "linkage",
+                "linkages",
+                None,
+                np.arange(self.link_rows.start, self.link_rows.stop),
+                None,
+            )
+        )
+        groups.append(
+            (
+                "lift",
+                "lifted copies",
+                None,
+                np.arange(self.lift_rows.start, self.lift_rows.stop),
+                None,
+            )
+        )
+        out = []
+        for kind, name, ph, r, nodes in groups:
+            if r.size == 0:
+                continue
+            i = int(np.argmax(viol[r]))
+            node = None if nodes is None or nodes[i] < 0 else int(nodes[i])
+            out.append({
+                "kind": kind, "name": name, "phase": ph, "row": int(r[i]), "node": node,
+                "scaled": float(viol[r[i]]), "violation": float(viol[r[i]] * self.g_scale[r[i]]),
+            })  # fmt: skip
+        return sorted(out, key=lambda d: -d["scaled"])
 
     # ------------------------------------------------------------------ multipliers
     def multiplier_estimate(
