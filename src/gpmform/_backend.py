@@ -84,17 +84,23 @@ def casadi_like(value: object, *refs: object):
     return ca.DM(value)
 
 
+def shown(value: object, limit: int = 60) -> str:
+    """``repr(value)`` cut to about ``limit`` characters, for one-line error messages."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 15]}... ({len(text)} characters)"
+
+
 def check_real(where: str, name: str, value: object, rule: str = "any") -> float:
     """Validate one scalar parameter; ``rule`` is ``"any"``, ``">0"`` or ``">=0"``.
 
     Raises ``ValueError("<where>.<name> must ... (got ...)")``, one line naming the field.
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{where}.{name} must be a number (got {value!r})")
+        raise ValueError(f"{where}.{name} must be a number (got {shown(value)})")
     if not math.isfinite(value):
-        raise ValueError(f"{where}.{name} must be finite (got {value!r})")
+        raise ValueError(f"{where}.{name} must be finite (got {shown(value)})")
     if rule == ">0" and not value > 0:
-        raise ValueError(f"{where}.{name} must be > 0 (got {value!r})")
+        raise ValueError(f"{where}.{name} must be > 0 (got {shown(value)})")
     if rule == ">=0" and not value >= 0:
-        raise ValueError(f"{where}.{name} must be >= 0 (got {value!r})")
+        raise ValueError(f"{where}.{name} must be >= 0 (got {shown(value)})")
     return float(value)

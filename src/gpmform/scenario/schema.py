@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from gpmform._backend import shown
 from gpmform.vehicle import VehicleParams
 from gpmform.wind import HybridWind, wind_from_dict
 from gpmform.world import KeepOut, Terrain, terrain_from_dict
@@ -38,14 +39,14 @@ class ScenarioError(ValueError):
 # ---------------------------------------------------------------------- value checks
 def _num(path: str, v: Any, rule: str = "", fix: str = "") -> float:
     if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ScenarioError(f"{path} must be a number (got {v!r}){_fix(fix)}")
+        raise ScenarioError(f"{path} must be a number (got {shown(v)}){_fix(fix)}")
     f = float(v)
     if not math.isfinite(f):
-        raise ScenarioError(f"{path} must be finite (got {v!r}){_fix(fix)}")
+        raise ScenarioError(f"{path} must be finite (got {shown(v)}){_fix(fix)}")
     if rule == ">0" and not f > 0:
-        raise ScenarioError(f"{path} must be > 0 (got {v!r}){_fix(fix)}")
+        raise ScenarioError(f"{path} must be > 0 (got {shown(v)}){_fix(fix)}")
     if rule == ">=0" and not f >= 0:
-        raise ScenarioError(f"{path} must be >= 0 (got {v!r}){_fix(fix)}")
+        raise ScenarioError(f"{path} must be >= 0 (got {shown(v)}){_fix(fix)}")
     return f
 
 
@@ -55,13 +56,13 @@ def _fix(fix: str) -> str:
 
 def _vec(path: str, v: Any, n: int, fix: str = "") -> tuple[float, ...]:
     if not isinstance(v, list | tuple) or len(v) != n:
-        raise ScenarioError(f"{path} must be a list of {n} numbers (got {v!r}){_fix(fix)}")
+        raise ScenarioError(f"{path} must be a list of {n} numbers (got {shown(v)}){_fix(fix)}")
     return tuple(_num(f"{path}[{i}]", x, fix=fix) for i, x in enumerate(v))
 
 
 def _int(path: str, v: Any, lo: int = 1, hi: int | None = None) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise ScenarioError(f"{path} must be an integer >= {lo} (got {v!r})")
+        raise ScenarioError(f"{path} must be an integer >= {lo} (got {shown(v)})")
     if hi is not None and v > hi:
         raise ScenarioError(f"{path} = {v} is above the limit of {hi} (docs/scenario.md, Limits)")
     return int(v)
@@ -69,7 +70,7 @@ def _int(path: str, v: Any, lo: int = 1, hi: int | None = None) -> int:
 
 def _choice(path: str, v: Any, options: tuple[str, ...]) -> str:
     if v not in options:
-        raise ScenarioError(f"{path} must be one of {', '.join(options)} (got {v!r})")
+        raise ScenarioError(f"{path} must be one of {', '.join(options)} (got {shown(v)})")
     return str(v)
 
 
@@ -219,7 +220,7 @@ class Limits:
                 if lo < 0 or hi <= lo:
                     raise ScenarioError(
                         "limits.u1_N must be [lower, upper] with 0 <= lower < upper "
-                        f"(got {d['u1_N']}); rotors cannot pull"
+                        f"(got {shown(d['u1_N'])}); rotors cannot pull"
                     )
                 kw["u1_N"] = (lo, hi)
             elif f.name in ("ground_clearance_m", "safety_distance_m"):

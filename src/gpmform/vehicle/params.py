@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gpmform._backend import check_real
+from gpmform._backend import check_real, shown
 
 __all__ = ["VehicleParams"]
 
@@ -115,9 +115,9 @@ class VehicleParams:
             _check_number(f.name, value)
             rule = _CONSTRAINTS[f.name]
             if rule == ">0" and not value > 0:
-                raise ValueError(f"vehicle.{f.name} must be > 0 (got {value!r})")
+                raise ValueError(f"vehicle.{f.name} must be > 0 (got {shown(value)})")
             if rule == ">=0" and not value >= 0:
-                raise ValueError(f"vehicle.{f.name} must be >= 0 (got {value!r})")
+                raise ValueError(f"vehicle.{f.name} must be >= 0 (got {shown(value)})")
             object.__setattr__(self, f.name, float(value))
         for a, b, c in (("ixx", "iyy", "izz"), ("iyy", "izz", "ixx"), ("izz", "ixx", "iyy")):
             if getattr(self, c) > getattr(self, a) + getattr(self, b) + 1e-15:

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from scipy import linalg, signal
 
-from gpmform._backend import check_real, is_casadi
+from gpmform._backend import check_real, is_casadi, shown
 
 from .base import direction_world
 
@@ -219,5 +219,5 @@ def _rng(where: str, seed: Any) -> np.random.Generator:
     if isinstance(seed, np.random.Generator):
         return seed
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"{where}.seed must be a non-negative integer (got {seed!r})")
+        raise ValueError(f"{where}.seed must be a non-negative integer (got {shown(seed)})")
     return np.random.default_rng(int(seed))

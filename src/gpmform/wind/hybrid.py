@@ -9,6 +9,8 @@ import numbers
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from gpmform._backend import shown
+
 from .base import WindField
 from .dryden import DrydenTurbulence
 from .gust import GustWind
@@ -83,9 +85,9 @@ class HybridWind:
             )
         for i, w in enumerate(weights):
             if isinstance(w, bool) or not isinstance(w, numbers.Real) or not math.isfinite(w):
-                raise ValueError(f"wind.weights[{i}] must be a finite number (got {w!r})")
+                raise ValueError(f"wind.weights[{i}] must be a finite number (got {shown(w)})")
             if w < 0:
-                raise ValueError(f"wind.weights[{i}] must be >= 0 (got {w!r})")
+                raise ValueError(f"wind.weights[{i}] must be >= 0 (got {shown(w)})")
         total = math.fsum(weights)
         if abs(total - 1.0) > _WEIGHT_TOL:
             raise ValueError(
@@ -195,9 +197,9 @@ def _weights(raw: Any, present: list[str]) -> list[float]:
         for n in present:
             w = raw[n]
             if isinstance(w, bool) or not isinstance(w, numbers.Real) or not math.isfinite(w):
-                raise ValueError(f"wind.weights.{n} must be a finite number (got {w!r})")
+                raise ValueError(f"wind.weights.{n} must be a finite number (got {shown(w)})")
             if w < 0:
-                raise ValueError(f"wind.weights.{n} must be >= 0 (got {w!r})")
+                raise ValueError(f"wind.weights.{n} must be >= 0 (got {shown(w)})")
         return [raw[n] for n in present]
     if isinstance(raw, Sequence) and not isinstance(raw, str):
         if len(raw) != len(present):
@@ -206,13 +208,13 @@ def _weights(raw: Any, present: list[str]) -> list[float]:
                 f"({', '.join(present)}); give one weight each, in that order"
             )
         return list(raw)
-    raise ValueError(f"wind.weights must be a table or a list (got {raw!r})")
+    raise ValueError(f"wind.weights must be a table or a list (got {shown(raw)})")
 
 
 def _build(name: str, table: Any) -> WindField:
     cls = _CLASSES[name]
     if not isinstance(table, Mapping):
-        raise ValueError(f"wind.{name} must be a table of parameters (got {table!r})")
+        raise ValueError(f"wind.{name} must be a table of parameters (got {shown(table)})")
     allowed = [f.name for f in dataclasses.fields(cls) if f.init]
     for key in table:
         if key not in allowed:

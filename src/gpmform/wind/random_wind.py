@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 from scipy import integrate
 
-from gpmform._backend import check_real, is_casadi
+from gpmform._backend import check_real, is_casadi, shown
 
 from .base import along, direction_world
 from .dryden import _rng, low_altitude_scales
@@ -51,7 +51,7 @@ def spectrum_one_sided(
         return pre / (1.0 + (1.339 * x) ** 2) ** (5.0 / 6.0)
     if kind == "dryden":
         return pre / (1.0 + x**2)
-    raise ValueError(f"spectrum must be one of {_SPECTRA} (got {kind!r})")
+    raise ValueError(f"spectrum must be one of {_SPECTRA} (got {shown(kind)})")
 
 
 @dataclass(frozen=True)
@@ -99,12 +99,12 @@ class RandomWind:
         w = "RandomWind"
         check_real(w, "v_max_mps", self.v_max_mps, ">=0")
         if isinstance(self.n_modes, bool) or not isinstance(self.n_modes, (int, np.integer)):
-            raise ValueError(f"{w}.n_modes must be an integer (got {self.n_modes!r})")
+            raise ValueError(f"{w}.n_modes must be an integer (got {shown(self.n_modes)})")
         if self.n_modes < 1:
-            raise ValueError(f"{w}.n_modes must be >= 1 (got {self.n_modes!r})")
+            raise ValueError(f"{w}.n_modes must be >= 1 (got {shown(self.n_modes)})")
         check_real(w, "peak_factor", self.peak_factor, ">0")
         if self.spectrum not in _SPECTRA:
-            raise ValueError(f"{w}.spectrum must be one of {_SPECTRA} (got {self.spectrum!r})")
+            raise ValueError(f"{w}.spectrum must be one of {_SPECTRA} (got {shown(self.spectrum)})")
         if self.length_scale_m is None:
             object.__setattr__(self, "length_scale_m", low_altitude_scales(5.0)[0])
         check_real(w, "length_scale_m", self.length_scale_m, ">0")
@@ -112,7 +112,7 @@ class RandomWind:
         check_real(w, "f_min_hz", self.f_min_hz, ">0")
         check_real(w, "f_max_hz", self.f_max_hz, ">0")
         if not self.f_max_hz > self.f_min_hz:
-            raise ValueError(f"{w}.f_max_hz must be > f_min_hz (got {self.f_max_hz!r})")
+            raise ValueError(f"{w}.f_max_hz must be > f_min_hz (got {shown(self.f_max_hz)})")
         check_real(w, "azimuth_deg", self.azimuth_deg)
         check_real(w, "elevation_deg", self.elevation_deg)
 

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from gpmform._backend import ops_for
+from gpmform._backend import ops_for, shown
 
 __all__ = ["KeepOut", "horizontal_clearance", "horizontal_clearance_sq"]
 
@@ -34,9 +34,9 @@ class KeepOut:
         for name in ("x_m", "y_m", "radius_m"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"KeepOut.{name} must be a finite number (got {v!r})")
+                raise ValueError(f"KeepOut.{name} must be a finite number (got {shown(v)})")
         if not self.radius_m > 0:
-            raise ValueError(f"KeepOut.radius_m must be > 0 (got {self.radius_m!r})")
+            raise ValueError(f"KeepOut.radius_m must be > 0 (got {shown(self.radius_m)})")
 
 
 def horizontal_clearance(x: Any, y: Any, keepout: KeepOut, *, smooth_m: float = 1e-3) -> Any:

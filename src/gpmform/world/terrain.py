@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from gpmform._backend import NUMPY, ops_for
+from gpmform._backend import NUMPY, ops_for, shown
 from gpmform._backend import check_real as _check
 
 from .obstacles import KeepOut
@@ -207,7 +207,7 @@ class Terrain:
         bound = self.base.bound_m
         if not h_c > bound:
             raise ValueError(
-                f"ceiling_m must exceed the base-terrain bound {bound:.6g} m (got {h_c!r}); "
+                f"ceiling_m must exceed the base-terrain bound {bound:.6g} m (got {shown(h_c)}); "
                 "raise the ceiling or lower terrain.base.amplitude_m"
             )
         out = []
@@ -306,7 +306,7 @@ def terrain_from_dict(d: Mapping[str, Any]) -> Terrain:
 
 def _build(cls: type, table: Any, where: str) -> Any:
     if not isinstance(table, Mapping):
-        raise ValueError(f"{where} must be a table (got {table!r})")
+        raise ValueError(f"{where} must be a table (got {shown(table)})")
     names = [f.name for f in fields(cls)]
     for key in table:
         if key not in names:
