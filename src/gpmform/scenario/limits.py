@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from gpmform.wind.random_wind import MAX_MODES
+
 __all__ = [
     "MAX_FILE_BYTES",
     "MAX_DEPTH",
@@ -50,8 +52,8 @@ MAX_PEAKS = 100
 MAX_PEAK_OVERLAPS = 2500
 #: vehicles of the formation (the sum of formation.rows)
 MAX_VEHICLES = 100
-#: wind.random.n_modes (each mode is a cosine at every collocation node)
-MAX_WIND_MODES = 1000
+#: wind.random.n_modes (each mode is a cosine at every collocation node): the wind model's
+MAX_WIND_MODES = MAX_MODES
 #: solver.segments, solver.order and their product (collocation nodes of the first mesh)
 MAX_SEGMENTS = 2000
 MAX_ORDER = 20

@@ -33,6 +33,8 @@ from .dryden import _rng, low_altitude_scales
 __all__ = ["RandomWind", "spectrum_one_sided"]
 
 _SPECTRA = ("von_karman", "dryden")
+#: most cosines of one random wind (the scenario limit, docs/scenario.md "Limits")
+MAX_MODES = 1000
 
 
 def spectrum_one_sided(
@@ -116,6 +118,13 @@ class RandomWind:
         check_real(w, "azimuth_deg", self.azimuth_deg)
         check_real(w, "elevation_deg", self.elevation_deg)
 
+        if self.n_modes > MAX_MODES:
+            raise ValueError(f"{w}.n_modes must be <= {MAX_MODES} (got {self.n_modes!r})")
+        # every value the modes are computed from, in a range where they stay finite
+        for name in ("v_max_mps", "f_max_hz", "length_scale_m", "mean_speed_mps"):
+            v = getattr(self, name)
+            if not 1e-12 <= abs(v) <= 1e6 and v != 0:
+                raise ValueError(f"{w}.{name} must lie within [1e-12, 1e6] (got {shown(v)})")
         rng = _rng(w, self.seed)
         edges = 2 * math.pi * np.geomspace(self.f_min_hz, self.f_max_hz, self.n_modes + 1)
         lo, hi = edges[:-1], edges[1:]
