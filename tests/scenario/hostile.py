@@ -324,6 +324,8 @@ def run_check(path: Path) -> Outcome:
 
 def names_a_key(message: str, case: Case) -> bool:
     """Whether an error message names one of the case's keys (or a parent of one)."""
+    if message.startswith("gpmform: error: scenario file "):
+        return True  # size, nesting and syntax are refused for the file, before any key
     for key in case.keys:
         parts = re.split(r"[.\[]", key)
         # the key itself, or its section (a missing or wrong table is blamed on its parent)

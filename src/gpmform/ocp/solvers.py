@@ -495,7 +495,10 @@ def _captured_c_output() -> Iterator[Any]:
     diagnostics); yields a function returning the text."""
     import tempfile
 
+    import io
+
     box = {"text": ""}
+    py_out = io.StringIO()  # CasADi's Python module prints the solver's output through Python
     with tempfile.TemporaryFile(mode="w+b") as tmp:
         sys.stdout.flush()
         sys.stderr.flush()
@@ -503,14 +506,22 @@ def _captured_c_output() -> Iterator[Any]:
         try:
             os.dup2(tmp.fileno(), 1)
             os.dup2(tmp.fileno(), 2)
-            yield lambda: box["text"]
+            with contextlib.redirect_stdout(py_out), contextlib.redirect_stderr(py_out):
+                yield lambda: box["text"]
         finally:
+            _flush_c_stdio()  # C stdio buffers what the solver printed: into tmp, now
             os.dup2(saved[0], 1)
             os.dup2(saved[1], 2)
             for fd in saved:
                 os.close(fd)
             tmp.seek(0)
-            box["text"] = tmp.read(20000).decode("utf-8", "replace")
+            box["text"] = tmp.read(20000).decode("utf-8", "replace") + py_out.getvalue()
+
+
+def _flush_c_stdio() -> None:
+    libc = _glibc() if sys.platform == "linux" else None
+    if libc is not None:
+        libc.fflush(None)
 
 
 def make_solver(

@@ -21,6 +21,7 @@ __all__ = [
     "MIN_MAGNITUDE",
     "MAX_PEAKS",
     "MAX_PEAK_OVERLAPS",
+    "MAX_KEEPOUTS",
     "MAX_VEHICLES",
     "MAX_WIND_MODES",
     "MAX_SEGMENTS",
@@ -50,6 +51,9 @@ MAX_PEAKS = 100
 #: pairs of peaks within reach of each other's keep-out search (50 coinciding peaks: 2 500,
 #: about 6 s of search)
 MAX_PEAK_OVERLAPS = 2500
+#: keep-out cylinders (peaks that rise above the ceiling): the initial guess's visibility
+#: graph around them grows with the cube of their number (20: about 1.5 s, 40: 9 s)
+MAX_KEEPOUTS = 20
 #: vehicles of the formation (the sum of formation.rows)
 MAX_VEHICLES = 100
 #: wind.random.n_modes (each mode is a cosine at every collocation node): the wind model's

@@ -424,6 +424,12 @@ def scenario_from_dict(d: dict[str, Any]) -> Scenario:
         keepouts = terrain.keepouts(limits.ceiling_m)
     except ValueError as exc:
         raise ScenarioError(f"limits.ceiling_m: {exc}") from None
+    if len(keepouts) > lim.MAX_KEEPOUTS:
+        raise ScenarioError(
+            f"terrain.peaks: {len(keepouts)} peaks rise above limits.ceiling_m = "
+            f"{limits.ceiling_m:g} m (keep-out cylinders), above the limit of "
+            f"{lim.MAX_KEEPOUTS} (docs/scenario.md, Limits); merge peaks or raise the ceiling"
+        )
     if mission.start_m[2] > limits.ceiling_m or mission.goal_m[2] > limits.ceiling_m:
         raise ScenarioError(
             f"mission.start_m / goal_m altitude exceeds limits.ceiling_m ({limits.ceiling_m} m); "
