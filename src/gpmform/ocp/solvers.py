@@ -493,9 +493,8 @@ def _reason(error: str, printed: str) -> str:
 def _captured_c_output() -> Iterator[Any]:
     """Capture what C libraries write to file descriptors 1 and 2 (the solver's option
     diagnostics); yields a function returning the text."""
-    import tempfile
-
     import io
+    import tempfile
 
     box = {"text": ""}
     py_out = io.StringIO()  # CasADi's Python module prints the solver's output through Python
