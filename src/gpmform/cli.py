@@ -1,7 +1,8 @@
 """The ``gpmform`` command line.
 
 Exit codes: 0 the plan is verified (or the command succeeded); 1 solved but not verified,
-or the solver failed; 2 bad input (scenario, arguments, files).
+or the solver failed, or an unexpected error (one line; ``-v`` shows the traceback); 2 bad
+input (scenario, arguments, files); 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ EXIT_OK, EXIT_UNVERIFIED, EXIT_BAD_INPUT = 0, 1, 2
 
 _EXIT_CODES = """\
 exit codes: 0 verified plan / success, 1 solved but unverified or solver failure,
-            2 bad input (the message names the key and the fix)
+            2 bad input (the message names the key and the fix), 130 interrupted
 """
 _EPILOG = (
     """\
