@@ -1,6 +1,7 @@
 """A larger fuzz run of ``gpmform scenario check`` than CI's (see test_fuzz.py).
 
     PYTHONPATH=src python tests/scenario/run_fuzz.py --cases 3000 --seed 1
+    PYTHONPATH=src python tests/scenario/run_fuzz.py --cases 300 --seed 1 --texts
 
 Prints the counts (cases, clean refusals, accepted, tracebacks or other exits, hangs) and
 every case with a problem (its keys, the outcome and the file it was written to).
@@ -16,7 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from hostile import CASES, problems, run_check  # noqa: E402
+from hostile import CASES, hostile_texts, problems, run_check  # noqa: E402
 from hypothesis import HealthCheck, Phase, given, settings  # noqa: E402
 from hypothesis import seed as hseed  # noqa: E402
 
@@ -34,6 +35,7 @@ def main() -> int:
     ap.add_argument("--cases", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--timeout", type=float, default=10.0, help="seconds before a case hangs")
+    ap.add_argument("--texts", action="store_true", help="only the text-level attacks")
     args = ap.parse_args()
     signal.signal(signal.SIGALRM, _alarm)
     counts = {"cases": 0, "refused": 0, "accepted": 0, "tracebacks": 0, "hangs": 0, "other": 0}
@@ -48,7 +50,7 @@ def main() -> int:
         suppress_health_check=list(HealthCheck),
         phases=[Phase.generate],
     )
-    @given(CASES)
+    @given(hostile_texts() if args.texts else CASES)
     def one(case):
         i = counts["cases"]
         counts["cases"] += 1
