@@ -81,12 +81,6 @@ def check_hover(model: FormationModel) -> None:
             f"{p.gravity:g} m/s^2): the vehicles cannot hold their height; raise "
             f"limits.u1_N[1] above {weight:.4g} N or lower vehicle.mass_kg"
         )
-    if lim.u1_N[0] >= weight:
-        raise FeasibilityError(
-            f"limits.u1_N: the lower thrust bound {lim.u1_N[0]:g} N is not below the weight "
-            f"m g = {weight:.4g} N: the vehicles could not stop climbing; lower "
-            "limits.u1_N[0]"
-        )
 
 
 def check_corridor(model: FormationModel) -> None:
