@@ -302,7 +302,7 @@ def precheck(model: FormationModel) -> None:
                     f"{lim.ceiling_m} m; lower the {what} or raise the ceiling{_slot_hint(name)}"
                 )
     try:
-        check_feasible(model)
+        check_feasible(model, planner_options(scn))
     except FeasibilityError as exc:
         raise PlanningError(str(exc)) from None
     path = _guess_path(model)

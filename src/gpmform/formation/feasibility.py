@@ -29,8 +29,9 @@ _AXES = ("x", "y", "z")
 _ANGLES = (("roll", "roll_deg"), ("pitch", "pitch_deg"), ("yaw", "yaw_deg"))
 
 
-def check_feasible(model: FormationModel) -> None:
-    """Every check of this module, cheapest first.
+def check_feasible(model: FormationModel, solver_base: dict | None = None) -> None:
+    """Every check of this module, cheapest first; ``solver_base``: the planner's own
+    solver options (see :func:`check_solver_options`).
 
     Raises
     ------
@@ -39,7 +40,7 @@ def check_feasible(model: FormationModel) -> None:
     check_start_state(model)
     check_hover(model)
     check_corridor(model)
-    check_solver_options(model)
+    check_solver_options(model, solver_base)
 
 
 def check_start_state(model: FormationModel) -> None:
@@ -110,11 +111,18 @@ def check_corridor(model: FormationModel) -> None:
             )
 
 
-def check_solver_options(model: FormationModel) -> None:
-    """``solver.options`` accepted by the chosen solver (names, types and ranges)."""
+def check_solver_options(model: FormationModel, base: dict | None = None) -> None:
+    """``solver.options`` accepted by the chosen solver (names, types and ranges), each
+    over the options the planner sets itself; ``base``: the planner's options merged with
+    the scenario's (so a nested table such as ``qpsol_options`` is checked as merged,
+    with the planner's QP solver)."""
     scn = model.scenario
+    user = scn.solver.options
+    merged = base or {}
+    own = {k: v for k, v in merged.items() if k not in user}
+    given = {k: merged.get(k, v) for k, v in user.items()}  # nested tables as merged
     try:
-        check_options(scn.solver.name, scn.solver.options)
+        check_options(scn.solver.name, given, own)
     except OptionError as exc:
         raise FeasibilityError(
             f"solver.options.{exc.key}: {exc.reason} (solver.name = {scn.solver.name!r}); fix "

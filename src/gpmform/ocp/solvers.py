@@ -237,13 +237,9 @@ class _Solver:
                     f"sqp option start_multipliers must be one of {START_MULTIPLIERS} "
                     f"(got {self.start_multipliers!r})"
                 )
-        plugin = default_options(name)
         # switch to the warm QP solver only while the user has not chosen a QP solver
         self._auto_qpsol = name == "sqp" and "qpsol" not in options
-        if name == "sqp" and options.get("qpsol", plugin["qpsol"]) != plugin["qpsol"]:
-            plugin["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS.get(options["qpsol"], {}))
-        merged = merged_options(plugin, options)
-        plugin = {k: v for k, v in merged.items() if v is not None}  # None: drop a default
+        plugin = _plugin_options(name, options)
         self._nlp = nlp
         self._expand = expand
         self._plugin = plugin
@@ -402,14 +398,27 @@ def merged_options(base: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]
     return out
 
 
+def _plugin_options(name: str, options: dict[str, Any]) -> dict[str, Any]:
+    """The plugin options of solver ``name``: gpmform's defaults updated by ``options``
+    (another QP solver brings its own defaults; ``None`` drops a default)."""
+    plugin = default_options(name)
+    if name == "sqp" and options.get("qpsol", plugin["qpsol"]) != plugin["qpsol"]:
+        plugin["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS.get(options["qpsol"], {}))
+    merged = merged_options(plugin, options)
+    return {k: v for k, v in merged.items() if v is not None}
+
+
 #: gpmform's own options of the SQP solver (not sqpmethod's)
 _SQP_OWN = ("max_wall_time_s", "start_multipliers")
 
 
-def check_options(name: str, options: dict[str, Any]) -> None:
+def check_options(
+    name: str, options: dict[str, Any], base: dict[str, Any] | None = None
+) -> None:
     """Check each of ``options`` of solver ``name`` on a one-variable NLP, before a solve.
 
-    Every option is given alone (over gpmform's defaults) to a solver built for
+    Every option is given alone (over gpmform's defaults and ``base``, the caller's own
+    options) to a solver built for
     min x^2 s.t. -1 <= x <= 1 and run once, so that the solver's own checks of names,
     types and ranges run in milliseconds instead of after the real problem is built.
 
@@ -426,7 +435,7 @@ def check_options(name: str, options: dict[str, Any]) -> None:
             continue
         if name == "ipopt" and key in _SQP_OWN:
             raise OptionError(key, "is an option of the SQP solver; remove it for IPOPT")
-        reason = _refusal(name, {key: value})
+        reason = _refusal(name, {key: value}, base or {})
         if reason:
             raise OptionError(key, reason)
 
@@ -440,20 +449,20 @@ def _check_own_sqp_option(key: str, value: Any) -> None:
         raise OptionError(key, f"must be a number of seconds > 0 (got {value!r})")
 
 
-def _refusal(name: str, option: dict[str, Any]) -> str:
-    """Why the solver refuses ``option`` on a tiny NLP ("" if it accepts it)."""
+def _refusal(name: str, option: dict[str, Any], base: dict[str, Any]) -> str:
+    """Why the solver refuses ``option`` (over ``base``) on a tiny NLP ("" if it accepts)."""
     x = ca.SX.sym("x")
     nlp = {"x": x, "f": x * x, "g": x}
     try:
         with _captured_c_output() as text:
-            plugin = {k: v for k, v in merged_options(default_options(name), option).items()
-                      if v is not None}  # fmt: skip
+            given = _plugin_options(name, merged_options(base, option))
+            plugin = {k: v for k, v in given.items() if k not in _SQP_OWN}
             if name == "ipopt":
                 opts = {"ipopt": plugin, "print_time": False, "error_on_fail": False}
                 solver = ca.nlpsol("gpm_check", "ipopt", nlp, opts)
             else:
-                plugin.pop("max_iter", None)
-                plugin["max_iter"] = 1
+                if "max_iter" not in option:  # one iteration is enough to check the rest
+                    plugin["max_iter"] = 1
                 solver = ca.nlpsol("gpm_check", "sqpmethod", nlp, {**plugin, "print_time": False})
             solver(x0=0.5, lbg=-1, ubg=1)
             status = str(solver.stats().get("return_status", ""))
