@@ -412,9 +412,7 @@ def _plugin_options(name: str, options: dict[str, Any]) -> dict[str, Any]:
 _SQP_OWN = ("max_wall_time_s", "start_multipliers")
 
 
-def check_options(
-    name: str, options: dict[str, Any], base: dict[str, Any] | None = None
-) -> None:
+def check_options(name: str, options: dict[str, Any], base: dict[str, Any] | None = None) -> None:
     """Check each of ``options`` of solver ``name`` on a one-variable NLP, before a solve.
 
     Every option is given alone (over gpmform's defaults and ``base``, the caller's own
