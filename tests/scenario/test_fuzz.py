@@ -42,13 +42,13 @@ def case_dir(tmp_path_factory) -> Path:
     return tmp_path_factory.mktemp("fuzz")
 
 
-@_settings(450)
+@_settings(480)
 @given(case=CASES)
 def test_hostile_scenarios_are_refused_in_one_line_or_accepted(case, case_dir):
     assert _run(case, case_dir) == [], case.keys
 
 
-@_settings(60)
+@_settings(60)  # the text attacks are a finite set: hypothesis runs each of its 36 once
 @given(case=hostile_texts())
 def test_hostile_text_is_refused_in_one_line(case, case_dir):
     assert _run(case, case_dir) == [], case.keys
