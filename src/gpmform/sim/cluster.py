@@ -58,11 +58,23 @@ def dask_client(
         silence_logs=logging.ERROR,
     )
     c = Client(cluster)
+    if processes:
+        c.run(_ignore_sigint)  # Ctrl-C reaches the whole process group: the parent stops them
     try:
         yield c
+    except KeyboardInterrupt:
+        # interrupted: the workers' connections close mid-task, which is no error to show
+        logging.getLogger("distributed").setLevel(logging.CRITICAL + 1)
+        raise
     finally:
         c.close()
         cluster.close()
+
+
+def _ignore_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def map_tasks(
