@@ -1,7 +1,8 @@
 """The ``gpmform`` command line.
 
 Exit codes: 0 the plan is verified (or the command succeeded); 1 solved but not verified,
-or the solver failed; 2 bad input (scenario, arguments, files).
+or the solver failed, or an unexpected error (one line; ``-v`` shows the traceback); 2 bad
+input (scenario, arguments, files); 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ EXIT_OK, EXIT_UNVERIFIED, EXIT_BAD_INPUT = 0, 1, 2
 
 _EXIT_CODES = """\
 exit codes: 0 verified plan / success, 1 solved but unverified or solver failure,
-            2 bad input (the message names the key and the fix)
+            2 bad input (the message names the key and the fix), 130 interrupted
 """
 _EPILOG = (
     """\
@@ -214,31 +215,66 @@ def _error(msg: str) -> None:
     print(f"gpmform: error: {msg}", file=sys.stderr)
 
 
+EXIT_INTERRUPTED = 130
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command. Ctrl-C at any moment ends with one line and exit 130; an
+    unexpected error with one line and exit 1 (``-v`` prints its traceback)."""
+    verbose = "-v" in (sys.argv[1:] if argv is None else argv) or "--verbose" in (
+        sys.argv[1:] if argv is None else argv
+    )
+    try:
+        return _run(argv)
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - the last resort: one line, not a traceback
+        if _interrupted(exc):  # e.g. an ImportError raised while Ctrl-C stopped an import
+            _error("interrupted")
+            return EXIT_INTERRUPTED
+        if verbose:
+            import traceback
+
+            traceback.print_exc()
+        first = str(exc).splitlines()[0][:300] if str(exc) else ""
+        _error(
+            f"unexpected {type(exc).__name__}{': ' + first if first else ''}; this is a bug "
+            "in gpmform: run again with -v for the traceback and report it"
+        )
+        return EXIT_UNVERIFIED
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is among the causes of ``exc``."""
+    seen = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
+
+
+def _run(argv: list[str] | None) -> int:
     ap = _parser()
     try:
         args = ap.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on bad arguments, 0 on --help
         return int(exc.code or 0)
-    if args.command is None:
-        ap.print_help()
-        return EXIT_BAD_INPUT
-    try:
-        if args.command == "plan":
-            return _cmd_plan(args)
-        if args.command == "scenario":
-            return _cmd_scenario(args, ap)
-        if args.command == "simulate":
-            return _cmd_simulate(args)
-        if args.command == "sweep":
-            return _cmd_sweep(args)
-        if args.command == "report":
-            return _cmd_report(args)
-        if args.command == "animate":
-            return _cmd_animate(args)
-    except KeyboardInterrupt:
-        _error("interrupted")
-        return 130
+    commands = {
+        "plan": _cmd_plan,
+        "simulate": _cmd_simulate,
+        "sweep": _cmd_sweep,
+        "report": _cmd_report,
+        "animate": _cmd_animate,
+    }
+    if args.command == "scenario":
+        return _cmd_scenario(args, ap)
+    if args.command in commands:
+        return commands[args.command](args)
+    ap.print_help()
     return EXIT_BAD_INPUT
 
 
@@ -314,6 +350,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             f"shaft energy {s['shaft_energy_J']:.6g} J, {s['nodes']} nodes, "
             f"{s['iterations']} iterations, solve {s['solve_time_s']:.2f} s -> {out}/"
         )
+        if s.get("failure"):
+            print(f"  solver {s['solver_status']}: {s['failure']}")
         for c in result.checks:
             mark = "ok  " if c.passed else "FAIL"
             print(f"  [{mark}] {c.name}: {c.value:.4g} {c.sense} {c.limit:g} {c.unit}")

@@ -57,6 +57,8 @@ class PhaseLayout:
     path_bounds: tuple[np.ndarray, np.ndarray] | None = None  # scaled (lower, upper)
     segment_end_rows: slice | None = None  # rows imposed at segment ends, if enabled
     end_c: Any = None  # (function, lower, upper, scale) of path rows at segment ends
+    path_names: tuple[str, ...] = ()  # the path constraint of each of the n_path rows
+    event_names: tuple[str, ...] = ()  # the event constraint of each event row
     f_fun: Any = None  # casadi.Function (t, x, u, p) -> dx/dt of one node
     l_fun: Any = None  # casadi.Function (t, x, u, p) -> running cost of one node, or None
     c_fun: Any = None  # casadi.Function (t, x, u, p) -> scaled path constraints, or None

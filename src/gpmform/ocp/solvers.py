@@ -73,6 +73,7 @@ import ctypes
 import functools
 import math
 import os
+import re
 import sys
 import threading
 import time
@@ -83,6 +84,8 @@ import casadi as ca
 
 __all__ = [
     "SolverError",
+    "OptionError",
+    "check_options",
     "make_solver",
     "merged_options",
     "read_stats",
@@ -94,6 +97,15 @@ __all__ = [
 
 class SolverError(RuntimeError):
     """The NLP solver could not run (not: could not converge; that is a status)."""
+
+
+class OptionError(SolverError):
+    """A solver option the solver refuses; ``key`` names it, the message says why."""
+
+    def __init__(self, key: str, reason: str):
+        super().__init__(f"{key}: {reason}")
+        self.key = key
+        self.reason = reason
 
 
 SOLVERS = ("ipopt", "sqp")
@@ -232,13 +244,9 @@ class _Solver:
                     f"sqp option start_multipliers must be one of {START_MULTIPLIERS} "
                     f"(got {self.start_multipliers!r})"
                 )
-        plugin = default_options(name)
         # switch to the warm QP solver only while the user has not chosen a QP solver
         self._auto_qpsol = name == "sqp" and "qpsol" not in options
-        if name == "sqp" and options.get("qpsol", plugin["qpsol"]) != plugin["qpsol"]:
-            plugin["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS.get(options["qpsol"], {}))
-        merged = merged_options(plugin, options)
-        plugin = {k: v for k, v in merged.items() if v is not None}  # None: drop a default
+        plugin = _plugin_options(name, options)
         self._nlp = nlp
         self._expand = expand
         self._plugin = plugin
@@ -403,6 +411,138 @@ def merged_options(base: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]
     for k, v in user.items():
         out[k] = {**out[k], **v} if isinstance(v, dict) and isinstance(out.get(k), dict) else v
     return out
+
+
+def _plugin_options(name: str, options: dict[str, Any]) -> dict[str, Any]:
+    """The plugin options of solver ``name``: gpmform's defaults updated by ``options``
+    (another QP solver brings its own defaults; ``None`` drops a default)."""
+    plugin = default_options(name)
+    if name == "sqp" and options.get("qpsol", plugin["qpsol"]) != plugin["qpsol"]:
+        plugin["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS.get(options["qpsol"], {}))
+    merged = merged_options(plugin, options)
+    return {k: v for k, v in merged.items() if v is not None}
+
+
+#: gpmform's own options of the SQP solver (not sqpmethod's)
+_SQP_OWN = ("max_wall_time_s", "start_multipliers")
+
+
+def check_options(name: str, options: dict[str, Any], base: dict[str, Any] | None = None) -> None:
+    """Check each of ``options`` of solver ``name`` on a one-variable NLP, before a solve.
+
+    Every option is given alone (over gpmform's defaults and ``base``, the caller's own
+    options) to a solver built for
+    min x^2 s.t. -1 <= x <= 1 and run once, so that the solver's own checks of names,
+    types and ranges run in milliseconds instead of after the real problem is built.
+
+    Raises
+    ------
+    OptionError
+        Naming the first refused option and the solver's reason (one line).
+    """
+    if name not in SOLVERS:
+        raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
+    for key, value in options.items():
+        if name == "sqp" and key in _SQP_OWN:
+            _check_own_sqp_option(key, value)
+            continue
+        if name == "ipopt" and key in _SQP_OWN:
+            raise OptionError(key, "is an option of the SQP solver; remove it for IPOPT")
+        reason = _refusal(name, {key: value}, base or {})
+        if reason:
+            raise OptionError(key, reason)
+
+
+def _check_own_sqp_option(key: str, value: Any) -> None:
+    if key == "start_multipliers" and value not in START_MULTIPLIERS:
+        raise OptionError(key, f"must be one of {', '.join(START_MULTIPLIERS)} (got {value!r})")
+    if key == "max_wall_time_s" and (
+        isinstance(value, bool) or not isinstance(value, int | float) or not value > 0
+    ):
+        raise OptionError(key, f"must be a number of seconds > 0 (got {value!r})")
+
+
+def _refusal(name: str, option: dict[str, Any], base: dict[str, Any]) -> str:
+    """Why the solver refuses ``option`` (over ``base``) on a tiny NLP ("" if it accepts)."""
+    x = ca.SX.sym("x")
+    nlp = {"x": x, "f": x * x, "g": x}
+    try:
+        with _captured_c_output() as text:
+            given = _plugin_options(name, merged_options(base, option))
+            plugin = {k: v for k, v in given.items() if k not in _SQP_OWN}
+            if name == "ipopt":
+                opts = {"ipopt": plugin, "print_time": False, "error_on_fail": False}
+                solver = ca.nlpsol("gpm_check", "ipopt", nlp, opts)
+            else:
+                if "max_iter" not in option:  # one iteration is enough to check the rest
+                    plugin["max_iter"] = 1
+                solver = ca.nlpsol("gpm_check", "sqpmethod", nlp, {**plugin, "print_time": False})
+            solver(x0=0.5, lbg=-1, ubg=1)
+            status = str(solver.stats().get("return_status", ""))
+    except (RuntimeError, NotImplementedError, TypeError) as exc:
+        return _reason(str(exc), text())
+    if status in ("Invalid_Option", "Invalid_Problem_Definition", "Internal_Error"):
+        return f"the solver stops with {status} (e.g. a linear solver that is not installed)"
+    if name == "sqp" and isinstance(option.get("max_iter"), int) and option["max_iter"] < 0:
+        return f"must be >= 0 (got {option['max_iter']})"
+    return ""
+
+
+def _reason(error: str, printed: str) -> str:
+    """One line from what the solver raised or printed (source locations dropped)."""
+    lines = [ln.strip() for ln in printed.splitlines() if ln.strip()]
+    for i, line in enumerate(lines):
+        if line.startswith("Setting:"):
+            rest = lines[i + 1 :]
+            valid = [ln.split()[0] for ln in rest if ln and printed.find("\t" + ln) >= 0][:12]
+            rng = [ln for ln in rest if "<=" in ln or " < " in ln][:1]
+            hint = f"; valid: {', '.join(valid)}" if valid else (f"; range {rng[0]}" if rng else "")
+            m = re.match(r'Setting: "(.*)" is not a valid setting', line)
+            return (f'"{m.group(1)}" is not a valid setting' if m else line) + hint
+    for line in [*error.splitlines(), *lines]:
+        m = re.search(r"(Unknown option: .*|No such IPOPT option: .*|Plugin .* not found.*"
+                      r"|Illegal type .*|type mismatch.*)", line)  # fmt: skip
+        if m:
+            return m.group(1).strip()[:200]
+    for line in lines:
+        if "Exception" in line or "not" in line.lower() or "error" in line.lower():
+            return re.sub(r"^\S*\.(cpp|hpp):\d+: ", "", line)[:200]
+    last = error.strip().splitlines()[-1] if error.strip() else "refused by the solver"
+    return re.sub(r"^\S*\.(cpp|hpp):\d+: ", "", last.strip())[:200]
+
+
+@contextlib.contextmanager
+def _captured_c_output() -> Iterator[Any]:
+    """Capture what C libraries write to file descriptors 1 and 2 (the solver's option
+    diagnostics); yields a function returning the text."""
+    import io
+    import tempfile
+
+    box = {"text": ""}
+    py_out = io.StringIO()  # CasADi's Python module prints the solver's output through Python
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = [os.dup(1), os.dup(2)]
+        try:
+            os.dup2(tmp.fileno(), 1)
+            os.dup2(tmp.fileno(), 2)
+            with contextlib.redirect_stdout(py_out), contextlib.redirect_stderr(py_out):
+                yield lambda: box["text"]
+        finally:
+            _flush_c_stdio()  # C stdio buffers what the solver printed: into tmp, now
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            tmp.seek(0)
+            box["text"] = tmp.read(20000).decode("utf-8", "replace") + py_out.getvalue()
+
+
+def _flush_c_stdio() -> None:
+    libc = _glibc() if sys.platform == "linux" else None
+    if libc is not None:
+        libc.fflush(None)
 
 
 def make_solver(

@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 from scipy import integrate
 
-from gpmform._backend import check_real, is_casadi
+from gpmform._backend import check_real, is_casadi, shown
 
 from .base import along, direction_world
 from .dryden import _rng, low_altitude_scales
@@ -33,6 +33,8 @@ from .dryden import _rng, low_altitude_scales
 __all__ = ["RandomWind", "spectrum_one_sided"]
 
 _SPECTRA = ("von_karman", "dryden")
+#: most cosines of one random wind (the scenario limit, docs/scenario.md "Limits")
+MAX_MODES = 1000
 
 
 def spectrum_one_sided(
@@ -51,7 +53,7 @@ def spectrum_one_sided(
         return pre / (1.0 + (1.339 * x) ** 2) ** (5.0 / 6.0)
     if kind == "dryden":
         return pre / (1.0 + x**2)
-    raise ValueError(f"spectrum must be one of {_SPECTRA} (got {kind!r})")
+    raise ValueError(f"spectrum must be one of {_SPECTRA} (got {shown(kind)})")
 
 
 @dataclass(frozen=True)
@@ -99,12 +101,12 @@ class RandomWind:
         w = "RandomWind"
         check_real(w, "v_max_mps", self.v_max_mps, ">=0")
         if isinstance(self.n_modes, bool) or not isinstance(self.n_modes, (int, np.integer)):
-            raise ValueError(f"{w}.n_modes must be an integer (got {self.n_modes!r})")
+            raise ValueError(f"{w}.n_modes must be an integer (got {shown(self.n_modes)})")
         if self.n_modes < 1:
-            raise ValueError(f"{w}.n_modes must be >= 1 (got {self.n_modes!r})")
+            raise ValueError(f"{w}.n_modes must be >= 1 (got {shown(self.n_modes)})")
         check_real(w, "peak_factor", self.peak_factor, ">0")
         if self.spectrum not in _SPECTRA:
-            raise ValueError(f"{w}.spectrum must be one of {_SPECTRA} (got {self.spectrum!r})")
+            raise ValueError(f"{w}.spectrum must be one of {_SPECTRA} (got {shown(self.spectrum)})")
         if self.length_scale_m is None:
             object.__setattr__(self, "length_scale_m", low_altitude_scales(5.0)[0])
         check_real(w, "length_scale_m", self.length_scale_m, ">0")
@@ -112,10 +114,17 @@ class RandomWind:
         check_real(w, "f_min_hz", self.f_min_hz, ">0")
         check_real(w, "f_max_hz", self.f_max_hz, ">0")
         if not self.f_max_hz > self.f_min_hz:
-            raise ValueError(f"{w}.f_max_hz must be > f_min_hz (got {self.f_max_hz!r})")
+            raise ValueError(f"{w}.f_max_hz must be > f_min_hz (got {shown(self.f_max_hz)})")
         check_real(w, "azimuth_deg", self.azimuth_deg)
         check_real(w, "elevation_deg", self.elevation_deg)
 
+        if self.n_modes > MAX_MODES:
+            raise ValueError(f"{w}.n_modes must be <= {MAX_MODES} (got {self.n_modes!r})")
+        # every value the modes are computed from, in a range where they stay finite
+        for name in ("v_max_mps", "f_max_hz", "length_scale_m", "mean_speed_mps"):
+            v = getattr(self, name)
+            if not 1e-12 <= abs(v) <= 1e6 and v != 0:
+                raise ValueError(f"{w}.{name} must lie within [1e-12, 1e6] (got {shown(v)})")
         rng = _rng(w, self.seed)
         edges = 2 * math.pi * np.geomspace(self.f_min_hz, self.f_max_hz, self.n_modes + 1)
         lo, hi = edges[:-1], edges[1:]
