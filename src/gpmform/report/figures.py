@@ -1,38 +1,22 @@
 """Static figures of a plan: the seed's Figs. 3-6, a 3D view, a top view and the wind.
 
-Every ``fig_*`` function takes a plan and returns a :class:`matplotlib.figure.Figure`
-built without :mod:`matplotlib.pyplot`, so nothing global (current figure, backend, rc
-state) leaks into the caller. :func:`write_figures` renders them all to PNG files, each
-written to a temporary name in the output folder and moved into place with
-:func:`os.replace`, so an interrupted run never leaves a half-written image.
-
-The plan is duck-typed; the attributes read are (V vehicles, M dense samples):
-
-===========================  ====================  ==========================================
-``t``                        ndarray (M,)          time [s]
-``vehicle_names``            list of str, (V,)     "leader" is the leader (else vehicle 0)
-``states``                   ndarray (V, M, 12)    x, y, z [m], v [m/s], phi, theta, psi [rad],
-                                                   their rates [rad/s]
-``controls``                 ndarray (V, M, 4)     U1 [N], U2 pitch, U3 roll, U4 yaw [N·m]
-``formation_error``          ndarray (V, M, 3)     p_leader - p_i - offset_i [m]
-``control_bounds``           ndarray (4, 2)        lower, upper of U1..U4
-``state_bounds``             ndarray (12, 2)       lower, upper (may be +-inf)
-``formation_tolerance_m``    float                 per-axis formation tolerance [m]
-``terrain``                  object                ``height(x, y)``, ``height_grid(xl, yl, n)``
-``keepouts``                 sequence              items with ``x_m, y_m, radius_m``
-``ceiling_m``                float                 flight ceiling [m]
-``safety_distance_m``        float                 R_s added to each keep-out radius [m]
-``start_m``, ``goal_m``      ndarray (3,)          leader start and goal [m]
-``wind_world``               ndarray (M, 3)        wind at the leader [m/s]
-``summary``                  dict                  status, formulation, solver, objective
-===========================  ====================  ==========================================
+Every ``fig_*`` function takes a plan (or its :class:`~gpmform.report.prep.ReportData`)
+and returns a :class:`matplotlib.figure.Figure` built without :mod:`matplotlib.pyplot`,
+so nothing global (current figure, backend, rc state) leaks into the caller. They draw
+what :func:`gpmform.report.prep.prepare` decimated (the attributes it reads are listed
+there). :func:`write_figures` renders them all to PNG files, in worker processes where
+the platform forks, each written to a temporary name in the output folder and moved into
+place with :func:`os.replace`, so an interrupted run never leaves a half-written image.
 """
 
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
+import sys
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -43,8 +27,11 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon
+from scipy.spatial import ConvexHull, QhullError
 
 from gpmform._files import atomic_path
+
+from .prep import COLORS, SNAPSHOT_EVERY_S, ReportData, Series, prepare
 
 __all__ = [
     "FIGURE_FILES",
@@ -66,7 +53,7 @@ _FS_TICK = 9.5
 _FS_LEGEND = 9
 _FS_NOTE = 8.5
 
-_LEADER_COLOR = "black"
+_LEADER_COLOR = COLORS[0]
 _BOUND_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.1}
 _CONTROL_LABELS = (
     "U1 thrust [N]",
@@ -81,7 +68,6 @@ _AXES_XYZ = ("x", "y", "z")
 # of its height (a ±0.67 N·m line next to a 1e-3 N·m signal would flatten it); bounds
 # left out are named in a note in the panel.
 _BOUND_MIN_DATA_FRACTION = 0.15
-_SNAPSHOT_EVERY_S = 50.0
 # matplotlib's "terrain" without its sea-level blues (the datum is land, not water)
 _TERRAIN_CMAP = ListedColormap(colormaps["terrain"](np.linspace(0.22, 1.0, 256)), "land")
 
@@ -89,53 +75,9 @@ _TERRAIN_CMAP = ListedColormap(colormaps["terrain"](np.linspace(0.22, 1.0, 256))
 # --------------------------------------------------------------------------- helpers
 
 
-def _validated(plan: Any) -> tuple[np.ndarray, list[str]]:
-    """Check the shapes figures rely on; return (t, names). Raise ValueError naming the field."""
-    t = np.asarray(plan.t, dtype=float)
-    if t.ndim != 1 or t.size < 2:
-        raise ValueError(f"plan.t must be a 1-D time grid with >= 2 samples (got shape {t.shape})")
-    if not np.all(np.diff(t) > 0):
-        raise ValueError("plan.t must be strictly increasing")
-    names = [str(n) for n in plan.vehicle_names]
-    n_v, n_t = len(names), t.size
-    expect = {
-        "states": (n_v, n_t, 12),
-        "controls": (n_v, n_t, 4),
-        "formation_error": (n_v, n_t, 3),
-        "control_bounds": (4, 2),
-        "state_bounds": (12, 2),
-        "wind_world": (n_t, 3),
-    }
-    for field, shape in expect.items():
-        got = np.shape(getattr(plan, field))
-        if got != shape:
-            raise ValueError(
-                f"plan.{field} must have shape {shape} for {n_v} vehicles and {n_t} samples "
-                f"(got {got}); check plan.vehicle_names and plan.t"
-            )
-    return t, names
-
-
-def _leader_index(names: Sequence[str]) -> int:
-    return names.index("leader") if "leader" in names else 0
-
-
-def _vehicle_colors(names: Sequence[str]) -> list[str]:
-    lead = _leader_index(names)
-    cycle = [f"C{k}" for k in range(10)]
-    out, k = [], 0
-    for i in range(len(names)):
-        if i == lead:
-            out.append(_LEADER_COLOR)
-        else:
-            out.append(cycle[k % len(cycle)])
-            k += 1
-    return out
-
-
-def _subtitle(plan: Any) -> str:
+def _subtitle(d: ReportData) -> str:
     """'transformed / ipopt · verified · J = 1.23e+04' from whatever summary keys exist."""
-    s = getattr(plan, "summary", None) or {}
+    s = d.summary
     parts = []
     how = " / ".join(str(s[k]) for k in ("formulation", "solver") if s.get(k) is not None)
     if how:
@@ -148,9 +90,9 @@ def _subtitle(plan: Any) -> str:
     return " · ".join(parts)
 
 
-def _new_figure(plan: Any, title: str, figsize: tuple[float, float]) -> Figure:
+def _new_figure(d: ReportData, title: str, figsize: tuple[float, float]) -> Figure:
     fig = Figure(figsize=figsize, layout="constrained")
-    sub = _subtitle(plan)
+    sub = _subtitle(d)
     fig.suptitle(f"{title}\n{sub}" if sub else title, fontsize=_FS_SUPTITLE)
     return fig
 
@@ -163,14 +105,14 @@ def _style(ax: Axes, ylabel: str | None = None, xlabel: str | None = None) -> No
     if xlabel:
         ax.set_xlabel(xlabel, fontsize=_FS_LABEL)
     if ax.get_yscale() == "linear":
-        ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 5), useMathText=True)
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 5), useMathText=False)
     ax.yaxis.get_offset_text().set_fontsize(_FS_TICK)
 
 
-def _time_axes(fig: Figure, n: int, t: np.ndarray) -> list[Axes]:
+def _time_axes(fig: Figure, n: int, d: ReportData) -> list[Axes]:
     axs = list(fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0])
     for ax in axs:
-        ax.set_xlim(t[0], t[-1])
+        ax.set_xlim(*d.t_span)
     axs[-1].set_xlabel("time t [s]", fontsize=_FS_LABEL)
     return axs
 
@@ -183,9 +125,7 @@ def _data_view(y: np.ndarray) -> tuple[float, float]:
     return lo - 0.08 * span, hi + 0.08 * span
 
 
-def _bounded_panel(
-    ax: Axes, t: np.ndarray, y: np.ndarray, lo: float, hi: float, unit: str, fmt: str = ".3g"
-) -> None:
+def _bounded_panel(ax: Axes, y: np.ndarray, lo: float, hi: float, unit: str, fmt: str = ".3g"):
     """Draw dashed bounds; keep them in view unless they would flatten the data.
 
     A bound that would leave the data less than ``_BOUND_MIN_DATA_FRACTION`` of the
@@ -216,6 +156,10 @@ def _note(ax: Axes, text: str, color: str = "0.25") -> None:
     ax.set_title(text, loc="right", fontsize=_FS_NOTE, color=color, pad=3)
 
 
+def _plot(ax: Axes, s: Series, **style: Any) -> None:
+    ax.plot(s.t, s.y, **style)
+
+
 def _vehicle_legend(
     fig: Figure,
     names: Sequence[str],
@@ -238,51 +182,32 @@ def _vehicle_legend(
     )
 
 
-def _flight_area(plan: Any, names: Sequence[str]) -> tuple[tuple[float, float], ...]:
-    """(xlim, ylim) covering every path, start/goal and keep-out, with a margin [m]."""
-    st = np.asarray(plan.states, float)
-    xs = [st[:, :, 0].ravel(), [plan.start_m[0], plan.goal_m[0]]]
-    ys = [st[:, :, 1].ravel(), [plan.start_m[1], plan.goal_m[1]]]
-    r_s = float(plan.safety_distance_m)
-    for k in plan.keepouts:
-        r = k.radius_m + r_s
-        xs.append([k.x_m - r, k.x_m + r])
-        ys.append([k.y_m - r, k.y_m + r])
-    x = np.concatenate([np.asarray(a, float) for a in xs])
-    y = np.concatenate([np.asarray(a, float) for a in ys])
-    x0, x1, y0, y1 = x.min(), x.max(), y.min(), y.max()
-    margin = max(0.06 * max(x1 - x0, y1 - y0), 10.0)
-    return (x0 - margin, x1 + margin), (y0 - margin, y1 + margin)
+def _leader_legend(fig: Figure, label: str) -> None:
+    fig.legend(
+        handles=[
+            Line2D([], [], color=_LEADER_COLOR, linewidth=1.4, label=label),
+            Line2D([], [], **_BOUND_STYLE, label="bound"),
+        ],
+        loc="outside lower center",
+        ncol=2,
+        fontsize=_FS_LEGEND,
+        frameon=False,
+    )
 
 
-def _snapshot_indices(t: np.ndarray, every_s: float = _SNAPSHOT_EVERY_S) -> np.ndarray:
-    times = np.arange(t[0], t[-1] + 1e-9, every_s)
-    if t[-1] - times[-1] > 0.25 * every_s:
-        times = np.append(times, t[-1])
-    idx = np.clip(np.searchsorted(t, times), 0, t.size - 1)
-    return np.unique(idx)
+def _hull(points: np.ndarray) -> np.ndarray | None:
+    """The convex hull of 2-D points, counter-clockwise; None when they span no area."""
+    if len(points) < 3:
+        return None
+    try:
+        return points[ConvexHull(points).vertices]
+    except QhullError:  # collinear or coincident vehicles
+        return None
 
 
-def _hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull of 2-D points (Andrew's monotone chain), counter-clockwise."""
-    pts = sorted(map(tuple, np.asarray(points, float)))
-    if len(pts) <= 2:
-        return np.asarray(pts)
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    upper: list[tuple[float, float]] = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.asarray(lower[:-1] + upper[:-1])
+def _paths_lead_last(d: ReportData) -> list[int]:
+    """Vehicle indices with the leader drawn last (on top)."""
+    return [*d.followers, d.lead]
 
 
 # --------------------------------------------------------------------------- figures
@@ -295,51 +220,31 @@ def fig_controls(plan: Any) -> Figure:
     -------
     Figure with 4 stacked axes (U1 [N]; U2, U3, U4 [N·m]).
     """
-    t, names = _validated(plan)
-    lead = _leader_index(names)
-    u = np.asarray(plan.controls, float)[lead]
-    ub = np.asarray(plan.control_bounds, float)
-    fig = _new_figure(plan, f"Controls of the {names[lead]} (seed Fig. 3)", (9.0, 8.5))
-    axs = _time_axes(fig, 4, t)
+    d = prepare(plan)
+    fig = _new_figure(d, f"Controls of the {d.names[d.lead]} (seed Fig. 3)", (9.0, 8.5))
+    axs = _time_axes(fig, 4, d)
     for j, ax in enumerate(axs):
-        ax.plot(t, u[:, j], color=_LEADER_COLOR, linewidth=1.4, label=f"U{j + 1}")
-        _bounded_panel(ax, t, u[:, j], ub[j, 0], ub[j, 1], _CONTROL_UNITS[j])
+        s = d.controls[j]
+        _plot(ax, s, color=_LEADER_COLOR, linewidth=1.4, label=f"U{j + 1}")
+        lo, hi = d.control_bounds[j]
+        _bounded_panel(ax, s.y, lo, hi, _CONTROL_UNITS[j])
         _style(ax, _CONTROL_LABELS[j])
-    fig.legend(
-        handles=[
-            Line2D([], [], color=_LEADER_COLOR, linewidth=1.4, label=f"{names[lead]} control"),
-            Line2D([], [], **_BOUND_STYLE, label="bound"),
-        ],
-        loc="outside lower center",
-        ncol=2,
-        fontsize=_FS_LEGEND,
-        frameon=False,
-    )
+    _leader_legend(fig, f"{d.names[d.lead]} control")
     return fig
 
 
 def fig_attitude(plan: Any) -> Figure:
     """The seed's Fig. 4: the leader's roll, pitch and yaw [deg] against time, bounds dashed."""
-    t, names = _validated(plan)
-    lead = _leader_index(names)
-    ang = np.degrees(np.asarray(plan.states, float)[lead, :, 6:9])
-    sb = np.degrees(np.asarray(plan.state_bounds, float)[6:9])
-    fig = _new_figure(plan, f"Attitude of the {names[lead]} (seed Fig. 4)", (9.0, 7.0))
-    axs = _time_axes(fig, 3, t)
+    d = prepare(plan)
+    fig = _new_figure(d, f"Attitude of the {d.names[d.lead]} (seed Fig. 4)", (9.0, 7.0))
+    axs = _time_axes(fig, 3, d)
     for j, ax in enumerate(axs):
-        ax.plot(t, ang[:, j], color=_LEADER_COLOR, linewidth=1.4)
-        _bounded_panel(ax, t, ang[:, j], sb[j, 0], sb[j, 1], "deg", fmt=".4g")
+        s = d.attitude_deg[j]
+        _plot(ax, s, color=_LEADER_COLOR, linewidth=1.4)
+        lo, hi = d.attitude_bounds_deg[j]
+        _bounded_panel(ax, s.y, lo, hi, "deg", fmt=".4g")
         _style(ax, _ANGLE_LABELS[j])
-    fig.legend(
-        handles=[
-            Line2D([], [], color=_LEADER_COLOR, linewidth=1.4, label=f"{names[lead]} attitude"),
-            Line2D([], [], **_BOUND_STYLE, label="bound"),
-        ],
-        loc="outside lower center",
-        ncol=2,
-        fontsize=_FS_LEGEND,
-        frameon=False,
-    )
+    _leader_legend(fig, f"{d.names[d.lead]} attitude")
     return fig
 
 
@@ -348,131 +253,109 @@ def fig_formation_error(plan: Any) -> Figure:
 
     One line per follower in each of the 3 panels, the ±tolerance band shaded.
     """
-    t, names = _validated(plan)
-    lead = _leader_index(names)
-    err = np.asarray(plan.formation_error, float)
-    tol = float(plan.formation_tolerance_m)
-    colors = _vehicle_colors(names)
-    followers = [i for i in range(len(names)) if i != lead]
-    fig = _new_figure(plan, "Formation error per axis (seed Fig. 5: y)", (9.0, 7.5))
-    axs = _time_axes(fig, 3, t)
+    d = prepare(plan)
+    tol = d.formation_tolerance_m
+    fig = _new_figure(d, "Formation error per axis (seed Fig. 5: y)", (9.0, 7.5))
+    axs = _time_axes(fig, 3, d)
     for j, ax in enumerate(axs):
         ax.axhspan(-tol, tol, color="tab:green", alpha=0.12, linewidth=0, label="tolerance")
         for b in (-tol, tol):
             ax.axhline(b, color="tab:green", linestyle="--", linewidth=0.9)
-        for i in followers:
-            ax.plot(t, err[i, :, j], color=colors[i], linewidth=1.2, label=names[i])
-        worst = float(np.max(np.abs(err[followers, :, j]))) if followers else 0.0
+        for i in d.followers:
+            _plot(ax, d.formation_error[j][i], color=d.colors[i], linewidth=1.2, label=d.names[i])
+        worst = float(d.formation_error_max[j])
         lim = max(1.25 * tol, 1.1 * worst)
         ax.set_ylim(-lim, lim)
         _note(ax, f"max |e_{_AXES_XYZ[j]}| = {worst:.3g} m (tolerance {tol:g} m)")
         _style(ax, f"e_{_AXES_XYZ[j]} [m]")
     band = Line2D([], [], color="tab:green", alpha=0.5, linewidth=6, label=f"±{tol:g} m tolerance")
     _vehicle_legend(
-        fig, [names[i] for i in followers], [colors[i] for i in followers], None, [band]
+        fig, [d.names[i] for i in d.followers], [d.colors[i] for i in d.followers], None, [band]
     )
     return fig
 
 
 def fig_positions(plan: Any) -> Figure:
     """The seed's Fig. 6: x, y, z of every vehicle against time [m], the ceiling on z."""
-    t, names = _validated(plan)
-    lead = _leader_index(names)
-    st = np.asarray(plan.states, float)
-    colors = _vehicle_colors(names)
-    fig = _new_figure(plan, "Positions of all vehicles (seed Fig. 6)", (9.0, 8.0))
-    axs = _time_axes(fig, 3, t)
+    d = prepare(plan)
+    fig = _new_figure(d, "Positions of all vehicles (seed Fig. 6)", (9.0, 8.0))
+    axs = _time_axes(fig, 3, d)
     for j, ax in enumerate(axs):
-        for i in range(len(names)):
-            ax.plot(
-                t,
-                st[i, :, j],
-                color=colors[i],
-                linewidth=2.2 if i == lead else 1.0,
-                zorder=3 if i == lead else 2,
-                label=names[i],
-            )
+        for i, name in enumerate(d.names):
+            lead = i == d.lead
+            _plot(ax, d.positions[j][i], color=d.colors[i], linewidth=2.2 if lead else 1.0,
+                  zorder=3 if lead else 2, label=name)  # fmt: skip
         _style(ax, f"{_AXES_XYZ[j]} [m]")
-    ceiling = float(plan.ceiling_m)
+    z = np.concatenate([s.y for s in d.positions[2]])
+    z_top, z_bot = float(np.nanmax(z)), min(0.0, float(np.nanmin(z)))
     extra = []
-    axs[2].axhline(ceiling, color="tab:red", linestyle="--", linewidth=1.2)
-    extra.append(Line2D([], [], color="tab:red", linestyle="--", label=f"ceiling {ceiling:g} m"))
-    ground = np.asarray(plan.terrain.height(st[lead, :, 0], st[lead, :, 1]), float)
-    axs[2].fill_between(t, np.minimum(ground.min(), 0.0), ground, color="tab:brown", alpha=0.25)
-    extra.append(
-        Line2D([], [], color="tab:brown", alpha=0.5, linewidth=6, label="terrain under leader")
-    )
-    z_top = max(ceiling, float(st[:, :, 2].max()))
-    z_bot = min(0.0, float(ground.min()), float(st[:, :, 2].min()))
+    if math.isfinite(d.ceiling_m):
+        axs[2].axhline(d.ceiling_m, color="tab:red", linestyle="--", linewidth=1.2)
+        extra.append(
+            Line2D([], [], color="tab:red", linestyle="--", label=f"ceiling {d.ceiling_m:g} m")
+        )
+        z_top = max(z_top, d.ceiling_m)
+    g = d.ground_under_leader
+    if g is not None:
+        axs[2].fill_between(g.t, min(float(g.y.min()), 0.0), g.y, color="tab:brown", alpha=0.25)
+        extra.append(
+            Line2D([], [], color="tab:brown", alpha=0.5, linewidth=6, label="terrain under leader")
+        )
+        z_bot = min(z_bot, float(g.y.min()))
     axs[2].set_ylim(z_bot, z_top + 0.08 * (z_top - z_bot))
-    _vehicle_legend(fig, names, colors, lead, extra)
+    _vehicle_legend(fig, d.names, d.colors, d.lead, extra)
     return fig
 
 
-def fig_view3d(plan: Any, *, n_grid: int = 80) -> Figure:
+def _view3d_terrain(ax: Axes, d: ReportData, n_grid: int) -> tuple[float, float]:
+    """The terrain surface (``n_grid`` samples per side); returns its (min, max) height."""
+    if d.terrain is None:
+        return 0.0, 0.0
+    gx, gy, gz = d.terrain
+    mx, my = np.meshgrid(gx, gy)
+    ax.plot_surface(mx, my, gz, cmap=_TERRAIN_CMAP, rcount=n_grid, ccount=n_grid, alpha=0.6,
+                    linewidth=0, antialiased=False, zorder=1)  # fmt: skip
+    return float(gz.min()), float(gz.max())
+
+
+def _view3d_keepouts(ax: Axes, d: ReportData, z_lo: float, z_hi: float) -> None:
+    """Each keep-out as a translucent cylinder from ``z_lo`` to ``z_hi``, rings at both ends."""
+    zz = np.array([z_lo, z_hi])
+    for k in d.keepouts:
+        cx, cy = k.ring
+        ax.plot_surface(np.tile(cx, (2, 1)), np.tile(cy, (2, 1)),
+                        np.repeat(zz[:, None], cx.size, axis=1), color="tab:red", alpha=0.18,
+                        linewidth=0, zorder=2)  # fmt: skip
+        for z in zz:
+            ax.plot(cx, cy, np.full_like(cx, z), color="tab:red", linewidth=0.9, zorder=2)
+
+
+def fig_view3d(plan: Any, *, n_grid: int = 60) -> Figure:
     """3D view: terrain surface, keep-out cylinders to the ceiling, every path, start/goal.
 
     Parameters
     ----------
     n_grid : int
-        Terrain samples per side (``n_grid`` x ``n_grid``).
+        Terrain samples drawn per side (at most the prepared grid's).
     """
-    t, names = _validated(plan)
-    lead = _leader_index(names)
-    st = np.asarray(plan.states, float)
-    colors = _vehicle_colors(names)
-    (x0, x1), (y0, y1) = _flight_area(plan, names)
-    gx, gy, gz = plan.terrain.height_grid((x0, x1), (y0, y1), n_grid)
-    gz = np.asarray(gz, float)
-    ceiling = float(plan.ceiling_m)
-
-    fig = _new_figure(plan, "3D view: paths over the terrain", (11.0, 7.5))
+    d = prepare(plan)
+    x0, x1, y0, y1 = d.area
+    fig = _new_figure(d, "3D view: paths over the terrain", (11.0, 7.5))
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
-    ax.plot_surface(
-        gx,
-        gy,
-        gz,
-        cmap=_TERRAIN_CMAP,
-        rcount=n_grid,
-        ccount=n_grid,
-        alpha=0.6,
-        linewidth=0,
-        antialiased=False,
-        zorder=1,
-    )
-    z_lo = float(min(gz.min(), 0.0))
-    th = np.linspace(0.0, 2.0 * np.pi, 49)
-    for k in plan.keepouts:
-        cx, cy = k.x_m + k.radius_m * np.cos(th), k.y_m + k.radius_m * np.sin(th)
-        zz = np.array([z_lo, ceiling])
-        ax.plot_surface(
-            np.tile(cx, (2, 1)),
-            np.tile(cy, (2, 1)),
-            np.repeat(zz[:, None], th.size, axis=1),
-            color="tab:red",
-            alpha=0.18,
-            linewidth=0,
-            zorder=2,
-        )
-        for z in zz:
-            ax.plot(cx, cy, np.full_like(cx, z), color="tab:red", linewidth=0.9, zorder=2)
-    order = [i for i in range(len(names)) if i != lead] + [lead]
-    for i in order:
-        ax.plot(
-            st[i, :, 0],
-            st[i, :, 1],
-            st[i, :, 2],
-            color=colors[i],
-            linewidth=2.6 if i == lead else 1.0,
-            zorder=4 if i == lead else 3,
-        )
-    s, g = np.asarray(plan.start_m, float), np.asarray(plan.goal_m, float)
-    ax.scatter(*s, marker="o", s=60, color="tab:green", edgecolor="black", zorder=5)
-    ax.scatter(*g, marker="*", s=160, color="gold", edgecolor="black", zorder=5)
+    g_lo, g_hi = _view3d_terrain(ax, d, n_grid)
+    z_lo = min(g_lo, 0.0)
+    path_top = max(float(p.p[:, 2].max()) for p in d.paths)
+    ceiling = d.ceiling_m if math.isfinite(d.ceiling_m) else path_top
+    _view3d_keepouts(ax, d, z_lo, ceiling)
+    for i in _paths_lead_last(d):
+        p, lead = d.paths[i].p, i == d.lead
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], color=d.colors[i], linewidth=2.6 if lead else 1.0,
+                zorder=4 if lead else 3)  # fmt: skip
+    ax.scatter(*d.start_m, marker="o", s=60, color="tab:green", edgecolor="black", zorder=5)
+    ax.scatter(*d.goal_m, marker="*", s=160, color="gold", edgecolor="black", zorder=5)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
-    z_hi = float(max(gz.max(), ceiling, st[:, :, 2].max()))
-    ax.set_zlim(z_lo, z_hi)
+    ax.set_zlim(z_lo, max(g_hi, ceiling, path_top))
     ax.set_box_aspect((1.0, (y1 - y0) / (x1 - x0), 0.35))
     ax.view_init(elev=32, azim=-120)
     ax.set_xlabel("x [m]", fontsize=_FS_LABEL, labelpad=8)
@@ -485,57 +368,24 @@ def fig_view3d(plan: Any, *, n_grid: int = 80) -> Figure:
         Line2D([], [], marker="o", linestyle="", color="tab:green", mec="black", label="start"),
         Line2D([], [], marker="*", linestyle="", color="gold", mec="black", ms=12, label="goal"),
     ]
-    _vehicle_legend(fig, names, colors, lead, extra)
+    _vehicle_legend(fig, d.names, d.colors, d.lead, extra)
     return fig
 
 
-def fig_topview(plan: Any, *, n_grid: int = 160) -> Figure:
-    """Top view: terrain height filled, keep-out circles and R_s-inflated circles (dashed),
-    every path, formation snapshots about every 50 s, start/goal; equal aspect.
-
-    Draws exactly two :class:`~matplotlib.patches.Circle` patches per keep-out.
-    """
-    t, names = _validated(plan)
-    lead = _leader_index(names)
-    st = np.asarray(plan.states, float)
-    colors = _vehicle_colors(names)
-    (x0, x1), (y0, y1) = _flight_area(plan, names)
-    gx, gy, gz = plan.terrain.height_grid((x0, x1), (y0, y1), n_grid)
-    r_s = float(plan.safety_distance_m)
-
-    fig = _new_figure(plan, "Top view: paths, keep-outs and formation snapshots", (9.5, 9.0))
-    ax = fig.add_subplot()
-    cf = ax.contourf(gx, gy, gz, levels=20, cmap=_TERRAIN_CMAP, alpha=0.85)
-    cb = fig.colorbar(cf, ax=ax, shrink=0.85, pad=0.02)
-    cb.set_label("terrain height [m]", fontsize=_FS_LABEL)
-    cb.ax.tick_params(labelsize=_FS_TICK)
-    for k in plan.keepouts:
-        ax.add_patch(
-            Circle((k.x_m, k.y_m), k.radius_m, fc="tab:red", ec="darkred", alpha=0.35, lw=1.2)
-        )
-        ax.add_patch(
-            Circle((k.x_m, k.y_m), k.radius_m + r_s, fill=False, ec="darkred", ls="--", lw=1.0)
-        )
-    order = [i for i in range(len(names)) if i != lead] + [lead]
-    for i in order:
-        ax.plot(
-            st[i, :, 0],
-            st[i, :, 1],
-            color=colors[i],
-            linewidth=2.2 if i == lead else 0.9,
-            zorder=4 if i == lead else 3,
-        )
-    for m in _snapshot_indices(t):
-        pts = st[:, m, :2]
+def _topview_snapshots(ax: Axes, d: ReportData) -> None:
+    """The formation's hull, its vehicles and the time label at each snapshot."""
+    for tk, pk in zip(d.snapshot_t, d.snapshot_p, strict=True):
+        pts = pk[:, :2]
         hull = _hull(pts)
-        if len(hull) >= 3:
+        if hull is not None:
             ax.add_patch(
                 Polygon(hull, closed=True, fc="white", ec="navy", alpha=0.8, lw=1.6, zorder=5)
             )
-        ax.scatter(pts[:, 0], pts[:, 1], s=14, c=colors, zorder=6, ec="white", linewidths=0.4)
+        ax.scatter(pts[:, 0], pts[:, 1], s=14, c=list(d.colors), zorder=6, ec="white",
+                   linewidths=0.4)  # fmt: skip
         ax.annotate(
-            f"{t[m]:.0f} s",
-            xy=(pts[lead, 0], pts[lead, 1]),
+            f"{tk:.0f} s",
+            xy=(pts[d.lead, 0], pts[d.lead, 1]),
             xytext=(6, 6),
             textcoords="offset points",
             fontsize=_FS_NOTE,
@@ -543,9 +393,36 @@ def fig_topview(plan: Any, *, n_grid: int = 160) -> Figure:
             zorder=7,
             bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.7},
         )
-    s, g = np.asarray(plan.start_m, float), np.asarray(plan.goal_m, float)
-    ax.plot(s[0], s[1], "o", ms=9, color="tab:green", mec="black", zorder=8)
-    ax.plot(g[0], g[1], "*", ms=15, color="gold", mec="black", zorder=8)
+
+
+def fig_topview(plan: Any) -> Figure:
+    """Top view: terrain height filled, keep-out circles and R_s-inflated circles (dashed),
+    every path, formation snapshots about every 50 s, start/goal; equal aspect.
+
+    Draws exactly two :class:`~matplotlib.patches.Circle` patches per keep-out.
+    """
+    d = prepare(plan)
+    x0, x1, y0, y1 = d.area
+    r_s = d.safety_distance_m
+    fig = _new_figure(d, "Top view: paths, keep-outs and formation snapshots", (9.5, 9.0))
+    ax = fig.add_subplot()
+    if d.terrain is not None:
+        cf = ax.contourf(*d.terrain, levels=20, cmap=_TERRAIN_CMAP, alpha=0.85)
+        cb = fig.colorbar(cf, ax=ax, shrink=0.85, pad=0.02)
+        cb.set_label("terrain height [m]", fontsize=_FS_LABEL)
+        cb.ax.tick_params(labelsize=_FS_TICK)
+    for k in d.keepouts:
+        ax.add_patch(
+            Circle((k.x_m, k.y_m), k.radius_m, fc="tab:red", ec="darkred", alpha=0.35, lw=1.2)
+        )
+        ax.add_patch(Circle((k.x_m, k.y_m), k.outer_m, fill=False, ec="darkred", ls="--", lw=1.0))
+    for i in _paths_lead_last(d):
+        p, lead = d.paths[i].p, i == d.lead
+        ax.plot(p[:, 0], p[:, 1], color=d.colors[i], linewidth=2.2 if lead else 0.9,
+                zorder=4 if lead else 3)  # fmt: skip
+    _topview_snapshots(ax, d)
+    ax.plot(d.start_m[0], d.start_m[1], "o", ms=9, color="tab:green", mec="black", zorder=8)
+    ax.plot(d.goal_m[0], d.goal_m[1], "*", ms=15, color="gold", mec="black", zorder=8)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
@@ -553,27 +430,29 @@ def fig_topview(plan: Any, *, n_grid: int = 160) -> Figure:
     extra = [
         Line2D([], [], color="tab:red", alpha=0.5, linewidth=6, label="keep-out"),
         Line2D([], [], color="darkred", ls="--", label=f"keep-out + R_s ({r_s:g} m)"),
-        Line2D([], [], color="navy", label=f"formation every {_SNAPSHOT_EVERY_S:g} s"),
+        Line2D([], [], color="navy", label=f"formation every {SNAPSHOT_EVERY_S:g} s"),
         Line2D([], [], marker="o", linestyle="", color="tab:green", mec="black", label="start"),
         Line2D([], [], marker="*", linestyle="", color="gold", mec="black", ms=12, label="goal"),
     ]
-    _vehicle_legend(fig, names, colors, lead, extra)
+    _vehicle_legend(fig, d.names, d.colors, d.lead, extra)
     return fig
 
 
 def fig_wind(plan: Any) -> Figure:
     """Wind at the leader: world components and magnitude [m/s] against time."""
-    t, names = _validated(plan)
-    w = np.asarray(plan.wind_world, float)
-    fig = _new_figure(plan, f"Wind at the {names[_leader_index(names)]}", (9.0, 6.5))
-    axs = _time_axes(fig, 2, t)
-    for j, c in enumerate(("tab:blue", "tab:orange", "tab:green")):
-        axs[0].plot(t, w[:, j], color=c, linewidth=1.2, label=f"w_{_AXES_XYZ[j]}")
-    axs[0].legend(fontsize=_FS_LEGEND, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    d = prepare(plan)
+    fig = _new_figure(d, f"Wind at the {d.names[d.lead]}", (9.0, 6.5))
+    axs = _time_axes(fig, 2, d)
+    if d.wind is None:
+        _note(axs[0], "the wind is not known for this plan (no scenario)")
+    else:
+        for j, c in enumerate(("tab:blue", "tab:orange", "tab:green")):
+            _plot(axs[0], d.wind[j], color=c, linewidth=1.2, label=f"w_{_AXES_XYZ[j]}")
+        axs[0].legend(fontsize=_FS_LEGEND, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+        _plot(axs[1], d.wind[3], color="black", linewidth=1.3, label="|w|")
+        axs[1].legend(fontsize=_FS_LEGEND, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+        axs[1].set_ylim(bottom=0.0)
     _style(axs[0], "wind component [m/s]")
-    axs[1].plot(t, np.linalg.norm(w, axis=1), color="black", linewidth=1.3, label="|w|")
-    axs[1].legend(fontsize=_FS_LEGEND, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    axs[1].set_ylim(bottom=0.0)
     _style(axs[1], "wind speed |w| [m/s]")
     return fig
 
@@ -590,36 +469,87 @@ FIGURE_FILES: dict[str, Callable[[Any], Figure]] = {
     "topview.png": fig_topview,
     "wind.png": fig_wind,
 }
+# No date or version in the PNG: the same plan gives the same bytes.
+_PNG_METADATA = {"Software": None}
+# zlib level 3: smaller and faster than Pillow's default 6 on these images (view3d.png
+# 299 kB in 40 ms against 275 kB in 66 ms)
+_PNG_OPTIONS = {"compress_level": 3}
 
 
-def _save_atomic(fig: Figure, path: Path, dpi: int) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi)
+def _render(d: ReportData, name: str, path: Path, dpi: int) -> Path:
+    """Draw figure ``name`` of ``d`` and write it atomically to ``path``."""
+    fig = FIGURE_FILES[name](d)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=dpi, metadata=_PNG_METADATA, pil_kwargs=_PNG_OPTIONS)
+    finally:
+        fig.clear()
+    return path
 
 
-def write_figures(plan: Any, out_dir: str | os.PathLike[str], *, dpi: int = 120) -> list[Path]:
+_WORKER_DATA: ReportData | None = None
+
+
+def _worker_init(d: ReportData) -> None:
+    global _WORKER_DATA
+    _WORKER_DATA = d
+
+
+def _worker_render(name: str, path: Path, dpi: int) -> Path:
+    assert _WORKER_DATA is not None, "the figure worker was started without data"
+    return _render(_WORKER_DATA, name, path, dpi)
+
+
+def default_workers() -> int:
+    """Processes :func:`write_figures` draws in: 2 where the platform forks (Linux), else 1.
+
+    Two forked workers drew the seed's seven figures in about 0.6x the time of one
+    process on a 2-core machine (benchmarks/outputs.py --figure-workers); a forked
+    worker starts in milliseconds and inherits the prepared data without pickling.
+    """
+    if not sys.platform.startswith("linux"):
+        return 1
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+def write_figures(
+    plan: Any, out_dir: str | os.PathLike[str], *, dpi: int = 120, workers: int | None = None
+) -> list[Path]:
     """Render every figure of ``plan`` to PNG in ``out_dir`` (created if missing).
 
+    Parameters
+    ----------
+    plan : plan or ReportData
+        See :mod:`gpmform.report.prep` for the attributes read.
+    dpi : int
+        Resolution of the PNG files.
+    workers : int, optional
+        Processes to draw in (forked; default :func:`default_workers`); 1 draws here.
+
     Each file is written to a temporary name in ``out_dir`` and moved into place with
-    :func:`os.replace`; if a figure fails, the exception propagates, the files already
-    written stay, and no partial file is left.
+    :func:`os.replace`; if a figure fails, the others are still written, the first
+    failure (in the order of :data:`FIGURE_FILES`) propagates, and no partial file is left.
 
     Returns
     -------
     list of Path
         The files written, in the order of :data:`FIGURE_FILES`.
     """
-    _validated(plan)
+    d = prepare(plan)
     if not (isinstance(dpi, int) and dpi > 0):
         raise ValueError(f"dpi must be a positive integer (got {dpi!r})")
+    n = default_workers() if workers is None else int(workers)
+    if n < 1:
+        raise ValueError(f"workers must be >= 1 (got {workers!r})")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, make in FIGURE_FILES.items():
-        fig = make(plan)
-        try:
-            _save_atomic(fig, out / name, dpi)
-        finally:
-            fig.clear()
-        written.append(out / name)
-    return written
+    jobs = [(name, out / name) for name in FIGURE_FILES]
+    if n == 1:
+        return [_render(d, name, path, dpi) for name, path in jobs]
+    ctx = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init, initargs=(d,)) as ex:
+        futures = [ex.submit(_worker_render, name, path, dpi) for name, path in jobs]
+    errors = [f.exception() for f in futures if f.exception() is not None]
+    if errors:
+        raise errors[0]
+    return [f.result() for f in futures]

@@ -40,9 +40,13 @@ are drawn in metres, with the formation tolerance as a dashed line for the forma
 
 from __future__ import annotations
 
+import base64
+import functools
 import html
 import json
 import math
+import zlib
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -50,16 +54,16 @@ import numpy as np
 
 from gpmform._files import atomic_path
 
-from .plandir import PlanDir, load_plan_dir
+from . import plots
+from .plandir import load_plan_dir
+from .prep import ReportData, prepare
 
 __all__ = ["write_report", "read_montecarlo", "report_html"]
 
-_MAX_PATH_POINTS = 1500  # per 3D path
-_N_FRAMES = 120  # animation frames of the 3D view
-_COLORS = ("#000000", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
-           "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")  # fmt: skip
 _CONFIG = {"displaylogo": False, "responsive": True}
 _TS_IDS = ("ts-wind", "ts-controls", "ts-attitude", "ts-formation", "ts-positions", "ts-mc")
+# zlib level 6: plotly.js 4.8 MB -> 1.47 MB in 0.18 s (level 9: 1.47 MB in 0.28 s)
+_PLOTLYJS_LEVEL = 6
 
 
 # ---------------------------------------------------------------------- public
@@ -87,56 +91,33 @@ def write_report(plan_dir: str | Path, out: str | Path | None = None) -> Path:
     return target
 
 
-def report_html(pd: PlanDir) -> str:
-    """The report page of a loaded plan directory, as one HTML string."""
-    from plotly.offline import get_plotlyjs
+def report_html(plan: Any) -> str:
+    """The report page of a plan, as one HTML string.
 
-    mc, mc_notes = read_montecarlo(pd.path / "montecarlo.json")
-    notes = [*pd.notes, *mc_notes]
-    figs: list[tuple[str, str, str, Any]] = [
-        ("view3d", "3D flight view", _VIEW3D_HELP, _fig_view3d(pd)),
-        ("ts-wind", "Wind at the leader", "", _fig_wind(pd)),
-        ("ts-controls", "Leader's controls (seed Fig. 3)", "", _fig_controls(pd)),
-        ("ts-attitude", "Leader's attitude (seed Fig. 4)", "", _fig_attitude(pd)),
-        ("ts-formation", "Formation errors (seed Fig. 5)", _FORMATION_HELP, _fig_formation(pd)),
-        ("ts-positions", "Positions (seed Fig. 6)", "", _fig_positions(pd)),
-    ]
-    if mc is not None:
-        figs.append(("ts-mc", "Monte Carlo envelopes", _mc_help(mc), _fig_montecarlo(pd, mc)))
-    parts = []
-    for div_id, title, helptext, fig in figs:
-        if fig is None:
-            continue
-        parts.append(
-            f"<section><h2>{html.escape(title)}</h2>"
-            + (f'<p class="help">{helptext}</p>' if helptext else "")
-            + fig.to_html(
-                full_html=False,
-                include_plotlyjs=False,
-                div_id=div_id,
-                config=_CONFIG,
-                auto_play=False,
-            )
-            + "</section>"
+    ``plan`` has the attributes :func:`gpmform.report.prep.prepare` reads; where it also
+    has ``path`` (its folder; ``montecarlo.json`` there is shown), ``notes`` (shown at
+    the top) and ``scenario`` (its description is shown), they are used.
+    """
+    with ThreadPoolExecutor(1) as pool:  # zlib releases the GIL: pack while drawing
+        packed = pool.submit(_plotlyjs_packed)
+        folder = getattr(plan, "path", None)
+        mc, mc_notes = read_montecarlo(Path(folder) / "montecarlo.json") if folder else (None, [])
+        d = prepare(plan)
+        figs = _figures(d, mc)
+        body = _body(plan, d, figs, mc, [*getattr(plan, "notes", ()), *mc_notes])
+        spec = {
+            "config": _CONFIG,
+            "template": _template(),
+            "figures": [{"id": i, **f} for i, _, _, f in figs if f is not None],
+        }
+        return _PAGE.format(
+            title=html.escape(f"gpmform report: {_scenario_name(plan)}"),
+            css=_CSS,
+            body=body,
+            figures=_script_json(spec),
+            plotlyjs=packed.result(),
+            loader_js=_LOADER_JS.replace("__TS_IDS__", json.dumps(list(_TS_IDS))),
         )
-    s = pd.summary
-    title = f"gpmform report: {s.get('scenario', pd.path.name)}"
-    body = (
-        _header_html(pd)
-        + _notes_html(notes)
-        + parts[0]
-        + _checks_html(s)
-        + (_mc_table_html(mc) if mc is not None else "")
-        + "".join(parts[1:])
-        + _footer_html(pd)
-    )
-    return _PAGE.format(
-        title=html.escape(str(title)),
-        css=_CSS,
-        plotlyjs=get_plotlyjs(),
-        body=body,
-        link_js=_LINK_JS.replace("__TS_IDS__", json.dumps(list(_TS_IDS))),
-    )
 
 
 def read_montecarlo(path: str | Path) -> tuple[dict[str, Any] | None, list[str]]:
@@ -225,476 +206,74 @@ def _series(v: Any) -> np.ndarray | None:
 
 
 # ---------------------------------------------------------------------- figures
-def _go():
-    import plotly.graph_objects as go
-
-    return go
-
-
-def _f32(a: Any) -> np.ndarray:
-    return np.asarray(a, dtype=np.float32)
-
-
-def _colors(pd: PlanDir) -> list[str]:
-    lead = pd.leader_index
-    out, k = [], 1
-    for i in range(len(pd.vehicle_names)):
-        if i == lead:
-            out.append(_COLORS[0])
-        else:
-            out.append(_COLORS[1 + (k - 1) % (len(_COLORS) - 1)])
-            k += 1
-    return out
-
-
-def _extent(pd: PlanDir) -> tuple[float, float, float, float]:
-    p = pd.states[:, :, 0:2].reshape(-1, 2)
-    x0, y0 = np.min(p, axis=0)
-    x1, y1 = np.max(p, axis=0)
-    for k in pd.keepouts:
-        r = k.radius_m + pd.safety_distance_m
-        x0, x1 = min(x0, k.x_m - r), max(x1, k.x_m + r)
-        y0, y1 = min(y0, k.y_m - r), max(y1, k.y_m + r)
-    span = max(x1 - x0, y1 - y0, 10.0)
-    pad = 0.08 * span
-    # keep the plot from becoming a sliver: each side at least 30 % of the larger one
-    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-    hx = max((x1 - x0) / 2 + pad, 0.15 * span + pad)
-    hy = max((y1 - y0) / 2 + pad, 0.15 * span + pad)
-    return cx - hx, cx + hx, cy - hy, cy + hy
-
-
-def _frame_indices(m: int) -> np.ndarray:
-    return np.unique(np.linspace(0, m - 1, min(m, _N_FRAMES)).round().astype(int))
-
-
-def _fig_view3d(pd: PlanDir):
-    go = _go()
-    x0, x1, y0, y1 = _extent(pd)
-    traces: list[Any] = []
-    z_top = float(np.nanmax(pd.states[:, :, 2]))
-    if pd.terrain is not None:
-        n = 120
-        gx, gy, gz = pd.terrain.height_grid((x0, x1), (y0, y1), n)
-        traces.append(
-            go.Surface(
-                x=_f32(gx[0]),
-                y=_f32(gy[:, 0]),
-                z=_f32(gz),
-                colorscale="Earth",
-                opacity=0.85,
-                showscale=True,
-                colorbar={"title": {"text": "terrain [m]"}, "len": 0.5, "x": 1.0},
-                name="terrain",
-                hovertemplate="x %{x:.0f} m<br>y %{y:.0f} m<br>terrain %{z:.1f} m<extra></extra>",
-            )
-        )
-        z_top = max(z_top, float(np.max(gz)))
-    ceiling = pd.ceiling_m
-    theta = np.linspace(0, 2 * np.pi, 48)
-    for j, k in enumerate(pd.keepouts):
-        h = max(ceiling if math.isfinite(ceiling) else z_top, 1.0) * 1.15
-        cx = k.x_m + k.radius_m * np.cos(theta)
-        cy = k.y_m + k.radius_m * np.sin(theta)
-        traces.append(
-            go.Surface(
-                x=_f32(np.vstack([cx, cx])),
-                y=_f32(np.vstack([cy, cy])),
-                z=_f32(np.vstack([np.zeros_like(cx), np.full_like(cx, h)])),
-                colorscale=[[0, "#d62728"], [1, "#d62728"]],
-                showscale=False,
-                opacity=0.35,
-                name="keep-out cylinder",
-                legendgroup="keepout",
-                showlegend=j == 0,
-                hovertemplate=f"keep-out {j}: radius {k.radius_m:.1f} m<extra></extra>",
-            )
-        )
-        r = k.radius_m + pd.safety_distance_m
-        traces.append(
-            go.Scatter3d(
-                x=_f32(k.x_m + r * np.cos(theta)),
-                y=_f32(k.y_m + r * np.sin(theta)),
-                z=_f32(np.full_like(theta, ceiling if math.isfinite(ceiling) else 0.0)),
-                mode="lines",
-                line={"color": "#d62728", "dash": "dash", "width": 3},
-                name="keep-out + R_s",
-                legendgroup="keepout",
-                showlegend=j == 0,
-                hoverinfo="skip",
-            )
-        )
-    if math.isfinite(ceiling):
-        traces.append(
-            go.Surface(
-                x=_f32([x0, x1]),
-                y=_f32([y0, y1]),
-                z=_f32(np.full((2, 2), ceiling)),
-                colorscale=[[0, "#9ecae1"], [1, "#9ecae1"]],
-                showscale=False,
-                opacity=0.25,
-                name=f"ceiling {ceiling:g} m",
-                showlegend=True,
-                visible="legendonly",
-                hoverinfo="skip",
-            )
-        )
-    colors = _colors(pd)
-    m = pd.t.size
-    stride = max(1, int(math.ceil(m / _MAX_PATH_POINTS)))
-    sel = np.r_[np.arange(0, m, stride), m - 1]
-    for i, name in enumerate(pd.vehicle_names):
-        p = pd.states[i, sel, 0:3]
-        traces.append(
-            go.Scatter3d(
-                x=_f32(p[:, 0]),
-                y=_f32(p[:, 1]),
-                z=_f32(p[:, 2]),
-                mode="lines",
-                line={"color": colors[i], "width": 5 if i == pd.leader_index else 3},
-                name=name,
-                customdata=_f32(pd.t[sel]),
-                hovertemplate=f"{name}<br>t %{{customdata:.1f}} s<br>x %{{x:.1f}} m<br>"
-                "y %{y:.1f} m<br>z %{z:.2f} m<extra></extra>",
-            )
-        )
-    lead = pd.states[pd.leader_index, :, 0:3]
-    traces.append(
-        go.Scatter3d(
-            x=_f32([lead[0, 0], pd.goal_m[0]]),
-            y=_f32([lead[0, 1], pd.goal_m[1]]),
-            z=_f32([lead[0, 2], pd.goal_m[2]]),
-            mode="markers+text",
-            marker={"size": 5, "color": ["#2ca02c", "#d62728"], "symbol": "diamond"},
-            text=["start", "goal"],
-            textposition="top center",
-            name="start / goal",
-            hoverinfo="text",
-        )
-    )
-    # the moving parts: the formation and the wind arrow (updated by the frames)
-    idx = _frame_indices(m)
-    wind = pd.wind_world
-    span = max(x1 - x0, y1 - y0)
-    wscale = 0.02 * span  # metres of arrow per m/s
-    i_form = len(traces)
-    traces.append(_formation_trace(go, pd, idx[0], colors))
-    traces.append(_wind_trace(go, lead[idx[0]], wind[idx[0]], wscale))
-    frames = [
-        go.Frame(
-            name=f"{pd.t[k]:.2f}",
-            data=[_formation_trace(go, pd, k, colors), _wind_trace(go, lead[k], wind[k], wscale)],
-            traces=[i_form, i_form + 1],
-        )
-        for k in idx
-    ]
-    steps = [
-        {
-            "label": f"{pd.t[k]:.1f}",
-            "method": "animate",
-            "args": [
-                [f"{pd.t[k]:.2f}"],
-                {"mode": "immediate", "frame": {"duration": 0, "redraw": True},
-                 "transition": {"duration": 0}},
-            ],
-        }
-        for k in idx
+def _figures(d: ReportData, mc: dict[str, Any] | None) -> list[tuple[str, str, str, Any]]:
+    """(div id, title, help, figure dict or None) of every plot, in page order."""
+    figs = [
+        ("view3d", "3D flight view", _VIEW3D_HELP, plots.fig_view3d(d)),
+        ("ts-wind", "Wind at the leader", "", plots.fig_wind(d)),
+        ("ts-controls", "Leader's controls (seed Fig. 3)", "", plots.fig_controls(d)),
+        ("ts-attitude", "Leader's attitude (seed Fig. 4)", "", plots.fig_attitude(d)),
+        ("ts-formation", "Formation errors (seed Fig. 5)", _FORMATION_HELP,
+         plots.fig_formation(d)),
+        ("ts-positions", "Positions (seed Fig. 6)", "", plots.fig_positions(d)),
     ]  # fmt: skip
-    dz = z_top - min(0.0, float(np.nanmin(pd.states[:, :, 2])))
-    fig = go.Figure(data=traces, frames=frames)
-    fig.update_layout(
-        height=720,
-        margin={"l": 0, "r": 0, "t": 10, "b": 0},
-        legend={"x": 0.01, "y": 0.98, "bgcolor": "rgba(255,255,255,0.7)"},
-        scene={
-            "xaxis": {"title": {"text": "x [m]"}, "range": [x0, x1]},
-            "yaxis": {"title": {"text": "y [m]"}, "range": [y0, y1]},
-            "zaxis": {"title": {"text": "z [m]"}, "range": [0, max(dz, 1.0) * 1.05]},
-            "aspectmode": "manual",
-            "aspectratio": {"x": 1.0, "y": (y1 - y0) / (x1 - x0), "z": 0.35},
-            "camera": {"eye": {"x": -0.95, "y": -1.1, "z": 0.6}},
-            "domain": {"x": [0.0, 1.0], "y": [0.08, 1.0]},
-        },
-        updatemenus=[
-            {
-                "type": "buttons",
-                "showactive": False,
-                "x": 0.02,
-                "y": 0.02,
-                "xanchor": "left",
-                "yanchor": "bottom",
-                "direction": "left",
-                "pad": {"r": 10, "t": 10},
-                "buttons": [
-                    {
-                        "label": "▶ play",
-                        "method": "animate",
-                        "args": [
-                            None,
-                            {
-                                "frame": {"duration": 80, "redraw": True},
-                                "fromcurrent": True,
-                                "transition": {"duration": 0},
-                                "mode": "immediate",
-                            },
-                        ],
-                    },
-                    {
-                        "label": "❚❚ pause",
-                        "method": "animate",
-                        "args": [
-                            [None],
-                            {
-                                "frame": {"duration": 0, "redraw": False},
-                                "mode": "immediate",
-                                "transition": {"duration": 0},
-                            },
-                        ],
-                    },
-                ],
-            }
-        ],  # fmt: skip
-        sliders=[
-            {
-                "active": 0,
-                "x": 0.18,
-                "len": 0.8,
-                "y": 0.02,
-                "yanchor": "bottom",
-                "pad": {"t": 10, "b": 10},
-                "currentvalue": {"prefix": "t = ", "suffix": " s", "visible": True},
-                "steps": steps,
-            }
-        ],
-    )
-    return fig
+    if mc is not None:
+        figs.append(("ts-mc", "Monte Carlo envelopes", _mc_help(mc), plots.fig_montecarlo(d, mc)))
+    return figs
 
 
-def _formation_trace(go, pd: PlanDir, k: int, colors: list[str]):
-    p = pd.states[:, k, 0:3]
-    return go.Scatter3d(
-        x=_f32(p[:, 0]),
-        y=_f32(p[:, 1]),
-        z=_f32(p[:, 2]),
-        mode="markers",
-        marker={"size": 6, "color": colors, "line": {"color": "white", "width": 1}},
-        name="formation",
-        text=pd.vehicle_names,
-        hovertemplate=f"%{{text}} at t = {pd.t[k]:.1f} s<extra></extra>",
+def _section(div_id: str, title: str, helptext: str, fig: dict[str, Any]) -> str:
+    """A titled section with the (empty) div the loader draws ``fig`` into."""
+    height = int(fig["layout"].get("height", 450))
+    return (
+        f"<section><h2>{html.escape(title)}</h2>"
+        + (f'<p class="help">{helptext}</p>' if helptext else "")
+        + f'<div id="{div_id}" class="plotly-graph-div" style="height:{height}px;width:100%">'
+        "</div></section>"
     )
 
 
-def _wind_trace(go, p: np.ndarray, w: np.ndarray, scale: float):
-    w = np.nan_to_num(np.asarray(w, dtype=float))
-    q = p + scale * w
-    return go.Scatter3d(
-        x=_f32([p[0], q[0]]),
-        y=_f32([p[1], q[1]]),
-        z=_f32([p[2], q[2]]),
-        mode="lines+markers",
-        line={"color": "#17becf", "width": 6},
-        marker={"size": [0, 4], "color": "#17becf", "symbol": "diamond"},
-        name=f"wind at leader ({scale:.2g} m per m/s)",
-        hovertemplate=f"wind {np.linalg.norm(w):.2f} m/s<extra></extra>",
+def _body(plan: Any, d: ReportData, figs, mc: dict[str, Any] | None, notes: list[str]) -> str:
+    parts = [_section(*f) for f in figs if f[3] is not None]
+    s = plan.summary
+    return (
+        _header_html(plan, d)
+        + _notes_html(notes)
+        + '<p id="gpmform-loading" class="help">Drawing the plots …</p>'
+        + parts[0]
+        + _checks_html(s)
+        + (_mc_table_html(mc) if mc is not None else "")
+        + "".join(parts[1:])
+        + _footer_html(plan)
     )
 
 
-def _ts_layout(fig, rows: int, height_per_row: int = 170) -> None:
-    fig.update_layout(
-        height=80 + rows * height_per_row,
-        margin={"l": 70, "r": 20, "t": 30, "b": 40},
-        hovermode="x unified",
-        legend={"orientation": "h", "y": 1.0, "yanchor": "bottom", "x": 0},
-        shapes=[
-            {
-                "type": "line",
-                "xref": "x",
-                "yref": "paper",
-                "x0": 0,
-                "x1": 0,
-                "y0": 0,
-                "y1": 1,
-                "line": {"color": "rgba(214,39,40,0.7)", "width": 1.5, "dash": "dot"},
-                "name": "cursor",
-            }
-        ],
-    )
-    fig.update_xaxes(title_text="t [s]", row=rows, col=1)
+@functools.cache
+def _template() -> dict[str, Any]:
+    """Plotly's default look ("plotly" template), sent once for every figure."""
+    import plotly.io as pio
+
+    return pio.templates["plotly"].to_plotly_json()
 
 
-def _subplots(rows: int, titles: tuple[str, ...]):
-    from plotly.subplots import make_subplots
+@functools.cache
+def _plotlyjs_packed() -> str:
+    """plotly.js, zlib-compressed and base64-encoded; the page unpacks it in the browser."""
+    from plotly.offline import get_plotlyjs
 
-    return make_subplots(
-        rows=rows, cols=1, shared_xaxes=True, vertical_spacing=0.06, subplot_titles=titles
-    )
-
-
-def _fig_wind(pd: PlanDir):
-    go = _go()
-    w = pd.wind_world
-    if not np.any(np.isfinite(w)):
-        return None
-    fig = _subplots(1, ())
-    t = _f32(pd.t)
-    for j, (lab, col) in enumerate(zip("xyz", ("#1f77b4", "#ff7f0e", "#2ca02c"), strict=True)):
-        fig.add_trace(go.Scatter(x=t, y=_f32(w[:, j]), name=f"V_w,{lab}", line={"color": col}))
-    fig.add_trace(
-        go.Scatter(x=t, y=_f32(np.linalg.norm(w, axis=1)), name="|V_w|", line={"color": "black"})
-    )
-    fig.update_yaxes(title_text="wind [m/s]")
-    _ts_layout(fig, 1, 260)
-    return fig
+    raw = get_plotlyjs().encode("utf-8")
+    return base64.b64encode(zlib.compress(raw, _PLOTLYJS_LEVEL)).decode("ascii")
 
 
-def _bound_lines(fig, go, t, lo: float, hi: float, row: int, show: bool) -> None:
-    for b in (lo, hi):
-        if math.isfinite(b):
-            fig.add_trace(
-                go.Scatter(
-                    x=[float(t[0]), float(t[-1])],
-                    y=[b, b],
-                    mode="lines",
-                    line={"color": "#d62728", "dash": "dash", "width": 1},
-                    name="bound",
-                    legendgroup="bound",
-                    showlegend=show and b == lo,
-                    hoverinfo="skip",
-                    visible="legendonly" if not show else True,
-                ),
-                row=row,
-                col=1,
-            )
+def _script_json(obj: Any) -> str:
+    """Compact JSON that is safe inside a ``<script>`` element."""
+    text = json.dumps(obj, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+    return text.replace("</", "<\\/")
 
 
-def _fig_controls(pd: PlanDir):
-    go = _go()
-    labels = ("U1 thrust [N]", "U2 pitch [N·m]", "U3 roll [N·m]", "U4 yaw [N·m]")
-    fig = _subplots(4, labels)
-    t = _f32(pd.t)
-    u = pd.controls[pd.leader_index]
-    cb = pd.control_bounds
-    for j in range(4):
-        fig.add_trace(
-            go.Scatter(x=t, y=_f32(u[:, j]), name=labels[j].split(" [")[0],
-                       line={"color": _COLORS[0]}, showlegend=False),
-            row=j + 1, col=1,
-        )  # fmt: skip
-        _bound_lines(fig, go, t, float(cb[j, 0]), float(cb[j, 1]), j + 1, j == 0)
-        fig.update_yaxes(title_text=labels[j].split(" ", 1)[0] + " " + labels[j].split(" ")[-1],
-                         row=j + 1, col=1)  # fmt: skip
-    # a ±0.67 N·m bound next to a 1e-3 N·m moment would flatten it: autoscale to the data
-    fig.update_yaxes(autorange=True)
-    _ts_layout(fig, 4)
-    return fig
-
-
-def _fig_attitude(pd: PlanDir):
-    go = _go()
-    labels = ("roll φ [deg]", "pitch θ [deg]", "yaw ψ [deg]")
-    fig = _subplots(3, labels)
-    t = _f32(pd.t)
-    x = pd.states[pd.leader_index]
-    sb = pd.state_bounds
-    for j in range(3):
-        fig.add_trace(
-            go.Scatter(x=t, y=_f32(np.degrees(x[:, 6 + j])), name=labels[j],
-                       line={"color": _COLORS[0]}, showlegend=False),
-            row=j + 1, col=1,
-        )  # fmt: skip
-        lo, hi = np.degrees(sb[6 + j])
-        _bound_lines(fig, go, t, float(lo), float(hi), j + 1, False)
-        fig.update_yaxes(title_text=labels[j].split(" ")[0] + " [deg]", row=j + 1, col=1)
-    _ts_layout(fig, 3)
-    return fig
-
-
-def _fig_formation(pd: PlanDir):
-    go = _go()
-    labels = ("x error [m]", "y error [m]", "z error [m]")
-    fig = _subplots(3, labels)
-    t = _f32(pd.t)
-    e = pd.formation_error
-    # trajectory.csv keeps 10 significant digits: below that the error is rounding noise
-    floor = 1e-8 * max(1.0, float(np.nanmax(np.abs(pd.states[:, :, 0:3]))))
-    e = np.where(np.abs(e) < floor, 0.0, e)
-    colors = _colors(pd)
-    tol = pd.formation_tolerance_m
-    for j in range(3):
-        for i, name in enumerate(pd.vehicle_names):
-            if i == pd.leader_index:
-                continue
-            fig.add_trace(
-                go.Scatter(x=t, y=_f32(e[i, :, j]), name=name, legendgroup=name,
-                           showlegend=j == 0, line={"color": colors[i]}),
-                row=j + 1, col=1,
-            )  # fmt: skip
-        _bound_lines(fig, go, t, -tol, tol, j + 1, False)
-        fig.update_yaxes(title_text=labels[j], row=j + 1, col=1, exponentformat="e")
-    _ts_layout(fig, 3)
-    return fig
-
-
-def _fig_positions(pd: PlanDir):
-    go = _go()
-    labels = ("x [m]", "y [m]", "z [m]")
-    fig = _subplots(3, labels)
-    t = _f32(pd.t)
-    colors = _colors(pd)
-    for j in range(3):
-        for i, name in enumerate(pd.vehicle_names):
-            fig.add_trace(
-                go.Scatter(x=t, y=_f32(pd.states[i, :, j]), name=name, legendgroup=name,
-                           showlegend=j == 0, line={"color": colors[i]}),
-                row=j + 1, col=1,
-            )  # fmt: skip
-        fig.update_yaxes(title_text=labels[j], row=j + 1, col=1)
-    if math.isfinite(pd.ceiling_m):
-        fig.add_trace(
-            go.Scatter(x=[float(t[0]), float(t[-1])], y=[pd.ceiling_m] * 2, mode="lines",
-                       line={"color": "#d62728", "dash": "dash", "width": 1},
-                       name="ceiling", hoverinfo="skip"),
-            row=3, col=1,
-        )  # fmt: skip
-    _ts_layout(fig, 3)
-    return fig
-
-
-def _fig_montecarlo(pd: PlanDir, mc: dict[str, Any]):
-    go = _go()
-    envs = mc["envelopes"]
-    if not envs:
-        return None
-    names = list(envs)
-    fig = _subplots(len(names), tuple(n.replace("_", " ") for n in names))
-    styles = {"mean": ("#1f77b4", "solid"), "p95": ("#ff7f0e", "dash"), "max": ("#d62728", "dot")}
-    for r, name in enumerate(names, start=1):
-        for stat, y in envs[name].items():
-            t = mc["t"] if mc["t"] is not None else pd.t
-            k = min(t.size, y.size)
-            color, dash = styles.get(stat, ("#7f7f7f", "solid"))
-            fig.add_trace(
-                go.Scatter(x=_f32(t[:k]), y=_f32(y[:k]), name=stat, legendgroup=stat,
-                           showlegend=r == 1, line={"color": color, "dash": dash}),
-                row=r, col=1,
-            )  # fmt: skip
-        unit = " [m]" if _in_metres(name) else ""
-        fig.update_yaxes(title_text=name.split("_")[0] + unit, row=r, col=1)
-        if name.startswith("formation"):
-            t = mc["t"] if mc["t"] is not None else pd.t
-            tol = pd.formation_tolerance_m
-            fig.add_trace(
-                go.Scatter(x=[float(t[0]), float(t[-1])], y=[tol, tol], mode="lines",
-                           line={"color": "black", "dash": "dash", "width": 1},
-                           name=f"tolerance {tol:g} m", showlegend=r == 1, hoverinfo="skip"),
-                row=r, col=1,
-            )  # fmt: skip
-    _ts_layout(fig, len(names), 220)
-    return fig
-
-
-def _in_metres(name: str) -> bool:
-    return name.endswith("_m") or name.startswith(("formation", "tracking", "position"))
+def _scenario_name(plan: Any) -> str:
+    folder = getattr(plan, "path", None)
+    return str(plan.summary.get("scenario", Path(folder).name if folder else "plan"))
 
 
 def _mc_help(mc: dict[str, Any]) -> str:
@@ -732,8 +311,8 @@ def _fmt(v: Any, unit: str = "") -> str:
     return html.escape(str(v))
 
 
-def _header_html(pd: PlanDir) -> str:
-    s = pd.summary
+def _header_html(plan: Any, d: ReportData) -> str:
+    s = plan.summary
     status = str(s.get("status", "unknown"))
     badge = {"verified": "ok", "unverified": "warn", "failed": "bad"}.get(status, "warn")
     items = [
@@ -742,8 +321,8 @@ def _header_html(pd: PlanDir) -> str:
         ("shaft energy", _fmt(s.get("shaft_energy_J"), "J")),
         ("solve time", _fmt(s.get("solve_time_s"), "s")),
         ("nodes / iterations", f"{s.get('nodes', '?')} / {s.get('iterations', '?')}"),
-        ("vehicles", str(len(pd.vehicle_names))),
-        ("flight time", _fmt(float(pd.t[-1] - pd.t[0]), "s")),
+        ("vehicles", str(len(d.names))),
+        ("flight time", _fmt(d.t_span[1] - d.t_span[0], "s")),
         ("min obstacle clearance", _fmt(s.get("min_obstacle_clearance_m"), "m")),
         ("min terrain clearance", _fmt(s.get("min_terrain_clearance_m"), "m")),
         ("max formation error", _fmt(s.get("max_formation_error_m"), "m")),
@@ -752,10 +331,10 @@ def _header_html(pd: PlanDir) -> str:
         f'<div class="card"><div class="k">{html.escape(k)}</div><div class="v">{v}</div></div>'
         for k, v in items
     )
-    scn = pd.scenario
+    scn = getattr(plan, "scenario", None)
     desc = html.escape(scn.description) if scn is not None and scn.description else ""
     return (
-        f"<header><h1>{html.escape(str(s.get('scenario', pd.path.name)))} "
+        f"<header><h1>{html.escape(_scenario_name(plan))} "
         f'<span class="badge {badge}">{html.escape(status)}</span></h1>'
         + (f'<p class="desc">{desc}</p>' if desc else "")
         + f'<div class="cards">{cards}</div></header>'
@@ -827,11 +406,13 @@ def _mc_table_html(mc: dict[str, Any]) -> str:
     return out + "</div></section>"
 
 
-def _footer_html(pd: PlanDir) -> str:
+def _footer_html(plan: Any) -> str:
     from gpmform import __version__
 
+    folder = getattr(plan, "path", None)
+    source = f" · from {html.escape(str(folder))}" if folder else ""
     return (
-        f"<footer>gpmform {html.escape(__version__)} · from {html.escape(str(pd.path))} · "
+        f"<footer>gpmform {html.escape(__version__)}{source} · "
         "see docs/report.md for how to read this page</footer>"
     )
 
@@ -860,72 +441,109 @@ _PAGE = """<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{title}</title><style>{css}</style>
-<script type="text/javascript">{plotlyjs}</script>
 </head><body>
 {body}
-<script type="text/javascript">{link_js}</script>
+<script type="application/json" id="gpmform-figures">{figures}</script>
+<script type="text/plain" id="gpmform-plotlyjs" data-encoding="zlib+base64">{plotlyjs}</script>
+<script type="text/javascript">{loader_js}</script>
 </body></html>
 """
 
-# Link the plots: a shared time axis (zoom one, zoom all), a time cursor that follows
-# the 3D view's slider, and a click on a 2D plot that moves the 3D view to that time.
-_LINK_JS = r"""
+# Unpack plotly.js (zlib + base64, DecompressionStream), draw every figure of the JSON
+# above, then link the plots: a shared time axis (zoom one, zoom all), a time cursor
+# that follows the 3D view's slider, and a click on a 2D plot that moves the 3D view.
+_LOADER_JS = r"""
 (function () {
-  var ids = __TS_IDS__.filter(function (id) { return document.getElementById(id); });
-  var view = document.getElementById("view3d");
-  var syncing = false;
-  function frameTimes() {
-    if (!view || !view._transitionData) { return []; }
-    return view._transitionData._frames.map(function (f) { return parseFloat(f.name); });
+  var note = document.getElementById("gpmform-loading");
+  function fail(msg) {
+    if (note) { note.textContent = msg; note.className = "notes"; }
+    document.body.setAttribute("data-gpmform-error", msg);
   }
-  function setCursor(t) {
+  function link() {
+    var ids = __TS_IDS__.filter(function (id) { return document.getElementById(id); });
+    var view = document.getElementById("view3d");
+    var syncing = false;
+    function frameTimes() {
+      if (!view || !view._transitionData) { return []; }
+      return view._transitionData._frames.map(function (f) { return parseFloat(f.name); });
+    }
+    function setCursor(t) {
+      ids.forEach(function (id) {
+        var gd = document.getElementById(id);
+        if (gd && gd.layout && gd.layout.shapes && gd.layout.shapes.length) {
+          Plotly.relayout(gd, {"shapes[0].x0": t, "shapes[0].x1": t});
+        }
+      });
+    }
+    function goTo(t) {
+      var ts = frameTimes();
+      if (!ts.length) { return; }
+      var best = 0;
+      for (var i = 1; i < ts.length; i++) {
+        if (Math.abs(ts[i] - t) < Math.abs(ts[best] - t)) { best = i; }
+      }
+      var name = view._transitionData._frames[best].name;
+      Plotly.animate(view, [name], {mode: "immediate", frame: {duration: 0, redraw: true},
+                                    transition: {duration: 0}});
+    }
+    if (view && view.on) {
+      view.on("plotly_animatingframe", function (ev) { setCursor(parseFloat(ev.name)); });
+      view.on("plotly_sliderchange", function (ev) {
+        if (ev && ev.step) { setCursor(parseFloat(ev.step.label)); }
+      });
+    }
     ids.forEach(function (id) {
       var gd = document.getElementById(id);
-      if (gd && gd.layout && gd.layout.shapes && gd.layout.shapes.length) {
-        Plotly.relayout(gd, {"shapes[0].x0": t, "shapes[0].x1": t});
-      }
-    });
-  }
-  function goTo(t) {
-    var ts = frameTimes();
-    if (!ts.length) { return; }
-    var best = 0;
-    for (var i = 1; i < ts.length; i++) {
-      if (Math.abs(ts[i] - t) < Math.abs(ts[best] - t)) { best = i; }
-    }
-    var name = view._transitionData._frames[best].name;
-    Plotly.animate(view, [name], {mode: "immediate", frame: {duration: 0, redraw: true},
-                                  transition: {duration: 0}});
-  }
-  if (view && view.on) {
-    view.on("plotly_animatingframe", function (ev) { setCursor(parseFloat(ev.name)); });
-    view.on("plotly_sliderchange", function (ev) {
-      if (ev && ev.step) { setCursor(parseFloat(ev.step.label)); }
-    });
-  }
-  ids.forEach(function (id) {
-    var gd = document.getElementById(id);
-    if (!gd || !gd.on) { return; }
-    gd.on("plotly_click", function (ev) {
-      if (ev && ev.points && ev.points.length) { goTo(ev.points[0].x); }
-    });
-    gd.on("plotly_relayout", function (ev) {
-      if (syncing) { return; }
-      var upd = null;
-      Object.keys(ev).forEach(function (k) {
-        var m = k.match(/^xaxis\d*\.range\[(0|1)\]$/);
-        if (m) { upd = upd || {}; upd["xaxis.range[" + m[1] + "]"] = ev[k]; }
-        if (/^xaxis\d*\.autorange$/.test(k)) { upd = {"xaxis.autorange": true}; }
+      if (!gd || !gd.on) { return; }
+      gd.on("plotly_click", function (ev) {
+        if (ev && ev.points && ev.points.length) { goTo(ev.points[0].x); }
       });
-      if (!upd) { return; }
-      syncing = true;
-      var jobs = ids.filter(function (o) { return o !== id; }).map(function (o) {
-        return Plotly.relayout(document.getElementById(o), upd);
+      gd.on("plotly_relayout", function (ev) {
+        if (syncing) { return; }
+        var upd = null;
+        Object.keys(ev).forEach(function (k) {
+          var m = k.match(/^xaxis\d*\.range\[(0|1)\]$/);
+          if (m) { upd = upd || {}; upd["xaxis.range[" + m[1] + "]"] = ev[k]; }
+          if (/^xaxis\d*\.autorange$/.test(k)) { upd = {"xaxis.autorange": true}; }
+        });
+        if (!upd) { return; }
+        syncing = true;
+        var jobs = ids.filter(function (o) { return o !== id; }).map(function (o) {
+          return Plotly.relayout(document.getElementById(o), upd);
+        });
+        Promise.all(jobs).then(function () { syncing = false; },
+                               function () { syncing = false; });
       });
-      Promise.all(jobs).then(function () { syncing = false; },
-                             function () { syncing = false; });
     });
-  });
-  document.body.setAttribute("data-gpmform-ready", String(ids.length + (view ? 1 : 0)));
+    document.body.setAttribute("data-gpmform-ready", String(ids.length + (view ? 1 : 0)));
+  }
+  function draw(spec) {
+    return spec.figures.reduce(function (done, f) {
+      return done.then(function () {
+        f.layout.template = spec.template;
+        return Plotly.newPlot(f.id, f.data, f.layout, spec.config).then(function (gd) {
+          return f.frames ? Plotly.addFrames(gd, f.frames) : gd;
+        });
+      });
+    }, Promise.resolve());
+  }
+  if (typeof DecompressionStream === "undefined") {
+    fail("This browser cannot unpack the plots (it lacks DecompressionStream); open the " +
+         "report in a current Firefox, Chrome, Edge or Safari.");
+    return;
+  }
+  var packed = atob(document.getElementById("gpmform-plotlyjs").textContent.trim());
+  var bytes = new Uint8Array(packed.length);
+  for (var i = 0; i < packed.length; i++) { bytes[i] = packed.charCodeAt(i); }
+  var stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("deflate"));
+  new Response(stream).text().then(function (code) {
+    var s = document.createElement("script");
+    s.textContent = code;
+    document.head.appendChild(s);
+    return draw(JSON.parse(document.getElementById("gpmform-figures").textContent));
+  }).then(function () {
+    if (note) { note.remove(); }
+    link();
+  }, function (err) { fail("The plots could not be drawn: " + err); });
 })();
 """

@@ -1,0 +1,393 @@
+"""What the static figures and report.html draw, prepared once per plan.
+
+:func:`prepare` reads a plan (a live :class:`gpmform.Plan` or a plan read back from its
+folder; the attributes read are listed below) and returns a frozen :class:`ReportData`:
+every time series decimated to what a screen resolves, the terrain grid of the view, the
+keep-out outlines, the formation snapshots and animation frames, the bounds and the view
+extent. :mod:`gpmform.report.figures` (Matplotlib) and :mod:`gpmform.report.html`
+(Plotly) draw from it and compute nothing of their own; the full data stays in the plan
+folder.
+
+Decimation (:func:`decimate`) keeps, in each of ``max_points / 2`` equal buckets of
+samples, the sample of the smallest and of the largest value (and the first and last
+sample), so every trace keeps its extremes and its envelope at the resolution of a
+1400-pixel-wide page; runs of equal values shrink to their two ends.
+
+Plan attributes read (V vehicles, M dense samples):
+
+===========================  ====================  ==========================================
+``t``                        ndarray (M,)          time [s], strictly increasing
+``vehicle_names``            list of str, (V,)     "leader" is the leader (else vehicle 0)
+``states``                   ndarray (V, M, 12)    x, y, z [m], v [m/s], phi, theta, psi [rad],
+                                                   their rates [rad/s]
+``controls``                 ndarray (V, M, 4)     U1 [N], U2 pitch, U3 roll, U4 yaw [N·m]
+``formation_error``          ndarray (V, M, 3)     p_leader - p_i - offset_i [m]
+``control_bounds``           ndarray (4, 2)        lower, upper of U1..U4
+``state_bounds``             ndarray (12, 2)       lower, upper (may be +-inf)
+``formation_tolerance_m``    float                 per-axis formation tolerance [m]
+``terrain``                  object or None        ``height(x, y)``, ``height_grid(xl, yl, n)``
+``keepouts``                 sequence              items with ``x_m, y_m, radius_m``
+``ceiling_m``                float                 flight ceiling [m] (NaN: unknown)
+``safety_distance_m``        float                 R_s added to each keep-out radius [m]
+``start_m``, ``goal_m``      ndarray (3,)          leader start and goal [m]
+``wind_world``               ndarray (M, 3)        wind at the leader [m/s] (NaN: unknown)
+``summary``                  dict                  status, formulation, solver, objective
+===========================  ====================  ==========================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "COLORS",
+    "KeepOut",
+    "Path3",
+    "ReportData",
+    "Series",
+    "decimate",
+    "decimate_indices",
+    "prepare",
+]
+
+#: Points per time-series trace: 600 buckets of min and max over a plot about 1300 px wide
+#: keep the drawn envelope within about 2 px of the full data (benchmarks/outputs.py).
+MAX_POINTS = 1200
+#: Points per 3D / top-view path (uniform, plus each coordinate's extremes).
+PATH_POINTS = 1000
+#: Terrain samples per side of the view (120 x 120 over the flight area).
+TERRAIN_GRID = 120
+SNAPSHOT_EVERY_S = 50.0
+N_FRAMES = 120
+#: The leader black, then Matplotlib's / Plotly's ten-colour cycle (tab10) for followers.
+COLORS = ("#000000", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
+          "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")  # fmt: skip
+_RING_POINTS = 49
+
+
+@dataclass(frozen=True)
+class Series:
+    """One decimated trace: samples ``y`` at times ``t`` (a subset of the plan's samples)."""
+
+    t: np.ndarray
+    y: np.ndarray
+
+
+@dataclass(frozen=True)
+class Path3:
+    """One vehicle's decimated path: times (k,) and positions (k, 3) [m]."""
+
+    t: np.ndarray
+    p: np.ndarray
+
+
+@dataclass(frozen=True)
+class KeepOut:
+    """A keep-out cylinder: centre, radius and radius + R_s [m]; ring outlines (2, 49)."""
+
+    x_m: float
+    y_m: float
+    radius_m: float
+    outer_m: float
+    ring: np.ndarray
+    outer_ring: np.ndarray
+
+
+@dataclass(frozen=True)
+class ReportData:
+    """Everything a figure or the report draws of one plan (see the module docstring).
+
+    ``t`` is the plan's full time grid (M,). Per-axis series are indexed
+    ``[axis][vehicle]``; the leader's formation error is zero. ``wind`` is None when the
+    wind is unknown; ``terrain`` is ``(gx (n,), gy (n,), gz (n, n))`` over ``area`` or None.
+    """
+
+    names: tuple[str, ...]
+    lead: int
+    colors: tuple[str, ...]
+    followers: tuple[int, ...]
+    t: np.ndarray
+    t_span: tuple[float, float]
+    summary: Mapping[str, Any]
+    controls: tuple[Series, ...]
+    control_bounds: np.ndarray
+    attitude_deg: tuple[Series, ...]
+    attitude_bounds_deg: np.ndarray
+    formation_error: tuple[tuple[Series, ...], ...]
+    formation_error_max: np.ndarray
+    formation_tolerance_m: float
+    positions: tuple[tuple[Series, ...], ...]
+    z_range: tuple[float, float]
+    ground_under_leader: Series | None
+    wind: tuple[Series, ...] | None
+    paths: tuple[Path3, ...]
+    area: tuple[float, float, float, float]
+    terrain: tuple[np.ndarray, np.ndarray, np.ndarray] | None
+    keepouts: tuple[KeepOut, ...]
+    ceiling_m: float
+    safety_distance_m: float
+    start_m: np.ndarray
+    goal_m: np.ndarray
+    snapshot_t: np.ndarray
+    snapshot_p: np.ndarray
+    frame_t: np.ndarray
+    frame_p: np.ndarray
+    frame_wind: np.ndarray
+
+
+# ---------------------------------------------------------------------- decimation
+def decimate_indices(y: np.ndarray, max_points: int = MAX_POINTS) -> np.ndarray:
+    """Sorted sample indices of ``y`` (M,) to draw: at most ``max_points``.
+
+    Up to ``max_points`` samples are all kept; beyond, ``max_points // 2 - 1`` buckets of
+    equal length each give the index of their smallest and of their largest value, and the
+    first and last sample are kept. Interior samples of a run of equal values are dropped
+    either way. NaN never counts as an extreme.
+    """
+    y = np.asarray(y, dtype=float)
+    m = y.size
+    if m <= max_points:
+        idx = np.arange(m)
+    else:
+        n_b = max(1, max_points // 2 - 1)
+        b = -(-m // n_b)  # bucket length, ceil(m / n_b)
+        pad = n_b * b - m
+        nan = np.isnan(y)
+        lo = np.pad(np.where(nan, np.inf, y), (0, pad), constant_values=np.inf)
+        hi = np.pad(np.where(nan, -np.inf, y), (0, pad), constant_values=-np.inf)
+        start = np.arange(n_b) * b
+        i_lo = start + np.argmin(lo.reshape(n_b, b), axis=1)
+        i_hi = start + np.argmax(hi.reshape(n_b, b), axis=1)
+        idx = np.unique(np.concatenate(([0, m - 1], i_lo, i_hi)))
+        idx = idx[idx < m]
+    if idx.size > 2:
+        v = y[idx]
+        flat = (v[1:-1] == v[:-2]) & (v[1:-1] == v[2:])
+        idx = idx[np.r_[True, ~flat, True]]
+    return idx
+
+
+def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> Series:
+    """The samples of ``(t, y)`` at :func:`decimate_indices` of ``y``."""
+    idx = decimate_indices(y, max_points)
+    return Series(np.asarray(t, float)[idx], np.asarray(y, float)[idx])
+
+
+def _path_indices(p: np.ndarray, max_points: int = PATH_POINTS) -> np.ndarray:
+    m = p.shape[0]
+    stride = max(1, math.ceil(m / max_points))
+    ext = np.concatenate([np.argmin(p, axis=0), np.argmax(p, axis=0)])
+    return np.unique(np.concatenate([np.arange(0, m, stride), [m - 1], ext]))
+
+
+# ---------------------------------------------------------------------- checks
+def validated(plan: Any) -> tuple[np.ndarray, list[str]]:
+    """Check the shapes the figures rely on; return (t, names).
+
+    Raises
+    ------
+    ValueError
+        A field has the wrong shape (the message names ``plan.FIELD`` and the shape).
+    """
+    t = np.asarray(plan.t, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError(f"plan.t must be a 1-D time grid with >= 2 samples (got shape {t.shape})")
+    if not np.all(np.diff(t) > 0):
+        raise ValueError("plan.t must be strictly increasing")
+    names = [str(n) for n in plan.vehicle_names]
+    n_v, n_t = len(names), t.size
+    expect = {
+        "states": (n_v, n_t, 12),
+        "controls": (n_v, n_t, 4),
+        "formation_error": (n_v, n_t, 3),
+        "control_bounds": (4, 2),
+        "state_bounds": (12, 2),
+        "wind_world": (n_t, 3),
+    }
+    for name, shape in expect.items():
+        got = np.shape(getattr(plan, name))
+        if got != shape:
+            raise ValueError(
+                f"plan.{name} must have shape {shape} for {n_v} vehicles and {n_t} samples "
+                f"(got {got}); check plan.vehicle_names and plan.t"
+            )
+    return t, names
+
+
+# ---------------------------------------------------------------------- geometry
+def leader_index(names: Sequence[str]) -> int:
+    return list(names).index("leader") if "leader" in names else 0
+
+
+def vehicle_colors(names: Sequence[str]) -> tuple[str, ...]:
+    """The leader black, the followers through the ten-colour cycle in order."""
+    lead = leader_index(names)
+    out, k = [], 0
+    for i in range(len(names)):
+        if i == lead:
+            out.append(COLORS[0])
+        else:
+            out.append(COLORS[1 + k % (len(COLORS) - 1)])
+            k += 1
+    return tuple(out)
+
+
+def flight_area(
+    xy: np.ndarray, points: np.ndarray, keepouts: Sequence[KeepOut]
+) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) [m] around the paths ``xy`` (., 2), ``points`` and the R_s circles.
+
+    A margin of 6 % of the larger side (at least 10 m); neither side shorter than 30 % of
+    the larger, so a straight flight does not give a sliver.
+    """
+    pts = [np.asarray(xy, float).reshape(-1, 2), np.asarray(points, float).reshape(-1, 2)]
+    for k in keepouts:
+        pts.append(np.array([[k.x_m - k.outer_m, k.y_m - k.outer_m],
+                             [k.x_m + k.outer_m, k.y_m + k.outer_m]]))  # fmt: skip
+    allp = np.concatenate(pts)
+    (x0, y0), (x1, y1) = np.nanmin(allp, axis=0), np.nanmax(allp, axis=0)
+    span = max(x1 - x0, y1 - y0, 10.0)
+    pad = max(0.06 * span, 10.0)
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    hx = max((x1 - x0) / 2, 0.15 * span) + pad
+    hy = max((y1 - y0) / 2, 0.15 * span) + pad
+    return (float(cx - hx), float(cx + hx), float(cy - hy), float(cy + hy))
+
+
+def _keepouts(plan: Any) -> tuple[KeepOut, ...]:
+    r_s = float(plan.safety_distance_m)
+    th = np.linspace(0.0, 2.0 * np.pi, _RING_POINTS)
+    ring = np.stack([np.cos(th), np.sin(th)])
+    out = []
+    for k in plan.keepouts:
+        centre = np.array([[k.x_m], [k.y_m]], dtype=float)
+        out.append(
+            KeepOut(float(k.x_m), float(k.y_m), float(k.radius_m), float(k.radius_m + r_s),
+                    centre + k.radius_m * ring, centre + (k.radius_m + r_s) * ring)
+        )  # fmt: skip
+    return tuple(out)
+
+
+def snapshot_indices(t: np.ndarray, every_s: float = SNAPSHOT_EVERY_S) -> np.ndarray:
+    """Samples about every ``every_s`` from the start, and the end unless just after one."""
+    times = np.arange(t[0], t[-1] + 1e-9, every_s)
+    if t[-1] - times[-1] > 0.25 * every_s:
+        times = np.append(times, t[-1])
+    idx = np.clip(np.searchsorted(t, times), 0, t.size - 1)
+    return np.unique(idx)
+
+
+def frame_indices(m: int, n: int = N_FRAMES) -> np.ndarray:
+    """``n`` samples (or all ``m``) spaced evenly over the flight, first and last included."""
+    return np.unique(np.linspace(0, m - 1, min(m, n)).round().astype(int))
+
+
+# ---------------------------------------------------------------------- prepare
+def _per_axis(t: np.ndarray, a: np.ndarray, vehicles: Sequence[int]) -> tuple:
+    """``a`` (V, M, 3) as [axis][vehicle] series."""
+    return tuple(tuple(decimate(t, a[i, :, j]) for i in vehicles) for j in range(a.shape[2]))
+
+
+def _formation_error(plan: Any, states: np.ndarray) -> np.ndarray:
+    """The plan's formation error with values below the folder's precision set to 0.
+
+    trajectory.csv keeps 10 significant digits: below 1e-8 of the largest coordinate an
+    error is rounding noise (a transformed plan's followers are the shifted leader).
+    """
+    e = np.asarray(plan.formation_error, float)
+    scale = max(1.0, float(np.nanmax(np.abs(states[:, :, 0:3]))))
+    return np.where(np.abs(e) < 1e-8 * scale, 0.0, e)
+
+
+def _terrain_grid(plan: Any, area: tuple[float, float, float, float]):
+    if plan.terrain is None:
+        return None
+    x0, x1, y0, y1 = area
+    gx, gy, gz = plan.terrain.height_grid((x0, x1), (y0, y1), TERRAIN_GRID)
+    return np.asarray(gx, float)[0], np.asarray(gy, float)[:, 0], np.asarray(gz, float)
+
+
+def _wind(t: np.ndarray, w: np.ndarray) -> tuple[Series, ...] | None:
+    if not np.any(np.isfinite(w)):
+        return None
+    comps = [decimate(t, w[:, j]) for j in range(3)]
+    return (*comps, decimate(t, np.linalg.norm(w, axis=1)))
+
+
+def prepare(plan: Any) -> ReportData:
+    """Decimate and lay out what the figures and the report draw of ``plan``.
+
+    Raises
+    ------
+    ValueError
+        A field of ``plan`` has the wrong shape (see :func:`validated`).
+    """
+    if isinstance(plan, ReportData):
+        return plan
+    t, names = validated(plan)
+    lead = leader_index(names)
+    n_v = len(names)
+    st = np.asarray(plan.states, float)
+    u = np.asarray(plan.controls, float)
+    err = _formation_error(plan, st)
+    followers = tuple(i for i in range(n_v) if i != lead)
+    wind = np.asarray(plan.wind_world, float)
+    keepouts = _keepouts(plan)
+    start, goal = np.asarray(plan.start_m, float), np.asarray(plan.goal_m, float)
+    area = flight_area(st[:, :, 0:2], np.stack([start[:2], goal[:2]]), keepouts)
+    terrain = _terrain_grid(plan, area)
+    ground = None
+    if plan.terrain is not None:
+        h = np.asarray(plan.terrain.height(st[lead, :, 0], st[lead, :, 1]), float)
+        ground = decimate(t, h)
+    z_hi = float(np.nanmax(st[:, :, 2]))
+    z_lo = float(np.nanmin(st[:, :, 2]))
+    if terrain is not None:
+        z_hi, z_lo = max(z_hi, float(terrain[2].max())), min(z_lo, float(terrain[2].min()))
+    paths = []
+    for i in range(n_v):
+        k = _path_indices(st[i, :, 0:3])
+        paths.append(Path3(t[k], st[i, k, 0:3]))
+    snap = snapshot_indices(t)
+    frames = frame_indices(t.size)
+    sb = np.asarray(plan.state_bounds, float)
+    return ReportData(
+        names=tuple(names),
+        lead=lead,
+        colors=vehicle_colors(names),
+        followers=followers,
+        t=t,
+        t_span=(float(t[0]), float(t[-1])),
+        summary=dict(getattr(plan, "summary", None) or {}),
+        controls=tuple(decimate(t, u[lead, :, j]) for j in range(4)),
+        control_bounds=np.asarray(plan.control_bounds, float),
+        attitude_deg=tuple(decimate(t, np.degrees(st[lead, :, 6 + j])) for j in range(3)),
+        attitude_bounds_deg=np.degrees(sb[6:9]),
+        formation_error=_per_axis(t, err, range(n_v)),
+        formation_error_max=(
+            np.max(np.abs(err[list(followers)]), axis=(0, 1)) if followers else np.zeros(3)
+        ),
+        formation_tolerance_m=float(plan.formation_tolerance_m),
+        positions=_per_axis(t, st[:, :, 0:3], range(n_v)),
+        z_range=(min(z_lo, 0.0), z_hi),
+        ground_under_leader=ground,
+        wind=_wind(t, wind),
+        paths=tuple(paths),
+        area=area,
+        terrain=terrain,
+        keepouts=keepouts,
+        ceiling_m=float(plan.ceiling_m),
+        safety_distance_m=float(plan.safety_distance_m),
+        start_m=start,
+        goal_m=goal,
+        snapshot_t=t[snap],
+        snapshot_p=np.transpose(st[:, snap, 0:3], (1, 0, 2)),
+        frame_t=t[frames],
+        frame_p=np.transpose(st[:, frames, 0:3], (1, 0, 2)),
+        frame_wind=np.nan_to_num(wind[frames]),
+    )
