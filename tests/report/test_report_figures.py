@@ -1,7 +1,9 @@
-"""Figures of a plan: files, structure (axes, lines, patches, labels) and atomic writing.
+"""Figures of a plan: files, structure (axes, lines, patches, labels), the decimated data
+they draw, atomic and parallel writing, and the same bytes for the same plan.
 
 The plan is synthetic: the leader flies a smooth arc around one peak, five followers keep
-a triangle (rows of 1, 2, 3) behind it with small analytic formation errors.
+a triangle (rows of 1, 2, 3) behind it with small analytic formation errors; 2401 samples,
+so every time series is decimated to at most ``prep.MAX_POINTS``.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from gpmform.report import (
     fig_topview,
     fig_view3d,
     fig_wind,
+    prep,
     write_figures,
 )
 from gpmform.world import Terrain, terrain_from_dict
@@ -164,6 +167,23 @@ def _labelled_lines(ax) -> list[Line2D]:
     return [ln for ln in ax.get_lines() if not ln.get_label().startswith("_")]
 
 
+def assert_draws_samples_of(line: Line2D, t: np.ndarray, y: np.ndarray, atol: float = 0) -> None:
+    """The line is a decimation of (t, y): at most MAX_POINTS of its samples (values within
+    ``atol``), the first and last among them, its minimum and maximum kept, and within 0.5 %
+    of its range of the full data everywhere between the points drawn (linear interpolation).
+    """
+    xd, yd = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+    assert xd.size <= prep.MAX_POINTS < t.size, "the test plan must be decimated"
+    idx = np.searchsorted(t, xd)
+    np.testing.assert_array_equal(t[idx], xd)  # drawn times are sample times
+    np.testing.assert_allclose(yd, y[idx], rtol=0, atol=atol)  # ... with their sample values
+    assert idx[0] == 0 and idx[-1] == t.size - 1
+    assert yd.min() == pytest.approx(y.min(), abs=atol)
+    assert yd.max() == pytest.approx(y.max(), abs=atol)
+    gap = np.max(np.abs(np.interp(t, xd, yd) - y))
+    assert gap <= 5e-3 * max(np.ptp(y), 1e-12), f"decimation deviates by {gap:.3g}"
+
+
 def test_write_figures_writes_every_png(plan, tmp_path):
     out = tmp_path / "new" / "dir"
     paths = write_figures(plan, out, dpi=60)
@@ -205,7 +225,7 @@ def test_controls_four_panels_units_and_dashed_bounds(plan):
         assert ys == pytest.approx(sorted(plan.control_bounds[j])), f"U{j + 1} bounds"
         # the leader's control is the solid line
         (solid,) = [ln for ln in ax.get_lines() if ln.get_linestyle() == "-"]
-        np.testing.assert_array_equal(solid.get_ydata(), plan.controls[0, :, j])
+        assert_draws_samples_of(solid, plan.t, plan.controls[0, :, j])
     assert axs[-1].get_xlabel() == "time t [s]"
 
 
@@ -234,7 +254,7 @@ def test_attitude_degrees_and_bounds(plan):
         assert word in ax.get_ylabel() and "[deg]" in ax.get_ylabel()
     roll_ax, _, yaw_ax = fig.axes
     (roll,) = [ln for ln in roll_ax.get_lines() if ln.get_linestyle() == "-"]
-    np.testing.assert_allclose(roll.get_ydata(), np.degrees(plan.states[0, :, 6]))
+    assert_draws_samples_of(roll, plan.t, np.degrees(plan.states[0, :, 6]))
     yaw_bounds = sorted(
         float(ln.get_ydata()[0]) for ln in yaw_ax.get_lines() if ln.get_linestyle() == "--"
     )
@@ -250,7 +270,9 @@ def test_formation_error_one_line_per_follower_and_band(plan):
         lines = _labelled_lines(ax)
         assert [ln.get_label() for ln in lines] == followers
         for i, ln in enumerate(lines, start=1):
-            np.testing.assert_array_equal(ln.get_ydata(), plan.formation_error[i, :, j])
+            # errors below 1e-8 of the largest coordinate are drawn as 0 (prep, CSV precision)
+            floor = 1e-8 * np.abs(plan.states[:, :, :3]).max()
+            assert_draws_samples_of(ln, plan.t, plan.formation_error[i, :, j], atol=floor)
         lo, hi = ax.get_ylim()
         assert lo <= -0.1 and hi >= 0.1, "tolerance band out of view"
         assert len(ax.patches) == 1, "one ±tolerance band"
@@ -320,7 +342,7 @@ def test_wind_components_and_magnitude(plan):
     comp, mag = fig.axes
     assert [ln.get_label() for ln in comp.get_lines()] == ["w_x", "w_y", "w_z"]
     (speed,) = mag.get_lines()
-    np.testing.assert_allclose(speed.get_ydata(), np.linalg.norm(plan.wind_world, axis=1))
+    assert_draws_samples_of(speed, plan.t, np.linalg.norm(plan.wind_world, axis=1))
     assert "[m/s]" in comp.get_ylabel() and "[m/s]" in mag.get_ylabel()
 
 
@@ -341,30 +363,45 @@ def test_bad_shapes_are_rejected_naming_the_field(plan, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_crash_while_saving_leaves_no_partial_file(plan, tmp_path, monkeypatch):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_crash_while_saving_leaves_no_partial_file(plan, tmp_path, monkeypatch, workers):
     real_savefig = Figure.savefig
-    calls = []
+    victim = EXPECTED_FILES[2]
 
     def flaky_savefig(self, fname, *args, **kwargs):
-        calls.append(fname)
-        if len(calls) == 3:  # the third figure dies half-way through writing
+        if Path(fname).parent != tmp_path:  # the temporary name must be in out_dir itself
+            raise AssertionError(f"{fname} is not in {tmp_path} (os.replace needs one fs)")
+        if Path(fname).name.startswith(f".{victim}."):  # this figure dies half-way through
             Path(fname).write_bytes(PNG_MAGIC + b"half")
             raise OSError("disk full")
         return real_savefig(self, fname, *args, **kwargs)
 
-    monkeypatch.setattr(Figure, "savefig", flaky_savefig)
-    # an old, good copy of the third file must survive the crash untouched
-    old = tmp_path / EXPECTED_FILES[2]
+    monkeypatch.setattr(Figure, "savefig", flaky_savefig)  # forked workers inherit it
+    # an old, good copy of the failing file must survive the crash untouched
+    old = tmp_path / victim
     old.write_bytes(b"old good file")
     with pytest.raises(OSError, match="disk full"):
-        write_figures(plan, tmp_path, dpi=40)
+        write_figures(plan, tmp_path, dpi=40, workers=workers)
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == sorted(EXPECTED_FILES[:3]), names
+    assert names == sorted(EXPECTED_FILES), names  # the others written, no temporary left
     assert old.read_bytes() == b"old good file"
-    for name in EXPECTED_FILES[:2]:
-        _png_size(tmp_path / name)
-    # the temporary name was in out_dir itself (same filesystem for os.replace)
-    assert all(Path(c).parent == tmp_path for c in calls)
+    for name in EXPECTED_FILES:
+        if name != victim:
+            _png_size(tmp_path / name)
+
+
+def test_same_plan_same_bytes_in_one_or_two_processes(plan, tmp_path):
+    one = write_figures(plan, tmp_path / "one", dpi=50, workers=1)
+    two = write_figures(plan, tmp_path / "two", dpi=50, workers=2)
+    again = write_figures(prep.prepare(plan), tmp_path / "again", dpi=50, workers=2)
+    for a, b, c in zip(one, two, again, strict=True):
+        assert a.read_bytes() == b.read_bytes() == c.read_bytes(), a.name
+    assert b"Matplotlib" not in one[0].read_bytes(), "no version or date in the PNG"
+
+
+def test_bad_worker_count_is_rejected(plan, tmp_path):
+    with pytest.raises(ValueError, match="workers must be >= 1"):
+        write_figures(plan, tmp_path, workers=0)
 
 
 def test_figures_do_not_touch_pyplot(plan):

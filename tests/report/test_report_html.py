@@ -7,12 +7,15 @@ Chromium opens the report (skipped, with the reason, where Chromium is not insta
 
 from __future__ import annotations
 
+import base64
 import json
 import re
 import shutil
 import subprocess
+import zlib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from gpmform.cli import main
@@ -42,14 +45,36 @@ def test_plan_writes_scenario_and_report(plan_dir):
     assert (plan_dir / "scenario.toml").read_text() == TINY.read_text()
 
 
+_PACKED = re.compile(r'(<script type="text/plain" id="gpmform-plotlyjs"[^>]*>)([^<]*)(</script>)')
+_FIGURES = re.compile(r'<script type="application/json" id="gpmform-figures">(.*?)</script>', re.S)
+
+
+def _unpacked_plotlyjs(text: str) -> str:
+    (m,) = _PACKED.finditer(text)  # embedded exactly once
+    return zlib.decompress(base64.b64decode(m.group(2))).decode("utf-8")
+
+
+def _figures(text: str) -> dict[str, dict]:
+    (m,) = _FIGURES.finditer(text)
+    return {f["id"]: f for f in json.loads(m.group(1))["figures"]}
+
+
+def _typed(spec) -> np.ndarray:
+    """A Plotly typed array (as report.html writes them) or a list, as float64."""
+    if isinstance(spec, dict):
+        assert spec["dtype"] == "f4"
+        return np.frombuffer(base64.b64decode(spec["bdata"]), "<f4").astype(float)
+    return np.asarray(spec, float)
+
+
 def test_report_is_self_contained_with_3d_slider_and_checks(plan_dir):
     from plotly.offline import get_plotlyjs
 
     text = (plan_dir / "report.html").read_text(encoding="utf-8")
     assert not re.search(r"<script[^>]+src=", text), "no external scripts: it must open offline"
-    assert get_plotlyjs() in text, "plotly.js must be embedded"
+    assert _unpacked_plotlyjs(text) == get_plotlyjs(), "plotly.js must be embedded"
     # plotly.js itself names a CDN for geo maps (unused); nothing else may reach out
-    assert "http" not in text.replace(get_plotlyjs(), "")
+    assert "http" not in _PACKED.sub("", text)
     assert '"type":"scatter3d"' in text and '"type":"surface"' in text
     assert '"sliders"' in text and '"method":"animate"' in text
     assert 'id="view3d"' in text
@@ -59,6 +84,37 @@ def test_report_is_self_contained_with_3d_slider_and_checks(plan_dir):
     n_checks = len(summary["verification"]["checks"])
     assert text.count("✔ pass") == n_checks
     assert "Monte Carlo" not in text  # no montecarlo.json yet
+
+
+def test_report_is_small_same_bytes_and_decimated(plan_dir, tmp_path):
+    """The page is plotly.js (packed, 2 MB) plus at most 500 kB; writing it again gives the
+    same bytes; every time series keeps its plan's first, last, smallest and largest sample."""
+    from gpmform.report.html import write_report
+    from gpmform.report.plandir import load_plan_dir
+    from gpmform.report.prep import MAX_POINTS
+
+    report = plan_dir / "report.html"
+    text = report.read_text(encoding="utf-8")
+    assert report.stat().st_size < 3_000_000
+    assert len(_PACKED.sub("", text).encode()) < 500_000, "the plan's data takes too much"
+    again = write_report(plan_dir, tmp_path / "again.html")
+    assert again.read_bytes() == report.read_bytes()
+
+    pd = load_plan_dir(plan_dir)
+    figs = _figures(text)
+    lead = pd.vehicle_names.index("leader")
+    series = [(tr, pd.states[i, :, j]) for j in range(3) for i in range(len(pd.vehicle_names))
+              for tr in [figs["ts-positions"]["data"][j * len(pd.vehicle_names) + i]]]  # fmt: skip
+    controls = [tr for tr in figs["ts-controls"]["data"] if tr.get("name") != "bound"]
+    series += [(tr, pd.controls[lead, :, j]) for j, tr in enumerate(controls)]
+    assert len(series) == 3 * len(pd.vehicle_names) + 4
+    for tr, y in series:
+        x_drawn, y_drawn = _typed(tr["x"]), _typed(tr["y"])
+        assert x_drawn.size == y_drawn.size <= MAX_POINTS
+        f32 = y.astype(np.float32).astype(float)
+        assert y_drawn.min() == f32.min() and y_drawn.max() == f32.max(), tr["name"]
+        assert y_drawn[0] == f32[0] and y_drawn[-1] == f32[-1]
+        assert x_drawn[0] == np.float32(pd.t[0]) and x_drawn[-1] == np.float32(pd.t[-1])
 
 
 def test_failed_check_is_marked(plan_dir, tmp_path):

@@ -545,11 +545,21 @@ def write_figures(
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(name, out / name) for name in FIGURE_FILES]
     if n == 1:
-        return [_render(d, name, path, dpi) for name, path in jobs]
-    ctx = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init, initargs=(d,)) as ex:
-        futures = [ex.submit(_worker_render, name, path, dpi) for name, path in jobs]
-    errors = [f.exception() for f in futures if f.exception() is not None]
-    if errors:
-        raise errors[0]
-    return [f.result() for f in futures]
+        results = [_attempt(_render, d, name, path, dpi) for name, path in jobs]
+    else:
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init, initargs=(d,)) as ex:
+            futures = [ex.submit(_worker_render, name, path, dpi) for name, path in jobs]
+        results = [f.exception() or f.result() for f in futures]
+    for r in results:
+        if isinstance(r, BaseException):
+            raise r
+    return results
+
+
+def _attempt(fn: Callable[..., Path], *args: Any) -> Path | Exception:
+    """``fn(*args)``, or the exception it raised (so the other figures are still drawn)."""
+    try:
+        return fn(*args)
+    except Exception as exc:
+        return exc

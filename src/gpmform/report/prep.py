@@ -155,21 +155,22 @@ def decimate_indices(y: np.ndarray, max_points: int = MAX_POINTS) -> np.ndarray:
         idx = np.arange(m)
     else:
         n_b = max(1, max_points // 2 - 1)
-        b = -(-m // n_b)  # bucket length, ceil(m / n_b)
-        pad = n_b * b - m
+        bucket = (np.arange(m) * n_b) // m  # n_b buckets, lengths differ by at most 1
         nan = np.isnan(y)
-        lo = np.pad(np.where(nan, np.inf, y), (0, pad), constant_values=np.inf)
-        hi = np.pad(np.where(nan, -np.inf, y), (0, pad), constant_values=-np.inf)
-        start = np.arange(n_b) * b
-        i_lo = start + np.argmin(lo.reshape(n_b, b), axis=1)
-        i_hi = start + np.argmax(hi.reshape(n_b, b), axis=1)
+        i_lo = _first_per_bucket(bucket, np.where(nan, np.inf, y))
+        i_hi = _first_per_bucket(bucket, np.where(nan, np.inf, -y))
         idx = np.unique(np.concatenate(([0, m - 1], i_lo, i_hi)))
-        idx = idx[idx < m]
     if idx.size > 2:
         v = y[idx]
         flat = (v[1:-1] == v[:-2]) & (v[1:-1] == v[2:])
         idx = idx[np.r_[True, ~flat, True]]
     return idx
+
+
+def _first_per_bucket(bucket: np.ndarray, key: np.ndarray) -> np.ndarray:
+    """Index of the smallest ``key`` in each run of equal ``bucket`` (sorted buckets)."""
+    order = np.lexsort((key, bucket))
+    return order[np.r_[0, np.flatnonzero(np.diff(bucket[order])) + 1]]
 
 
 def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> Series:
