@@ -487,6 +487,8 @@ def _render(d: ReportData, name: str, path: Path, dpi: int) -> Path:
     return path
 
 
+# the figures that take longest to draw (about 1.5x the others; benchmarks/outputs.py)
+_COSTLY = ("view3d.png", "topview.png", "fig3_controls.png", "fig5_formation_error.png")
 _WORKER_DATA: ReportData | None = None
 
 
@@ -509,7 +511,7 @@ def default_workers() -> int:
     """
     if not sys.platform.startswith("linux"):
         return 1
-    return max(1, min(2, os.cpu_count() or 1))
+    return max(1, min(2, len(os.sched_getaffinity(0))))
 
 
 def write_figures(
@@ -549,8 +551,10 @@ def write_figures(
     else:
         ctx = multiprocessing.get_context("fork")
         with ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init, initargs=(d,)) as ex:
-            futures = [ex.submit(_worker_render, name, path, dpi) for name, path in jobs]
-        results = [f.exception() or f.result() for f in futures]
+            # the costliest first, so the workers finish together
+            order = sorted(range(len(jobs)), key=lambda k: jobs[k][0] not in _COSTLY)
+            futures = {k: ex.submit(_worker_render, *jobs[k], dpi) for k in order}
+        results = [futures[k].exception() or futures[k].result() for k in range(len(jobs))]
     for r in results:
         if isinstance(r, BaseException):
             raise r
