@@ -263,3 +263,33 @@ def test_report_renders_in_headless_chromium(plan_dir, tmp_path):
     assert "WebGL is not supported" not in dom
     assert "slider-container" in dom and "updatemenu-button" in dom, "no slider / play button"
     assert dom.count('class="main-svg"') >= 6
+
+
+def test_report_of_a_plan_in_memory_decodes_to_the_prepared_data():
+    """report_html takes a plan object too (no folder): the figures' arrays decode to what
+    prep decimated, the 3D view has one frame per slider step, and no NaN reaches JSON."""
+    from test_report_figures import NAMES, make_plan
+
+    from gpmform.report.html import report_html
+    from gpmform.report.prep import N_FRAMES, prepare
+
+    plan = make_plan()
+    text = report_html(plan)
+    assert text == report_html(plan), "same plan, same page"
+    figs = _figures(text)
+    d = prepare(plan)
+    view = figs["view3d"]
+    steps = view["layout"]["sliders"][0]["steps"]
+    assert len(view["frames"]) == len(steps) == N_FRAMES
+    assert [f["name"] for f in view["frames"]] == [s["args"][0][0] for s in steps]
+    paths = {tr["name"]: tr for tr in view["data"] if tr["name"] in NAMES}
+    assert list(paths) == NAMES
+    for i, name in enumerate(NAMES):
+        np.testing.assert_allclose(_typed(paths[name]["x"]), d.paths[i].p[:, 0], rtol=1e-6)
+    last = view["frames"][-1]["data"][0]  # the formation at the end of the flight
+    np.testing.assert_allclose(last["x"], plan.states[:, -1, 0], atol=0.005)
+    wind = [tr for tr in figs["ts-wind"]["data"] if tr["name"] == "|V_w|"]
+    np.testing.assert_allclose(_typed(wind[0]["y"]), d.wind[3].y, rtol=1e-6)
+    # bounds of ±inf are left out rather than written as non-JSON numbers
+    (spec,) = _FIGURES.findall(text)
+    assert "Infinity" not in spec and "NaN" not in spec

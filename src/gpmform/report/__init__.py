@@ -1,7 +1,9 @@
 """Outputs that read a finished plan: static figures (PNG), report.html, animations.
 
 Nothing here solves or re-solves; every function takes a plan (or a plan folder written by
-``gpmform plan``) and draws it.
+``gpmform plan``) and draws it. :func:`prepare` decimates and lays out what the PNG
+figures (:mod:`.figures`, Matplotlib) and report.html (:mod:`.html`, :mod:`.plots`,
+Plotly) draw, once per plan.
 """
 
 from .animate import AnimationError, write_animation
@@ -18,11 +20,15 @@ from .figures import (
 )
 from .html import read_montecarlo, write_report
 from .plandir import PlanDir, PlanDirError, load_plan_dir
+from .prep import ReportData, decimate, prepare
 
 __all__ = [
     "AnimationError",
     "PlanDir",
     "PlanDirError",
+    "ReportData",
+    "decimate",
+    "prepare",
     "load_plan_dir",
     "read_montecarlo",
     "write_animation",

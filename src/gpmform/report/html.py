@@ -2,7 +2,10 @@
 
 :func:`write_report` reads what ``gpmform plan`` wrote into ``DIR`` (see
 :mod:`gpmform.report.plandir`) and writes ``DIR/report.html`` with Plotly's JavaScript
-embedded (no network needed to open it):
+embedded once, zlib-compressed and base64-encoded, unpacked by the browser's
+``DecompressionStream`` (no network needed to open it). The figures
+(:mod:`gpmform.report.plots`, drawn from :func:`gpmform.report.prep.prepare`) are one JSON
+block that a small loader hands to ``Plotly.newPlot``:
 
 - a header with the status and the key numbers of ``summary.json``;
 - the verification table with pass/fail marks;
