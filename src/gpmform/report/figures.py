@@ -505,9 +505,10 @@ def _worker_render(name: str, path: Path, dpi: int) -> Path:
 def default_workers() -> int:
     """Processes :func:`write_figures` draws in: 2 where the platform forks (Linux), else 1.
 
-    Two forked workers drew the seed's seven figures in about 0.6x the time of one
-    process on a 2-core machine (benchmarks/outputs.py --figure-workers); a forked
-    worker starts in milliseconds and inherits the prepared data without pickling.
+    The seven figures cost the same CPU time in one process or two (about 2.6 s for the
+    seed, benchmarks/outputs.py --figure-workers 1 2), so two halve the wall time where two
+    cores are free and cost nothing where they are not; a forked worker starts in
+    milliseconds and inherits the prepared data without pickling.
     """
     if not sys.platform.startswith("linux"):
         return 1
