@@ -487,7 +487,7 @@ def _render(d: ReportData, name: str, path: Path, dpi: int) -> Path:
     return path
 
 
-# the figures that take longest to draw (about 1.5x the others; benchmarks/outputs.py)
+# the figures that took longest on the seed (0.4-0.55 s of CPU each against 0.25-0.45 s)
 _COSTLY = ("view3d.png", "topview.png", "fig3_controls.png", "fig5_formation_error.png")
 _WORKER_DATA: ReportData | None = None
 
