@@ -64,6 +64,7 @@ _CONTROL_LABELS = (
 _CONTROL_UNITS = ("N", "N·m", "N·m", "N·m")
 _ANGLE_LABELS = ("roll φ [deg]", "pitch θ [deg]", "yaw ψ [deg]")
 _AXES_XYZ = ("x", "y", "z")
+_LEGEND_COLUMNS = 6
 # A bound is pulled into a panel's view only while the data keeps at least this fraction
 # of its height (a ±0.67 N·m line next to a 1e-3 N·m signal would flatten it); bounds
 # left out are named in a note in the panel.
@@ -90,10 +91,18 @@ def _subtitle(d: ReportData) -> str:
     return " · ".join(parts)
 
 
-def _new_figure(d: ReportData, title: str, figsize: tuple[float, float]) -> Figure:
-    fig = Figure(figsize=figsize, layout="constrained")
+def _new_figure(
+    d: ReportData, title: str, figsize: tuple[float, float], *, fixed: bool = False
+) -> Figure:
+    """A figure titled ``title`` and the plan's subtitle; ``fixed``: no layout engine
+    (:func:`_time_axes` places the panels), else constrained layout."""
+    fig = Figure(figsize=figsize, layout=None if fixed else "constrained")
     sub = _subtitle(d)
-    fig.suptitle(f"{title}\n{sub}" if sub else title, fontsize=_FS_SUPTITLE)
+    text = f"{title}\n{sub}" if sub else title
+    if fixed:
+        fig.suptitle(text, fontsize=_FS_SUPTITLE, y=1.0 - 0.12 / figsize[1], va="top")
+    else:
+        fig.suptitle(text, fontsize=_FS_SUPTITLE)
     return fig
 
 
@@ -105,16 +114,47 @@ def _style(ax: Axes, ylabel: str | None = None, xlabel: str | None = None) -> No
     if xlabel:
         ax.set_xlabel(xlabel, fontsize=_FS_LABEL)
     if ax.get_yscale() == "linear":
+        # plain "1e-3" offsets: mathtext parsing cost 15 % of a figure's drawing time
         ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 5), useMathText=False)
     ax.yaxis.get_offset_text().set_fontsize(_FS_TICK)
 
 
-def _time_axes(fig: Figure, n: int, d: ReportData) -> list[Axes]:
+# Margins [in] of the stacked time panels: room for two title lines and a panel note on
+# top, tick labels of up to six characters and the axis label on the left, the time axis
+# and LEGEND_ROW_IN per legend row below. A fixed layout draws these figures in about 0.7x
+# the CPU time of constrained layout (benchmarks/outputs.py), which measures every text
+# twice to place it.
+_TOP_IN, _LEFT_IN, _RIGHT_IN, _GAP_IN, _BOTTOM_IN, _LEGEND_ROW_IN = 0.85, 0.95, 0.25, 0.32, 0.6, 0.2
+
+
+def _time_axes(
+    fig: Figure, n: int, d: ReportData, *, legend_rows: int = 1, right_in: float = _RIGHT_IN
+) -> list[Axes]:
+    """``n`` panels stacked over one time axis, placed by fixed margins (see above)."""
+    w, h = fig.get_size_inches()
+    bottom = _BOTTOM_IN + (_LEGEND_ROW_IN * legend_rows + 0.05 if legend_rows else 0.0)
+    panel = (h - _TOP_IN - bottom - _GAP_IN * (n - 1)) / n
+    fig.subplots_adjust(left=_LEFT_IN / w, right=1.0 - right_in / w, top=1.0 - _TOP_IN / h,
+                        bottom=bottom / h, hspace=_GAP_IN / panel)  # fmt: skip
     axs = list(fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0])
     for ax in axs:
         ax.set_xlim(*d.t_span)
     axs[-1].set_xlabel("time t [s]", fontsize=_FS_LABEL)
     return axs
+
+
+def _legend_rows(n_entries: int) -> int:
+    return -(-n_entries // _LEGEND_COLUMNS)
+
+
+def _bottom_legend(fig: Figure, handles: Sequence[Line2D], ncol: int) -> None:
+    """One legend centred below all panels (outside them under constrained layout)."""
+    where = (
+        {"loc": "outside lower center"}
+        if fig.get_layout_engine() is not None
+        else {"loc": "lower center", "bbox_to_anchor": (0.5, 0.005)}
+    )
+    fig.legend(handles=list(handles), ncol=ncol, fontsize=_FS_LEGEND, frameon=False, **where)
 
 
 def _data_view(y: np.ndarray) -> tuple[float, float]:
@@ -173,26 +213,15 @@ def _vehicle_legend(
         for i, (n, c) in enumerate(zip(names, colors, strict=True))
     ]
     handles += list(extra)
-    fig.legend(
-        handles=handles,
-        loc="outside lower center",
-        ncol=min(len(handles), 6),
-        fontsize=_FS_LEGEND,
-        frameon=False,
-    )
+    _bottom_legend(fig, handles, min(len(handles), _LEGEND_COLUMNS))
 
 
 def _leader_legend(fig: Figure, label: str) -> None:
-    fig.legend(
-        handles=[
-            Line2D([], [], color=_LEADER_COLOR, linewidth=1.4, label=label),
-            Line2D([], [], **_BOUND_STYLE, label="bound"),
-        ],
-        loc="outside lower center",
-        ncol=2,
-        fontsize=_FS_LEGEND,
-        frameon=False,
-    )
+    handles = [
+        Line2D([], [], color=_LEADER_COLOR, linewidth=1.4, label=label),
+        Line2D([], [], **_BOUND_STYLE, label="bound"),
+    ]
+    _bottom_legend(fig, handles, 2)
 
 
 def _hull(points: np.ndarray) -> np.ndarray | None:
@@ -221,7 +250,7 @@ def fig_controls(plan: Any) -> Figure:
     Figure with 4 stacked axes (U1 [N]; U2, U3, U4 [N·m]).
     """
     d = prepare(plan)
-    fig = _new_figure(d, f"Controls of the {d.names[d.lead]} (seed Fig. 3)", (9.0, 8.5))
+    fig = _new_figure(d, f"Controls of the {d.names[d.lead]} (seed Fig. 3)", (9.0, 8.5), fixed=True)
     axs = _time_axes(fig, 4, d)
     for j, ax in enumerate(axs):
         s = d.controls[j]
@@ -236,7 +265,7 @@ def fig_controls(plan: Any) -> Figure:
 def fig_attitude(plan: Any) -> Figure:
     """The seed's Fig. 4: the leader's roll, pitch and yaw [deg] against time, bounds dashed."""
     d = prepare(plan)
-    fig = _new_figure(d, f"Attitude of the {d.names[d.lead]} (seed Fig. 4)", (9.0, 7.0))
+    fig = _new_figure(d, f"Attitude of the {d.names[d.lead]} (seed Fig. 4)", (9.0, 7.0), fixed=True)
     axs = _time_axes(fig, 3, d)
     for j, ax in enumerate(axs):
         s = d.attitude_deg[j]
@@ -255,8 +284,8 @@ def fig_formation_error(plan: Any) -> Figure:
     """
     d = prepare(plan)
     tol = d.formation_tolerance_m
-    fig = _new_figure(d, "Formation error per axis (seed Fig. 5: y)", (9.0, 7.5))
-    axs = _time_axes(fig, 3, d)
+    fig = _new_figure(d, "Formation error per axis (seed Fig. 5: y)", (9.0, 7.5), fixed=True)
+    axs = _time_axes(fig, 3, d, legend_rows=_legend_rows(len(d.followers) + 1))
     for j, ax in enumerate(axs):
         ax.axhspan(-tol, tol, color="tab:green", alpha=0.12, linewidth=0, label="tolerance")
         for b in (-tol, tol):
@@ -278,8 +307,8 @@ def fig_formation_error(plan: Any) -> Figure:
 def fig_positions(plan: Any) -> Figure:
     """The seed's Fig. 6: x, y, z of every vehicle against time [m], the ceiling on z."""
     d = prepare(plan)
-    fig = _new_figure(d, "Positions of all vehicles (seed Fig. 6)", (9.0, 8.0))
-    axs = _time_axes(fig, 3, d)
+    fig = _new_figure(d, "Positions of all vehicles (seed Fig. 6)", (9.0, 8.0), fixed=True)
+    axs = _time_axes(fig, 3, d, legend_rows=_legend_rows(len(d.names) + 2))
     for j, ax in enumerate(axs):
         for i, name in enumerate(d.names):
             lead = i == d.lead
@@ -441,8 +470,8 @@ def fig_topview(plan: Any) -> Figure:
 def fig_wind(plan: Any) -> Figure:
     """Wind at the leader: world components and magnitude [m/s] against time."""
     d = prepare(plan)
-    fig = _new_figure(d, f"Wind at the {d.names[d.lead]}", (9.0, 6.5))
-    axs = _time_axes(fig, 2, d)
+    fig = _new_figure(d, f"Wind at the {d.names[d.lead]}", (9.0, 6.5), fixed=True)
+    axs = _time_axes(fig, 2, d, legend_rows=0, right_in=1.1)
     if d.wind is None:
         _note(axs[0], "the wind is not known for this plan (no scenario)")
     else:

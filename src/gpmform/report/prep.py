@@ -370,8 +370,10 @@ def prepare(plan: Any) -> ReportData:
         attitude_deg=tuple(decimate(t, np.degrees(st[lead, :, 6 + j])) for j in range(3)),
         attitude_bounds_deg=np.degrees(sb[6:9]),
         formation_error=_per_axis(t, err, range(n_v)),
-        formation_error_max=(
-            np.max(np.abs(err[list(followers)]), axis=(0, 1)) if followers else np.zeros(3)
+        formation_error_max=(  # of the plan's values, as the verification reports them
+            np.max(np.abs(np.asarray(plan.formation_error, float)[list(followers)]), axis=(0, 1))
+            if followers
+            else np.zeros(3)
         ),
         formation_tolerance_m=float(plan.formation_tolerance_m),
         positions=_per_axis(t, st[:, :, 0:3], range(n_v)),
