@@ -538,8 +538,13 @@ _LOADER_JS = r"""
   var packed = atob(document.getElementById("gpmform-plotlyjs").textContent.trim());
   var bytes = new Uint8Array(packed.length);
   for (var i = 0; i < packed.length; i++) { bytes[i] = packed.charCodeAt(i); }
-  var stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("deflate"));
-  new Response(stream).text().then(function (code) {
+  // the bytes go straight into the stream (no Blob: its reads go through the browser
+  // process, which headless Chromium's virtual time can stall)
+  var inflate = new DecompressionStream("deflate");
+  var writer = inflate.writable.getWriter();
+  writer.write(bytes);
+  writer.close();
+  new Response(inflate.readable).text().then(function (code) {
     var s = document.createElement("script");
     s.textContent = code;
     document.head.appendChild(s);
