@@ -39,7 +39,7 @@ import gpmform  # noqa: E402
 
 
 def _data_files(plan: Any, out: Path) -> list[Path]:
-    return list(plan.write(out, figures=False))
+    return list(plan.write(out))
 
 
 def _figures(plan: Any, out: Path, **options: Any) -> list[Path]:
@@ -51,11 +51,10 @@ def _figures(plan: Any, out: Path, **options: Any) -> list[Path]:
 def _report(plan: Any, out: Path) -> list[Path]:
     from gpmform.report import write_report
 
-    return [write_report(out)]
+    return [write_report(plan, out / "report.html")]
 
 
-#: (name, writer) in the order `gpmform plan` writes them; each writer reads what the
-#: ones before it wrote (report.html reads the data files back).
+#: (name, writer) in the order `gpmform plan` writes them (each from the plan in memory).
 OUTPUTS: list[tuple[str, Callable[[Any, Path], list[Path]]]] = [
     ("data files (Plan.write)", _data_files),
     ("PNG figures (write_figures)", _figures),
@@ -64,15 +63,15 @@ OUTPUTS: list[tuple[str, Callable[[Any, Path], list[Path]]]] = [
 
 
 def _read_back(plan: Any, out: Path) -> list[Path]:
-    from gpmform.report import load_plan_dir
+    from gpmform import read_plan
 
-    load_plan_dir(out)
+    read_plan(out)
     return []
 
 
 #: Parts of an output above, timed on their own (not added to the total).
 PARTS: list[tuple[str, Callable[[Any, Path], list[Path]]]] = [
-    ("  of which reading the folder back (load_plan_dir)", _read_back),
+    ("reading the folder back (read_plan; not part of gpmform plan)", _read_back),
 ]
 
 

@@ -22,6 +22,10 @@ def _private_compile_cache(tmp_path_factory):
         yield
 
 
+#: what a plan computes on first use and keeps (not part of the plan's content)
+_CACHES = {"_wind", "_model"}
+
+
 def _arrays(p) -> list[np.ndarray]:
     """The NumPy arrays a plan holds: its own, its model's, its solution's and the solution's
     phases' (attributes, and arrays in attribute dicts, lists and tuples)."""
@@ -29,7 +33,9 @@ def _arrays(p) -> list[np.ndarray]:
     owners = [p, getattr(p, "model", None), sol, *getattr(sol, "phases", {}).values()]
     out = []
     for obj in owners:
-        for v in vars(obj).values() if hasattr(obj, "__dict__") else ():
+        for k, v in vars(obj).items() if hasattr(obj, "__dict__") else ():
+            if obj is p and k in _CACHES:
+                continue
             items = v.values() if isinstance(v, dict) else v if isinstance(v, list | tuple) else [v]
             out.extend(a for a in items if isinstance(a, np.ndarray))
     return out

@@ -361,12 +361,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
+    from gpmform.planfolder import PlanFolderError
     from gpmform.report.html import write_report
-    from gpmform.report.plandir import PlanDirError
 
     try:
         path = write_report(args.dir, args.out)
-    except PlanDirError as exc:
+    except PlanFolderError as exc:
         _error(str(exc))
         return EXIT_BAD_INPUT
     except OSError as exc:
@@ -378,8 +378,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
+    from gpmform.planfolder import PlanFolderError
     from gpmform.report.animate import AnimationError, write_animation
-    from gpmform.report.plandir import PlanDirError
 
     def progress(j: int, n: int) -> None:
         if args.verbose or (not args.quiet and (j == n or j % max(1, n // 4) == 0)):
@@ -394,7 +394,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
             dpi=args.dpi,
             progress=progress,
         )
-    except (AnimationError, PlanDirError) as exc:
+    except (AnimationError, PlanFolderError) as exc:
         _error(str(exc))
         return EXIT_BAD_INPUT
     except OSError as exc:

@@ -35,7 +35,7 @@ def plan_dir(tmp_path_factory, tiny_plan) -> Path:
 
 def _copy(plan_dir: Path, tmp_path: Path, *names: str) -> Path:
     d = tmp_path / "plan"
-    d.mkdir()
+    d.mkdir(parents=True)
     for n in names:
         shutil.copy(plan_dir / n, d / n)
     return d
@@ -91,8 +91,8 @@ def test_report_is_self_contained_with_3d_slider_and_checks(plan_dir):
 def test_report_is_small_same_bytes_and_decimated(plan_dir, tmp_path):
     """The page is plotly.js (packed, 2 MB) plus at most 500 kB; writing it again gives the
     same bytes; every time series keeps its plan's first, last, smallest and largest sample."""
+    from gpmform import read_plan as load_plan_dir
     from gpmform.report.html import write_report
-    from gpmform.report.plandir import load_plan_dir
     from gpmform.report.prep import MAX_POINTS
 
     report = plan_dir / "report.html"
@@ -122,7 +122,7 @@ def test_report_is_small_same_bytes_and_decimated(plan_dir, tmp_path):
 def test_failed_check_is_marked(plan_dir, tmp_path):
     from gpmform.report.html import write_report
 
-    d = _copy(plan_dir, tmp_path, "summary.json", "trajectory.csv", "scenario.toml")
+    d = _copy(plan_dir, tmp_path, "summary.json", "plan.npz", "scenario.toml")
     s = json.loads((d / "summary.json").read_text())
     s["status"] = "unverified"
     s["verification"]["checks"][0]["passed"] = False
@@ -135,7 +135,7 @@ def test_failed_check_is_marked(plan_dir, tmp_path):
 def test_montecarlo_envelopes_and_tolerant_reader(plan_dir, tmp_path):
     from gpmform.report.html import read_montecarlo, write_report
 
-    d = _copy(plan_dir, tmp_path, "summary.json", "trajectory.csv", "scenario.toml")
+    d = _copy(plan_dir, tmp_path, "summary.json", "plan.npz", "scenario.toml")
     t = [0.0, 20.0, 40.0, 60.0]
     mc = {
         "t": t,
@@ -171,20 +171,21 @@ def test_montecarlo_envelopes_and_tolerant_reader(plan_dir, tmp_path):
     assert "montecarlo.json could not be read" in text and 'id="ts-mc"' not in text
 
 
-def test_report_without_scenario_still_written(plan_dir, tmp_path):
-    from gpmform.report.html import write_report
-
-    d = _copy(plan_dir, tmp_path, "summary.json", "trajectory.csv")
-    text = write_report(d).read_text(encoding="utf-8")
-    assert "no scenario.toml" in text
-    assert 'id="view3d"' in text
+def test_an_incomplete_folder_is_refused_naming_the_file(plan_dir, tmp_path, capsys):
+    d = _copy(plan_dir, tmp_path, "summary.json", "plan.npz")  # no scenario.toml
+    assert main(["report", str(d)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "scenario.toml not found" in err
+    d2 = _copy(plan_dir, tmp_path / "b", "summary.json", "scenario.toml")  # no plan.npz
+    assert main(["report", str(d2)]) == 2
+    assert "plan.npz not found" in capsys.readouterr().err
 
 
 def test_cli_report_errors_are_one_line_exit_2(tmp_path, capsys):
     assert main(["report", str(tmp_path / "nope")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("gpmform: error: ") and err.count("\n") == 1
-    assert "is not a directory" in err
+    assert "is not a folder" in err
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "summary.json not found" in err and "gpmform plan" in err

@@ -20,17 +20,13 @@ from .figures import (
 )
 from .html import read_montecarlo, write_report
 from .outputs import plan_outputs
-from .plandir import PlanDir, PlanDirError, load_plan_dir
 from .prep import ReportData, decimate, prepare
 
 __all__ = [
     "AnimationError",
-    "PlanDir",
-    "PlanDirError",
     "ReportData",
     "decimate",
     "prepare",
-    "load_plan_dir",
     "plan_outputs",
     "read_montecarlo",
     "write_animation",

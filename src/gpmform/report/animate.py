@@ -21,7 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from .plandir import PlanDir, load_plan_dir
+from gpmform.planfolder import Plan, read_plan
 
 __all__ = ["AnimationError", "write_animation"]
 
@@ -31,7 +31,7 @@ class AnimationError(ValueError):
 
 
 def write_animation(
-    plan_dir: str | Path,
+    plan_dir: str | Path | Plan,
     out: str | Path,
     *,
     fps: float = 12.0,
@@ -43,8 +43,8 @@ def write_animation(
 
     Parameters
     ----------
-    plan_dir : str or Path
-        A folder written by ``gpmform plan``.
+    plan_dir : str, Path or Plan
+        A plan folder (read with :func:`gpmform.read_plan`) or a plan.
     out : str or Path
         Target file; the suffix picks the format.
     fps : float
@@ -60,7 +60,7 @@ def write_animation(
     ------
     AnimationError
         Unknown suffix, bad fps/duration, or MP4 without ffmpeg.
-    PlanDirError
+    PlanFolderError
         The plan folder is incomplete.
     """
     out = Path(out)
@@ -77,7 +77,7 @@ def write_animation(
             "writing MP4 needs the ffmpeg program, which is not installed; install it "
             "(e.g. apt-get install ffmpeg) or write a GIF: --out flight.gif"
         )
-    pd = load_plan_dir(plan_dir)
+    pd = plan_dir if isinstance(plan_dir, Plan) else read_plan(plan_dir)
     n_frames = max(2, int(round(fps * duration_s)))
     idx = np.unique(np.linspace(0, pd.t.size - 1, n_frames).round().astype(int))
     fig, update, moving = _scene(pd)
@@ -153,7 +153,7 @@ def _write_mp4(path: Path, frames, fps: float, width: int, height: int, ffmpeg: 
         raise AnimationError(f"ffmpeg failed: {err.decode(errors='replace').strip()[:300]}")
 
 
-def _scene(pd: PlanDir) -> tuple[Figure, Callable[[int], None], list]:
+def _scene(pd: Plan) -> tuple[Figure, Callable[[int], None], list]:
     fig = Figure(figsize=(11, 5.5), layout="constrained")
     gs = fig.add_gridspec(2, 2, width_ratios=(1.6, 1.0))
     ax = fig.add_subplot(gs[:, 0])
@@ -221,7 +221,7 @@ def _scene(pd: PlanDir) -> tuple[Figure, Callable[[int], None], list]:
     cur_z = ax_z.axvline(pd.t[0], color="tab:red", lw=1)
     cur_w = ax_w.axvline(pd.t[0], color="tab:red", lw=1)
     status = pd.summary.get("status", "?")
-    name = pd.summary.get("scenario", pd.path.name)
+    name = pd.summary.get("scenario", pd.scenario.name)
 
     def update(k: int) -> None:
         t = pd.t[k]

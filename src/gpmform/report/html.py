@@ -1,7 +1,7 @@
-"""``report.html``: one self-contained, offline, interactive page of a plan directory.
+"""``report.html``: one self-contained, offline, interactive page of a plan.
 
-:func:`write_report` reads what ``gpmform plan`` wrote into ``DIR`` (see
-:mod:`gpmform.report.plandir`) and writes ``DIR/report.html`` with Plotly's JavaScript
+:func:`write_report` takes a plan (:class:`gpmform.Plan`, or its folder, read with
+:func:`gpmform.read_plan`) and writes ``report.html`` with Plotly's JavaScript
 embedded once, zlib-compressed and base64-encoded, unpacked by the browser's
 ``DecompressionStream`` (no network needed to open it). The figures
 (:mod:`gpmform.report.plots`, drawn from :func:`gpmform.report.prep.prepare`) are one JSON
@@ -56,9 +56,9 @@ from typing import Any
 import numpy as np
 
 from gpmform._files import atomic_path
+from gpmform.planfolder import read_plan
 
 from . import plots
-from .plandir import load_plan_dir
 from .prep import ReportData, prepare
 
 __all__ = ["write_report", "read_montecarlo", "report_html"]
@@ -70,24 +70,30 @@ _PLOTLYJS_LEVEL = 6
 
 
 # ---------------------------------------------------------------------- public
-def write_report(plan_dir: str | Path, out: str | Path | None = None) -> Path:
-    """Write ``report.html`` for a plan directory; return its path.
+def write_report(plan: Any, out: str | Path | None = None) -> Path:
+    """Write ``report.html`` of a plan; return its path.
 
     Parameters
     ----------
-    plan_dir : str or Path
-        A folder written by ``gpmform plan`` (or :meth:`gpmform.Plan.write`).
+    plan : Plan, or str or Path
+        A plan (:class:`gpmform.Plan`), or a folder written by ``gpmform plan`` (or
+        :meth:`gpmform.Plan.write`), read with :func:`gpmform.read_plan`.
     out : str or Path, optional
-        The HTML file; default ``plan_dir/report.html``.
+        The HTML file; default ``report.html`` in the plan's folder.
 
     Raises
     ------
-    PlanDirError
-        A required file of the plan folder is missing or malformed.
+    PlanFolderError
+        The plan folder is missing, incomplete or unreadable.
+    ValueError
+        ``out`` is not given and the plan has no folder.
     """
-    pd = load_plan_dir(plan_dir)
-    target = Path(out) if out is not None else pd.path / "report.html"
-    text = report_html(pd)
+    if isinstance(plan, str | Path):
+        plan = read_plan(plan)
+    if out is None and plan.path is None:
+        raise ValueError("write_report: give out= for a plan that has no folder")
+    target = Path(out) if out is not None else Path(plan.path) / "report.html"
+    text = report_html(plan)
     target.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(target) as tmp:
         tmp.write_text(text, encoding="utf-8")
@@ -322,7 +328,8 @@ def _header_html(plan: Any, d: ReportData) -> str:
         ("formulation / solver", f"{s.get('formulation', '?')} / {s.get('solver', '?')}"),
         ("energy index J", _fmt(s.get("objective"), "N²·s")),
         ("shaft energy", _fmt(s.get("shaft_energy_J"), "J")),
-        ("solve time", _fmt(s.get("solve_time_s"), "s")),
+        # no solve time: the page of a plan is the same bytes on every run and machine
+        # (the timings are in summary.json)
         ("nodes / iterations", f"{s.get('nodes', '?')} / {s.get('iterations', '?')}"),
         ("vehicles", str(len(d.names))),
         ("flight time", _fmt(d.t_span[1] - d.t_span[0], "s")),
@@ -412,10 +419,8 @@ def _mc_table_html(mc: dict[str, Any]) -> str:
 def _footer_html(plan: Any) -> str:
     from gpmform import __version__
 
-    folder = getattr(plan, "path", None)
-    source = f" · from {html.escape(str(folder))}" if folder else ""
     return (
-        f"<footer>gpmform {html.escape(__version__)}{source} · "
+        f"<footer>gpmform {html.escape(__version__)} · "
         "see docs/report.md for how to read this page</footer>"
     )
 

@@ -37,7 +37,7 @@ def plan_outputs(
             from .html import write_report
 
             say("writing report.html")
-            return [write_report(d)]
+            return [write_report(plan, d / "report.html")]
 
         out.append(draw_report)
     return out
