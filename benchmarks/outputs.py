@@ -62,6 +62,14 @@ OUTPUTS: list[tuple[str, Callable[[Any, Path], list[Path]]]] = [
 ]
 
 
+def _whole(plan: Any, out: Path) -> list[Path]:
+    """What `gpmform plan` does after the solve: the folder with every output, the figures
+    drawn in worker processes while the data files and report.html are written."""
+    from gpmform.report import plan_outputs
+
+    return list(plan.write(out / "folder", outputs=plan_outputs()))
+
+
 def _read_back(plan: Any, out: Path) -> list[Path]:
     from gpmform import read_plan
 
@@ -136,7 +144,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {name} | {dt:.2f} | {dt / wall:.2f} | {dc:.2f} | {size} |")
         if not args.figure_workers:
             total, total_cpu = sum(r[1] for r in counted), sum(r[2] for r in counted)
-            print(f"| all outputs | {total:.2f} | {total / wall:.2f} | {total_cpu:.2f} | |")
+            print(f"| the three, one after another | {total:.2f} | {total / wall:.2f} | "
+                  f"{total_cpu:.2f} | |")  # fmt: skip
+            dt, dc, files = _timed(_whole, plan, out, args.repeat)
+            size = sum(f.stat().st_size for f in files) / 1e6
+            print(f"| **all outputs as `gpmform plan` writes them** | {dt:.2f} | "
+                  f"{dt / wall:.2f} | {dc:.2f} | {size:.2f} |")  # fmt: skip
         for name, _, _, files in rows:
             sizes = ", ".join(f"{f.name} {f.stat().st_size / 1e6:.2f} MB" for f in files)
             print(f"{name}: {sizes}")

@@ -60,8 +60,9 @@ __all__ = [
 #: The folder layout this version writes; :func:`read_plan` reads this one and format 1.
 FORMAT_VERSION = 2
 
-#: An extra output drawn into the folder being written: ``(plan, folder) -> files``.
-Output = Callable[["Plan", Path], Iterable[Path]]
+#: An extra output drawn into the folder being written: ``(plan, folder) -> files``, or an
+#: object whose ``result()`` gives the files (work still running, waited for before the swap).
+Output = Callable[["Plan", Path], Any]
 
 _PHASE_ARRAYS = (
     "t_points",
@@ -307,7 +308,8 @@ class Plan:
             The folder; created, or swapped for the previous plan folder at the end.
         outputs : iterable of callables, optional
             Extra outputs ``(plan, folder) -> files`` drawn into the new folder before it
-            is swapped in (figures, the report).
+            is swapped in (figures, the report); one may return a running job instead,
+            whose ``result()`` gives its files.
 
         Returns
         -------
@@ -324,13 +326,22 @@ class Plan:
         out = Path(out_dir)
         with writing(out):
             stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
+            pending: list[Any] = []
             try:
                 os.chmod(stage, 0o777 & ~current_umask())
-                files = self._write_data(stage)
+                # outputs first: one may return a job still running (``.result()`` gives
+                # its files), which then overlaps the data files
                 for draw in outputs:
-                    files.extend(draw(self, stage))
+                    pending.append(draw(self, stage))
+                files = self._write_data(stage)
+                for p in pending:
+                    files.extend(p.result() if hasattr(p, "result") else p)
                 _swap_in(stage, out)
             except BaseException:
+                for p in pending:  # let running jobs end before their folder goes
+                    if hasattr(p, "result"):
+                        with contextlib.suppress(BaseException):
+                            p.result()
                 shutil.rmtree(stage, ignore_errors=True)
                 raise
         return [out / Path(f).relative_to(stage) for f in files]

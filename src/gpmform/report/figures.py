@@ -42,6 +42,7 @@ __all__ = [
     "fig_topview",
     "fig_view3d",
     "fig_wind",
+    "start_figures",
     "write_figures",
 ]
 
@@ -567,6 +568,35 @@ def write_figures(
     list of Path
         The files written, in the order of :data:`FIGURE_FILES`.
     """
+    return start_figures(plan, out_dir, dpi=dpi, workers=workers).result()
+
+
+class FigureJob:
+    """Figures being drawn in worker processes; :meth:`result` waits for them."""
+
+    def __init__(self, pool: Any, futures: dict[int, Any] | None, results: list | None):
+        self._pool, self._futures, self._results = pool, futures, results
+
+    def result(self) -> list[Path]:
+        """The files written, in the order of :data:`FIGURE_FILES` (the first failure raises)."""
+        if self._results is None:
+            try:
+                fs = self._futures
+                self._results = [fs[k].exception() or fs[k].result() for k in sorted(fs)]
+            finally:
+                self._pool.shutdown()
+        for r in self._results:
+            if isinstance(r, BaseException):
+                raise r
+        return list(self._results)
+
+
+def start_figures(
+    plan: Any, out_dir: str | os.PathLike[str], *, dpi: int = 120, workers: int | None = None
+) -> FigureJob:
+    """Start drawing the figures of :func:`write_figures` and return at once (with more
+    than one worker; one worker draws them here before returning), so the caller writes
+    its other outputs meanwhile."""
     d = prepare(plan)
     if not (isinstance(dpi, int) and dpi > 0):
         raise ValueError(f"dpi must be a positive integer (got {dpi!r})")
@@ -577,18 +607,13 @@ def write_figures(
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(name, out / name) for name in FIGURE_FILES]
     if n == 1:
-        results = [_attempt(_render, d, name, path, dpi) for name, path in jobs]
-    else:
-        ctx = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init, initargs=(d,)) as ex:
-            # the costliest first, so the workers finish together
-            order = sorted(range(len(jobs)), key=lambda k: jobs[k][0] not in _COSTLY)
-            futures = {k: ex.submit(_worker_render, *jobs[k], dpi) for k in order}
-        results = [futures[k].exception() or futures[k].result() for k in range(len(jobs))]
-    for r in results:
-        if isinstance(r, BaseException):
-            raise r
-    return results
+        return FigureJob(None, None, [_attempt(_render, d, name, path, dpi) for name, path in jobs])
+    ctx = multiprocessing.get_context("fork")
+    # the fork context starts every worker at the first submit, from this thread
+    ex = ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init, initargs=(d,))
+    # the costliest first, so the workers finish together
+    order = sorted(range(len(jobs)), key=lambda k: jobs[k][0] not in _COSTLY)
+    return FigureJob(ex, {k: ex.submit(_worker_render, *jobs[k], dpi) for k in order}, None)
 
 
 def _attempt(fn: Callable[..., Path], *args: Any) -> Path | Exception:

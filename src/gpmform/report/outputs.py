@@ -24,11 +24,11 @@ def plan_outputs(
     out: list[Output] = []
     if figures:
 
-        def draw_figures(plan: Plan, d: Path) -> list[Path]:
-            from .figures import write_figures
+        def draw_figures(plan: Plan, d: Path):
+            from .figures import start_figures
 
             say("drawing the figures")
-            return write_figures(plan, d)
+            return start_figures(plan, d)  # in worker processes, while the rest is written
 
         out.append(draw_figures)
     if report:
