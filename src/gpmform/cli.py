@@ -27,6 +27,7 @@ examples:
   gpmform simulate gpmform-out --runs 100 --seed 1   fly the plan in 100 perturbed winds
   gpmform sweep seed --vary wind.gust.v_max_mps=2:8:7 --out sweep/gust
   gpmform report runs/a                 (re)write runs/a/report.html from a plan folder
+  gpmform export runs/a --format crazyswarm   piecewise polynomials per vehicle
   gpmform animate runs/a --out flight.gif
 
 """
@@ -159,8 +160,67 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("dir", help="a plan directory written by `gpmform plan --out DIR`")
     _flight_options(sim, default_runs=20)
+    sim.add_argument(
+        "--simulator",
+        choices=("builtin", "rotorpy"),
+        default="builtin",
+        help="builtin: gpmform's own model and controller; rotorpy: RotorPy's Multirotor "
+        "with its SE3Control, beside the builtin (needs gpmform[rotorpy]) (default: "
+        "%(default)s)",
+    )
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     _verbosity(sim)
+
+    ex = sub.add_parser(
+        "export",
+        help="export a plan for flight stacks and simulators",
+        description="Write the plan in DIR in a format that other tools read: csv or parquet "
+        "setpoints, Crazyswarm polynomials, a rosbag2 (MCAP) bag or QGroundControl missions. "
+        "Frames: ENU as the plan; NED for --frame ned and the qgc headings. See docs/export.md.",
+        epilog=_epilog(
+            "gpmform export gpmform-out --format csv --rate 50 --frame ned",
+            "gpmform export gpmform-out --format crazyswarm --out cf/",
+            "gpmform export gpmform-out --format qgc --origin 47.397742,8.545594,488",
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ex.add_argument("dir", help="a plan folder (the --out of `gpmform plan`)")
+    ex.add_argument(
+        "--format", required=True, choices=("csv", "parquet", "crazyswarm", "rosbag2", "qgc")
+    )
+    ex.add_argument("--out", help="file or folder to write (default: DIR/export/...)")
+    ex.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        help="sample rate of csv, parquet and rosbag2 (default: the plan's)",
+    )
+    ex.add_argument(
+        "--origin",
+        metavar="LAT,LON,ALT",
+        help="geodetic position of the plan's origin (qgc; degrees, metres AMSL)",
+    )
+    ex.add_argument(
+        "--frame",
+        choices=("enu", "ned"),
+        default="enu",
+        help="axes of csv and parquet (default: %(default)s)",
+    )
+    ex.add_argument(
+        "--spacing",
+        type=float,
+        default=20.0,
+        metavar="M",
+        help="qgc waypoint spacing along the path (default: %(default)s m)",
+    )
+    ex.add_argument(
+        "--tolerance",
+        type=float,
+        default=0.005,
+        metavar="M",
+        help="crazyswarm fit tolerance (default: %(default)s m)",
+    )
+    _verbosity(ex)
 
     sw = sub.add_parser(
         "sweep",
@@ -236,6 +296,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_report(args)
         if args.command == "animate":
             return _cmd_animate(args)
+        if args.command == "export":
+            return _cmd_export(args)
     except KeyboardInterrupt:
         _error("interrupted")
         return 130
@@ -364,6 +426,36 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     if not args.quiet:
         print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from gpmform.export import ExportError, default_out, export
+    from gpmform.planfolder import PlanFolderError, read_plan
+
+    out = Path(args.out) if args.out else default_out(args.dir, args.format)
+    try:
+        fp = read_plan(args.dir)
+        result = export(
+            fp,
+            args.format,
+            out,
+            rate_hz=args.rate,
+            origin=args.origin,
+            frame=args.frame,
+            spacing_m=args.spacing,
+            tolerance_m=args.tolerance,
+        )
+    except (PlanFolderError, ExportError) as exc:
+        _error(str(exc))
+        return EXIT_BAD_INPUT
+    except OSError as exc:
+        _error(f"cannot write {str(out)!r}: {exc.strerror or exc}; choose another --out")
+        return EXIT_BAD_INPUT
+    if not args.quiet:
+        print(f"{args.format}: {len(result.files)} file(s) -> {out}")
+        for note in result.notes:
+            print(f"  {note}")
     return EXIT_OK
 
 

@@ -1,0 +1,112 @@
+"""Exports of a plan to what flight stacks and simulators read.
+
+``export(plan, format, out)`` writes one of :data:`FORMATS` (see ``docs/export.md``):
+
+==============  =========================================================================
+``csv``         setpoints at a chosen rate (position, velocity, acceleration, yaw, yaw
+                rate, thrust), ENU or NED, one table for all vehicles
+``parquet``     the same table as Apache Parquet (needs ``pyarrow``: ``gpmform[export]``)
+``crazyswarm``  a piecewise degree-7 polynomial CSV per vehicle (Crazyswarm /
+                Crazyflie ``uav_trajectory``), its position deviation stated
+``rosbag2``     one MCAP bag: ``nav_msgs/Path`` and ``trajectory_msgs/
+                MultiDOFJointTrajectory`` per vehicle (needs ``rosbags``)
+``qgc``         a QGroundControl ``.plan`` mission per vehicle (geodetic, from an origin)
+==============  =========================================================================
+
+Exports read the plan record only (:mod:`gpmform.planfolder`); they never solve.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .common import ExportError, ExportResult
+from .crazyswarm import DEFAULT_TOLERANCE_M
+from .qgc import DEFAULT_SPACING_M
+
+__all__ = ["FORMATS", "ExportError", "ExportResult", "default_out", "export"]
+
+FORMATS = ("csv", "parquet", "crazyswarm", "rosbag2", "qgc")
+
+_DEFAULT_NAMES = {
+    "csv": "setpoints.csv",
+    "parquet": "setpoints.parquet",
+    "crazyswarm": "crazyswarm",
+    "rosbag2": "rosbag2",
+    "qgc": "qgc",
+}
+
+
+def default_out(plan_dir: str | Path, fmt: str) -> Path:
+    """Where ``gpmform export DIR --format FMT`` writes without ``--out``: DIR/export/..."""
+    return Path(plan_dir) / "export" / _DEFAULT_NAMES[fmt]
+
+
+def export(
+    plan,
+    format: str,
+    out: str | Path,
+    *,
+    rate_hz: float | None = None,
+    origin=None,
+    frame: str = "enu",
+    spacing_m: float = DEFAULT_SPACING_M,
+    tolerance_m: float = DEFAULT_TOLERANCE_M,
+) -> ExportResult:
+    """Write ``plan`` as ``format`` to ``out``.
+
+    Parameters
+    ----------
+    plan : gpmform.Plan
+    format : {"csv", "parquet", "crazyswarm", "rosbag2", "qgc"}
+    out : str or Path
+        A file (csv, parquet) or a folder (crazyswarm, qgc: one file per vehicle; rosbag2:
+        the bag folder). A folder holding an earlier export of the same format is replaced.
+    rate_hz : float, optional
+        Sample rate of csv, parquet and rosbag2; default the plan's own sample rate.
+    origin : str or (lat, lon, alt), optional
+        The geodetic position of the plan's world origin (required by qgc).
+    frame : {"enu", "ned"}
+        Axes of csv and parquet.
+    spacing_m : float
+        Waypoint spacing along the path (qgc).
+    tolerance_m : float
+        Position tolerance of the polynomial fit (crazyswarm).
+
+    Returns
+    -------
+    ExportResult
+
+    Raises
+    ------
+    ExportError
+        An unknown format, a bad option, or a missing optional package; one line naming it.
+    """
+    if format not in FORMATS:
+        raise ExportError(f"--format {format!r} is not one of {', '.join(FORMATS)}")
+    out = Path(out)
+    if not out.parent.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
+    plan_rate = 1.0 / float(plan.t[1] - plan.t[0])
+    rate = plan_rate if rate_hz is None else float(rate_hz)
+    if not (rate > 0 and rate <= 1000):
+        raise ExportError(f"--rate must be in (0, 1000] Hz (got {rate_hz!r})")
+    if format == "csv":
+        from .setpoints import write_csv
+
+        return write_csv(plan, out, rate_hz=rate, frame=frame)
+    if format == "parquet":
+        from .setpoints import write_parquet
+
+        return write_parquet(plan, out, rate_hz=rate, frame=frame)
+    if format == "crazyswarm":
+        from .crazyswarm import write_crazyswarm
+
+        return write_crazyswarm(plan, out, tolerance_m=tolerance_m)
+    if format == "rosbag2":
+        from .rosbag import write_rosbag2
+
+        return write_rosbag2(plan, out, rate_hz=rate)
+    from .qgc import write_qgc
+
+    return write_qgc(plan, out, origin=origin, spacing_m=spacing_m)

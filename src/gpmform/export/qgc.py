@@ -1,0 +1,187 @@
+"""QGroundControl ``.plan`` missions, one per vehicle, for PX4 and ArduPilot autopilots.
+
+Each mission is a take-off at the vehicle's start, then ``NAV_WAYPOINT`` items at a chosen
+spacing along its planned path (and at its end), each preceded by a ``DO_CHANGE_SPEED``
+(ground speed) whenever the planned mean speed of the coming leg (its length over its
+planned time) changes; a waypoint's yaw is the plan's heading there. Coordinates are
+geodetic (WGS-84) from a local tangent plane at ``--origin LAT,LON,ALT``, the geodetic
+position of the plan's world origin; the plan's ENU axes are that plane's East, North and
+Up. Altitudes are absolute (``MAV_FRAME_GLOBAL``): ALT plus the height in the tangent
+plane, so the plane's departure from the ellipsoid, d^2 / (2 R) at a distance d from the
+origin (0.2 m at 1.6 km), is kept. Headings are compass (NED) degrees, 90 - psi.
+
+What a mission loses: time (the autopilot flies from waypoint to waypoint at the commanded
+speeds, so the vehicles are not synchronised with one another or with the plan's clock),
+the path between waypoints (straight legs; the largest distance of the plan's path from its
+legs is reported), the accelerations, attitudes, thrust and the wind compensation.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from gpmform._files import write_text
+
+from .common import ExportError, ExportResult, fresh_folder
+from .curves import PlanCurves
+from .frames import enu_to_geodetic, yaw_enu_to_ned
+
+__all__ = ["DEFAULT_SPACING_M", "mission", "parse_origin", "waypoint_times", "write_qgc"]
+
+DEFAULT_SPACING_M = 20.0
+#: A DO_CHANGE_SPEED is issued when the coming leg's speed differs by more than this [m/s].
+SPEED_STEP_MPS = 0.05
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_DO_CHANGE_SPEED = 178
+MAV_FRAME_GLOBAL = 0
+MAV_FRAME_MISSION = 2
+MAV_TYPE_QUADROTOR = 2
+MAV_AUTOPILOT_GENERIC = 0
+
+
+def parse_origin(text: str | None) -> tuple[float, float, float]:
+    """``"LAT,LON,ALT"`` (degrees, degrees, metres) as a tuple; one-line error otherwise."""
+    if text is None:
+        raise ExportError(
+            "--format qgc needs --origin LAT,LON,ALT: the geodetic position of the plan's "
+            "world origin (degrees, degrees, metres above mean sea level)"
+        )
+    if isinstance(text, tuple | list):
+        parts = list(text)
+    else:
+        parts = str(text).split(",")
+    try:
+        lat, lon, alt = (float(p) for p in parts)
+    except (TypeError, ValueError):
+        raise ExportError(
+            f"--origin {text!r}: give three numbers LAT,LON,ALT, e.g. 47.397742,8.545594,488"
+        ) from None
+    if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0 and np.isfinite(alt)):
+        raise ExportError(
+            f"--origin {text!r}: latitude must be in (-90, 90), longitude in [-180, 180], "
+            "altitude finite"
+        )
+    return lat, lon, alt
+
+
+def waypoint_times(t: np.ndarray, p: np.ndarray, spacing_m: float) -> np.ndarray:
+    """Indices into ``t`` where the path ``p`` (N, 3) has gone another ``spacing_m`` along
+    its length; the first and last samples included."""
+    s = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))))
+    marks = np.arange(spacing_m, s[-1], spacing_m)
+    idx = np.searchsorted(s, marks)
+    return np.unique(np.concatenate(([0], idx, [t.size - 1])))
+
+
+def _leg_deviation(p: np.ndarray, idx: np.ndarray) -> float:
+    """Largest distance of the path samples from the straight legs between waypoints."""
+    worst = 0.0
+    for a, b in zip(idx[:-1], idx[1:], strict=True):
+        seg = p[b] - p[a]
+        q = p[a : b + 1] - p[a]
+        n2 = float(seg @ seg)
+        lam = np.clip(q @ seg / n2, 0.0, 1.0) if n2 > 0 else np.zeros(len(q))
+        worst = max(worst, float(np.linalg.norm(q - lam[:, None] * seg, axis=1).max()))
+    return worst
+
+
+def _item(seq: int, command: int, frame: int, params: list) -> dict:
+    return {
+        "autoContinue": True,
+        "command": command,
+        "doJumpId": seq,
+        "frame": frame,
+        "params": params,
+        "type": "SimpleItem",
+    }
+
+
+def mission(t, p, yaw, idx, origin) -> tuple[dict, dict]:
+    """The ``.plan`` document of one vehicle and its numbers."""
+    lat, lon, alt = enu_to_geodetic(p[idx], origin)
+    heading = np.degrees(yaw_enu_to_ned(yaw[idx]))
+    legs = np.linalg.norm(np.diff(p[idx], axis=0), axis=1)
+    speeds = legs / np.diff(t[idx])
+    items = [
+        _item(
+            1,
+            MAV_CMD_NAV_TAKEOFF,
+            MAV_FRAME_GLOBAL,
+            [0, 0, 0, float(heading[0]), float(lat[0]), float(lon[0]), float(alt[0])],
+        )
+    ]
+    commanded = None
+    for k in range(1, idx.size):
+        v = float(speeds[k - 1])
+        if commanded is None or abs(v - commanded) > SPEED_STEP_MPS:
+            items.append(
+                _item(
+                    len(items) + 1,
+                    MAV_CMD_DO_CHANGE_SPEED,
+                    MAV_FRAME_MISSION,
+                    [1, round(v, 3), -1, 0, 0, 0, 0],
+                )
+            )
+            commanded = v
+        items.append(
+            _item(
+                len(items) + 1,
+                MAV_CMD_NAV_WAYPOINT,
+                MAV_FRAME_GLOBAL,
+                [0, 0, 0, float(heading[k]), float(lat[k]), float(lon[k]), float(alt[k])],
+            )
+        )
+    doc = {
+        "fileType": "Plan",
+        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "groundStation": "QGroundControl",
+        "mission": {
+            "cruiseSpeed": float(np.max(speeds)),
+            "firmwareType": MAV_AUTOPILOT_GENERIC,
+            "hoverSpeed": float(np.sum(legs) / (t[idx[-1]] - t[idx[0]])),
+            "items": items,
+            "plannedHomePosition": [float(lat[0]), float(lon[0]), float(alt[0])],
+            "vehicleType": MAV_TYPE_QUADROTOR,
+            "version": 2,
+        },
+        "rallyPoints": {"points": [], "version": 2},
+        "version": 1,
+    }
+    return doc, {
+        "waypoints": int(idx.size),
+        "speed_changes": sum(1 for it in items if it["command"] == MAV_CMD_DO_CHANGE_SPEED),
+    }
+
+
+def write_qgc(plan, out: Path, *, origin, spacing_m: float = DEFAULT_SPACING_M) -> ExportResult:
+    origin = parse_origin(origin)
+    if not (np.isfinite(spacing_m) and spacing_m > 0):
+        raise ExportError(f"--spacing must be a positive length in metres (got {spacing_m!r})")
+    folder = fresh_folder(out, "*.plan")
+    curves = PlanCurves(plan)
+    # the path on a grid fine enough for its length and its legs' deviation
+    t = curves.grid(2.0 / (plan.t[1] - plan.t[0]))
+    s = curves(t)
+    files, metrics = [], {}
+    for i, name in enumerate(plan.vehicle_names):
+        p = s.position[i]
+        idx = waypoint_times(t, p, spacing_m)
+        doc, info = mission(t, p, s.yaw[i], idx, origin)
+        info["max_leg_deviation_m"] = _leg_deviation(p, idx)
+        files.append(write_text(folder / f"{name}.plan", json.dumps(doc, indent=2) + "\n"))
+        metrics[name] = info
+    worst = max(m["max_leg_deviation_m"] for m in metrics.values())
+    notes = [
+        f"geodetic (WGS-84) from the tangent plane at origin {origin[0]:.7f}, "
+        f"{origin[1]:.7f}, {origin[2]:g} m (ENU of the plan = East, North, Up there); "
+        "absolute altitudes; headings in compass (NED) degrees",
+        f"waypoints every {spacing_m:g} m; the planned path leaves the straight legs by "
+        f"up to {worst:.3g} m",
+        "lost: the plan's clock (no synchronisation between vehicles), the path between "
+        "waypoints, accelerations, attitude, thrust and wind compensation",
+    ]
+    return ExportResult("qgc", files, notes, metrics)

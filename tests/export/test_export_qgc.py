@@ -1,0 +1,95 @@
+"""QGroundControl missions read back as JSON; geodetic positions converted back by hand."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from gpmform.export import ExportError, export
+from gpmform.export.frames import WGS84_A, enu_to_geodetic, geodetic_to_ecef
+
+ORIGIN = (47.397742, 8.545594, 488.0)
+
+
+def _to_enu(lat, lon, h, origin):
+    """Geodetic -> ECEF (closed form) -> ENU about origin: the inverse written apart."""
+    lat0, lon0, _ = np.radians(origin[:2]).tolist() + [origin[2]]
+    d = geodetic_to_ecef(lat, lon, h) - geodetic_to_ecef(*origin)
+    e = np.array([-np.sin(lon0), np.cos(lon0), 0.0])
+    n = np.array([-np.sin(lat0) * np.cos(lon0), -np.sin(lat0) * np.sin(lon0), np.cos(lat0)])
+    u = np.array([np.cos(lat0) * np.cos(lon0), np.cos(lat0) * np.sin(lon0), np.sin(lat0)])
+    return np.stack((d @ e, d @ n, d @ u), axis=-1)
+
+
+def test_tangent_plane_against_closed_forms():
+    # 1 km east of (0, 0) on the ellipsoid: the tangent line leaves the equator plane never
+    lat, lon, h = enu_to_geodetic(np.array([1000.0, 0.0, 0.0]), (0.0, 0.0, 0.0))
+    assert abs(lat) < 1e-12
+    assert abs(lon - np.degrees(np.arctan2(1000.0, WGS84_A))) < 1e-12
+    assert abs(h - (np.hypot(WGS84_A, 1000.0) - WGS84_A)) < 1e-6
+    # straight up at the origin is only altitude
+    lat, lon, h = enu_to_geodetic(np.array([0.0, 0.0, 50.0]), ORIGIN)
+    assert abs(lat - ORIGIN[0]) < 1e-12 and abs(lon - ORIGIN[1]) < 1e-12
+    assert abs(h - (ORIGIN[2] + 50.0)) < 1e-6
+
+
+@pytest.fixture(scope="module")
+def missions(tiny_plan, tmp_path_factory):
+    out = tmp_path_factory.mktemp("qgc") / "qgc"
+    res = export(tiny_plan, "qgc", out, origin=",".join(map(str, ORIGIN)), spacing_m=10.0)
+    return res, [json.loads(f.read_text(encoding="utf-8")) for f in res.files]
+
+
+def test_waypoints_are_on_the_plan(tiny_plan, missions):
+    res, docs = missions
+    assert len(docs) == tiny_plan.n_vehicles
+    for i, doc in enumerate(docs):
+        assert doc["fileType"] == "Plan" and doc["version"] == 1
+        items = doc["mission"]["items"]
+        assert [it["doJumpId"] for it in items] == list(range(1, len(items) + 1))
+        assert items[0]["command"] == 22
+        nav = [it for it in items if it["command"] in (16, 22)]
+        geo = np.array([it["params"][4:7] for it in nav])
+        enu = _to_enu(geo[:, 0], geo[:, 1], geo[:, 2], ORIGIN)
+        # every waypoint is on the planned path (distance to the nearest 20 Hz sample)
+        p = tiny_plan.states[i, :, 0:3]
+        near = np.min(np.linalg.norm(enu[:, None, :] - p[None], axis=2), axis=1)
+        assert near.max() < 0.5 * 5.0 * (tiny_plan.t[1] - tiny_plan.t[0]) + 1e-6
+        np.testing.assert_allclose(enu[0], p[0], atol=1e-6)
+        np.testing.assert_allclose(enu[-1], p[-1], atol=1e-6)
+        gaps = np.linalg.norm(np.diff(enu, axis=0), axis=1)
+        assert np.all(gaps[:-1] <= 10.0 + 0.3)
+        np.testing.assert_allclose(doc["mission"]["plannedHomePosition"], geo[0], atol=1e-9)
+
+
+def test_speeds_keep_the_plan_duration(tiny_plan, missions):
+    _, docs = missions
+    for doc in docs:
+        items = doc["mission"]["items"]
+        speed, pos, total = None, None, 0.0
+        for it in items:
+            if it["command"] == 178:
+                assert it["params"][0] == 1  # ground speed
+                speed = it["params"][1]
+            else:
+                here = _to_enu(*it["params"][4:7], ORIGIN)
+                if pos is not None:
+                    total += np.linalg.norm(here - pos) / speed
+                pos = here
+        # speeds rounded to 1 mm/s and changed in steps of 0.05 m/s
+        assert abs(total - (tiny_plan.t[-1] - tiny_plan.t[0])) < 0.03 * tiny_plan.t[-1]
+
+
+def test_headings_are_compass_degrees(tiny_plan, missions):
+    _, docs = missions
+    it = docs[0]["mission"]["items"][0]
+    want = 90.0 - np.degrees(tiny_plan.states[0, 0, 8])
+    assert abs((it["params"][3] - want + 180.0) % 360.0 - 180.0) < 1e-6
+
+
+@pytest.mark.parametrize("origin", [None, "1,2", "95,0,0", "a,b,c"])
+def test_origin_is_required_and_checked(tiny_plan, tmp_path, origin):
+    with pytest.raises(ExportError, match="--origin"):
+        export(tiny_plan, "qgc", tmp_path / "q", origin=origin)
