@@ -492,7 +492,17 @@ def _flight_settings(args: argparse.Namespace):
         raise ValueError("--workers must be >= 1")
     if args.scheduler and args.workers:
         raise ValueError("--workers sizes the local cluster; leave it out with --scheduler")
-    return MonteCarloSettings(perturbation=WindPerturbation(turbulence_w20_mps=args.turbulence))
+    simulator = getattr(args, "simulator", "builtin")
+    if simulator == "rotorpy":
+        from gpmform.sim.rotorpy_sim import RotorPyError, require_rotorpy
+
+        try:
+            require_rotorpy()
+        except RotorPyError as exc:
+            raise ValueError(str(exc)) from None
+    return MonteCarloSettings(
+        perturbation=WindPerturbation(turbulence_w20_mps=args.turbulence), simulator=simulator
+    )
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -547,7 +557,26 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             print(f"  {k}: mean {v['mean']:.4g}, p95 {v['p95']:.4g}, max {v['max']:.4g}")
         for f in result["failures"]:
             print(f"  run {f['run']} (seed {f['seed']}) failed: {f['error']}")
+        _print_per_vehicle(result.get("per_vehicle", {}))
     return EXIT_OK if result["failed"] == 0 else EXIT_UNVERIFIED
+
+
+def _print_per_vehicle(per: dict) -> None:
+    """The per-vehicle tracking table of `simulate --simulator rotorpy` (means over runs)."""
+    if not per:
+        return
+    sims = list(per)
+    print("  tracking error per vehicle, mean over runs (max m / RMS m / saturated %):")
+    print("    " + f"{'vehicle':<11}" + "".join(f"{s:>26}" for s in sims))
+    for name in per[sims[0]]:
+        cells = []
+        for sim in sims:
+            v = {k: d["mean"] for k, d in per[sim][name].items()}
+            cells.append(
+                f"{v['max_tracking_error_m']:8.3f} /{v['rms_tracking_error_m']:7.3f}"
+                f" /{100 * v['saturated_fraction']:5.1f}"
+            )
+        print("    " + f"{name:<11}" + "".join(f"{c:>26}" for c in cells))
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

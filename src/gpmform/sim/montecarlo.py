@@ -53,18 +53,34 @@ METRICS: tuple[str, ...] = (
 
 @dataclass(frozen=True)
 class MonteCarloSettings:
-    """How each run flies: wind perturbation ranges, controller gains, RK4 substeps."""
+    """How each run flies: wind perturbation ranges, controller gains, RK4 substeps, and
+    the simulator: ``"builtin"``, or ``"rotorpy"`` to fly RotorPy too, in the same wind
+    (:mod:`gpmform.sim.rotorpy_sim`), with per-vehicle numbers of both."""
 
     perturbation: WindPerturbation = field(default_factory=WindPerturbation)
     gains: TrackingGains = field(default_factory=TrackingGains)
     substeps: int = 1
+    simulator: str = "builtin"
+
+    def __post_init__(self) -> None:
+        if self.simulator not in SIMULATORS:
+            raise ValueError(f"simulator must be one of {', '.join(SIMULATORS)}")
 
     def as_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "perturbation": self.perturbation.as_dict(),
             "gains": self.gains.as_dict(),
             "substeps": self.substeps,
         }
+        if self.simulator != "builtin":
+            from .rotorpy_sim import SE3Gains
+
+            out["simulator"] = self.simulator
+            out["rotorpy_gains"] = SE3Gains().as_dict()
+        return out
+
+
+SIMULATORS = ("builtin", "rotorpy")
 
 
 # ---------------------------------------------------------------------- one run (a task)
@@ -96,8 +112,44 @@ def run_one(payload: dict[str, Any], task: tuple[int, int, MonteCarloSettings]) 
     flight = fly(fp, wind, gains=settings.gains, substeps=settings.substeps)
     rec = {"run": run, "seed": run_seed, "status": "ok", **flight.metrics(), "wind": realised}
     rec["_series"] = flight.formation_error_max_t
+    if settings.simulator == "rotorpy":
+        from .rotorpy_sim import fly_rotorpy
+
+        rec["simulators"] = {
+            "builtin": _per_vehicle(fp, flight),
+            "rotorpy": fly_rotorpy(fp, wind),
+        }
     rec["_elapsed_s"] = time.perf_counter() - t0
     return rec
+
+
+def _per_vehicle(fp: Plan, flight: Any) -> dict[str, dict[str, float]]:
+    """Each vehicle's tracking error and share of saturated control steps in one flight."""
+    e, sat = flight.tracking_error, flight.saturated
+    return {
+        name: {
+            "max_tracking_error_m": float(e[i].max()),
+            "rms_tracking_error_m": float(np.sqrt(np.mean(e[i] ** 2))),
+            "saturated_fraction": float(sat[i].mean()),
+        }
+        for i, name in enumerate(fp.vehicle_names)
+    }
+
+
+def per_vehicle_summary(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per simulator and vehicle, the distribution of each per-vehicle number over runs."""
+    runs = [r["simulators"] for r in records if r.get("status") == "ok" and "simulators" in r]
+    out: dict[str, Any] = {}
+    for sim in sorted({k for r in runs for k in r}):
+        names = list(runs[0][sim])
+        out[sim] = {
+            n: {
+                k: _dist(np.array([r[sim][n][k] for r in runs], dtype=float))
+                for k in ("max_tracking_error_m", "rms_tracking_error_m", "saturated_fraction")
+            }
+            for n in names
+        }
+    return out
 
 
 def _payload(fp: Plan) -> dict[str, Any]:
@@ -239,6 +291,7 @@ def summarise_runs(
             [r["max_formation_error_m"] <= tol for r in ok]
         ),
         "distribution": dists,
+        **({"per_vehicle": per_vehicle_summary(ok)} if any("simulators" in r for r in ok) else {}),
         "t": fp.t.tolist(),
         "formation_error_envelope": {k: _json_floats(v) for k, v in env.items()},
         "per_run": finite_or_null(clean),
