@@ -60,7 +60,17 @@ def test_python_blocks_run(doc, tmp_path, monkeypatch):
     assert ran, f"{doc.name}: every python block is marked no-test"
 
 
-_SUBCOMMANDS = {"plan", "report", "animate", "scenario", "show", "check", "simulate", "sweep"}
+_SUBCOMMANDS = {
+    "plan",
+    "report",
+    "animate",
+    "scenario",
+    "show",
+    "check",
+    "simulate",
+    "sweep",
+    "export",
+}
 
 
 def _gpmform_commands(code: str) -> list[list[str]]:
