@@ -5,8 +5,8 @@ The plan's world frame is East-North-Up with yaw psi measured from East towards 
 compass heading for a forward-right-down body) is pi/2 - psi. Geodetic coordinates come
 from a local tangent plane at a given origin (latitude, longitude [deg], altitude [m] of
 the plan's z = 0 above the ellipsoid or mean sea level, as the user gives it): ENU ->
-ECEF -> latitude, longitude, height on the WGS-84 ellipsoid (Bowring's formula iterated to
-convergence).
+ECEF -> latitude, longitude, height on the WGS-84 ellipsoid (the latitude by fixed-point
+iteration, to 1e-14 rad).
 """
 
 from __future__ import annotations
