@@ -28,6 +28,7 @@ examples:
   gpmform simulate gpmform-out --runs 100 --seed 1   fly the plan in 100 perturbed winds
   gpmform sweep seed --vary wind.gust.v_max_mps=2:8:7 --out sweep/gust
   gpmform report runs/a                 (re)write runs/a/report.html from a plan folder
+  gpmform export runs/a --format crazyswarm   piecewise polynomials per vehicle
   gpmform animate runs/a --out flight.gif
 
 """
@@ -160,8 +161,67 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("dir", help="a plan directory written by `gpmform plan --out DIR`")
     _flight_options(sim, default_runs=20)
+    sim.add_argument(
+        "--simulator",
+        choices=("builtin", "rotorpy"),
+        default="builtin",
+        help="builtin: gpmform's own model and controller; rotorpy: RotorPy's Multirotor "
+        "with its SE3Control, beside the builtin (needs gpmform[rotorpy]) (default: "
+        "%(default)s)",
+    )
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     _verbosity(sim)
+
+    ex = sub.add_parser(
+        "export",
+        help="export a plan for flight stacks and simulators",
+        description="Write the plan in DIR in a format that other tools read: csv or parquet "
+        "setpoints, Crazyswarm polynomials, a rosbag2 (MCAP) bag or QGroundControl missions. "
+        "Frames: ENU as the plan; NED for --frame ned and the qgc headings. See docs/export.md.",
+        epilog=_epilog(
+            "gpmform export gpmform-out --format csv --rate 50 --frame ned",
+            "gpmform export gpmform-out --format crazyswarm --out cf/",
+            "gpmform export gpmform-out --format qgc --origin 47.397742,8.545594,488",
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ex.add_argument("dir", help="a plan folder (the --out of `gpmform plan`)")
+    ex.add_argument(
+        "--format", required=True, choices=("csv", "parquet", "crazyswarm", "rosbag2", "qgc")
+    )
+    ex.add_argument("--out", help="file or folder to write (default: DIR/export/...)")
+    ex.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        help="sample rate of csv, parquet and rosbag2 (default: the plan's)",
+    )
+    ex.add_argument(
+        "--origin",
+        metavar="LAT,LON,ALT",
+        help="geodetic position of the plan's origin (qgc; degrees, metres AMSL)",
+    )
+    ex.add_argument(
+        "--frame",
+        choices=("enu", "ned"),
+        default="enu",
+        help="axes of csv and parquet (default: %(default)s)",
+    )
+    ex.add_argument(
+        "--spacing",
+        type=float,
+        default=20.0,
+        metavar="M",
+        help="qgc waypoint spacing along the path (default: %(default)s m)",
+    )
+    ex.add_argument(
+        "--tolerance",
+        type=float,
+        default=0.005,
+        metavar="M",
+        help="crazyswarm fit tolerance (default: %(default)s m)",
+    )
+    _verbosity(ex)
 
     sw = sub.add_parser(
         "sweep",
@@ -269,6 +329,7 @@ def _run(argv: list[str] | None) -> int:
         "sweep": _cmd_sweep,
         "report": _cmd_report,
         "animate": _cmd_animate,
+        "export": _cmd_export,
     }
     if args.command == "scenario":
         return _cmd_scenario(args, ap)
@@ -405,6 +466,36 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    from gpmform.export import ExportError, default_out, export
+    from gpmform.planfolder import PlanFolderError, read_plan
+
+    out = Path(args.out) if args.out else default_out(args.dir, args.format)
+    try:
+        fp = read_plan(args.dir)
+        result = export(
+            fp,
+            args.format,
+            out,
+            rate_hz=args.rate,
+            origin=args.origin,
+            frame=args.frame,
+            spacing_m=args.spacing,
+            tolerance_m=args.tolerance,
+        )
+    except (PlanFolderError, ExportError) as exc:
+        _error(str(exc))
+        return EXIT_BAD_INPUT
+    except OSError as exc:
+        _error(f"cannot write {str(out)!r}: {exc.strerror or exc}; choose another --out")
+        return EXIT_BAD_INPUT
+    if not args.quiet:
+        print(f"{args.format}: {len(result.files)} file(s) -> {out}")
+        for note in result.notes:
+            print(f"  {note}")
+    return EXIT_OK
+
+
 def _progress_bar(args: argparse.Namespace, what: str):
     t0 = time.perf_counter()
 
@@ -438,7 +529,17 @@ def _flight_settings(args: argparse.Namespace):
         raise ValueError("--workers must be >= 1")
     if args.scheduler and args.workers:
         raise ValueError("--workers sizes the local cluster; leave it out with --scheduler")
-    return MonteCarloSettings(perturbation=WindPerturbation(turbulence_w20_mps=args.turbulence))
+    simulator = getattr(args, "simulator", "builtin")
+    if simulator == "rotorpy":
+        from gpmform.sim.rotorpy_sim import RotorPyError, require_rotorpy
+
+        try:
+            require_rotorpy()
+        except RotorPyError as exc:
+            raise ValueError(str(exc)) from None
+    return MonteCarloSettings(
+        perturbation=WindPerturbation(turbulence_w20_mps=args.turbulence), simulator=simulator
+    )
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -493,7 +594,26 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             print(f"  {k}: mean {v['mean']:.4g}, p95 {v['p95']:.4g}, max {v['max']:.4g}")
         for f in result["failures"]:
             print(f"  run {f['run']} (seed {f['seed']}) failed: {f['error']}")
+        _print_per_vehicle(result.get("per_vehicle", {}))
     return EXIT_OK if result["failed"] == 0 else EXIT_UNVERIFIED
+
+
+def _print_per_vehicle(per: dict) -> None:
+    """The per-vehicle tracking table of `simulate --simulator rotorpy` (means over runs)."""
+    if not per:
+        return
+    sims = list(per)
+    print("  tracking error per vehicle, mean over runs (max m / RMS m / saturated %):")
+    print("    " + f"{'vehicle':<11}" + "".join(f"{s:>26}" for s in sims))
+    for name in per[sims[0]]:
+        cells = []
+        for sim in sims:
+            v = {k: d["mean"] for k, d in per[sim][name].items()}
+            cells.append(
+                f"{v['max_tracking_error_m']:8.3f} /{v['rms_tracking_error_m']:7.3f}"
+                f" /{100 * v['saturated_fraction']:5.1f}"
+            )
+        print("    " + f"{name:<11}" + "".join(f"{c:>26}" for c in cells))
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
