@@ -433,7 +433,7 @@ def test_the_reader_sees_the_package(graph):
     )
     edges = graph.edges()
     assert "gpmform.ocp.mesh" in edges["gpmform.ocp.problem"]  # relative, module level
-    assert "gpmform.planning" in edges["gpmform"]  # the root's re-export
+    assert "gpmform.planfolder" in edges["gpmform.planning"]  # absolute, module level
     assert "gpmform.scenario.schema" in edges["gpmform.formation.model"]  # via scenario/__init__
 
 

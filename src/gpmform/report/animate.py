@@ -174,10 +174,10 @@ def _scene(pd: Plan) -> tuple[Figure, Callable[[int], None], list]:
     x0, x1, y0, y1 = x0 - pad, x1 + pad, y0 - pad, y1 + pad
     if pd.terrain is not None:
         gx, gy, gz = pd.terrain.height_grid((x0, x1), (y0, y1), 160)
-        from .figures import _TERRAIN_CMAP
+        from .figures import TERRAIN_CMAP
 
         im = ax.imshow(
-            gz, origin="lower", extent=(x0, x1, y0, y1), cmap=_TERRAIN_CMAP, alpha=0.8,
+            gz, origin="lower", extent=(x0, x1, y0, y1), cmap=TERRAIN_CMAP, alpha=0.8,
             aspect="equal",
         )  # fmt: skip
         fig.colorbar(im, ax=ax, shrink=0.6, label="terrain height [m]")

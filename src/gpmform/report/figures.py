@@ -71,7 +71,7 @@ _LEGEND_COLUMNS = 6
 # left out are named in a note in the panel.
 _BOUND_MIN_DATA_FRACTION = 0.15
 # matplotlib's "terrain" without its sea-level blues (the datum is land, not water)
-_TERRAIN_CMAP = ListedColormap(colormaps["terrain"](np.linspace(0.22, 1.0, 256)), "land")
+TERRAIN_CMAP = ListedColormap(colormaps["terrain"](np.linspace(0.22, 1.0, 256)), "land")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -343,7 +343,7 @@ def _view3d_terrain(ax: Axes, d: ReportData, n_grid: int) -> tuple[float, float]
         return 0.0, 0.0
     gx, gy, gz = d.terrain
     mx, my = np.meshgrid(gx, gy)
-    ax.plot_surface(mx, my, gz, cmap=_TERRAIN_CMAP, rcount=n_grid, ccount=n_grid, alpha=0.6,
+    ax.plot_surface(mx, my, gz, cmap=TERRAIN_CMAP, rcount=n_grid, ccount=n_grid, alpha=0.6,
                     linewidth=0, antialiased=False, zorder=1)  # fmt: skip
     return float(gz.min()), float(gz.max())
 
@@ -437,7 +437,7 @@ def fig_topview(plan: Any) -> Figure:
     fig = _new_figure(d, "Top view: paths, keep-outs and formation snapshots", (9.5, 9.0))
     ax = fig.add_subplot()
     if d.terrain is not None:
-        cf = ax.contourf(*d.terrain, levels=20, cmap=_TERRAIN_CMAP, alpha=0.85)
+        cf = ax.contourf(*d.terrain, levels=20, cmap=TERRAIN_CMAP, alpha=0.85)
         cb = fig.colorbar(cf, ax=ax, shrink=0.85, pad=0.02)
         cb.set_label("terrain height [m]", fontsize=_FS_LABEL)
         cb.ax.tick_params(labelsize=_FS_TICK)

@@ -144,7 +144,7 @@ class DrydenTurbulence:
         check_real("DrydenTurbulence", "duration_s", self.duration_s, ">0")
         check_real("DrydenTurbulence", "dt_s", self.dt_s, ">0")
         check_real("DrydenTurbulence", "azimuth_deg", self.azimuth_deg)
-        rng = _rng("DrydenTurbulence", self.seed)
+        rng = seeded_rng("DrydenTurbulence", self.seed)
         scales = low_altitude_scales(self.altitude_m)
         sig = low_altitude_intensities(self.w20_mps, self.altitude_m)
         n = int(math.ceil(self.duration_s / self.dt_s)) + 1
@@ -215,7 +215,7 @@ class DrydenTurbulence:
         return ()
 
 
-def _rng(where: str, seed: Any) -> np.random.Generator:
+def seeded_rng(where: str, seed: Any) -> np.random.Generator:
     if isinstance(seed, np.random.Generator):
         return seed
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:

@@ -28,7 +28,7 @@ from scipy import integrate
 from gpmform._backend import check_real, is_casadi, shown
 
 from .base import along, direction_world
-from .dryden import _rng, low_altitude_scales
+from .dryden import low_altitude_scales, seeded_rng
 
 __all__ = ["RandomWind", "spectrum_one_sided"]
 
@@ -125,7 +125,7 @@ class RandomWind:
             v = getattr(self, name)
             if not 1e-12 <= abs(v) <= 1e6 and v != 0:
                 raise ValueError(f"{w}.{name} must lie within [1e-12, 1e6] (got {shown(v)})")
-        rng = _rng(w, self.seed)
+        rng = seeded_rng(w, self.seed)
         edges = 2 * math.pi * np.geomspace(self.f_min_hz, self.f_max_hz, self.n_modes + 1)
         lo, hi = edges[:-1], edges[1:]
         omegas = rng.uniform(lo, hi)
