@@ -255,45 +255,70 @@ def precheck(model: FormationModel) -> None:
         minimum separation; or a goal out of reach in the flight time.
     """
     scn = model.scenario
-    lim = scn.limits
     if model.n_vehicles > 1:
         closest = float(pdist(model.offsets).min())
         if closest < scn.formation.min_separation_m:
+            key = "offsets_m" if scn.formation.shape == "offsets" else "spacing_m"
             raise PlanningError(
-                f"formation.spacing_m: the closest two slots are {closest:.2f} m apart, below "
+                f"formation.{key}: the closest two slots of formation.shape = "
+                f"{scn.formation.shape!r} are {closest:.2f} m apart, below "
                 f"formation.min_separation_m = {scn.formation.min_separation_m} m; widen the "
                 "spacing or lower min_separation_m"
             )
+    psi0 = math.radians(scn.mission.start_attitude_deg[2])
     for what, p in (("start", scn.mission.start_m), ("goal", scn.mission.goal_m)):
-        for name, o in zip(model.names, model.offsets, strict=True):
-            q = np.asarray(p) - o
-            for k in model.keepouts:
-                d = math.hypot(q[0] - k.x_m, q[1] - k.y_m) - k.radius_m
-                if d < lim.safety_distance_m:
-                    where = (
-                        f"inside the keep-out cylinder at ({k.x_m:.0f}, {k.y_m:.0f}) m "
-                        f"({-d:.1f} m within its radius {k.radius_m:.1f} m)"
-                        if d < 0
-                        else f"only {d:.1f} m outside the keep-out cylinder at ({k.x_m:.0f}, "
-                        f"{k.y_m:.0f}) m (radius {k.radius_m:.1f} m)"
-                    )
-                    raise PlanningError(
-                        f"mission.{what}_m: {name} at ({q[0]:.1f}, {q[1]:.1f}) m is {where}; "
-                        f"it must stay limits.safety_distance_m = {lim.safety_distance_m} m "
-                        f"outside it; move the {what} away from the peak"
-                    )
-            ground = q[2] - float(scn.terrain.height_exact(q[0], q[1]))
-            if ground < lim.ground_clearance_m:
-                raise PlanningError(
-                    f"mission.{what}_m: {name} at ({q[0]:.1f}, {q[1]:.1f}, {q[2]:.1f}) m is "
-                    f"{ground:.2f} m above the terrain, below limits.ground_clearance_m = "
-                    f"{lim.ground_clearance_m} m; raise the {what} altitude"
+        if what == "goal" and model.rotating:  # the final yaw is free: one clear heading
+            lo, hi = model.state_bounds[8]
+            headings = np.linspace(lo, hi, max(2, int(math.degrees(hi - lo)) + 1))
+        else:
+            headings = np.array([psi0])
+        problems = [_slot_problem(model, what, p, chi) for chi in headings]
+        if all(problems):
+            raise PlanningError(problems[0])
+    _check_route(model)
+
+
+def _slot_problem(model: FormationModel, what: str, p: Any, chi: float) -> str | None:
+    """Why the formation cannot stand at ``p`` with heading ``chi`` (None: it can)."""
+    scn = model.scenario
+    lim = scn.limits
+    shape = f"formation.shape = {scn.formation.shape!r}"
+    for name, q in zip(model.names, model.slot_positions(np.asarray(p), chi), strict=True):
+        for k in model.keepouts:
+            d = math.hypot(q[0] - k.x_m, q[1] - k.y_m) - k.radius_m
+            if d < lim.safety_distance_m:
+                where = (
+                    f"inside the keep-out cylinder at ({k.x_m:.0f}, {k.y_m:.0f}) m "
+                    f"({-d:.1f} m within its radius {k.radius_m:.1f} m)"
+                    if d < 0
+                    else f"only {d:.1f} m outside the keep-out cylinder at ({k.x_m:.0f}, "
+                    f"{k.y_m:.0f}) m (radius {k.radius_m:.1f} m)"
                 )
-            if q[2] > lim.ceiling_m:
-                raise PlanningError(
-                    f"mission.{what}_m: {name} is at {q[2]:.1f} m, above limits.ceiling_m = "
-                    f"{lim.ceiling_m} m; lower the {what} or raise the ceiling"
+                slot = "" if name == "leader" else f" (its slot of {shape})"
+                return (
+                    f"mission.{what}_m: {name}{slot} at ({q[0]:.1f}, {q[1]:.1f}) m is {where}; "
+                    f"it must stay limits.safety_distance_m = {lim.safety_distance_m} m "
+                    f"outside it; move the {what} away from the peak"
+                    + ("" if name == "leader" else " or change the formation's shape or spacing")
                 )
+        ground = q[2] - float(scn.terrain.height_exact(q[0], q[1]))
+        if ground < lim.ground_clearance_m:
+            return (
+                f"mission.{what}_m: {name} at ({q[0]:.1f}, {q[1]:.1f}, {q[2]:.1f}) m is "
+                f"{ground:.2f} m above the terrain, below limits.ground_clearance_m = "
+                f"{lim.ground_clearance_m} m; raise the {what} altitude"
+            )
+        if q[2] > lim.ceiling_m:
+            return (
+                f"mission.{what}_m: {name} is at {q[2]:.1f} m, above limits.ceiling_m = "
+                f"{lim.ceiling_m} m; lower the {what} or raise the ceiling"
+            )
+    return None
+
+
+def _check_route(model: FormationModel) -> None:
+    scn = model.scenario
+    lim = scn.limits
     path = _guess_path(model)
     v_max = lim.velocity_mps * math.sqrt(2.0)  # per-axis bounds: the horizontal diagonal
     need = path.length_m / scn.mission.duration_s
@@ -751,9 +776,11 @@ def _make_plan(
     power = np.stack(
         [np.asarray(shaft_power(omega[i].T, model.params)).ravel() for i in range(model.n_vehicles)]
     )
-    energy = float(np.sum(np.trapezoid(power, t, axis=1)))
+    energy_by_vehicle = np.trapezoid(power, t, axis=1)
+    energy = float(np.sum(energy_by_vehicle))
     # the seed's energy index J = sum_i integral |U_i|^2 dt, on the dense grid
-    j_dense = float(np.sum(np.trapezoid(np.sum(controls**2, axis=2), t, axis=1)))
+    j_by_vehicle = np.trapezoid(np.sum(controls**2, axis=2), t, axis=1)
+    j_dense = float(np.sum(j_by_vehicle))
     j_seed = _seed_objective(model, scn, sol)
     solved = bool(sol.success)
     verified = solved and all(c.passed for c in checks)
@@ -781,6 +808,13 @@ def _make_plan(
         "mesh_error_estimate": float(sol.stats.get("max_error", float("nan"))),
         "refinement_stopped_by": _refinement_stop(sol),
         "vehicles": model.names,
+        "formation_frame": model.frame,
+        "formation_shape": scn.formation.shape,
+        "energy_by_vehicle": [
+            {"vehicle": n, "shaft_energy_J": float(e), "objective_dense_grid": float(j)}
+            for n, e, j in zip(model.names, energy_by_vehicle, j_by_vehicle, strict=True)
+        ],
+        "per_vehicle": details["per_vehicle"],
         "max_dynamics_residual": details["max_dynamics_residual"],
         "max_bound_violation": details["max_bound_violation"],
         "min_obstacle_clearance_m": details["min_obstacle_clearance_m"],
