@@ -112,11 +112,17 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     ph.add_path_constraint("bank_limit", bank, lower=-a_max, upper=a_max)
     add_rotor_constraint(ph, model, [slice(4 * i, 4 * (i + 1)) for i in range(n)])
     rho = scn.solver.rate_regularization
-    ph.set_lagrange(
-        lambda t, x, u, p: (
-            ca.sumsqr(u.vec) + (rho * sum(ca.sumsqr(xi[9:12]) for xi in xs(x)) if rho > 0 else 0.0)
-        )
-    )
+    w_yaw = scn.formation.yaw_accel_weight if model.rotating else 0.0
+
+    def cost(t, x, u, p):
+        out = ca.sumsqr(u.vec)
+        if rho > 0:
+            out += rho * sum(ca.sumsqr(xi[9:12]) for xi in xs(x))
+        if w_yaw > 0:  # the same regularisation of the formation's yaw acceleration
+            out += w_yaw * model.rhs(t, xs(x)[0], u.vec[0:4])[11] ** 2
+        return out
+
+    ph.set_lagrange(cost)
     # bounds, the linear rotor rows and the (linear) formation rows at both segment ends:
     # at the nodes only, the optimum rides the 0.1 m tolerance and its polynomials cross
     # it between nodes (seed: 0.1022 m on the dense grid)

@@ -424,12 +424,16 @@ def add_rotating_follower_constraints(
     rho = scn.solver.rate_regularization
     n_veh = len(slots)
 
+    w_yaw = scn.formation.yaw_accel_weight
+
     def energy(t, x, u, p):
-        _, fol = motion(t, x, u, p)
+        xdot, fol = motion(t, x, u, p)
         total = ca.sumsqr(u.vec)
         for _, ui, _ in fol:
             total += ca.sumsqr(ui)
         reg = rho * n_veh * ca.sumsqr(x.vec[9:12]) if rho > 0 else 0.0
+        if w_yaw > 0:  # the followers' attitude rates it causes are not NLP variables
+            reg = reg + w_yaw * xdot[11] ** 2
         return speed(p) * (total + reg)
 
     ph.set_lagrange(energy)

@@ -143,6 +143,7 @@ class Formation:
     max_sideslip_mps: float = 0.25
     align_after_s: float = 0.0
     max_yaw_accel_radps2: float = 0.02
+    yaw_accel_weight: float = 0.0
     max_bank_deg: float = 60.0
     tolerance_m: float = 0.1
     min_separation_m: float = 3.0
@@ -186,6 +187,7 @@ class Formation:
             ("max_sideslip_mps", ">0"),
             ("align_after_s", ">=0"),
             ("max_yaw_accel_radps2", ">0"),
+            ("yaw_accel_weight", ">=0"),
         ):
             if k in d:
                 kw[k] = _num(f"formation.{k}", d[k], rule)
