@@ -166,3 +166,24 @@ def test_explicit_offsets_and_their_errors():
         scenario_from_dict({"formation": {"shape": "offsets", "offsets_m": [[0, 0, 0]]}})
     with pytest.raises(ScenarioError, match="formation.frame"):
         scenario_from_dict({"formation": {"frame": "body"}})
+
+
+def test_precheck_names_the_slot_inside_a_keepout():
+    """A follower slot (explicit offsets, heading frame) that starts inside a keep-out is
+    rejected before solving, naming the key."""
+    from gpmform.planning import PlanningError, precheck
+
+    d = {
+        "mission": {"start_m": [0.0, 0.0, 2.0], "goal_m": [400.0, 0.0, 2.0], "duration_s": 150.0},
+        "formation": {"shape": "offsets", "offsets_m": [[0.0, 40.0, 0.0]], "frame": "heading"},
+        "terrain": {
+            "peaks": [
+                {"x_m": 0.0, "y_m": 45.0, "height_m": 40.0, "sigma_x_m": 5.0, "sigma_y_m": 5.0}
+            ]
+        },  # fmt: skip
+    }
+    m = build_model(scenario_from_dict(d))
+    with pytest.raises(PlanningError, match=r"mission.start_m: follower1 \(its slot"):
+        precheck(m)
+    d["formation"]["offsets_m"] = [[0.0, -40.0, 0.0]]  # the other side: clear
+    precheck(build_model(scenario_from_dict(d)))
