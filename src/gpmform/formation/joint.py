@@ -128,6 +128,11 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     # it between nodes (seed: 0.1022 m on the dense grid)
     if model.rotating:  # the leader's yaw is the formation heading: the same rules
         _add_heading_rows(ph, model, xs)
+
+        def final_slots(s, e, p):  # the formation arrives in its exact shape
+            return formation(None, e.x, None, None)
+
+        ph.add_event_constraint("final_slots", final_slots, lower=0.0, upper=0.0)
     # bounds, the linear rotor rows and the formation rows at both segment ends:
     ph.enforce_at_segment_ends(path=("rotor_thrust", "formation_error"))
     ph.set_mesh(mesh)

@@ -304,7 +304,7 @@ def _record(
     power = np.stack([np.asarray(shaft_power(omega[i].T, params)).ravel() for i in range(n_v)])
     pos = states[..., 0:3]
     tracking = np.linalg.norm(pos - fp.states[..., 0:3], axis=2)
-    formation = np.linalg.norm(pos[0:1] - pos - model.offsets[:, None, :], axis=2)
+    formation = np.linalg.norm(model.formation_error(states), axis=2)  # the model's frame
     px, py = pos[..., 0], pos[..., 1]
     if model.keepouts:
         obs = np.min(
