@@ -129,10 +129,15 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     if model.rotating:  # the leader's yaw is the formation heading: the same rules
         _add_heading_rows(ph, model, xs)
 
-        def final_slots(s, e, p):  # the formation arrives in its exact shape
+        # each follower arrives at its slot within a quarter of the terminal-error limit
+        # per axis (an equality row here duplicated the end's formation rows, and IPOPT
+        # declared the seed's joint NLP infeasible)
+        end_tol = 0.25 * scn.verification.max_terminal_error_m / np.sqrt(3.0)
+
+        def final_slots(s, e, p):
             return formation(None, e.x, None, None)
 
-        ph.add_event_constraint("final_slots", final_slots, lower=0.0, upper=0.0)
+        ph.add_event_constraint("final_slots", final_slots, lower=-end_tol, upper=end_tol)
     # bounds, the linear rotor rows and the formation rows at both segment ends:
     ph.enforce_at_segment_ends(path=("rotor_thrust", "formation_error"))
     ph.set_mesh(mesh)
