@@ -112,16 +112,32 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     ph.add_path_constraint("bank_limit", bank, lower=-a_max, upper=a_max)
     add_rotor_constraint(ph, model, [slice(4 * i, 4 * (i + 1)) for i in range(n)])
     rho = scn.solver.rate_regularization
-    ph.set_lagrange(
-        lambda t, x, u, p: (
-            ca.sumsqr(u.vec) + (rho * sum(ca.sumsqr(xi[9:12]) for xi in xs(x)) if rho > 0 else 0.0)
-        )
-    )
+    w_yaw = scn.formation.yaw_accel_weight if model.rotating else 0.0
+
+    def cost(t, x, u, p):
+        out = ca.sumsqr(u.vec)
+        if rho > 0:
+            out += rho * sum(ca.sumsqr(xi[9:12]) for xi in xs(x))
+        if w_yaw > 0:  # the same regularisation of the formation's yaw acceleration
+            out += w_yaw * model.rhs(t, xs(x)[0], u.vec[0:4])[11] ** 2
+        return out
+
+    ph.set_lagrange(cost)
     # bounds, the linear rotor rows and the (linear) formation rows at both segment ends:
     # at the nodes only, the optimum rides the 0.1 m tolerance and its polynomials cross
     # it between nodes (seed: 0.1022 m on the dense grid)
     if model.rotating:  # the leader's yaw is the formation heading: the same rules
         _add_heading_rows(ph, model, xs)
+
+        # each follower arrives at its slot within a quarter of the terminal-error limit
+        # per axis (an equality row here duplicated the end's formation rows, and IPOPT
+        # declared the seed's joint NLP infeasible)
+        end_tol = 0.25 * scn.verification.max_terminal_error_m / np.sqrt(3.0)
+
+        def final_slots(s, e, p):
+            return formation(None, e.x, None, None)
+
+        ph.add_event_constraint("final_slots", final_slots, lower=-end_tol, upper=end_tol)
     # bounds, the linear rotor rows and the formation rows at both segment ends:
     ph.enforce_at_segment_ends(path=("rotor_thrust", "formation_error"))
     ph.set_mesh(mesh)
