@@ -67,7 +67,7 @@ class FormationModel:
     # ------------------------------------------------------------------ expressions
     def rhs(self, t: Any, x: Any, u: Any) -> Any:
         """12-state derivative of one vehicle at position x[0:3] in the scenario's wind."""
-        return _rhs_in_wind(self.wind, self.params, t, x, u)
+        return rhs_in_wind(self.wind, self.params, t, x, u)
 
     def obstacle_clearance_sq(self, px: Any, py: Any, margin_m: float) -> list[Any]:
         """``d^2 / (R_n + R_s + margin)^2`` for every keep-out; >= 1 is clear."""
@@ -140,7 +140,7 @@ def _sin(a: Any) -> Any:
     return np.sin(a) if isinstance(a, float | int | np.ndarray) else ca.sin(a)
 
 
-def _rhs_in_wind(wind: HybridWind, params: veh.VehicleParams, t: Any, x: Any, u: Any) -> Any:
+def rhs_in_wind(wind: HybridWind, params: veh.VehicleParams, t: Any, x: Any, u: Any) -> Any:
     """The vehicle model with the wind at the vehicle's own position (CasADi or NumPy)."""
     return veh.rhs(x, u, wind.velocity_world(t, x[0:3]), params)
 
@@ -283,7 +283,7 @@ def build_model(scn: Scenario) -> FormationModel:
     off = ca.SX.sym("off", 3)
 
     def f(tt: Any, xx: Any, uu: Any) -> Any:
-        return _rhs_in_wind(scn.wind, params, tt, xx, uu)
+        return rhs_in_wind(scn.wind, params, tt, xx, uu)
 
     rhs_fun = ca.Function("formation_rhs", [t, x, u], [f(t, x, u)], ["t", "x", "u"], ["xdot"])
     follower_u_fun = ca.Function(

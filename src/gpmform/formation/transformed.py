@@ -31,7 +31,7 @@ from gpmform.vehicle import (
 )
 from gpmform.wind import ForecastWind
 
-from .model import FormationModel, _rhs_in_wind, follower_controls, follower_motion
+from .model import FormationModel, follower_controls, follower_motion, rhs_in_wind
 
 __all__ = ["build_transformed", "state_scales", "control_scales", "boundary_conditions"]
 
@@ -206,7 +206,7 @@ def build_transformed(
 
         def rhs_in(p):  # the model in the replan's wind, on the replan's clock
             wind = ForecastWind(model.wind, p["t_shift"], p["wind_bias"])
-            return lambda tt, xx, uu: _rhs_in_wind(wind, model.params, tt, xx, uu)
+            return lambda tt, xx, uu: rhs_in_wind(wind, model.params, tt, xx, uu)
 
         def clock(t, p):
             return p["time_scale"] * t
