@@ -8,6 +8,9 @@ Bryson-Denham    J* = 4 / (9 l) = 4 for l = 1/9 (Bryson & Ho 1975, sec. 3.11).
 Moon lander      J* = integral of T: free fall, then full thrust to h = v = 0. Computed
                  here in closed form (:func:`moon_lander_reference`), = 1.4203126.
 Gong-Kang-Ross   J* = 3.35, lambda1 = 4, lambda2 = 64 / (2 + t)^3 (Gong, Kang & Ross 2006).
+Orbit raising    r(t_f)* = 1.5252777 (Bryson & Ho 1975, sec. 2.7).
+Goddard rocket   h(t_f)* = 18550.872 ft, three phases with a singular arc (GPOPS-II
+                 ``goddardRocket``).
 """
 
 from __future__ import annotations
@@ -23,8 +26,10 @@ from gpmform.examples import (
     EXAMPLES,
     brachistochrone,
     bryson_denham,
+    goddard,
     gong_kang_ross,
     moon_lander,
+    orbit_raising,
 )
 
 SOLVERS = ["ipopt", "sqp"]
@@ -116,3 +121,50 @@ def test_solvers_agree(name):
     ex = EXAMPLES[name]
     j = {s: ocp.solve(ex.build(), s, refine=ex.refine).objective for s in SOLVERS}
     assert abs(j["ipopt"] - j["sqp"]) < 1e-5 * max(1.0, abs(ex.objective))
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_orbit_raising_reaches_the_published_radius(solver):
+    sol = ocp.solve(orbit_raising(), solver)
+    assert sol.success, sol.status
+    assert abs(sol.objective - 1.5252777) / 1.5252777 < 1e-6
+    ps = sol.phase()
+    # the end orbit is circular, the thrust direction a unit vector at every node
+    assert abs(ps.final_state[2]) < 1e-8
+    assert abs(ps.final_state[3] - 1 / math.sqrt(ps.final_state[0])) < 1e-8
+    np.testing.assert_allclose(np.hypot(ps.u_nodes[:, 0], ps.u_nodes[:, 1]), 1.0, atol=1e-8)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_goddard_three_phases_reach_the_published_altitude(solver):
+    sol = ocp.solve(goddard(), solver)
+    assert sol.success, sol.status
+    assert abs(sol.objective - 18550.872) / 18550.872 < 1e-5
+    boost, singular, coast = (sol.phase(n) for n in ("boost", "singular", "coast"))
+    # linked phases: each starts where and when the previous ends
+    for a, b in ((boost, singular), (singular, coast)):
+        assert b.t0 == pytest.approx(a.tf, abs=1e-8)
+        np.testing.assert_allclose(b.x_points[0], a.final_state, rtol=1e-8, atol=1e-6)
+    # the singular arc's thrust lies strictly between its bounds, the coast ends at m = 1
+    assert 0.0 < singular.u_nodes.min() and singular.u_nodes.max() < 193.044
+    assert coast.final_state[2] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_a_failing_sqp_reports_failure_and_no_objective():
+    """Two SQP iterations cannot raise the orbit: the status says so, the objective is NaN
+    and the last iterate's value is labelled as such."""
+    sol = ocp.solve(orbit_raising(), "sqp", {"max_iter": 2})
+    assert not sol.success
+    assert sol.status != "Solve_Succeeded"
+    assert math.isnan(sol.objective) and math.isnan(sol.stats["objective"])
+    assert sol.stats["last_iterate"] is True
+    assert math.isfinite(sol.stats["last_objective"])
+    assert abs(sol.stats["last_objective"] - 1.5252777) > 1e-3
+    assert "nan" in repr(sol)
+    assert math.isnan(sol.stats["refinement"][-1]["objective"])
+
+
+def test_a_successful_solve_is_not_labelled_a_last_iterate():
+    sol = ocp.solve(gong_kang_ross(), "ipopt")
+    assert sol.success and sol.stats["last_iterate"] is False
+    assert "last_objective" not in sol.stats

@@ -31,7 +31,8 @@ def main(argv: list[str] | None = None) -> int:
             {
                 "example": args.name,
                 "solver": args.solver,
-                "objective": sol.objective,
+                "objective": sol.objective if sol.success else None,
+                "last_objective": sol.stats.get("last_objective"),
                 "reference_objective": ex.objective,
                 "final_time": sol.final_time,
                 "nodes": st["nodes"],

@@ -6,7 +6,7 @@ It knows optimal control, not quadrotors. Define a :class:`Problem`, give each p
 
 from .mesh import Mesh
 from .nodes import differentiation_matrix, integration_matrix, lg_nodes
-from .problem import Endpoint, Free, Phase, Problem, ProblemError, Vars
+from .problem import Endpoint, Free, Phase, PhaseEnds, Problem, ProblemError, Vars
 from .refine import RESTART_OPTIONS, RefineOptions, estimate_errors, solve
 from .solution import PhaseSolution, Solution
 from .solvers import SOLVERS, SolverError, default_options
@@ -18,6 +18,7 @@ __all__ = [
     "Free",
     "Vars",
     "Endpoint",
+    "PhaseEnds",
     "ProblemError",
     "Mesh",
     "Transcription",

@@ -26,6 +26,7 @@ __all__ = [
     "Free",
     "Vars",
     "Endpoint",
+    "PhaseEnds",
     "ProblemError",
 ]
 
@@ -142,6 +143,16 @@ class Endpoint:
 
     t: Any
     x: Vars
+
+
+@dataclass
+class PhaseEnds:
+    """What a problem-level objective sees of one phase: its start and end, and the
+    Gauss quadrature of its Lagrange term (``None`` when the phase has none)."""
+
+    start: Endpoint
+    end: Endpoint
+    integral: Any
 
 
 @dataclass
@@ -461,8 +472,13 @@ class Problem:
     >>> _ = ph.set_lagrange(lambda t, x, u, p: u.a**2)
     """
 
-    def __init__(self, name: str = "problem"):
+    def __init__(self, name: str = "problem", *, maximize: bool = False):
         self.name = name
+        #: maximise the objective: the NLP minimises its negative; ``Solution.objective``
+        #: is the maximised value, costates and Hamiltonian those of the minimised negative
+        self.maximize = bool(maximize)
+        #: problem-level objective ``fun(ends: dict[str, PhaseEnds], p)``, see set_objective
+        self.objective: Callable[..., Any] | None = None
         self.phases: list[Phase] = []
         self.parameters: list[Variable] = []
         self.constants: dict[str, np.ndarray] = {}
@@ -545,6 +561,18 @@ class Problem:
         self.linkages.append(_Linkage(name, a, b, fun, lo, hi))
         return self
 
+    def set_objective(self, fun: Callable[..., Any]) -> Problem:
+        """The objective as one function of every phase's ends and integral.
+
+        ``fun(ends, p)`` returns a scalar; ``ends[name]`` is a :class:`PhaseEnds` (the
+        phase's start and end :class:`Endpoint` and the quadrature of its Lagrange term).
+        With a problem objective the phases' Lagrange terms enter the cost only through
+        ``integral`` (so an integral may enter nonlinearly, or mixed with other phases'
+        boundary values), and phases may not set Mayer terms of their own.
+        """
+        self.objective = fun
+        return self
+
     @property
     def parameter_names(self) -> tuple[str, ...]:
         return tuple(v.name for v in self.parameters) + tuple(self.constants)
@@ -554,7 +582,14 @@ class Problem:
             raise ProblemError(f"problem {self.name!r}: add a phase (add_phase)")
         for ph in self.phases:
             ph.validate()
-        if not any(ph.lagrange or ph.mayer for ph in self.phases):
+        if self.objective is not None:
+            with_mayer = [ph.name for ph in self.phases if ph.mayer is not None]
+            if with_mayer:
+                raise ProblemError(
+                    f"problem {self.name!r}: phases {with_mayer} set Mayer terms as well as "
+                    "the problem objective; write their terms into set_objective"
+                )
+        elif not any(ph.lagrange or ph.mayer for ph in self.phases):
             raise ProblemError(
                 f"problem {self.name!r}: no cost; set a Lagrange or Mayer term (set_lagrange)"
             )

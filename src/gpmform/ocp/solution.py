@@ -176,6 +176,11 @@ class Solution:
     ``compiled`` (the node functions ran as compiled C, :mod:`gpmform.ocp.compiled`),
     ``solve_time_s``, ``n_variables``, ``n_constraints``, ``nodes`` and, after mesh
     refinement, ``refinement`` (one entry per mesh iteration).
+
+    A failed solve (``success`` False) holds the solver's last iterate, labelled as such:
+    ``stats["last_iterate"]`` is True, ``objective`` (and ``stats["objective"]``) is NaN,
+    and the objective at that point is only in ``stats["last_objective"]``. The phases
+    still hold the last iterate's values, for diagnosis; they are not a solution.
     """
 
     def __init__(
@@ -192,9 +197,14 @@ class Solution:
         self._lam_x = lam_x
         self._lam_g = lam_g
         self.stats = stats
-        self.objective: float = stats["objective"]
         self.status: str = stats["status"]
-        self.success: bool = stats["success"]
+        self.success: bool = bool(stats["success"])
+        if not self.success and not stats.get("last_iterate"):
+            # a failed solve's objective is a last iterate's, never a result
+            stats["last_objective"] = stats["objective"]
+            stats["objective"] = float("nan")
+        stats["last_iterate"] = not self.success
+        self.objective: float = stats["objective"]
         self.parameters = {
             v.name: float(z[tr.p_slice.start + i] * tr.p_ref[i])
             for i, v in enumerate(tr.problem.parameters)

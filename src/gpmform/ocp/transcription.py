@@ -34,7 +34,7 @@ import scipy.sparse as sp
 
 from .layout import PhaseLayout, Rows, layout_variables
 from .nodes import differentiation_matrix, lagrange_matrix, lg_nodes
-from .problem import Endpoint, Free, Phase, Problem, ProblemError, Vars
+from .problem import Endpoint, Free, Phase, PhaseEnds, Problem, ProblemError, Vars
 from .solution import Solution
 from .solvers import SolverError, make_solver, read_stats
 from .structure import Block, structured_derivatives
@@ -269,6 +269,7 @@ class Transcription:
         objective = ca.MX(0)
         self._endpoints: dict[str, tuple[Any, Any, Any, Any]] = {}
         lift_pending: list[tuple[Any, np.ndarray]] = []
+        phase_ends: dict[str, PhaseEnds] = {}
         for lay in self.layouts:
             s = self._phase_symbols(lay, z, c, p_all, p_sym, p_vars)
             lift_pending.extend(s.lift)
@@ -278,8 +279,17 @@ class Transcription:
                 self._segment_end_rows(lay, s, rows)
             self._duration_row(lay, s, rows)
             ends = self._event_rows(lay, s, rows)
-            for term in self._cost_terms(lay, s, *ends):
-                objective = objective + term
+            terms = self._cost_terms(lay, s, *ends)
+            if prob.objective is None:
+                for term in terms:
+                    objective = objective + term
+            else:
+                integral = terms[0] if lay.phase.lagrange is not None else None
+                phase_ends[lay.phase.name] = PhaseEnds(ends[0], ends[1], integral)
+        if prob.objective is not None:
+            objective = objective + self._problem_objective(phase_ends)
+        if prob.maximize:
+            objective = -objective
         self._link_rows(rows)
         # rows tying lifted copies to their masters come last: each phase keeps its rows together
         first = rows.n
@@ -552,6 +562,14 @@ class Transcription:
             terms.append(mexpr)
         return terms
 
+    def _problem_objective(self, phase_ends: dict[str, PhaseEnds]) -> Any:
+        """The problem-level objective (:meth:`Problem.set_objective`) as an MX scalar."""
+        p_mx = next(iter(self._endpoints.values()))[2]
+        expr = ca.vertcat(self.problem.objective(phase_ends, p_mx))
+        if expr.shape != (1, 1):
+            raise ProblemError(f"problem {self.problem.name!r}: the objective must be a scalar")
+        return expr
+
     def _link_rows(self, rows: Rows) -> None:
         """The linkages between a phase's end and the next one's start, scaled by their bounds."""
         first = rows.n
@@ -613,6 +631,11 @@ class Transcription:
         self._objective_scale_mode = objective_scale
         self.objective_scale = 1.0 if objective_scale == "auto" else float(objective_scale)
         self._nlp = {"x": z, "p": p_nlp, "f": self._scale_sym * nlp_f, "g": nlp_g}
+
+    @property
+    def objective_sign(self) -> float:
+        """-1 for a maximised objective (the NLP minimises its negative), else 1."""
+        return -1.0 if self.problem.maximize else 1.0
 
     @property
     def compiled(self) -> bool:
@@ -921,7 +944,7 @@ class Transcription:
             compiled=self.compiled,
             solve_time_s=solve_time,
             start_multipliers=multipliers,
-            objective=float(res["f"]) / self.objective_scale,
+            objective=self.objective_sign * float(res["f"]) / self.objective_scale,
             constraint_violation=float(
                 max(np.max(viol * self.g_scale, initial=0.0), np.max(zviol, initial=0.0))
             ),
