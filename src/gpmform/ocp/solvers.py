@@ -81,6 +81,8 @@ from typing import Any
 
 import casadi as ca
 
+from .sqp import SQP, SQP_DEFAULTS
+
 __all__ = [
     "SolverError",
     "make_solver",
@@ -96,7 +98,7 @@ class SolverError(RuntimeError):
     """The NLP solver could not run (not: could not converge; that is a status)."""
 
 
-SOLVERS = ("ipopt", "sqp")
+SOLVERS = ("ipopt", "sqp", "sqpmethod")
 
 _IPOPT_DEFAULTS: dict[str, Any] = {
     "print_level": 0,
@@ -148,6 +150,8 @@ def default_options(name: str) -> dict[str, Any]:
     if name == "ipopt":
         return copy.deepcopy(_IPOPT_DEFAULTS)
     if name == "sqp":
+        return copy.deepcopy(SQP_DEFAULTS)
+    if name == "sqpmethod":
         out = copy.deepcopy(_SQP_DEFAULTS)
         out["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS[out["qpsol"]])
         return out
@@ -217,12 +221,12 @@ class _Solver:
         self._clock: _WallClock | None = None
         #: SQP's start multipliers: "auto", "least-squares" or "zero" (gpmform's option)
         self.start_multipliers = "auto"
-        if name != "sqp" and "start_multipliers" in options:
+        if name not in ("sqp", "sqpmethod") and "start_multipliers" in options:
             raise SolverError(
                 "start_multipliers is an SQP option; IPOPT fits its own start multipliers "
                 "(remove it, or use solver 'sqp')"
             )
-        if name == "sqp":
+        if name == "sqpmethod":
             limit = options.pop("max_wall_time_s", SQP_MAX_WALL_TIME_S)
             if limit is not None and math.isfinite(limit):
                 self._clock = _WallClock(nlp, limit)
@@ -234,8 +238,8 @@ class _Solver:
                 )
         plugin = default_options(name)
         # switch to the warm QP solver only while the user has not chosen a QP solver
-        self._auto_qpsol = name == "sqp" and "qpsol" not in options
-        if name == "sqp" and options.get("qpsol", plugin["qpsol"]) != plugin["qpsol"]:
+        self._auto_qpsol = name == "sqpmethod" and "qpsol" not in options
+        if name == "sqpmethod" and options.get("qpsol", plugin["qpsol"]) != plugin["qpsol"]:
             plugin["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS.get(options["qpsol"], {}))
         merged = merged_options(plugin, options)
         plugin = {k: v for k, v in merged.items() if v is not None}  # None: drop a default
@@ -286,7 +290,7 @@ class _Solver:
         """Run the NLP solver; ``warm``: primal-dual start; ``from_solution``: a good guess."""
         solver = self._cold
         self.used_qpsol = self._plugin.get("qpsol")
-        if self.name == "sqp" and self._auto_qpsol and (warm or from_solution):
+        if self.name == "sqpmethod" and self._auto_qpsol and (warm or from_solution):
             if self._warm is None:
                 w = copy.deepcopy(self._plugin)
                 w["qpsol"] = SQP_WARM_QPSOL
@@ -299,7 +303,7 @@ class _Solver:
                 self._warm = self._make(self._warm_plugin)
             solver = self._warm
         self.last = solver
-        if self.name == "sqp":
+        if self.name == "sqpmethod":
             if self._clock is not None:
                 self._clock.start = time.perf_counter()
                 self._clock.stopped = False
@@ -313,6 +317,46 @@ class _Solver:
             return self.last.stats()
         except RuntimeError:  # sqpmethod can stop without setting a return status
             return {"return_status": "SQP_aborted", "success": False, "iter_count": -1}
+
+
+class _OwnSQP:
+    """gpmform's SQP (:mod:`gpmform.ocp.sqp`) behind the interface of :class:`_Solver`."""
+
+    name = "sqp"
+
+    def __init__(
+        self,
+        nlp: dict[str, Any],
+        options: dict[str, Any],
+        expand: bool,
+        derivatives: dict[str, Any] | None,
+    ):
+        options = dict(options)
+        if "warm_options" in options:
+            raise SolverError("warm_options is an IPOPT option (remove it, or use 'ipopt')")
+        self.start_multipliers = options.pop("start_multipliers", "auto")
+        if self.start_multipliers not in START_MULTIPLIERS:
+            raise SolverError(
+                f"sqp option start_multipliers must be one of {START_MULTIPLIERS} "
+                f"(got {self.start_multipliers!r})"
+            )
+        try:
+            self._sqp = SQP(nlp, options, derivatives, expand)
+        except ValueError as exc:
+            raise SolverError(str(exc)) from None
+        self._clock = None
+        self.used_qpsol = self._sqp.opts["qpsol"]
+        self.last = self._sqp
+
+    def solve(
+        self, args: dict[str, Any], warm: bool = False, from_solution: bool = False
+    ) -> dict[str, Any]:
+        """Run the SQP (``warm``, ``from_solution``: the start multipliers say it all)."""
+        with heap_padding():  # MUMPS inside IPOPT, once per QP
+            return self._sqp(**args)
+
+    def stats(self) -> dict[str, Any]:
+        return self._sqp.stats()
 
 
 #: glibc ``mallopt`` parameter numbers (malloc.h)
@@ -417,6 +461,8 @@ def make_solver(
     options (``jac_g``/``jac_fg``, ``hess_lag``; see :mod:`gpmform.ocp.structure`)."""
     if name not in SOLVERS:
         raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
+    if name == "sqp":
+        return _OwnSQP(nlp, options, expand, derivatives)
     return _Solver(name, nlp, options, expand, derivatives)
 
 
@@ -431,8 +477,11 @@ def read_stats(solver: Any, res: dict[str, Any]) -> dict[str, Any]:
         "success": bool(st.get("success", False)),
         "iterations": int(st.get("iter_count", -1)),
     }
-    if getattr(solver, "name", None) == "sqp":
+    if getattr(solver, "name", None) in ("sqp", "sqpmethod"):
         out["qpsol"] = solver.used_qpsol
+    if getattr(solver, "name", None) == "sqp":
+        for k in ("qp_solves", "qp_failures", "qp_time_s", "soc_accepted", "regularised"):
+            out[k] = st.get(k)
     return out
 
 

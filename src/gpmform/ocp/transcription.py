@@ -227,7 +227,7 @@ class Transcription:
         problem.validate()
         self.problem = problem
         self.solver_name = solver
-        self.lift = (solver == "sqp") if lift is None else bool(lift)
+        self.lift = (solver == "sqpmethod") if lift is None else bool(lift)
         self.layouts: list[PhaseLayout] = []
         if derivatives not in ("auto", "structured", "casadi"):
             raise ProblemError(
@@ -608,7 +608,7 @@ class Transcription:
                 self._scale_sym * objective_h,
                 g_h,
                 self._blocks,
-                full_hessian=self.solver_name == "sqp",
+                full_hessian=self.solver_name in ("sqp", "sqpmethod"),
                 compile=not no_compile,
             )
             if funs is None and self._derivative_mode == "structured":
@@ -918,10 +918,14 @@ class Transcription:
         fit where the start point is a solution's, else zero."""
         if lam_x0 is not None:
             return lam_x0, lam_g0, "solution"
-        if self.solver_name != "sqp":
+        if self.solver_name not in ("sqp", "sqpmethod"):
             return None, None, "solver"
         start = self._solver.start_multipliers
-        if start == "least-squares" or (start == "auto" and from_solution):
+        # gpmform's SQP fits them from any start: from zero multipliers its first
+        # Hessians miss the constraints' curvature (Gong-Kang-Ross then ran into another
+        # local minimum); sqpmethod only from a solution
+        auto_fit = from_solution or self.solver_name == "sqp"
+        if start == "least-squares" or (start == "auto" and auto_fit):
             lam_x0, lam_g0 = self.multiplier_estimate(z0, constants)
             # all zero when nothing is active or the fit failed (non-finite)
             if np.any(lam_g0) or np.any(lam_x0):

@@ -1,0 +1,517 @@
+"""gpmform's own SQP: exact Hessian, regularised where it must be, l1-merit line search.
+
+One iteration at the point ``x`` with multipliers ``(lam_x, lam_g)`` (CasADi's sign
+convention, ``L = f + lam_g' g + lam_x' x``):
+
+1. *Derivatives* -- ``f``, ``grad f``, ``g`` and ``dg/dx`` in one call, and the exact
+   Lagrangian Hessian ``H`` (the transcription's structured ones of
+   :mod:`gpmform.ocp.structure` where it has them, else CasADi's AD).
+2. *QP* -- ``min 1/2 d' (H + delta I) d + grad' d`` subject to the linearised rows
+   ``lbg - g <= J d <= ubg - g`` and the bounds ``lbx - x <= d <= ubx - x``, solved by a
+   sparse CasADi ``conic``; by default IPOPT through the ``nlpsol`` conic (it solves the
+   possibly nonconvex QP with its own inertia-corrected factorisations and scales to the
+   joint NLP's 39 000 unknowns), given the time left of the solve's budget as its
+   ``max_wall_time``.
+3. *Inertia correction* -- the regularisation ``delta`` is raised (``1e-4``, then x10)
+   and the QP solved again when the step has negative curvature (``d' H d < 0``), when
+   the QP fails, or when the line search fails; after an accepted step it falls by 1/4
+   (and to zero below 1e-8). So the exact Hessian is used whenever its step is a descent
+   step of the merit function, and convexified only as much as needed when it is not.
+4. *Globalisation* -- the l1 merit ``phi = f + nu |viol(g)|_1`` with the penalty
+   ``nu >= max(1.1 |lam_qp|_inf, (grad' d + 1/2 d' H d) / (0.5 |viol|_1))`` (Han; Nocedal
+   & Wright, eq. 18.36), Armijo backtracking by halving. A trial point where ``f`` or ``g``
+   is NaN or infinite (outside the domain of ``sqrt(mu / r)``, say) counts as a rejected
+   step: the search backtracks.
+5. *Second-order correction* -- when the full step is rejected, the QP is solved once
+   more with the rows' bounds shifted by ``g(x + d) - g(x) - J d`` (Nocedal & Wright,
+   sec. 18.3): the corrected step is tried before backtracking, so that full steps are
+   taken near the solution (the Maratos effect).
+6. *Multipliers* -- ``lam <- lam + alpha (lam_qp - lam)``.
+
+Convergence: the scaled rows' violation at most ``tol_pr``, and the dual residual
+``|grad f + J' lam_g + lam_x|_inf`` and the complementarity at most ``tol_du`` after
+IPOPT's multiplier scaling (divided by ``max(1, mean |lam| / 100)``).
+
+Status is honest: only a point meeting those tests returns ``success`` True
+("Solve_Succeeded"); otherwise the status names the reason ("Maximum_Iterations_Exceeded",
+"Maximum_WallTime_Exceeded", "Line_Search_Failed", "Invalid_Start_Point", ...) and the
+returned point is the last iterate, which :class:`~gpmform.ocp.solution.Solution` labels
+as such.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+__all__ = ["SQP", "SQP_DEFAULTS", "QPSOL_DEFAULTS"]
+
+#: QP solver options by ``conic`` plugin: IPOPT (through ``nlpsol``) and the others
+QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
+    "nlpsol": {
+        "nlpsol": "ipopt",
+        "nlpsol_options": {
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.tol": 1e-10,
+            "ipopt.mumps_pivot_order": 0,
+            # no relaxed bounds: a step that leaves the box would be clipped back, and
+            # the rows it then misses were stuck at 3e-8 on Bryson-Denham
+            "ipopt.bound_relax_factor": 0.0,
+            "print_time": False,
+        },
+        "error_on_fail": False,
+        "print_time": False,
+    },
+    "qpoases": {"printLevel": "none", "sparse": True, "error_on_fail": False},
+    "osqp": {
+        "osqp": {"verbose": False, "eps_abs": 1e-10, "eps_rel": 1e-10, "polish": True},
+        "error_on_fail": False,
+    },
+    "piqp": {"piqp": {"eps_abs": 1e-10, "eps_rel": 1e-10}, "error_on_fail": False},
+    "qrqp": {
+        "print_iter": False,
+        "print_header": False,
+        "print_info": False,
+        "error_on_fail": False,
+    },
+}
+
+#: gpmform's SQP options and their defaults (see the module docstring)
+SQP_DEFAULTS: dict[str, Any] = {
+    "qpsol": "nlpsol",
+    "qpsol_options": None,  # None: QPSOL_DEFAULTS of the plugin
+    "max_iter": 300,
+    "tol_pr": 1e-9,
+    "tol_du": 1e-8,
+    "max_iter_ls": 40,
+    "armijo": 1e-4,
+    "soc": True,
+    "delta_first": 1e-4,
+    "inertia": False,
+    "clip_margin": 1e-4,
+    "exact_pr": 1e-3,
+    "exact_du": 1e-2,
+    "delta_max": 1e10,
+    "max_wall_time_s": 120.0,
+    "print_iteration": False,
+}
+
+
+@dataclass
+class _Stats:
+    return_status: str = "unknown"
+    success: bool = False
+    iter_count: int = 0
+    qp_solves: int = 0
+    qp_failures: int = 0
+    qp_time_s: float = 0.0
+    soc_accepted: int = 0
+    regularised: int = 0
+    delta_max_used: float = 0.0
+    history: list[dict[str, float]] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+class SQP:
+    """An SQP solver for one NLP, called like a CasADi ``nlpsol`` (``x0``, bounds, ``p``,
+    ``lam_x0``, ``lam_g0``); :meth:`stats` as CasADi's (``return_status``, ``success``,
+    ``iter_count``) with the SQP's own counts.
+
+    Parameters
+    ----------
+    nlp : dict
+        ``x``, ``p``, ``f``, ``g`` (MX).
+    options : dict
+        Keys of :data:`SQP_DEFAULTS`.
+    derivatives : dict, optional
+        The transcription's ``jac_fg`` and full ``hess_lag`` functions; else CasADi's AD.
+    expand : bool
+        Expand CasADi's AD functions to SX (faster evaluation).
+    """
+
+    def __init__(
+        self,
+        nlp: dict[str, Any],
+        options: dict[str, Any],
+        derivatives: dict[str, Any] | None = None,
+        expand: bool = True,
+    ):
+        unknown = set(options) - set(SQP_DEFAULTS)
+        if unknown:
+            raise ValueError(
+                f"unknown SQP option(s) {sorted(unknown)}; known: {sorted(SQP_DEFAULTS)}"
+            )
+        self.opts = {**SQP_DEFAULTS, **options}
+        x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+        self.nx, self.ng = x.shape[0], g.shape[0]
+        d = derivatives or {}
+        self._fg = self._maybe_expand(ca.Function("sqp_fg", [x, p], [f, g]), expand)
+        if "jac_fg" in d and "hess_lag" in d:
+            self._jac_fg, self._hess = d["jac_fg"], d["hess_lag"]
+        else:
+            lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.ng)
+            jac = ca.Function(
+                "sqp_jac_fg", [x, p], [f, ca.gradient(f, x), g, ca.jacobian(g, x)]
+            )
+            lag = lam_f * f + ca.dot(lam_g, g)
+            hes = ca.Function("sqp_hess", [x, p, lam_f, lam_g], [ca.hessian(lag, x)[0]])
+            self._jac_fg = self._maybe_expand(jac, expand)
+            self._hess = self._maybe_expand(hes, expand)
+        h_sp = self._hess.sparsity_out(0)
+        self._h_sp = h_sp + ca.Sparsity.diag(self.nx)  # room for the regularisation
+        self._a_sp = self._jac_fg.sparsity_out(3)
+        self._eye = ca.DM(ca.Sparsity.diag(self.nx), 1.0)
+        self._qp_cache: dict[Any, Any] = {}
+        self._kkt: Any = None
+        self._blocks: Any = None
+        self._kkt_sym = False
+        self._stats = _Stats()
+
+    @staticmethod
+    def _maybe_expand(fun: ca.Function, expand: bool) -> ca.Function:
+        if not expand:
+            return fun
+        try:
+            return fun.expand()
+        except RuntimeError:  # external (compiled) functions cannot be expanded
+            return fun
+
+    # ------------------------------------------------------------------ QP
+    def _qpsol(self, budget_s: float | None) -> Any:
+        """The QP solver; IPOPT's is rebuilt with a smaller ``max_wall_time`` whenever the
+        time left falls below half the one it was built with (a handful of rebuilds)."""
+        name = self.opts["qpsol"]
+        base = self.opts["qpsol_options"]
+        base = copy.deepcopy(QPSOL_DEFAULTS.get(name, {}) if base is None else base)
+        key: Any = name
+        if name == "nlpsol" and budget_s is not None:
+            level = max(0, math.floor(math.log2(max(budget_s, 1e-3))))
+            key = (name, level)
+            inner = dict(base.get("nlpsol_options", {}))
+            inner["ipopt.max_wall_time"] = float(max(budget_s, 1e-3))
+            base["nlpsol_options"] = inner
+        if key not in self._qp_cache:
+            self._qp_cache[key] = ca.conic("gpm_sqp_qp", name, {"h": self._h_sp, "a": self._a_sp}, base)
+        return self._qp_cache[key]
+
+    def _solve_qp(self, qp_args: dict[str, Any], deadline: float | None) -> tuple[Any, ...]:
+        left = None if deadline is None else deadline - time.perf_counter()
+        solver = self._qpsol(left)
+        t = time.perf_counter()
+        res = solver(**qp_args)
+        self._stats.qp_time_s += time.perf_counter() - t
+        self._stats.qp_solves += 1
+        ok = bool(solver.stats().get("success", False))
+        d = np.asarray(res["x"]).ravel()
+        lam_a = np.asarray(res["lam_a"]).ravel()
+        lam_x = np.asarray(res["lam_x"]).ravel()
+        finite = bool(np.all(np.isfinite(d)) and np.all(np.isfinite(lam_a)))
+        if not ok:
+            self._stats.qp_failures += 1
+        return d, lam_a, lam_x, ok, finite
+
+    # ------------------------------------------------------------------ convexification
+    def _clip(self, hes: Any, margin: float) -> Any:
+        """``H`` with the eigenvalues of each of its diagonal blocks (the connected
+        components of its sparsity: one per node on a fixed-time mesh) raised to at least
+        ``margin``: a positive definite Hessian of the same sparsity."""
+        h = hes.sparse().tocsr()
+        if self._blocks is None:
+            pattern = self._h_sp
+            rows, cols = pattern.get_triplet()
+            adj = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.nx, self.nx))
+            n_comp, labels = connected_components(adj, directed=False)
+            order = np.argsort(labels, kind="stable")
+            sizes = np.bincount(labels, minlength=n_comp)
+            starts = np.concatenate(([0], np.cumsum(sizes)))
+            groups: dict[int, list[np.ndarray]] = {}
+            for c in range(n_comp):
+                idx = order[starts[c] : starts[c + 1]]
+                groups.setdefault(idx.size, []).append(idx)
+            self._blocks = {k: np.array(v) for k, v in groups.items()}
+        out = h.tolil(copy=True) if False else None
+        rows_all, cols_all, vals_all = [], [], []
+        dense = h.toarray() if self.nx <= 2000 else None
+        for k, idx in self._blocks.items():
+            if dense is not None:
+                blk = dense[idx[:, :, None], idx[:, None, :]]
+            else:
+                blk = np.stack([h[i][:, i].toarray() for i in idx])
+            blk = 0.5 * (blk + np.swapaxes(blk, 1, 2))
+            w, v = np.linalg.eigh(blk)
+            if np.all(w >= margin):
+                fixed = blk
+            else:
+                fixed = np.einsum("bij,bj,bkj->bik", v, np.maximum(w, margin), v)
+            rows_all.append(np.repeat(idx, k, axis=1).ravel())
+            cols_all.append(np.tile(idx, (1, k)).ravel())
+            vals_all.append(fixed.ravel())
+        del out
+        m = sp.csc_matrix(
+            (np.concatenate(vals_all), (np.concatenate(rows_all), np.concatenate(cols_all))),
+            shape=(self.nx, self.nx),
+        )
+        return ca.DM(m)
+
+    # ------------------------------------------------------------------ inertia
+    def _inertia_ok(self, hes: Any, jac: Any, delta: float, rows_on: np.ndarray,
+                    x_fixed: np.ndarray) -> bool:
+        """Whether ``H + delta I`` is positive definite on the null space of the working
+        set: the KKT matrix ``[[H + delta I + B, J'], [J, -D]]`` has exactly ``m``
+        negative eigenvalues (CasADi's sparse ``ldl``). The working set is the equality
+        rows and the rows and bounds active at the current multipliers: active rows get
+        ``D = 1e-10``, the others ``D = 1e10`` (which takes them out), active bounds a
+        large ``B`` (which fixes those variables)."""
+        if self._kkt is None:
+            n, m = self.nx, self.ng
+            h_sp, a_sp = self._h_sp, self._a_sp
+            top = ca.horzcat(ca.DM(h_sp, 1.0), ca.DM(a_sp, 1.0).T)
+            bot = ca.horzcat(ca.DM(a_sp, 1.0), ca.DM(ca.Sparsity.diag(m), 1.0))
+            k_sp = ca.vertcat(top, bot).sparsity()
+            self._kkt = (k_sp, ca.Linsol("gpm_sqp_inertia", "ldl", k_sp))
+            self._kkt_n = (n, m)
+        k_sp, lin = self._kkt
+        n, m = self._kkt_n
+        h = hes + ca.DM(ca.Sparsity.diag(n), delta + 1e8 * x_fixed.astype(float))
+        d_diag = np.where(rows_on, 1e-10, 1e10)
+        kkt = ca.vertcat(
+            ca.horzcat(h, jac.T), ca.horzcat(jac, ca.DM(ca.Sparsity.diag(m), -d_diag))
+        )
+        kkt = ca.project(kkt, k_sp)
+        try:
+            lin.sfact(kkt) if not self._kkt_sym else None
+            self._kkt_sym = True
+            lin.nfact(kkt)
+            neg = int(lin.neig(kkt))
+        except RuntimeError:
+            return False
+        return neg == m
+
+    # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _violation(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> np.ndarray:
+        return np.maximum(lbg - g, 0.0) + np.maximum(g - ubg, 0.0)
+
+    def _merit(self, f: float, g: np.ndarray, lbg, ubg, nu: float) -> float:
+        if not (math.isfinite(f) and np.all(np.isfinite(g))):
+            return math.inf
+        return f + nu * float(np.sum(self._violation(g, lbg, ubg)))
+
+    def _eval_fg(self, x: np.ndarray, p: Any) -> tuple[float, np.ndarray]:
+        try:
+            f, g = self._fg(x, p)
+        except RuntimeError:  # an evaluation error (NaN checks) counts as a rejected point
+            return math.inf, np.full(self.ng, np.nan)
+        return float(f), np.asarray(g).ravel()
+
+    @staticmethod
+    def _complementarity(lam: np.ndarray, val: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+        slack = np.where(lam > 0, hi - val, val - lo)
+        prod = np.abs(lam) * np.where(np.abs(lam) > 0, slack, 0.0)
+        prod = np.where(np.isnan(prod), np.inf, prod)
+        return float(np.max(prod, initial=0.0))
+
+    # ------------------------------------------------------------------ solve
+    def __call__(self, **args: Any) -> dict[str, Any]:
+        o = self.opts
+        self._stats = st = _Stats()
+        p = ca.DM(np.asarray(args.get("p", np.zeros(0)), dtype=float))
+        lbx = np.asarray(args["lbx"], dtype=float).ravel()
+        ubx = np.asarray(args["ubx"], dtype=float).ravel()
+        lbg = np.asarray(args["lbg"], dtype=float).ravel()
+        ubg = np.asarray(args["ubg"], dtype=float).ravel()
+        x = np.clip(np.asarray(args["x0"], dtype=float).ravel(), lbx, ubx)
+        lam_g = np.asarray(args.get("lam_g0", np.zeros(self.ng)), dtype=float).ravel().copy()
+        lam_x = np.asarray(args.get("lam_x0", np.zeros(self.nx)), dtype=float).ravel().copy()
+        limit = o["max_wall_time_s"]
+        deadline = None if limit is None or not math.isfinite(limit) else time.perf_counter() + limit
+        nu, delta, delta_last = 0.0, 0.0, 0.0
+        self._filter: list[tuple[float, float]] = []
+        self._theta_max = self._theta_min = math.inf
+        f = math.nan
+        g = np.full(self.ng, np.nan)
+        status = "Maximum_Iterations_Exceeded"
+        for it in range(o["max_iter"] + 1):
+            st.iter_count = it
+            try:
+                f_dm, grad, g_dm, jac = self._jac_fg(x, p)
+            except RuntimeError:
+                status = "Invalid_Start_Point" if it == 0 else "Evaluation_Failed"
+                break
+            f, g = float(f_dm), np.asarray(g_dm).ravel()
+            grad = np.asarray(grad).ravel()
+            if not (math.isfinite(f) and np.all(np.isfinite(g)) and np.all(np.isfinite(grad))):
+                status = "Invalid_Start_Point" if it == 0 else "Evaluation_Failed"
+                break
+            jac_sp = jac.sparse()
+            viol = self._violation(g, lbg, ubg)
+            pr = float(np.max(viol, initial=0.0))
+            dual = grad + jac_sp.T @ lam_g + lam_x
+            s_d = max(1.0, (np.sum(np.abs(lam_g)) + np.sum(np.abs(lam_x))) / (self.nx + self.ng) / 100.0)
+            du = float(np.max(np.abs(dual), initial=0.0)) / s_d
+            co = max(
+                self._complementarity(lam_g, g, lbg, ubg), self._complementarity(lam_x, x, lbx, ubx)
+            ) / s_d
+            if it == 0:
+                theta0 = float(np.sum(viol))
+                self._theta_max = 1e4 * max(1.0, theta0)
+                self._theta_min = 1e-4 * max(1.0, theta0)
+            st.history.append({"f": f, "pr": pr, "du": du, "co": co, "delta": delta})
+            if o["print_iteration"]:
+                print(f"sqp {it:4d} f={f:.10e} pr={pr:.2e} du={du:.2e} co={co:.2e} nu={nu:.2e} delta={delta:.1e}")
+            if pr <= o["tol_pr"] and du <= o["tol_du"] and co <= o["tol_du"]:
+                status = "Solve_Succeeded"
+                break
+            if it == o["max_iter"]:
+                break
+            if deadline is not None and time.perf_counter() >= deadline:
+                status = "Maximum_WallTime_Exceeded"
+                break
+            hes = self._hess(x, p, 1.0, lam_g)
+            base_args = {
+                "g": ca.DM(grad),
+                "a": jac,
+                "lba": lbg - g,
+                "uba": ubg - g,
+                "lbx": lbx - x,
+                "ubx": ubx - x,
+                "lam_a0": lam_g,
+                "lam_x0": lam_x,
+            }
+            accepted = False
+            exact = pr <= o["exact_pr"] and du <= o["exact_du"]
+            if not exact:
+                hes = self._clip(hes, o["clip_margin"])
+            if o["inertia"]:
+                eq = lbg == ubg
+                rows_on = eq | (lam_g != 0.0)
+                x_fixed = (lam_x != 0.0) | (lbx == ubx)
+                delta = self._inertia_delta(hes, jac, rows_on, x_fixed, delta_last)
+            while not accepted:
+                qp_args = {**base_args, "h": hes + delta * self._eye if delta else hes}
+                d, lq_g, lq_x, ok, finite = self._solve_qp(qp_args, deadline)
+                if deadline is not None and time.perf_counter() >= deadline:
+                    status = "Maximum_WallTime_Exceeded"
+                    break
+                h_sp = hes.sparse()
+                curv = float(d @ (h_sp @ d)) + delta * float(d @ d) if finite else -1.0
+                if not finite or (not ok and float(np.max(np.abs(d), initial=0)) == 0.0):
+                    if o["print_iteration"]:
+                        print(f"     regularise: finite={finite} curv={curv:.2e} qp_ok={ok}")
+                    delta = self._raise(delta)
+                    if delta > o["delta_max"]:
+                        status = "QP_Failed"
+                        break
+                    continue
+                c1 = float(np.sum(viol))
+                gd = float(grad @ d)
+                step = self._line_search(
+                    x, d, p, lbx, ubx, lbg, ubg, f, c1, gd, jac_sp, g, qp_args, deadline
+                )
+                if step is None:
+                    if o["print_iteration"]:
+                        print("     regularise: line search failed")
+                    delta = self._raise(delta)
+                    if delta > o["delta_max"]:
+                        status = "Line_Search_Failed"
+                        break
+                    continue
+                x_new, alpha, lq_g, lq_x = (*step[:2], *(step[2] or (lq_g, lq_x)))
+                accepted = True
+            if not accepted:
+                break
+            if delta:
+                st.regularised += 1
+                st.delta_max_used = max(st.delta_max_used, delta)
+            delta_last = delta
+            if o["print_iteration"]:
+                print(f"     alpha={alpha:.3e} |d|={np.max(np.abs(d)):.3e} nu={nu:.3e}")
+            lam_g = lam_g + alpha * (lq_g - lam_g)
+            lam_x = lam_x + alpha * (lq_x - lam_x)
+            x = x_new
+        st.return_status = status
+        st.success = status == "Solve_Succeeded"
+        return {
+            "x": ca.DM(x),
+            "f": ca.DM(f),
+            "g": ca.DM(g),
+            "lam_x": ca.DM(lam_x),
+            "lam_g": ca.DM(lam_g),
+            "lam_p": ca.DM.zeros(p.shape[0]),
+        }
+
+    def _inertia_delta(self, hes, jac, rows_on, x_fixed, delta_last: float) -> float:
+        """The smallest trial regularisation with the right inertia (IPOPT's rule: 0,
+        then a third of the last one or ``delta_first``, then x8)."""
+        if self._inertia_ok(hes, jac, 0.0, rows_on, x_fixed):
+            return 0.0
+        delta = max(self.opts["delta_first"], delta_last / 3.0)
+        while delta <= self.opts["delta_max"]:
+            if self._inertia_ok(hes, jac, delta, rows_on, x_fixed):
+                return delta
+            delta *= 8.0
+        return delta
+
+    def _raise(self, delta: float) -> float:
+        return self.opts["delta_first"] if delta == 0.0 else 10.0 * delta
+
+    def _line_search(
+        self, x, d, p, lbx, ubx, lbg, ubg, f, theta, gd, jac_sp, g, qp_args, deadline
+    ) -> tuple[np.ndarray, float, tuple[np.ndarray, np.ndarray] | None] | None:
+        """Backtracking filter line search (Waechter & Biegler 2006, without restoration),
+        with one second-order correction after a rejected full step; ``None`` when no
+        step was accepted. A NaN or infinite trial point is rejected like any other."""
+        o = self.opts
+        alpha = 1.0
+        for k in range(o["max_iter_ls"]):
+            x_t = np.clip(x + alpha * d, lbx, ubx)
+            f_t, g_t = self._eval_fg(x_t, p)
+            if self._acceptable(f, theta, gd, alpha, f_t, g_t, lbg, ubg):
+                return x_t, alpha, None
+            if k == 0 and o["soc"] and math.isfinite(f_t) and np.all(np.isfinite(g_t)):
+                shift = g_t - g - jac_sp @ d
+                soc_args = {**qp_args, "lba": qp_args["lba"] - shift, "uba": qp_args["uba"] - shift}
+                d_c, lc_g, lc_x, ok, finite = self._solve_qp(soc_args, deadline)
+                if finite:
+                    x_c = np.clip(x + d_c, lbx, ubx)
+                    f_c, g_c = self._eval_fg(x_c, p)
+                    if self._acceptable(f, theta, gd, 1.0, f_c, g_c, lbg, ubg):
+                        self._stats.soc_accepted += 1
+                        return x_c, 1.0, (lc_g, lc_x)
+            alpha *= 0.5
+        return None
+
+    def _acceptable(self, f, theta, gd, alpha, f_t, g_t, lbg, ubg) -> bool:
+        """The filter's acceptance test of a trial point (and the filter's update)."""
+        if not (math.isfinite(f_t) and np.all(np.isfinite(g_t))):
+            return False
+        theta_t = float(np.sum(self._violation(g_t, lbg, ubg)))
+        if theta_t > self._theta_max:
+            return False
+        g_theta, g_f = 1e-5, 1e-5
+        for th_j, f_j in self._filter:
+            if theta_t >= (1 - g_theta) * th_j and f_t >= f_j - g_f * th_j:
+                return False
+        eta = self.opts["armijo"]
+        # switching condition: a step that mainly decreases f must decrease it (Armijo)
+        f_type = gd < 0 and alpha * (-gd) ** 2.3 > theta**1.1 and theta <= self._theta_min
+        if f_type:
+            return f_t <= f + eta * alpha * gd
+        ok = theta_t <= (1 - g_theta) * theta or f_t <= f - g_f * theta
+        if ok and not (gd < 0 and f_t <= f + eta * alpha * gd):
+            self._filter.append(((1 - g_theta) * theta, f - g_f * theta))
+        return ok
+
+    def stats(self) -> dict[str, Any]:
+        return self._stats.as_dict()
