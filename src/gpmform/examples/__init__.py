@@ -158,8 +158,13 @@ def orbit_raising(nodes: int = 10, segments: int = 16) -> ocp.Problem:
     t = np.array([0.0, 3.32])
     ph.set_guess(
         t=t,
-        x={"r": [1.0, 1.0], "theta": [0.0, 3.32], "u": [0.0, 0.0], "v": [1.0, 1.0],
-           "m": [1.0, 1.0 - mdot * 3.32]},
+        x={
+            "r": [1.0, 1.0],
+            "theta": [0.0, 3.32],
+            "u": [0.0, 0.0],
+            "v": [1.0, 1.0],
+            "m": [1.0, 1.0 - mdot * 3.32],
+        },
         u={"w_r": [0.0, 0.0], "w_t": [1.0, 1.0]},
     )
     return prob
@@ -205,19 +210,33 @@ def goddard(nodes: int = 8, segments: int = 2) -> ocp.Problem:
     for i, (name, (t_lo, t_hi)) in enumerate(thrust.items()):
         t0 = 0.0 if i == 0 else ocp.Free(0.0, 100.0, guess=15.0 * i)
         ph = prob.add_phase(name, t0=t0, tf=ocp.Free(1.0, 100.0, guess=15.0 * (i + 1)))
-        ph.add_state("h", initial=0.0 if i == 0 else None, lower=0.0, upper=30000.0,
-                     unit="ft")
-        ph.add_state("v", initial=0.0 if i == 0 else None, lower=0.0, upper=1500.0,
-                     final=(0.0, None) if i == 2 else None, unit="ft/s")
-        ph.add_state("m", initial=k["m0"] if i == 0 else None, lower=0.2 * k["m0"],
-                     upper=k["m0"], final=k["mf"] if i == 2 else None, unit="slug")
+        ph.add_state("h", initial=0.0 if i == 0 else None, lower=0.0, upper=30000.0, unit="ft")
+        ph.add_state(
+            "v",
+            initial=0.0 if i == 0 else None,
+            lower=0.0,
+            upper=1500.0,
+            final=(0.0, None) if i == 2 else None,
+            unit="ft/s",
+        )
+        ph.add_state(
+            "m",
+            initial=k["m0"] if i == 0 else None,
+            lower=0.2 * k["m0"],
+            upper=k["m0"],
+            final=k["mf"] if i == 2 else None,
+            unit="slug",
+        )
         ph.add_control("T", lower=t_lo, upper=t_hi, unit="lbf")
         ph.set_dynamics(dynamics)
         ph.set_mesh(ocp.Mesh.uniform(segments, nodes))
         ph.set_guess(
             t=np.array([15.0 * i, 15.0 * (i + 1)]),
-            x={"h": [6000.0 * i, 6000.0 * (i + 1)], "v": [500.0, 500.0],
-               "m": [3.0 - 2.0 / 3.0 * i, 3.0 - 2.0 / 3.0 * (i + 1)]},
+            x={
+                "h": [6000.0 * i, 6000.0 * (i + 1)],
+                "v": [500.0, 500.0],
+                "m": [3.0 - 2.0 / 3.0 * i, 3.0 - 2.0 / 3.0 * (i + 1)],
+            },
             u={"T": [t_max * (2 - i) / 2] * 2},
         )
         phases.append(ph)

@@ -96,7 +96,6 @@ SQP_DEFAULTS: dict[str, Any] = {
     "armijo": 1e-4,
     "soc": True,
     "delta_first": 1e-4,
-    "inertia": False,
     "clip_margin": 1e-4,
     "exact_pr": 1e-3,
     "exact_du": 1e-2,
@@ -161,9 +160,7 @@ class SQP:
             self._jac_fg, self._hess = d["jac_fg"], d["hess_lag"]
         else:
             lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.ng)
-            jac = ca.Function(
-                "sqp_jac_fg", [x, p], [f, ca.gradient(f, x), g, ca.jacobian(g, x)]
-            )
+            jac = ca.Function("sqp_jac_fg", [x, p], [f, ca.gradient(f, x), g, ca.jacobian(g, x)])
             lag = lam_f * f + ca.dot(lam_g, g)
             hes = ca.Function("sqp_hess", [x, p, lam_f, lam_g], [ca.hessian(lag, x)[0]])
             self._jac_fg = self._maybe_expand(jac, expand)
@@ -173,9 +170,7 @@ class SQP:
         self._a_sp = self._jac_fg.sparsity_out(3)
         self._eye = ca.DM(ca.Sparsity.diag(self.nx), 1.0)
         self._qp_cache: dict[Any, Any] = {}
-        self._kkt: Any = None
         self._blocks: Any = None
-        self._kkt_sym = False
         self._stats = _Stats()
 
     @staticmethod
@@ -202,7 +197,9 @@ class SQP:
             inner["ipopt.max_wall_time"] = float(max(budget_s, 1e-3))
             base["nlpsol_options"] = inner
         if key not in self._qp_cache:
-            self._qp_cache[key] = ca.conic("gpm_sqp_qp", name, {"h": self._h_sp, "a": self._a_sp}, base)
+            self._qp_cache[key] = ca.conic(
+                "gpm_sqp_qp", name, {"h": self._h_sp, "a": self._a_sp}, base
+            )
         return self._qp_cache[key]
 
     def _solve_qp(self, qp_args: dict[str, Any], deadline: float | None) -> tuple[Any, ...]:
@@ -240,7 +237,6 @@ class SQP:
                 idx = order[starts[c] : starts[c + 1]]
                 groups.setdefault(idx.size, []).append(idx)
             self._blocks = {k: np.array(v) for k, v in groups.items()}
-        out = h.tolil(copy=True) if False else None
         rows_all, cols_all, vals_all = [], [], []
         dense = h.toarray() if self.nx <= 2000 else None
         for k, idx in self._blocks.items():
@@ -257,56 +253,16 @@ class SQP:
             rows_all.append(np.repeat(idx, k, axis=1).ravel())
             cols_all.append(np.tile(idx, (1, k)).ravel())
             vals_all.append(fixed.ravel())
-        del out
         m = sp.csc_matrix(
             (np.concatenate(vals_all), (np.concatenate(rows_all), np.concatenate(cols_all))),
             shape=(self.nx, self.nx),
         )
         return ca.DM(m)
 
-    # ------------------------------------------------------------------ inertia
-    def _inertia_ok(self, hes: Any, jac: Any, delta: float, rows_on: np.ndarray,
-                    x_fixed: np.ndarray) -> bool:
-        """Whether ``H + delta I`` is positive definite on the null space of the working
-        set: the KKT matrix ``[[H + delta I + B, J'], [J, -D]]`` has exactly ``m``
-        negative eigenvalues (CasADi's sparse ``ldl``). The working set is the equality
-        rows and the rows and bounds active at the current multipliers: active rows get
-        ``D = 1e-10``, the others ``D = 1e10`` (which takes them out), active bounds a
-        large ``B`` (which fixes those variables)."""
-        if self._kkt is None:
-            n, m = self.nx, self.ng
-            h_sp, a_sp = self._h_sp, self._a_sp
-            top = ca.horzcat(ca.DM(h_sp, 1.0), ca.DM(a_sp, 1.0).T)
-            bot = ca.horzcat(ca.DM(a_sp, 1.0), ca.DM(ca.Sparsity.diag(m), 1.0))
-            k_sp = ca.vertcat(top, bot).sparsity()
-            self._kkt = (k_sp, ca.Linsol("gpm_sqp_inertia", "ldl", k_sp))
-            self._kkt_n = (n, m)
-        k_sp, lin = self._kkt
-        n, m = self._kkt_n
-        h = hes + ca.DM(ca.Sparsity.diag(n), delta + 1e8 * x_fixed.astype(float))
-        d_diag = np.where(rows_on, 1e-10, 1e10)
-        kkt = ca.vertcat(
-            ca.horzcat(h, jac.T), ca.horzcat(jac, ca.DM(ca.Sparsity.diag(m), -d_diag))
-        )
-        kkt = ca.project(kkt, k_sp)
-        try:
-            lin.sfact(kkt) if not self._kkt_sym else None
-            self._kkt_sym = True
-            lin.nfact(kkt)
-            neg = int(lin.neig(kkt))
-        except RuntimeError:
-            return False
-        return neg == m
-
     # ------------------------------------------------------------------ helpers
     @staticmethod
     def _violation(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> np.ndarray:
         return np.maximum(lbg - g, 0.0) + np.maximum(g - ubg, 0.0)
-
-    def _merit(self, f: float, g: np.ndarray, lbg, ubg, nu: float) -> float:
-        if not (math.isfinite(f) and np.all(np.isfinite(g))):
-            return math.inf
-        return f + nu * float(np.sum(self._violation(g, lbg, ubg)))
 
     def _eval_fg(self, x: np.ndarray, p: Any) -> tuple[float, np.ndarray]:
         try:
@@ -323,53 +279,57 @@ class SQP:
         return float(np.max(prod, initial=0.0))
 
     # ------------------------------------------------------------------ solve
+    def _measures(self, x, f, grad, g, jac_sp, lam_x, lam_g, bounds) -> tuple[float, ...]:
+        """Primal violation, scaled dual residual and scaled complementarity at ``x``."""
+        lbx, ubx, lbg, ubg = bounds
+        pr = float(np.max(self._violation(g, lbg, ubg), initial=0.0))
+        dual = grad + jac_sp.T @ lam_g + lam_x
+        mean_lam = (np.sum(np.abs(lam_g)) + np.sum(np.abs(lam_x))) / (self.nx + self.ng)
+        s_d = max(1.0, mean_lam / 100.0)  # IPOPT's scaling of the dual measures
+        du = float(np.max(np.abs(dual), initial=0.0)) / s_d
+        co = max(
+            self._complementarity(lam_g, g, lbg, ubg), self._complementarity(lam_x, x, lbx, ubx)
+        )
+        return pr, du, co / s_d
+
     def __call__(self, **args: Any) -> dict[str, Any]:
         o = self.opts
         self._stats = st = _Stats()
         p = ca.DM(np.asarray(args.get("p", np.zeros(0)), dtype=float))
-        lbx = np.asarray(args["lbx"], dtype=float).ravel()
-        ubx = np.asarray(args["ubx"], dtype=float).ravel()
-        lbg = np.asarray(args["lbg"], dtype=float).ravel()
-        ubg = np.asarray(args["ubg"], dtype=float).ravel()
+        bounds = tuple(
+            np.asarray(args[k], dtype=float).ravel() for k in ("lbx", "ubx", "lbg", "ubg")
+        )
+        lbx, ubx, lbg, ubg = bounds
         x = np.clip(np.asarray(args["x0"], dtype=float).ravel(), lbx, ubx)
         lam_g = np.asarray(args.get("lam_g0", np.zeros(self.ng)), dtype=float).ravel().copy()
         lam_x = np.asarray(args.get("lam_x0", np.zeros(self.nx)), dtype=float).ravel().copy()
         limit = o["max_wall_time_s"]
-        deadline = None if limit is None or not math.isfinite(limit) else time.perf_counter() + limit
-        nu, delta, delta_last = 0.0, 0.0, 0.0
+        deadline = None
+        if limit is not None and math.isfinite(limit):
+            deadline = time.perf_counter() + float(limit)
         self._filter: list[tuple[float, float]] = []
-        self._theta_max = self._theta_min = math.inf
-        f = math.nan
-        g = np.full(self.ng, np.nan)
+        f, g = math.nan, np.full(self.ng, np.nan)
         status = "Maximum_Iterations_Exceeded"
         for it in range(o["max_iter"] + 1):
             st.iter_count = it
             try:
                 f_dm, grad, g_dm, jac = self._jac_fg(x, p)
-            except RuntimeError:
-                status = "Invalid_Start_Point" if it == 0 else "Evaluation_Failed"
-                break
-            f, g = float(f_dm), np.asarray(g_dm).ravel()
-            grad = np.asarray(grad).ravel()
-            if not (math.isfinite(f) and np.all(np.isfinite(g)) and np.all(np.isfinite(grad))):
+            except RuntimeError:  # CasADi's NaN checks
+                f_dm = grad = g_dm = jac = None
+            if f_dm is not None:
+                f, g, grad = float(f_dm), np.asarray(g_dm).ravel(), np.asarray(grad).ravel()
+            if f_dm is None or not all(np.all(np.isfinite(a)) for a in (np.asarray(f), g, grad)):
                 status = "Invalid_Start_Point" if it == 0 else "Evaluation_Failed"
                 break
             jac_sp = jac.sparse()
-            viol = self._violation(g, lbg, ubg)
-            pr = float(np.max(viol, initial=0.0))
-            dual = grad + jac_sp.T @ lam_g + lam_x
-            s_d = max(1.0, (np.sum(np.abs(lam_g)) + np.sum(np.abs(lam_x))) / (self.nx + self.ng) / 100.0)
-            du = float(np.max(np.abs(dual), initial=0.0)) / s_d
-            co = max(
-                self._complementarity(lam_g, g, lbg, ubg), self._complementarity(lam_x, x, lbx, ubx)
-            ) / s_d
+            pr, du, co = self._measures(x, f, grad, g, jac_sp, lam_x, lam_g, bounds)
+            theta = float(np.sum(self._violation(g, lbg, ubg)))
             if it == 0:
-                theta0 = float(np.sum(viol))
-                self._theta_max = 1e4 * max(1.0, theta0)
-                self._theta_min = 1e-4 * max(1.0, theta0)
-            st.history.append({"f": f, "pr": pr, "du": du, "co": co, "delta": delta})
+                self._theta_max = 1e4 * max(1.0, theta)
+                self._theta_min = 1e-4 * max(1.0, theta)
+            st.history.append({"f": f, "pr": pr, "du": du, "co": co})
             if o["print_iteration"]:
-                print(f"sqp {it:4d} f={f:.10e} pr={pr:.2e} du={du:.2e} co={co:.2e} nu={nu:.2e} delta={delta:.1e}")
+                print(f"sqp {it:4d} f={f:.10e} pr={pr:.2e} du={du:.2e} co={co:.2e}")
             if pr <= o["tol_pr"] and du <= o["tol_du"] and co <= o["tol_du"]:
                 status = "Solve_Succeeded"
                 break
@@ -379,7 +339,13 @@ class SQP:
                 status = "Maximum_WallTime_Exceeded"
                 break
             hes = self._hess(x, p, 1.0, lam_g)
-            base_args = {
+            # far from a KKT point the per-node blocks are convexified (a convex QP, whose
+            # step stays in the basin the start lies in); near it the exact Hessian gives
+            # superlinear steps (benchmarks/ocp_examples.py --solvers sqp)
+            if not (pr <= o["exact_pr"] and du <= o["exact_du"]):
+                hes = self._clip(hes, o["clip_margin"])
+            qp = {
+                "h": hes,
                 "g": ca.DM(grad),
                 "a": jac,
                 "lba": lbg - g,
@@ -389,57 +355,14 @@ class SQP:
                 "lam_a0": lam_g,
                 "lam_x0": lam_x,
             }
-            accepted = False
-            exact = pr <= o["exact_pr"] and du <= o["exact_du"]
-            if not exact:
-                hes = self._clip(hes, o["clip_margin"])
-            if o["inertia"]:
-                eq = lbg == ubg
-                rows_on = eq | (lam_g != 0.0)
-                x_fixed = (lam_x != 0.0) | (lbx == ubx)
-                delta = self._inertia_delta(hes, jac, rows_on, x_fixed, delta_last)
-            while not accepted:
-                qp_args = {**base_args, "h": hes + delta * self._eye if delta else hes}
-                d, lq_g, lq_x, ok, finite = self._solve_qp(qp_args, deadline)
-                if deadline is not None and time.perf_counter() >= deadline:
-                    status = "Maximum_WallTime_Exceeded"
-                    break
-                h_sp = hes.sparse()
-                curv = float(d @ (h_sp @ d)) + delta * float(d @ d) if finite else -1.0
-                if not finite or (not ok and float(np.max(np.abs(d), initial=0)) == 0.0):
-                    if o["print_iteration"]:
-                        print(f"     regularise: finite={finite} curv={curv:.2e} qp_ok={ok}")
-                    delta = self._raise(delta)
-                    if delta > o["delta_max"]:
-                        status = "QP_Failed"
-                        break
-                    continue
-                c1 = float(np.sum(viol))
-                gd = float(grad @ d)
-                step = self._line_search(
-                    x, d, p, lbx, ubx, lbg, ubg, f, c1, gd, jac_sp, g, qp_args, deadline
-                )
-                if step is None:
-                    if o["print_iteration"]:
-                        print("     regularise: line search failed")
-                    delta = self._raise(delta)
-                    if delta > o["delta_max"]:
-                        status = "Line_Search_Failed"
-                        break
-                    continue
-                x_new, alpha, lq_g, lq_x = (*step[:2], *(step[2] or (lq_g, lq_x)))
-                accepted = True
-            if not accepted:
+            step, status = self._step(x, p, f, theta, g, jac_sp, qp, bounds, deadline)
+            if step is None:
                 break
-            if delta:
-                st.regularised += 1
-                st.delta_max_used = max(st.delta_max_used, delta)
-            delta_last = delta
-            if o["print_iteration"]:
-                print(f"     alpha={alpha:.3e} |d|={np.max(np.abs(d)):.3e} nu={nu:.3e}")
+            x, alpha, lq_g, lq_x = step
             lam_g = lam_g + alpha * (lq_g - lam_g)
             lam_x = lam_x + alpha * (lq_x - lam_x)
-            x = x_new
+            if o["print_iteration"]:
+                print(f"     alpha={alpha:.3e}")
         st.return_status = status
         st.success = status == "Solve_Succeeded"
         return {
@@ -451,38 +374,53 @@ class SQP:
             "lam_p": ca.DM.zeros(p.shape[0]),
         }
 
-    def _inertia_delta(self, hes, jac, rows_on, x_fixed, delta_last: float) -> float:
-        """The smallest trial regularisation with the right inertia (IPOPT's rule: 0,
-        then a third of the last one or ``delta_first``, then x8)."""
-        if self._inertia_ok(hes, jac, 0.0, rows_on, x_fixed):
-            return 0.0
-        delta = max(self.opts["delta_first"], delta_last / 3.0)
-        while delta <= self.opts["delta_max"]:
-            if self._inertia_ok(hes, jac, delta, rows_on, x_fixed):
-                return delta
-            delta *= 8.0
-        return delta
+    def _step(self, x, p, f, theta, g, jac_sp, qp, bounds, deadline) -> tuple[Any, str]:
+        """One accepted step ``(x_new, alpha, lam_g_qp, lam_x_qp)`` and "" -- or ``None``
+        and the status why none was found. A failed QP or line search is retried with
+        ``delta I`` added to the Hessian (shorter, better-conditioned steps)."""
+        o, st = self.opts, self._stats
+        hes, delta = qp["h"], 0.0
+        while True:
+            args = {**qp, "h": hes + delta * self._eye} if delta else qp
+            d, lq_g, lq_x, ok, finite = self._solve_qp(args, deadline)
+            if deadline is not None and time.perf_counter() >= deadline:
+                return None, "Maximum_WallTime_Exceeded"
+            if finite and (ok or np.any(d)):
+                gd = float(np.asarray(qp["g"]).ravel() @ d)
+                found = self._line_search(x, d, p, f, theta, gd, g, jac_sp, args, bounds, deadline)
+                if found is not None:
+                    if delta:
+                        st.regularised += 1
+                        st.delta_max_used = max(st.delta_max_used, delta)
+                    x_new, alpha, mult = found
+                    return (x_new, alpha, *(mult or (lq_g, lq_x))), ""
+            elif o["print_iteration"]:
+                print(f"     QP failed (finite={finite}): regularise")
+            delta = self._raise(delta)
+            if delta > o["delta_max"]:
+                return None, "Line_Search_Failed" if finite else "QP_Failed"
 
     def _raise(self, delta: float) -> float:
         return self.opts["delta_first"] if delta == 0.0 else 10.0 * delta
 
     def _line_search(
-        self, x, d, p, lbx, ubx, lbg, ubg, f, theta, gd, jac_sp, g, qp_args, deadline
+        self, x, d, p, f, theta, gd, g, jac_sp, qp, bounds, deadline
     ) -> tuple[np.ndarray, float, tuple[np.ndarray, np.ndarray] | None] | None:
         """Backtracking filter line search (Waechter & Biegler 2006, without restoration),
         with one second-order correction after a rejected full step; ``None`` when no
         step was accepted. A NaN or infinite trial point is rejected like any other."""
-        o = self.opts
+        lbx, ubx, lbg, ubg = bounds
         alpha = 1.0
-        for k in range(o["max_iter_ls"]):
+        for k in range(self.opts["max_iter_ls"]):
             x_t = np.clip(x + alpha * d, lbx, ubx)
             f_t, g_t = self._eval_fg(x_t, p)
             if self._acceptable(f, theta, gd, alpha, f_t, g_t, lbg, ubg):
                 return x_t, alpha, None
-            if k == 0 and o["soc"] and math.isfinite(f_t) and np.all(np.isfinite(g_t)):
+            if k == 0 and self.opts["soc"] and math.isfinite(f_t) and np.all(np.isfinite(g_t)):
+                # rows' bounds shifted by the linearisation's error at the full step
                 shift = g_t - g - jac_sp @ d
-                soc_args = {**qp_args, "lba": qp_args["lba"] - shift, "uba": qp_args["uba"] - shift}
-                d_c, lc_g, lc_x, ok, finite = self._solve_qp(soc_args, deadline)
+                soc = {**qp, "lba": qp["lba"] - shift, "uba": qp["uba"] - shift}
+                d_c, lc_g, lc_x, _, finite = self._solve_qp(soc, deadline)
                 if finite:
                     x_c = np.clip(x + d_c, lbx, ubx)
                     f_c, g_c = self._eval_fg(x_c, p)
