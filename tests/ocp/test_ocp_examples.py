@@ -168,3 +168,18 @@ def test_a_successful_solve_is_not_labelled_a_last_iterate():
     sol = ocp.solve(gong_kang_ross(), "ipopt")
     assert sol.success and sol.stats["last_iterate"] is False
     assert "last_objective" not in sol.stats
+
+
+def test_the_sqp_budget_holds_inside_a_qp():
+    """A budget far below one QP's time: IPOPT inside the QP is given the time left, so
+    the solve stops at about the budget, labelled, instead of finishing its QPs."""
+    budget = 0.3
+    sol = ocp.Transcription(
+        orbit_raising(nodes=10, segments=64), "sqp", {"max_wall_time_s": budget}
+    ).solve()
+    assert sol.status == "Maximum_WallTime_Exceeded"
+    assert not sol.success and math.isnan(sol.objective)
+    # the reference: the same NLP without a budget takes several times longer
+    full = ocp.Transcription(orbit_raising(nodes=10, segments=64), "sqp").solve()
+    assert full.success
+    assert sol.stats["solve_time_s"] < budget + 0.5 * full.stats["solve_time_s"]

@@ -7,8 +7,15 @@ It knows optimal control, not quadrotors. Define a :class:`Problem`, give each p
 from .mesh import Mesh
 from .nodes import differentiation_matrix, integration_matrix, lg_nodes
 from .problem import Endpoint, Free, Phase, PhaseEnds, Problem, ProblemError, Vars
-from .refine import RESTART_OPTIONS, RefineOptions, estimate_errors, solve
-from .solution import PhaseSolution, Solution
+from .refine import (
+    MESH_NOT_CONVERGED,
+    RESTART_OPTIONS,
+    MeshToleranceWarning,
+    RefineOptions,
+    estimate_errors,
+    solve,
+)
+from .solution import PhaseSolution, Simulation, Solution
 from .solvers import SOLVERS, SolverError, default_options
 from .transcription import COMPILE_MIN_VARIABLES, Transcription
 
@@ -25,7 +32,10 @@ __all__ = [
     "COMPILE_MIN_VARIABLES",
     "Solution",
     "PhaseSolution",
+    "Simulation",
     "RefineOptions",
+    "MeshToleranceWarning",
+    "MESH_NOT_CONVERGED",
     "solve",
     "estimate_errors",
     "RESTART_OPTIONS",

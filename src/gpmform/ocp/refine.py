@@ -31,8 +31,9 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -43,7 +44,23 @@ from .problem import Problem
 from .solution import Solution
 from .transcription import Transcription
 
-__all__ = ["RESTART_OPTIONS", "RefineOptions", "estimate_errors", "refine_mesh", "solve"]
+__all__ = [
+    "MESH_NOT_CONVERGED",
+    "MeshToleranceWarning",
+    "RESTART_OPTIONS",
+    "RefineOptions",
+    "estimate_errors",
+    "refine_mesh",
+    "solve",
+]
+
+#: suffix of the status of a solve whose NLP converged but whose mesh error estimate
+#: exceeds the requested tolerance
+MESH_NOT_CONVERGED = "Mesh_Tolerance_Not_Met"
+
+
+class MeshToleranceWarning(UserWarning):
+    """A solve succeeded on a mesh whose error estimate exceeds the requested tolerance."""
 
 
 #: IPOPT options of a solve on a refined mesh (see ``RefineOptions.restart_options``)
@@ -64,6 +81,8 @@ class RefineOptions:
         Node counts of a new segment after a split, and the largest order before a split.
     max_nodes : int
         Stop refining (status says so) before a mesh would exceed this many nodes.
+    phase_tol : dict, optional
+        Tolerance of named phases (phase name -> tol) where it differs from ``tol``.
     restart_options : dict, optional
         IPOPT options of the solves on refined meshes, over the ``options`` of
         :func:`solve`. Such a solve starts from the previous mesh's optimum, so by default
@@ -79,10 +98,18 @@ class RefineOptions:
     max_order: int = 14
     max_nodes: int = 3000
     restart_options: dict[str, Any] | None = field(default=None, hash=False)
+    phase_tol: dict[str, float] | None = field(default=None, hash=False)
 
     def __post_init__(self) -> None:
         if not self.tol > 0:
             raise ValueError(f"refine.tol must be > 0 (got {self.tol})")
+        for name, tol in (self.phase_tol or {}).items():
+            if not tol > 0:
+                raise ValueError(f"refine.phase_tol[{name!r}] must be > 0 (got {tol})")
+
+    def tol_of(self, phase: str) -> float:
+        """The tolerance of phase ``phase``."""
+        return float((self.phase_tol or {}).get(phase, self.tol))
         if self.min_order < 1 or self.max_order < self.min_order:
             raise ValueError("refine: need 1 <= min_order <= max_order")
 
@@ -215,7 +242,11 @@ def solve(
     -------
     Solution
         ``stats["refinement"]`` lists each mesh iteration; ``stats["mesh_converged"]`` says
-        whether the tolerance was met; ``stats["max_error"]`` is the last estimate.
+        whether the tolerance was met; ``stats["max_error"]`` is the last estimate. A
+        successful NLP solve on a mesh whose estimate exceeds the tolerance (refinement
+        out of iterations or nodes; ``max_iterations=0`` only checks) keeps ``success``
+        but its status is ``"<solver status>/Mesh_Tolerance_Not_Met"``, and a
+        :class:`MeshToleranceWarning` names the phases (not when ``until`` accepted it).
     """
     history: list[dict[str, Any]] = []
     total_build = total_solve = 0.0
@@ -256,7 +287,7 @@ def solve(
                 callback(it, sol, errors)
             if refine is None:
                 break
-            if max_err <= refine.tol:
+            if all(float(np.max(e, initial=0.0)) <= refine.tol_of(n) for n, e in errors.items()):
                 converged = True
                 break
             if not sol.success:  # refining a failed solve only hides the failure
@@ -269,7 +300,12 @@ def solve(
             # a constraint broken between nodes (a kink where it becomes active) is split;
             # raising the order only moves the overshoot (seed: roll-rate bound at 0.1 s)
             new = {
-                n: refine_mesh(meshes[n], errors[n], refine, split=parts[n][1] > parts[n][0])
+                n: refine_mesh(
+                    meshes[n],
+                    errors[n],
+                    replace(refine, tol=refine.tol_of(n)),
+                    split=parts[n][1] > parts[n][0],
+                )
                 for n in meshes
             }
             if sum(m.n_nodes for m in new.values()) > refine.max_nodes:
@@ -280,6 +316,8 @@ def solve(
         for ph in problem.phases:
             ph.mesh = meshes[ph.name]
     assert sol is not None
+    if refine is not None and sol.success and not converged and not accepted:
+        _flag_mesh_error(sol, errors, refine)
     sol.stats.update(
         refinement=history,
         mesh_converged=converged if refine is not None else None,
@@ -290,3 +328,22 @@ def solve(
         wall_time_s=time.perf_counter() - t_wall,
     )
     return sol
+
+
+def _flag_mesh_error(sol: Solution, errors: dict[str, np.ndarray], refine: RefineOptions) -> None:
+    """Mark a successful solve whose error estimate exceeds the tolerance, and warn."""
+    over = {
+        n: float(np.max(e, initial=0.0))
+        for n, e in errors.items()
+        if float(np.max(e, initial=0.0)) > refine.tol_of(n)
+    }
+    sol.status = f"{sol.status}/{MESH_NOT_CONVERGED}"
+    sol.stats["status"] = sol.status
+    sol.stats["mesh_error_over_tol"] = over
+    what = ", ".join(f"{n} {e:.1e} > {refine.tol_of(n):.1e}" for n, e in over.items())
+    warnings.warn(
+        f"the NLP converged, but the mesh error estimate exceeds the tolerance ({what}); "
+        "refine further (RefineOptions.max_iterations, max_nodes) or loosen the tolerance",
+        MeshToleranceWarning,
+        stacklevel=3,
+    )

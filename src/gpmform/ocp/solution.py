@@ -31,7 +31,39 @@ if TYPE_CHECKING:
     from .layout import PhaseLayout, Transcribed
     from .mesh import Mesh
 
-__all__ = ["Solution", "PhaseSolution"]
+__all__ = ["Solution", "PhaseSolution", "Simulation"]
+
+
+@dataclass
+class Simulation:
+    """One phase integrated under the solution's interpolated controls.
+
+    Attributes
+    ----------
+    t : ndarray, shape (m,)
+    x : ndarray, shape (m, nx)
+        The integrated states (from the collocated state at the phase start).
+    x_collocated : ndarray, shape (m, nx)
+        The solution's state polynomials at the same times.
+    deviation : ndarray, shape (nx,)
+        ``max_t |x - x_collocated|`` per state.
+    success : bool
+        SciPy's ``solve_ivp`` reached the phase end.
+    message : str
+    """
+
+    phase: str
+    state_names: tuple[str, ...]
+    t: np.ndarray
+    x: np.ndarray
+    x_collocated: np.ndarray
+    deviation: np.ndarray
+    success: bool
+    message: str
+
+    @property
+    def max_deviation(self) -> float:
+        return float(np.max(self.deviation, initial=0.0))
 
 
 @dataclass
@@ -258,6 +290,75 @@ class Solution:
     def final_time(self) -> float:
         return list(self.phases.values())[-1].tf
 
+    def simulate(
+        self,
+        *,
+        method: str = "DOP853",
+        rtol: float = 1e-10,
+        atol: float = 1e-10,
+        samples: int = 201,
+    ) -> dict[str, Simulation]:
+        """Integrate every phase's dynamics under its interpolated controls (SciPy).
+
+        Each phase starts from its collocated initial state; the controls are the
+        solution's control polynomials (:meth:`PhaseSolution.interpolate`), evaluated
+        in the segment the integrator is in. The deviation from the collocated states
+        measures how far the discrete solution is from a trajectory the system can fly
+        with those controls.
+
+        Parameters
+        ----------
+        method : str
+            A ``scipy.integrate.solve_ivp`` method ("DOP853", "RK45", "Radau", "LSODA", ...).
+        rtol, atol : float
+            The integrator's tolerances.
+        samples : int
+            Output times per phase (equispaced, both ends included).
+
+        Returns
+        -------
+        dict
+            Phase name -> :class:`Simulation`.
+        """
+        from scipy.integrate import solve_ivp
+
+        tr = self._transcription
+        if tr is None:
+            raise ValueError("this solution was retimed; simulate the original solution")
+        out: dict[str, Simulation] = {}
+        for lay in tr.layouts:
+            ps = self.phases[lay.phase.name]
+            rhs = _controlled_rhs(ps, lay.f_fun, self._p_all)
+
+            t_eval = np.linspace(ps.t0, ps.tf, samples)
+            res = solve_ivp(
+                rhs,
+                (ps.t0, ps.tf),
+                ps.x_points[0],
+                method=method,
+                t_eval=t_eval,
+                rtol=rtol,
+                atol=atol,
+            )
+            x_sim = res.y.T
+            x_col, _ = ps.interpolate(res.t)
+            dev = (
+                np.max(np.abs(x_sim - x_col), axis=0)
+                if res.t.size
+                else np.full(ps.x_points.shape[1], np.inf)
+            )
+            out[ps.name] = Simulation(
+                ps.name,
+                ps.state_names,
+                res.t,
+                x_sim,
+                x_col,
+                dev,
+                bool(res.success),
+                str(res.message),
+            )
+        return out
+
     def to_arrays(self) -> dict[str, dict[str, np.ndarray]]:
         return {n: p.to_arrays() for n, p in self.phases.items()}
 
@@ -291,6 +392,16 @@ class Solution:
             f"iterations={s.get('iterations')}, nodes={s.get('nodes')}, "
             f"solve_time_s={s.get('solve_time_s', float('nan')):.3f})"
         )
+
+
+def _controlled_rhs(ps: PhaseSolution, f_fun: Any, p_all: np.ndarray) -> Any:
+    """``dx/dt = f(t, x, u(t), p)`` with the phase's interpolated controls ``u(t)``."""
+
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        _, u = ps.interpolate(np.array([min(max(t, ps.t0), ps.tf)]))
+        return np.asarray(f_fun(t, x, u[0], p_all)).ravel()
+
+    return rhs
 
 
 def _phase_solution(

@@ -184,17 +184,18 @@ class SQP:
 
     # ------------------------------------------------------------------ QP
     def _qpsol(self, budget_s: float | None) -> Any:
-        """The QP solver; IPOPT's is rebuilt with a smaller ``max_wall_time`` whenever the
-        time left falls below half the one it was built with (a handful of rebuilds)."""
+        """The QP solver. IPOPT's gets ``max_wall_time`` = the largest power of two within
+        the time left (one build per power of two: a handful per solve), so that no QP
+        runs past the solve's budget."""
         name = self.opts["qpsol"]
         base = self.opts["qpsol_options"]
         base = copy.deepcopy(QPSOL_DEFAULTS.get(name, {}) if base is None else base)
         key: Any = name
         if name == "nlpsol" and budget_s is not None:
-            level = max(0, math.floor(math.log2(max(budget_s, 1e-3))))
+            level = math.floor(math.log2(max(budget_s, 1e-3)))
             key = (name, level)
             inner = dict(base.get("nlpsol_options", {}))
-            inner["ipopt.max_wall_time"] = float(max(budget_s, 1e-3))
+            inner["ipopt.max_wall_time"] = 2.0**level
             base["nlpsol_options"] = inner
         if key not in self._qp_cache:
             self._qp_cache[key] = ca.conic(
@@ -273,9 +274,10 @@ class SQP:
 
     @staticmethod
     def _complementarity(lam: np.ndarray, val: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+        """Largest ``|lam| * slack`` to the bound ``lam`` acts on; a multiplier acting on
+        an infinite bound (a wrong sign) counts with its size."""
         slack = np.where(lam > 0, hi - val, val - lo)
-        prod = np.abs(lam) * np.where(np.abs(lam) > 0, slack, 0.0)
-        prod = np.where(np.isnan(prod), np.inf, prod)
+        prod = np.where(np.isfinite(slack), np.abs(lam) * np.abs(slack), np.abs(lam))
         return float(np.max(prod, initial=0.0))
 
     # ------------------------------------------------------------------ solve
