@@ -79,7 +79,7 @@ def test_a_problem_objective_refuses_phase_mayer_terms():
 
 @pytest.mark.parametrize("method", ["DOP853", "RK45", "Radau"])
 def test_simulate_follows_the_closed_form_under_the_collocated_controls(method):
-    # Gong-Kang-Ross: x2 = 4 / (2 + t)^2, x1 = int x2^3 dt = (16/5)(1/2^5 - 1/(2+t)^5) * 4^...
+    # Gong-Kang-Ross: x2 = 4 / (2 + t)^2 and x1 = int_0^t x2^3 = (64/5) (2^-5 - (2 + t)^-5)
     sol = ocp.solve(gong_kang_ross(nodes=20), "ipopt")
     sim = sol.simulate(method=method, rtol=1e-11, atol=1e-12)["main"]
     assert sim.success

@@ -51,6 +51,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
+from scipy.sparse.linalg import eigsh
 
 __all__ = ["SQP", "SQP_DEFAULTS", "QPSOL_DEFAULTS"]
 
@@ -165,12 +166,15 @@ class SQP:
             hes = ca.Function("sqp_hess", [x, p, lam_f, lam_g], [ca.hessian(lag, x)[0]])
             self._jac_fg = self._maybe_expand(jac, expand)
             self._hess = self._maybe_expand(hes, expand)
-        h_sp = self._hess.sparsity_out(0)
-        self._h_sp = h_sp + ca.Sparsity.diag(self.nx)  # room for the regularisation
+        # the QP's Hessian sparsity: the exact one's diagonal blocks made dense (room for
+        # their convexification and for the regularisation delta I)
+        h_sp = self._hess.sparsity_out(0) + ca.Sparsity.diag(self.nx)
+        self._h_sp, self._groups, self._large = self._block_pattern(
+            h_sp, self._hess.sparsity_out(0)
+        )
         self._a_sp = self._jac_fg.sparsity_out(3)
         self._eye = ca.DM(ca.Sparsity.diag(self.nx), 1.0)
         self._qp_cache: dict[Any, Any] = {}
-        self._blocks: Any = None
         self._stats = _Stats()
 
     @staticmethod
@@ -220,45 +224,77 @@ class SQP:
         return d, lam_a, lam_x, ok, finite
 
     # ------------------------------------------------------------------ convexification
-    def _clip(self, hes: Any, margin: float) -> Any:
-        """``H`` with the eigenvalues of each of its diagonal blocks (the connected
-        components of its sparsity: one per node on a fixed-time mesh) raised to at least
-        ``margin``: a positive definite Hessian of the same sparsity."""
-        h = hes.sparse().tocsr()
-        if self._blocks is None:
-            pattern = self._h_sp
-            rows, cols = pattern.get_triplet()
-            adj = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.nx, self.nx))
-            n_comp, labels = connected_components(adj, directed=False)
-            order = np.argsort(labels, kind="stable")
-            sizes = np.bincount(labels, minlength=n_comp)
-            starts = np.concatenate(([0], np.cumsum(sizes)))
-            groups: dict[int, list[np.ndarray]] = {}
-            for c in range(n_comp):
-                idx = order[starts[c] : starts[c + 1]]
-                groups.setdefault(idx.size, []).append(idx)
-            self._blocks = {k: np.array(v) for k, v in groups.items()}
-        rows_all, cols_all, vals_all = [], [], []
-        dense = h.toarray() if self.nx <= 2000 else None
-        for k, idx in self._blocks.items():
-            if dense is not None:
-                blk = dense[idx[:, :, None], idx[:, None, :]]
+    #: diagonal blocks up to this size are eigen-clipped (made dense); larger ones (the
+    #: arrowhead a free final time makes) are shifted by their smallest eigenvalue instead
+    DENSE_BLOCK_MAX = 64
+
+    def _block_pattern(
+        self, h_sp: ca.Sparsity, exact_sp: ca.Sparsity
+    ) -> tuple[ca.Sparsity, list[tuple], list[tuple]]:
+        """The diagonal blocks of ``h_sp`` (its connected components: one per node on a
+        fixed-time mesh). Returns the QP's Hessian sparsity (``h_sp`` with the small
+        blocks made dense); per size of small block, the positions of each block entry
+        among the nonzeros of ``exact_sp`` (-1: a structural zero) and of that sparsity;
+        per large block, its indices and its diagonal's positions in that sparsity."""
+        n = self.nx
+        rows, cols = (np.asarray(v) for v in h_sp.get_triplet())
+        adj = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n))
+        n_comp, labels = connected_components(adj, directed=False)
+        order = np.argsort(labels, kind="stable")
+        sizes = np.bincount(labels, minlength=n_comp)
+        starts = np.concatenate(([0], np.cumsum(sizes)))
+        groups: dict[int, list[np.ndarray]] = {}
+        large: list[np.ndarray] = []
+        for c in range(n_comp):
+            idx = np.sort(order[starts[c] : starts[c + 1]])
+            if idx.size > self.DENSE_BLOCK_MAX:
+                large.append(idx)
             else:
-                blk = np.stack([h[i][:, i].toarray() for i in idx])
+                groups.setdefault(idx.size, []).append(idx)
+        bi, bj = [rows], [cols]
+        for k, blocks in groups.items():
+            idx = np.array(blocks)
+            bi.append(np.repeat(idx, k, axis=1).ravel())
+            bj.append(np.tile(idx, (1, k)).ravel())
+        pairs = np.unique(np.stack([np.concatenate(bi), np.concatenate(bj)]), axis=1)
+        block_sp = ca.Sparsity.triplet(n, n, pairs[0].tolist(), pairs[1].tolist())
+
+        def positions(sparsity: ca.Sparsity, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+            r, c = (np.asarray(v) for v in sparsity.get_triplet())
+            lookup = sp.csr_matrix((np.arange(1, r.size + 1), (r, c)), shape=(n, n))
+            return np.asarray(lookup[i, j]).ravel() - 1
+
+        small = []
+        for k, blocks in groups.items():
+            idx = np.array(blocks)
+            i = np.repeat(idx, k, axis=1).ravel()
+            j = np.tile(idx, (1, k)).ravel()
+            small.append((k, len(blocks), positions(exact_sp, i, j), positions(block_sp, i, j)))
+        big = [(idx, positions(block_sp, idx, idx)) for idx in large]
+        return block_sp, small, big
+
+    def _clip(self, hes: Any, margin: float) -> Any:
+        """``H`` convexified block by block: the eigenvalues of each small diagonal block
+        raised to at least ``margin``, each large block shifted so that its smallest
+        eigenvalue is at least ``margin``."""
+        nz_h = np.asarray(hes.nonzeros())
+        nz = np.asarray(ca.project(hes, self._h_sp).nonzeros())
+        for k, n_b, pos_h, pos_b in self._groups:
+            blk = np.where(pos_h >= 0, nz_h[np.maximum(pos_h, 0)], 0.0).reshape(n_b, k, k)
             blk = 0.5 * (blk + np.swapaxes(blk, 1, 2))
             w, v = np.linalg.eigh(blk)
-            if np.all(w >= margin):
-                fixed = blk
-            else:
-                fixed = np.einsum("bij,bj,bkj->bik", v, np.maximum(w, margin), v)
-            rows_all.append(np.repeat(idx, k, axis=1).ravel())
-            cols_all.append(np.tile(idx, (1, k)).ravel())
-            vals_all.append(fixed.ravel())
-        m = sp.csc_matrix(
-            (np.concatenate(vals_all), (np.concatenate(rows_all), np.concatenate(cols_all))),
-            shape=(self.nx, self.nx),
-        )
-        return ca.DM(m)
+            if np.any(w < margin):
+                blk = np.einsum("bij,bj,bkj->bik", v, np.maximum(w, margin), v)
+            nz[pos_b] = blk.ravel()
+        if self._large:
+            h_full = hes.sparse().tocsr()
+            for idx, pos_diag in self._large:
+                sub = h_full[idx][:, idx]
+                sub = 0.5 * (sub + sub.T)
+                lam_min = float(eigsh(sub, k=1, which="SA", tol=1e-6, return_eigenvectors=False)[0])
+                if lam_min < margin:
+                    nz[pos_diag] += margin - lam_min
+        return ca.DM(self._h_sp, nz)
 
     # ------------------------------------------------------------------ helpers
     @staticmethod
@@ -277,7 +313,8 @@ class SQP:
         """Largest ``|lam| * slack`` to the bound ``lam`` acts on; a multiplier acting on
         an infinite bound (a wrong sign) counts with its size."""
         slack = np.where(lam > 0, hi - val, val - lo)
-        prod = np.where(np.isfinite(slack), np.abs(lam) * np.abs(slack), np.abs(lam))
+        with np.errstate(invalid="ignore"):
+            prod = np.where(np.isfinite(slack), np.abs(lam) * np.abs(slack), np.abs(lam))
         return float(np.max(prod, initial=0.0))
 
     # ------------------------------------------------------------------ solve
@@ -346,6 +383,8 @@ class SQP:
             # superlinear steps (benchmarks/ocp_examples.py --solvers sqp)
             if not (pr <= o["exact_pr"] and du <= o["exact_du"]):
                 hes = self._clip(hes, o["clip_margin"])
+            else:
+                hes = ca.project(hes, self._h_sp)
             qp = {
                 "h": hes,
                 "g": ca.DM(grad),
