@@ -106,12 +106,12 @@ class RefineOptions:
         for name, tol in (self.phase_tol or {}).items():
             if not tol > 0:
                 raise ValueError(f"refine.phase_tol[{name!r}] must be > 0 (got {tol})")
+        if self.min_order < 1 or self.max_order < self.min_order:
+            raise ValueError("refine: need 1 <= min_order <= max_order")
 
     def tol_of(self, phase: str) -> float:
         """The tolerance of phase ``phase``."""
         return float((self.phase_tol or {}).get(phase, self.tol))
-        if self.min_order < 1 or self.max_order < self.min_order:
-            raise ValueError("refine: need 1 <= min_order <= max_order")
 
 
 def estimate_errors(sol: Solution) -> dict[str, np.ndarray]:

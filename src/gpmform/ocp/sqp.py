@@ -277,10 +277,10 @@ class SQP:
         """``H`` convexified block by block: the eigenvalues of each small diagonal block
         raised to at least ``margin``, each large block shifted so that its smallest
         eigenvalue is at least ``margin``."""
-        nz_h = np.asarray(hes.nonzeros())
+        nz_h = np.append(np.asarray(hes.nonzeros()), 0.0)  # position -1: a structural zero
         nz = np.asarray(ca.project(hes, self._h_sp).nonzeros())
         for k, n_b, pos_h, pos_b in self._groups:
-            blk = np.where(pos_h >= 0, nz_h[np.maximum(pos_h, 0)], 0.0).reshape(n_b, k, k)
+            blk = nz_h[pos_h].reshape(n_b, k, k)
             blk = 0.5 * (blk + np.swapaxes(blk, 1, 2))
             w, v = np.linalg.eigh(blk)
             if np.any(w < margin):
