@@ -1,6 +1,7 @@
-"""NLP solvers behind one name: ``"ipopt"`` (interior point) and ``"sqp"`` (CasADi sqpmethod).
+"""NLP solvers behind one name: ``"ipopt"`` (interior point), ``"sqp"`` (gpmform's own SQP,
+:mod:`gpmform.ocp.sqp`) and ``"sqpmethod"`` (CasADi's SQP, kept for comparison).
 
-Both are selected by name; plugin options are passed through, and an option given as
+All are selected by name; plugin options are passed through, and an option given as
 ``None`` removes gpmform's default (``{"convexify_strategy": None}``: no convexification).
 Defaults were chosen by measurement (CasADi 3.8.2, this 2-core machine,
 ``benchmarks/ocp_examples.py``).
@@ -9,7 +10,12 @@ IPOPT
     ``tol=1e-9``, adaptive barrier. Warm re-solves (``Transcription.solve(warm=sol)``) use a
     second IPOPT instance with IPOPT's warm-start options.
 
-SQP: a genuine exact-Hessian SQP
+SQP (``"sqp"``)
+    See :mod:`gpmform.ocp.sqp`: its options are :data:`gpmform.ocp.sqp.SQP_DEFAULTS` plus
+    gpmform's ``start_multipliers``; it starts from least-squares multipliers unless
+    given a primal-dual start.
+
+CasADi sqpmethod (``"sqpmethod"``): exact Hessian, convexified
     ``sqpmethod`` with the exact Lagrangian Hessian convexified by eigenvalue clipping
     (``convexify_strategy="eigen-clip"``, margin 1e-7), a line search on the l1 merit
     function, and an active-set (qpOASES) or interior-point (PIQP) sparse QP solver.
@@ -20,7 +26,7 @@ SQP: a genuine exact-Hessian SQP
       iterations; ``"eigen-clip"`` converged in 22. On the Moon lander ``"regularize"``
       stopped at J = 1.4663 after 300 iterations; ``hessian_approximation="limited-memory"``
       crawls (1.4218 after 300).
-    * *Lifted global unknowns* (``Transcription(lift=True)``, the default for ``"sqp"``).
+    * *Lifted global unknowns* (``Transcription(lift=True)``, the default for ``"sqpmethod"``).
       With a free final time every collocation row contains ``tf * f(x_k, u_k)``, so the
       Hessian is an arrowhead that couples all nodes through tf. CasADi's convexifier then
       eigen-decomposes one dense block over all nodes (73 x 73 on the 24-node Moon lander)

@@ -1,4 +1,4 @@
-"""gpmform's own SQP: exact Hessian, regularised where it must be, l1-merit line search.
+"""gpmform's own SQP: exact Hessian near the solution, convexified far from it, filter line search.
 
 One iteration at the point ``x`` with multipliers ``(lam_x, lam_g)`` (CasADi's sign
 convention, ``L = f + lam_g' g + lam_x' x``):
@@ -6,27 +6,37 @@ convention, ``L = f + lam_g' g + lam_x' x``):
 1. *Derivatives* -- ``f``, ``grad f``, ``g`` and ``dg/dx`` in one call, and the exact
    Lagrangian Hessian ``H`` (the transcription's structured ones of
    :mod:`gpmform.ocp.structure` where it has them, else CasADi's AD).
-2. *QP* -- ``min 1/2 d' (H + delta I) d + grad' d`` subject to the linearised rows
-   ``lbg - g <= J d <= ubg - g`` and the bounds ``lbx - x <= d <= ubx - x``, solved by a
-   sparse CasADi ``conic``; by default IPOPT through the ``nlpsol`` conic (it solves the
-   possibly nonconvex QP with its own inertia-corrected factorisations and scales to the
-   joint NLP's 39 000 unknowns), given the time left of the solve's budget as its
-   ``max_wall_time``.
-3. *Inertia correction* -- the regularisation ``delta`` is raised (``1e-4``, then x10)
-   and the QP solved again when the step has negative curvature (``d' H d < 0``), when
-   the QP fails, or when the line search fails; after an accepted step it falls by 1/4
-   (and to zero below 1e-8). So the exact Hessian is used whenever its step is a descent
-   step of the merit function, and convexified only as much as needed when it is not.
-4. *Globalisation* -- the l1 merit ``phi = f + nu |viol(g)|_1`` with the penalty
-   ``nu >= max(1.1 |lam_qp|_inf, (grad' d + 1/2 d' H d) / (0.5 |viol|_1))`` (Han; Nocedal
-   & Wright, eq. 18.36), Armijo backtracking by halving. A trial point where ``f`` or ``g``
-   is NaN or infinite (outside the domain of ``sqrt(mu / r)``, say) counts as a rejected
-   step: the search backtracks.
+2. *Hessian* -- far from a KKT point (primal violation above ``exact_pr`` or dual residual
+   above ``exact_du``) ``H`` is convexified block by block: the diagonal blocks of its
+   sparsity (one per collocation node on a fixed-time mesh) have their eigenvalues raised
+   to ``clip_margin``; a block larger than :attr:`SQP.DENSE_BLOCK_MAX` (the arrowhead of a
+   free final time) is shifted by its smallest eigenvalue (``eigsh``). Near a KKT point
+   the exact ``H`` is used, for superlinear steps. Why: with the exact Hessian from the
+   start, the nonconvex first QPs of Gong-Kang-Ross stepped into another local minimum
+   (J = -14.09 with x2 < 0, against the published 3.35) and the brachistochrone took 105
+   iterations; convexified, 7 and 13. A sparse ``ldl`` inertia test was tried instead:
+   CasADi's ``ldl`` does not pivot and met zero pivots on these indefinite KKT matrices.
+3. *QP* -- ``min 1/2 d' H d + grad' d`` subject to ``lbg - g <= J d <= ubg - g`` and
+   ``lbx - x <= d <= ubx - x``, by a CasADi ``conic``: by default IPOPT through the
+   ``nlpsol`` conic (it also solves the possibly nonconvex QPs near the solution), given
+   the largest power of two within the time left as its ``max_wall_time``, so that the
+   budget ``max_wall_time_s`` holds inside a QP; ``bound_relax_factor`` 0 (a step
+   leaving the box is clipped back and the rows then stayed violated at 3e-8 on
+   Bryson-Denham). A QP that fails, or a line search that fails, is retried with
+   ``delta I`` added (1e-4, then x10: shorter, better-conditioned steps).
+4. *Globalisation* -- a backtracking filter line search (Waechter & Biegler 2006, without
+   the restoration phase): a trial point is accepted if it improves the infeasibility
+   or the objective against the filter, with an Armijo condition on the objective where
+   the step mainly decreases it. A trial point where ``f`` or ``g`` is NaN or infinite
+   (outside the domain of ``sqrt(mu / r)``, say) is rejected: the search backtracks. An
+   l1-merit line search was tried first: its penalty grew to 2.8e4 on the
+   brachistochrone and the steps shrank to 1e-5 (the Maratos effect).
 5. *Second-order correction* -- when the full step is rejected, the QP is solved once
    more with the rows' bounds shifted by ``g(x + d) - g(x) - J d`` (Nocedal & Wright,
-   sec. 18.3): the corrected step is tried before backtracking, so that full steps are
-   taken near the solution (the Maratos effect).
-6. *Multipliers* -- ``lam <- lam + alpha (lam_qp - lam)``.
+   sec. 18.3), and the corrected step tried before backtracking.
+6. *Multipliers* -- ``lam <- lam + alpha (lam_qp - lam)``; the solve starts from the
+   multipliers it is given (a previous solution's, or the transcription's least-squares
+   fit).
 
 Convergence: the scaled rows' violation at most ``tol_pr``, and the dual residual
 ``|grad f + J' lam_g + lam_x|_inf`` and the complementarity at most ``tol_du`` after
@@ -34,9 +44,9 @@ IPOPT's multiplier scaling (divided by ``max(1, mean |lam| / 100)``).
 
 Status is honest: only a point meeting those tests returns ``success`` True
 ("Solve_Succeeded"); otherwise the status names the reason ("Maximum_Iterations_Exceeded",
-"Maximum_WallTime_Exceeded", "Line_Search_Failed", "Invalid_Start_Point", ...) and the
-returned point is the last iterate, which :class:`~gpmform.ocp.solution.Solution` labels
-as such.
+"Maximum_WallTime_Exceeded", "Line_Search_Failed", "QP_Failed", "Invalid_Start_Point",
+"Evaluation_Failed") and the returned point is the last iterate, which
+:class:`~gpmform.ocp.solution.Solution` labels as such.
 """
 
 from __future__ import annotations

@@ -179,10 +179,11 @@ class Transcription:
     Parameters
     ----------
     problem : Problem
-    solver : {"ipopt", "sqp"}
+    solver : {"ipopt", "sqp", "sqpmethod"}
     options : dict, optional
-        Options of the solver plugin, passed through (IPOPT options for ``"ipopt"``,
-        ``sqpmethod`` options for ``"sqp"``).
+        Options of the solver, passed through (IPOPT options for ``"ipopt"``,
+        :data:`gpmform.ocp.sqp.SQP_DEFAULTS` keys for ``"sqp"``, CasADi ``sqpmethod``
+        options for ``"sqpmethod"``).
     expand : bool
         Where CasADi's own derivatives are used: expand the MX graph to SX before building
         them (faster evaluation, slow to build on large meshes).
@@ -199,10 +200,11 @@ class Transcription:
         Give every collocation node its own copy of the global unknowns (free t0, free tf,
         static parameters), tied to the phase's master copy by equality rows. The NLP is
         equivalent, but its Lagrangian Hessian becomes block diagonal by node instead of
-        an arrowhead that couples every node through tf. Default: on for ``"sqp"`` (the
+        an arrowhead that couples every node through tf. Default: on for ``"sqpmethod"`` (the
         eigenvalue clipping then works on small blocks and the QP stays sparse; see
         :mod:`gpmform.ocp.solvers`), off for ``"ipopt"`` (whose sparse factorisation does
-        not care).
+        not care) and ``"sqp"`` (it shifts a large block instead of clipping it; lifted,
+        the three-phase Goddard rocket stopped with a failed line search).
     compile : bool or "auto"
         Compile the per-node functions and their derivatives to C (:mod:`.compiled`;
         needs structured derivatives and a C compiler, cached per machine). ``"auto"``
