@@ -60,10 +60,10 @@ def test_the_stages_differ_where_they_should():
     assert first["neg_curv_test_tol"] == 1e-12
 
 
-def test_a_users_qp_solver_keeps_what_the_joint_stage_adds():
+def test_a_users_qp_solver_keeps_only_what_the_joint_stage_adds():
     own = stage_options("joint", "sqp", {"qpsol": "piqp"})
-    assert own["qpsol"] == "piqp" and "qpsol_options" not in own
-    assert own["exact_pr"] == preset("joint", "sqp").options["exact_pr"]
+    assert "qpsol_options" not in own and own["qpsol"] == "piqp"
+    assert own["convexify_strategy"] == "eigen-clip" and own["tol_pr"] == 1e-8
 
 
 def test_every_preset_says_why_and_names_an_existing_benchmark():

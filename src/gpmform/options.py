@@ -145,23 +145,43 @@ _IPOPT_WARM = _p(
 )
 
 # ---------------------------------------------------------------------- SQP
+_SQP_QP_IPOPT = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "ipopt.tol": 1e-7,
+    "ipopt.mumps_pivot_order": 0,
+    "print_time": False,
+}
+
 _SQP_FIRST = _p(
     "sqp",
     "first",
-    "gpmform's SQP (gpmform.ocp.sqp) with its defaults, IPOPT per QP given the time left, "
-    "and the planner's wall-clock budget (benchmarks/sqp_seed.py)",
+    "CasADi's sqpmethod (gpmform's own SQP did not plan tiny or the seed within 600 s; "
+    "benchmarks/sqp_seed.py) with the exact, unconvexified Hessian and IPOPT solving each "
+    "(nonconvex) QP: qpOASES and PIQP did not solve a formation in time, clipping "
+    "converged linearly (benchmarks/sqp_qpsolvers.py)",
     {},
+    engine="sqpmethod",
+    qpsol="nlpsol",
+    qpsol_options={"nlpsol": "ipopt", "nlpsol_options": _SQP_QP_IPOPT, "error_on_fail": False},
+    convexify_strategy=None,
+    convexify_margin=None,
+    max_iter_eig=None,
     max_wall_time_s=SQP_WALL_TIME_S,
 )
 
 _SQP_JOINT = _p(
     "sqp",
     "joint",
-    "from the transformed optimum, which is near the joint one: the exact Hessian from the "
-    "first iteration (benchmarks/sqp_seed.py)",
+    "least-squares multipliers from the transformed optimum, the Hessian clipped at 1e-3 "
+    "(unclipped steps moved every yaw by up to 14 deg and the line search stalled) and "
+    "tol_pr 1e-8 (benchmarks/seed_scenario.py --solvers sqp --formulations joint)",
     _SQP_FIRST.options,
-    exact_pr=1e-2,
-    exact_du=1.0,
+    start_multipliers="least-squares",
+    convexify_strategy="eigen-clip",
+    convexify_margin=1e-3,
+    max_iter_eig=5000,
+    tol_pr=1e-8,
 )
 
 #: (solver, stage) -> preset
@@ -205,8 +225,8 @@ def stage_options(
 ) -> dict[str, Any]:
     """The options of one solve: the stage's preset, then ``user`` (the scenario's) over it.
 
-    With SQP and a ``qpsol`` of the user's own, the engine's defaults for that QP
-    solver apply, under the user's ``qpsol_options``.
+    With SQP and a ``qpsol`` of the user's own, the planner's QP settings are left out:
+    the engine's defaults for that QP solver apply, under the user's.
 
     Parameters
     ----------
@@ -218,6 +238,10 @@ def stage_options(
     """
     user = dict(user or {})
     base = dict(preset(stage, solver).options)
+    if solver == "sqp" and "qpsol" in user:  # keep only what the stage adds to the first
+        first = _SQP_FIRST.options
+        own = {k: v for k, v in base.items() if k not in first or first[k] != v}
+        base = {"engine": "sqpmethod", "max_wall_time_s": SQP_WALL_TIME_S, **own}
     return merged_options(base, user)
 
 

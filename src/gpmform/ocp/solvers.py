@@ -467,8 +467,18 @@ def make_solver(
     options (``jac_g``/``jac_fg``, ``hess_lag``; see :mod:`gpmform.ocp.structure`)."""
     if name not in SOLVERS:
         raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
+    options = dict(options)
     if name == "sqp":
-        return _OwnSQP(nlp, options, expand, derivatives)
+        # option "engine": "sqpmethod" runs CasADi's SQP under the name "sqp" (the
+        # planner's presets do: gpmform's SQP does not plan a formation in time yet)
+        engine = options.pop("engine", "gpmform")
+        if engine not in ("gpmform", "sqpmethod"):
+            raise SolverError(
+                f"sqp option engine must be 'gpmform' or 'sqpmethod' (got {engine!r})"
+            )
+        if engine == "gpmform":
+            return _OwnSQP(nlp, options, expand, derivatives)
+        return _Solver("sqpmethod", nlp, options, expand, derivatives)
     return _Solver(name, nlp, options, expand, derivatives)
 
 

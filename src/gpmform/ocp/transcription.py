@@ -229,7 +229,10 @@ class Transcription:
         problem.validate()
         self.problem = problem
         self.solver_name = solver
-        self.lift = (solver == "sqpmethod") if lift is None else bool(lift)
+        casadi_sqp = solver == "sqpmethod" or (
+            solver == "sqp" and (options or {}).get("engine") == "sqpmethod"
+        )
+        self.lift = casadi_sqp if lift is None else bool(lift)
         self.layouts: list[PhaseLayout] = []
         if derivatives not in ("auto", "structured", "casadi"):
             raise ProblemError(
@@ -926,7 +929,7 @@ class Transcription:
         # gpmform's SQP fits them from any start: from zero multipliers its first
         # Hessians miss the constraints' curvature (Gong-Kang-Ross then ran into another
         # local minimum); sqpmethod only from a solution
-        auto_fit = from_solution or self.solver_name == "sqp"
+        auto_fit = from_solution or self._solver.name == "sqp"
         if start == "least-squares" or (start == "auto" and auto_fit):
             lam_x0, lam_g0 = self.multiplier_estimate(z0, constants)
             # all zero when nothing is active or the fit failed (non-finite)
