@@ -2,9 +2,11 @@
 
     python benchmarks/sqp_seed.py                       # transformed and joint, both solvers
     python benchmarks/sqp_seed.py --formulations transformed
+    python benchmarks/sqp_seed.py --engine gpmform      # SQP: gpmform.ocp.sqp, not sqpmethod
 
 For each formulation the seed is planned with ``gpmform.plan(..., solver=...)`` by IPOPT
-and by SQP (gpmform.ocp.sqp); the table gives each plan's status, SQP/NLP iterations,
+and by SQP (the planner's: CasADi's sqpmethod; ``--engine gpmform``: gpmform.ocp.sqp,
+with the planner's 600 s budget); the table gives each plan's status, SQP/NLP iterations,
 the solve time of the stage (the transformed plan's solve; the joint stage's solve,
 after its transformed start), the seed's J and, per formulation, the time ratio
 SQP / IPOPT and the relative J difference. Times are wall-clock seconds in one process.
@@ -37,12 +39,17 @@ def main() -> None:
     forms = ["transformed", "joint"]
     ap.add_argument("--formulations", nargs="+", default=forms, choices=forms)
     ap.add_argument("--solvers", nargs="+", default=["ipopt", "sqp"], choices=["ipopt", "sqp"])
+    ap.add_argument("--engine", choices=["sqpmethod", "gpmform"], default="sqpmethod")
     args = ap.parse_args()
+    base = gpmform.load_scenario(args.scenario)
     rows: dict[tuple[str, str], tuple[dict, float, float]] = {}
     for form in args.formulations:
         for solver in args.solvers:
             t0 = time.perf_counter()
-            p = gpmform.plan(args.scenario, formulation=form, solver=solver)
+            scn = base
+            if solver == "sqp":
+                scn = base.with_solver(options={**base.solver.options, "engine": args.engine})
+            p = gpmform.plan(scn, formulation=form, solver=solver)
             wall = time.perf_counter() - t0
             rows[form, solver] = (p.summary, stage_time(p, form), wall)
             print(f"done {form}/{solver}: {p.summary['status']} in {wall:.1f} s", flush=True)
