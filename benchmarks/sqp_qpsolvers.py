@@ -75,7 +75,7 @@ def main() -> None:
             tr = ocp.Transcription(prob, "ipopt", {"tol": 1e-7, "mu_init": 1e-3})
         else:
             opts = {**qp_options(name, args.eps), "max_wall_time_s": args.budget}
-            tr = ocp.Transcription(prob, "sqp", opts)
+            tr = ocp.Transcription(prob, "sqpmethod", opts)
         t0 = time.perf_counter()
         sol = tr.solve()
         wall = time.perf_counter() - t0

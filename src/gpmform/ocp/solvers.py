@@ -468,6 +468,8 @@ def make_solver(
     if name not in SOLVERS:
         raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
     options = dict(options)
+    if name == "sqpmethod" and options.get("engine", "sqpmethod") == "sqpmethod":
+        options.pop("engine", None)  # the planner's presets name it
     if name == "sqp":
         # option "engine": "sqpmethod" runs CasADi's SQP under the name "sqp" (the
         # planner's presets do: gpmform's SQP does not plan a formation in time yet)
