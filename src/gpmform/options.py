@@ -156,10 +156,12 @@ _SQP_QP_IPOPT = {
 _SQP_FIRST = _p(
     "sqp",
     "first",
-    "the exact, unconvexified Hessian with IPOPT solving each (nonconvex) QP: qpOASES and "
-    "PIQP did not solve a formation in time, clipping converged linearly "
-    "(benchmarks/sqp_qpsolvers.py)",
+    "CasADi's sqpmethod (gpmform's own SQP did not plan tiny or the seed within 600 s; "
+    "benchmarks/sqp_seed.py) with the exact, unconvexified Hessian and IPOPT solving each "
+    "(nonconvex) QP: qpOASES and PIQP did not solve a formation in time, clipping "
+    "converged linearly (benchmarks/sqp_qpsolvers.py)",
     {},
+    engine="sqpmethod",
     qpsol="nlpsol",
     qpsol_options={"nlpsol": "ipopt", "nlpsol_options": _SQP_QP_IPOPT, "error_on_fail": False},
     convexify_strategy=None,
@@ -239,7 +241,7 @@ def stage_options(
     if solver == "sqp" and "qpsol" in user:  # keep only what the stage adds to the first
         first = _SQP_FIRST.options
         own = {k: v for k, v in base.items() if k not in first or first[k] != v}
-        base = {"max_wall_time_s": SQP_WALL_TIME_S, **own}
+        base = {"engine": "sqpmethod", "max_wall_time_s": SQP_WALL_TIME_S, **own}
     return merged_options(base, user)
 
 

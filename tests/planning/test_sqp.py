@@ -51,7 +51,8 @@ def test_a_users_sqp_options_merge_into_the_planners():
     assert mine["qpsol_options"]["nlpsol"] == "ipopt"
     assert mine["qpsol_options"]["error_on_fail"] is True
     own = stage_options("first", "sqp", {"qpsol": "piqp"})
-    assert own == {"qpsol": "piqp", "max_wall_time_s": own["max_wall_time_s"]}
+    # the planner's SQP is CasADi's sqpmethod (gpmform's own SQP did not plan tiny in time)
+    assert own == {"engine": "sqpmethod", "qpsol": "piqp", "max_wall_time_s": 600.0}
     # and CasADi accepts it (before, the planner's nlpsol options were left in: an error)
     tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "sqp", own)
     assert tr.solve().success

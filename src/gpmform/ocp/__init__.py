@@ -6,9 +6,16 @@ It knows optimal control, not quadrotors. Define a :class:`Problem`, give each p
 
 from .mesh import Mesh
 from .nodes import differentiation_matrix, integration_matrix, lg_nodes
-from .problem import Endpoint, Free, Phase, Problem, ProblemError, Vars
-from .refine import RESTART_OPTIONS, RefineOptions, estimate_errors, solve
-from .solution import PhaseSolution, Solution
+from .problem import Endpoint, Free, Phase, PhaseEnds, Problem, ProblemError, Vars
+from .refine import (
+    MESH_NOT_CONVERGED,
+    RESTART_OPTIONS,
+    MeshToleranceWarning,
+    RefineOptions,
+    estimate_errors,
+    solve,
+)
+from .solution import PhaseSolution, Simulation, Solution
 from .solvers import SOLVERS, SolverError, default_options
 from .transcription import COMPILE_MIN_VARIABLES, Transcription
 
@@ -18,13 +25,17 @@ __all__ = [
     "Free",
     "Vars",
     "Endpoint",
+    "PhaseEnds",
     "ProblemError",
     "Mesh",
     "Transcription",
     "COMPILE_MIN_VARIABLES",
     "Solution",
     "PhaseSolution",
+    "Simulation",
     "RefineOptions",
+    "MeshToleranceWarning",
+    "MESH_NOT_CONVERGED",
     "solve",
     "estimate_errors",
     "RESTART_OPTIONS",

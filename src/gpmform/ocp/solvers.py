@@ -1,6 +1,7 @@
-"""NLP solvers behind one name: ``"ipopt"`` (interior point) and ``"sqp"`` (CasADi sqpmethod).
+"""NLP solvers behind one name: ``"ipopt"`` (interior point), ``"sqp"`` (gpmform's own SQP,
+:mod:`gpmform.ocp.sqp`) and ``"sqpmethod"`` (CasADi's SQP, kept for comparison).
 
-Both are selected by name; plugin options are passed through, and an option given as
+All are selected by name; plugin options are passed through, and an option given as
 ``None`` removes gpmform's default (``{"convexify_strategy": None}``: no convexification).
 Defaults were chosen by measurement (CasADi 3.8.2, this 2-core machine,
 ``benchmarks/ocp_examples.py``).
@@ -9,7 +10,12 @@ IPOPT
     ``tol=1e-9``, adaptive barrier. Warm re-solves (``Transcription.solve(warm=sol)``) use a
     second IPOPT instance with IPOPT's warm-start options.
 
-SQP: a genuine exact-Hessian SQP
+SQP (``"sqp"``)
+    See :mod:`gpmform.ocp.sqp`: its options are :data:`gpmform.ocp.sqp.SQP_DEFAULTS` plus
+    gpmform's ``start_multipliers``; it starts from least-squares multipliers unless
+    given a primal-dual start.
+
+CasADi sqpmethod (``"sqpmethod"``): exact Hessian, convexified
     ``sqpmethod`` with the exact Lagrangian Hessian convexified by eigenvalue clipping
     (``convexify_strategy="eigen-clip"``, margin 1e-7), a line search on the l1 merit
     function, and an active-set (qpOASES) or interior-point (PIQP) sparse QP solver.
@@ -20,7 +26,7 @@ SQP: a genuine exact-Hessian SQP
       iterations; ``"eigen-clip"`` converged in 22. On the Moon lander ``"regularize"``
       stopped at J = 1.4663 after 300 iterations; ``hessian_approximation="limited-memory"``
       crawls (1.4218 after 300).
-    * *Lifted global unknowns* (``Transcription(lift=True)``, the default for ``"sqp"``).
+    * *Lifted global unknowns* (``Transcription(lift=True)``, the default for ``"sqpmethod"``).
       With a free final time every collocation row contains ``tf * f(x_k, u_k)``, so the
       Hessian is an arrowhead that couples all nodes through tf. CasADi's convexifier then
       eigen-decomposes one dense block over all nodes (73 x 73 on the 24-node Moon lander)
@@ -82,6 +88,8 @@ from typing import Any
 
 import casadi as ca
 
+from .sqp import SQP, SQP_DEFAULTS
+
 __all__ = [
     "SolverError",
     "OptionError",
@@ -108,7 +116,7 @@ class OptionError(SolverError):
         self.reason = reason
 
 
-SOLVERS = ("ipopt", "sqp")
+SOLVERS = ("ipopt", "sqp", "sqpmethod")
 
 _IPOPT_DEFAULTS: dict[str, Any] = {
     "print_level": 0,
@@ -160,6 +168,8 @@ def default_options(name: str) -> dict[str, Any]:
     if name == "ipopt":
         return copy.deepcopy(_IPOPT_DEFAULTS)
     if name == "sqp":
+        return copy.deepcopy(SQP_DEFAULTS)
+    if name == "sqpmethod":
         out = copy.deepcopy(_SQP_DEFAULTS)
         out["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS[out["qpsol"]])
         return out
@@ -229,12 +239,12 @@ class _Solver:
         self._clock: _WallClock | None = None
         #: SQP's start multipliers: "auto", "least-squares" or "zero" (gpmform's option)
         self.start_multipliers = "auto"
-        if name != "sqp" and "start_multipliers" in options:
+        if name not in ("sqp", "sqpmethod") and "start_multipliers" in options:
             raise SolverError(
                 "start_multipliers is an SQP option; IPOPT fits its own start multipliers "
                 "(remove it, or use solver 'sqp')"
             )
-        if name == "sqp":
+        if name == "sqpmethod":
             limit = options.pop("max_wall_time_s", SQP_MAX_WALL_TIME_S)
             if limit is not None and math.isfinite(limit):
                 self._clock = _WallClock(nlp, limit)
@@ -245,7 +255,7 @@ class _Solver:
                     f"(got {self.start_multipliers!r})"
                 )
         # switch to the warm QP solver only while the user has not chosen a QP solver
-        self._auto_qpsol = name == "sqp" and "qpsol" not in options
+        self._auto_qpsol = name == "sqpmethod" and "qpsol" not in options
         plugin = _plugin_options(name, options)
         self._nlp = nlp
         self._expand = expand
@@ -294,7 +304,7 @@ class _Solver:
         """Run the NLP solver; ``warm``: primal-dual start; ``from_solution``: a good guess."""
         solver = self._cold
         self.used_qpsol = self._plugin.get("qpsol")
-        if self.name == "sqp" and self._auto_qpsol and (warm or from_solution):
+        if self.name == "sqpmethod" and self._auto_qpsol and (warm or from_solution):
             if self._warm is None:
                 w = copy.deepcopy(self._plugin)
                 w["qpsol"] = SQP_WARM_QPSOL
@@ -307,7 +317,7 @@ class _Solver:
                 self._warm = self._make(self._warm_plugin)
             solver = self._warm
         self.last = solver
-        if self.name == "sqp":
+        if self.name == "sqpmethod":
             if self._clock is not None:
                 self._clock.start = time.perf_counter()
                 self._clock.stopped = False
@@ -321,6 +331,46 @@ class _Solver:
             return self.last.stats()
         except RuntimeError:  # sqpmethod can stop without setting a return status
             return {"return_status": "SQP_aborted", "success": False, "iter_count": -1}
+
+
+class _OwnSQP:
+    """gpmform's SQP (:mod:`gpmform.ocp.sqp`) behind the interface of :class:`_Solver`."""
+
+    name = "sqp"
+
+    def __init__(
+        self,
+        nlp: dict[str, Any],
+        options: dict[str, Any],
+        expand: bool,
+        derivatives: dict[str, Any] | None,
+    ):
+        options = dict(options)
+        if "warm_options" in options:
+            raise SolverError("warm_options is an IPOPT option (remove it, or use 'ipopt')")
+        self.start_multipliers = options.pop("start_multipliers", "auto")
+        if self.start_multipliers not in START_MULTIPLIERS:
+            raise SolverError(
+                f"sqp option start_multipliers must be one of {START_MULTIPLIERS} "
+                f"(got {self.start_multipliers!r})"
+            )
+        try:
+            self._sqp = SQP(nlp, options, derivatives, expand)
+        except ValueError as exc:
+            raise SolverError(str(exc)) from None
+        self._clock = None
+        self.used_qpsol = self._sqp.opts["qpsol"]
+        self.last = self._sqp
+
+    def solve(
+        self, args: dict[str, Any], warm: bool = False, from_solution: bool = False
+    ) -> dict[str, Any]:
+        """Run the SQP (``warm``, ``from_solution``: the start multipliers say it all)."""
+        with heap_padding():  # MUMPS inside IPOPT, once per QP
+            return self._sqp(**args)
+
+    def stats(self) -> dict[str, Any]:
+        return self._sqp.stats()
 
 
 #: glibc ``mallopt`` parameter numbers (malloc.h)
@@ -417,7 +467,7 @@ def _plugin_options(name: str, options: dict[str, Any]) -> dict[str, Any]:
     """The plugin options of solver ``name``: gpmform's defaults updated by ``options``
     (another QP solver brings its own defaults; ``None`` drops a default)."""
     plugin = default_options(name)
-    if name == "sqp" and options.get("qpsol", plugin["qpsol"]) != plugin["qpsol"]:
+    if name == "sqpmethod" and options.get("qpsol", plugin["qpsol"]) != plugin["qpsol"]:
         plugin["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS.get(options["qpsol"], {}))
     merged = merged_options(plugin, options)
     return {k: v for k, v in merged.items() if v is not None}
@@ -442,13 +492,30 @@ def check_options(name: str, options: dict[str, Any], base: dict[str, Any] | Non
     """
     if name not in SOLVERS:
         raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
+    base = dict(base or {})
+    if name == "sqp":
+        engine = {**base, **options}.get("engine", "gpmform")
+        if engine not in ("gpmform", "sqpmethod"):
+            raise OptionError("engine", f"must be 'gpmform' or 'sqpmethod' (got {engine!r})")
+        base.pop("engine", None)
+        options = {k: v for k, v in options.items() if k != "engine"}
+        if engine == "gpmform":  # gpmform's own SQP: its option names, checked as it runs
+            for key, value in options.items():
+                if key in _SQP_OWN:
+                    _check_own_sqp_option(key, value)
+                elif key not in SQP_DEFAULTS:
+                    raise OptionError(
+                        key, f"is not an option of gpmform's SQP ({', '.join(SQP_DEFAULTS)})"
+                    )
+            return
+        name = "sqpmethod"
     for key, value in options.items():
-        if name == "sqp" and key in _SQP_OWN:
+        if name == "sqpmethod" and key in _SQP_OWN:
             _check_own_sqp_option(key, value)
             continue
         if name == "ipopt" and key in _SQP_OWN:
             raise OptionError(key, "is an option of the SQP solver; remove it for IPOPT")
-        reason = _refusal(name, {key: value}, base or {})
+        reason = _refusal(name, {key: value}, base)
         if reason:
             raise OptionError(key, reason)
 
@@ -483,7 +550,7 @@ def _refusal(name: str, option: dict[str, Any], base: dict[str, Any]) -> str:
         return _reason(str(exc), text())
     if status in ("Invalid_Option", "Invalid_Problem_Definition", "Internal_Error"):
         return f"the solver stops with {status} (e.g. a linear solver that is not installed)"
-    if name == "sqp" and isinstance(option.get("max_iter"), int) and option["max_iter"] < 0:
+    if name == "sqpmethod" and isinstance(option.get("max_iter"), int) and option["max_iter"] < 0:
         return f"must be >= 0 (got {option['max_iter']})"
     return ""
 
@@ -557,6 +624,20 @@ def make_solver(
     options (``jac_g``/``jac_fg``, ``hess_lag``; see :mod:`gpmform.ocp.structure`)."""
     if name not in SOLVERS:
         raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
+    options = dict(options)
+    if name == "sqpmethod" and options.get("engine", "sqpmethod") == "sqpmethod":
+        options.pop("engine", None)  # the planner's presets name it
+    if name == "sqp":
+        # option "engine": "sqpmethod" runs CasADi's SQP under the name "sqp" (the
+        # planner's presets do: gpmform's SQP does not plan a formation in time yet)
+        engine = options.pop("engine", "gpmform")
+        if engine not in ("gpmform", "sqpmethod"):
+            raise SolverError(
+                f"sqp option engine must be 'gpmform' or 'sqpmethod' (got {engine!r})"
+            )
+        if engine == "gpmform":
+            return _OwnSQP(nlp, options, expand, derivatives)
+        return _Solver("sqpmethod", nlp, options, expand, derivatives)
     return _Solver(name, nlp, options, expand, derivatives)
 
 
@@ -571,8 +652,11 @@ def read_stats(solver: Any, res: dict[str, Any]) -> dict[str, Any]:
         "success": bool(st.get("success", False)),
         "iterations": int(st.get("iter_count", -1)),
     }
-    if getattr(solver, "name", None) == "sqp":
+    if getattr(solver, "name", None) in ("sqp", "sqpmethod"):
         out["qpsol"] = solver.used_qpsol
+    if getattr(solver, "name", None) == "sqp":
+        for k in ("qp_solves", "qp_failures", "qp_time_s", "soc_accepted", "regularised"):
+            out[k] = st.get(k)
     return out
 
 

@@ -34,7 +34,7 @@ import scipy.sparse as sp
 
 from .layout import PhaseLayout, Rows, layout_variables
 from .nodes import differentiation_matrix, lagrange_matrix, lg_nodes
-from .problem import Endpoint, Free, Phase, Problem, ProblemError, Vars
+from .problem import Endpoint, Free, Phase, PhaseEnds, Problem, ProblemError, Vars
 from .solution import Solution
 from .solvers import SolverError, make_solver, read_stats
 from .structure import Block, structured_derivatives
@@ -179,10 +179,11 @@ class Transcription:
     Parameters
     ----------
     problem : Problem
-    solver : {"ipopt", "sqp"}
+    solver : {"ipopt", "sqp", "sqpmethod"}
     options : dict, optional
-        Options of the solver plugin, passed through (IPOPT options for ``"ipopt"``,
-        ``sqpmethod`` options for ``"sqp"``).
+        Options of the solver, passed through (IPOPT options for ``"ipopt"``,
+        :data:`gpmform.ocp.sqp.SQP_DEFAULTS` keys for ``"sqp"``, CasADi ``sqpmethod``
+        options for ``"sqpmethod"``).
     expand : bool
         Where CasADi's own derivatives are used: expand the MX graph to SX before building
         them (faster evaluation, slow to build on large meshes).
@@ -199,10 +200,11 @@ class Transcription:
         Give every collocation node its own copy of the global unknowns (free t0, free tf,
         static parameters), tied to the phase's master copy by equality rows. The NLP is
         equivalent, but its Lagrangian Hessian becomes block diagonal by node instead of
-        an arrowhead that couples every node through tf. Default: on for ``"sqp"`` (the
+        an arrowhead that couples every node through tf. Default: on for ``"sqpmethod"`` (the
         eigenvalue clipping then works on small blocks and the QP stays sparse; see
         :mod:`gpmform.ocp.solvers`), off for ``"ipopt"`` (whose sparse factorisation does
-        not care).
+        not care) and ``"sqp"`` (it shifts a large block instead of clipping it; lifted,
+        the three-phase Goddard rocket stopped with a failed line search).
     compile : bool or "auto"
         Compile the per-node functions and their derivatives to C (:mod:`.compiled`;
         needs structured derivatives and a C compiler, cached per machine). ``"auto"``
@@ -227,7 +229,10 @@ class Transcription:
         problem.validate()
         self.problem = problem
         self.solver_name = solver
-        self.lift = (solver == "sqp") if lift is None else bool(lift)
+        casadi_sqp = solver == "sqpmethod" or (
+            solver == "sqp" and (options or {}).get("engine") == "sqpmethod"
+        )
+        self.lift = casadi_sqp if lift is None else bool(lift)
         self.layouts: list[PhaseLayout] = []
         if derivatives not in ("auto", "structured", "casadi"):
             raise ProblemError(
@@ -269,6 +274,7 @@ class Transcription:
         objective = ca.MX(0)
         self._endpoints: dict[str, tuple[Any, Any, Any, Any]] = {}
         lift_pending: list[tuple[Any, np.ndarray]] = []
+        phase_ends: dict[str, PhaseEnds] = {}
         for lay in self.layouts:
             s = self._phase_symbols(lay, z, c, p_all, p_sym, p_vars)
             lift_pending.extend(s.lift)
@@ -278,8 +284,17 @@ class Transcription:
                 self._segment_end_rows(lay, s, rows)
             self._duration_row(lay, s, rows)
             ends = self._event_rows(lay, s, rows)
-            for term in self._cost_terms(lay, s, *ends):
-                objective = objective + term
+            terms = self._cost_terms(lay, s, *ends)
+            if prob.objective is None:
+                for term in terms:
+                    objective = objective + term
+            else:
+                integral = terms[0] if lay.phase.lagrange is not None else None
+                phase_ends[lay.phase.name] = PhaseEnds(ends[0], ends[1], integral)
+        if prob.objective is not None:
+            objective = objective + self._problem_objective(phase_ends)
+        if prob.maximize:
+            objective = -objective
         self._link_rows(rows)
         # rows tying lifted copies to their masters come last: each phase keeps its rows together
         first = rows.n
@@ -558,6 +573,14 @@ class Transcription:
             terms.append(mexpr)
         return terms
 
+    def _problem_objective(self, phase_ends: dict[str, PhaseEnds]) -> Any:
+        """The problem-level objective (:meth:`Problem.set_objective`) as an MX scalar."""
+        p_mx = next(iter(self._endpoints.values()))[2]
+        expr = ca.vertcat(self.problem.objective(phase_ends, p_mx))
+        if expr.shape != (1, 1):
+            raise ProblemError(f"problem {self.problem.name!r}: the objective must be a scalar")
+        return expr
+
     def _link_rows(self, rows: Rows) -> None:
         """The linkages between a phase's end and the next one's start, scaled by their bounds."""
         first = rows.n
@@ -596,7 +619,7 @@ class Transcription:
                 self._scale_sym * objective_h,
                 g_h,
                 self._blocks,
-                full_hessian=self.solver_name == "sqp",
+                full_hessian=self.solver_name in ("sqp", "sqpmethod"),
                 compile=not no_compile,
             )
             if funs is None and self._derivative_mode == "structured":
@@ -619,6 +642,11 @@ class Transcription:
         self._objective_scale_mode = objective_scale
         self.objective_scale = 1.0 if objective_scale == "auto" else float(objective_scale)
         self._nlp = {"x": z, "p": p_nlp, "f": self._scale_sym * nlp_f, "g": nlp_g}
+
+    @property
+    def objective_sign(self) -> float:
+        """-1 for a maximised objective (the NLP minimises its negative), else 1."""
+        return -1.0 if self.problem.maximize else 1.0
 
     @property
     def compiled(self) -> bool:
@@ -977,10 +1005,14 @@ class Transcription:
         fit where the start point is a solution's, else zero."""
         if lam_x0 is not None:
             return lam_x0, lam_g0, "solution"
-        if self.solver_name != "sqp":
+        if self.solver_name not in ("sqp", "sqpmethod"):
             return None, None, "solver"
         start = self._solver.start_multipliers
-        if start == "least-squares" or (start == "auto" and from_solution):
+        # gpmform's SQP fits them from any start: from zero multipliers its first
+        # Hessians miss the constraints' curvature (Gong-Kang-Ross then ran into another
+        # local minimum); sqpmethod only from a solution
+        auto_fit = from_solution or self._solver.name == "sqp"
+        if start == "least-squares" or (start == "auto" and auto_fit):
             lam_x0, lam_g0 = self.multiplier_estimate(z0, constants)
             # all zero when nothing is active or the fit failed (non-finite)
             if np.any(lam_g0) or np.any(lam_x0):
@@ -1003,7 +1035,7 @@ class Transcription:
             compiled=self.compiled,
             solve_time_s=solve_time,
             start_multipliers=multipliers,
-            objective=float(res["f"]) / self.objective_scale,
+            objective=self.objective_sign * float(res["f"]) / self.objective_scale,
             constraint_violation=float(
                 max(np.max(viol * self.g_scale, initial=0.0), np.max(zviol, initial=0.0))
             ),
