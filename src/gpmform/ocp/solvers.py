@@ -507,6 +507,8 @@ def check_options(name: str, options: dict[str, Any], base: dict[str, Any] | Non
                     raise OptionError(
                         key, f"is not an option of gpmform's SQP ({', '.join(SQP_DEFAULTS)})"
                     )
+                else:
+                    _check_number(key, value, SQP_DEFAULTS[key])
             return
         name = "sqpmethod"
     for key, value in options.items():
@@ -518,6 +520,16 @@ def check_options(name: str, options: dict[str, Any], base: dict[str, Any] | Non
         reason = _refusal(name, {key: value}, base)
         if reason:
             raise OptionError(key, reason)
+
+
+def _check_number(key: str, value: Any, default: Any) -> None:
+    """A numeric option of gpmform's SQP: a number >= 0 of its default's kind."""
+    if isinstance(default, bool) or not isinstance(default, int | float):
+        return
+    kind = int if isinstance(default, int) else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kind) or not value >= 0:
+        what = "an integer" if kind is int else "a number"
+        raise OptionError(key, f"must be {what} >= 0 (got {value!r})")
 
 
 def _check_own_sqp_option(key: str, value: Any) -> None:
