@@ -1,4 +1,5 @@
-"""Quadrotor model: Table-1 parameters, 12-state dynamics in wind, mixer and shaft power.
+"""Quadrotor model: Table-1 parameters, 12-state dynamics in wind, mixer, shaft power and
+the momentum-theory power model.
 
 Works on CasADi symbols and NumPy arrays alike. Imports nothing from :mod:`gpmform.ocp`
 or any higher layer. Equations: ``docs/model.md``.
@@ -26,6 +27,13 @@ from .mixer import (
     shaft_power_from_controls,
 )
 from .params import VehicleParams
+from .power import (
+    electrical_power,
+    induced_velocity,
+    level_flight_power,
+    power_components,
+    rotor_power,
+)
 
 __all__ = [
     "CONTROL_NAMES",
@@ -39,8 +47,13 @@ __all__ = [
     "aero_forces",
     "controls_from_rotor_speeds",
     "dynamics_function",
+    "electrical_power",
+    "induced_velocity",
+    "level_flight_power",
+    "power_components",
     "rhs",
     "rotation_body_to_world",
+    "rotor_power",
     "rotor_speeds",
     "rotor_speeds_squared",
     "shaft_power",

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,12 @@ _CONSTRAINTS: dict[str, str] = {
     "gravity": ">0",
     "thrust_smooth_N": ">0",
     "speed_smooth_mps": ">0",
+    "induced_power_factor": ">=1",
+    "profile_power_K": ">=0",
+    "figure_of_merit": "(0,1/k]",
+    "drivetrain_efficiency": "(0,1]",
+    "battery_Wh": ">0",
+    "battery_reserve": "[0,1)",
 }
 
 
@@ -86,6 +93,24 @@ class VehicleParams:
         Smoothing scale of the induced-velocity law near zero thrust [N]. Default 1e-2.
     speed_smooth_mps : float
         Smoothing scale of |v_rel| in the drag law [m/s]. Default 1e-2.
+    induced_power_factor : float
+        Induced-power factor kappa [-] over ideal momentum theory (tip loss, non-uniform
+        inflow). Default 1.15 (Leishman, *Principles of Helicopter Aerodynamics*, ch. 3).
+    profile_power_K : float
+        Edgewise growth of profile power, P0 = P0_hover (1 + K mu^2) [-]. Default 4.65
+        (Leishman, ch. 5).
+    figure_of_merit : float
+        Hover figure of merit [-] used when k_T, k_d and A are inconsistent (they imply a
+        figure of merit >= 1/kappa, as Table 1 does). Default 0.65 (small rotors reach
+        0.5-0.65). Must be <= 1/kappa.
+    drivetrain_efficiency : float
+        Motor and ESC efficiency from battery to shaft [-]. Default 0.7 (assumption).
+    battery_Wh : float
+        Usable battery energy per vehicle when full [Wh]. Default 20 (assumption: a
+        3S 1800 mAh LiPo).
+    battery_reserve : float
+        Fraction of ``battery_Wh`` every vehicle must still hold at landing [-].
+        Default 0.2.
     """
 
     mass_kg: float = 0.5
@@ -108,6 +133,12 @@ class VehicleParams:
     gravity: float = 9.81
     thrust_smooth_N: float = 1e-2
     speed_smooth_mps: float = 1e-2
+    induced_power_factor: float = 1.15
+    profile_power_K: float = 4.65
+    figure_of_merit: float = 0.65
+    drivetrain_efficiency: float = 0.7
+    battery_Wh: float = 20.0
+    battery_reserve: float = 0.2
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -118,6 +149,12 @@ class VehicleParams:
                 raise ValueError(f"vehicle.{f.name} must be > 0 (got {value!r})")
             if rule == ">=0" and not value >= 0:
                 raise ValueError(f"vehicle.{f.name} must be >= 0 (got {value!r})")
+            if rule == ">=1" and not value >= 1:
+                raise ValueError(f"vehicle.{f.name} must be >= 1 (got {value!r})")
+            if rule == "(0,1]" and not 0 < value <= 1:
+                raise ValueError(f"vehicle.{f.name} must be in (0, 1] (got {value!r})")
+            if rule == "[0,1)" and not 0 <= value < 1:
+                raise ValueError(f"vehicle.{f.name} must be in [0, 1) (got {value!r})")
             object.__setattr__(self, f.name, float(value))
         for a, b, c in (("ixx", "iyy", "izz"), ("iyy", "izz", "ixx"), ("izz", "ixx", "iyy")):
             if getattr(self, c) > getattr(self, a) + getattr(self, b) + 1e-15:
@@ -125,6 +162,14 @@ class VehicleParams:
                     f"vehicle.{c} must be <= vehicle.{a} + vehicle.{b} (principal inertias "
                     f"obey the triangle inequality; got {c}={getattr(self, c)!r})"
                 )
+        kappa = self.induced_power_factor
+        if not 0 < self.figure_of_merit <= 1.0 / kappa:
+            raise ValueError(
+                f"vehicle.figure_of_merit must be in (0, 1/induced_power_factor = "
+                f"{1.0 / kappa:.4g}] (got {self.figure_of_merit!r})"
+            )
+        if self.power_reading == "figure_of_merit":
+            _warn_once(_inconsistent_rotor_message(self))
 
     # ------------------------------------------------------------------ builders
     @classmethod
@@ -176,9 +221,55 @@ class VehicleParams:
         """Momentum-theory induced velocity at hover, sqrt(m g / (2 rho A)) [m/s]."""
         return math.sqrt(self.hover_thrust_N / (2.0 * self.air_density * self.rotor_area_m2))
 
+    @property
+    def implied_figure_of_merit(self) -> float:
+        """Hover figure of merit k_T^(3/2) / (k_d sqrt(2 rho A/4)) implied by the rotor
+        coefficients and the disc area [-]: ideal induced power over k_d w^3, the same at
+        every thrust (about 1.90 for Table 1)."""
+        a_rotor = self.rotor_area_m2 / 4.0
+        return self.k_thrust**1.5 / (self.k_torque * math.sqrt(2.0 * self.air_density * a_rotor))
+
+    @property
+    def power_reading(self) -> str:
+        """Which reading of the rotor data sets the profile power.
+
+        ``"coefficients"`` when kappa x the implied figure of merit is below 1: hover
+        power is k_d sum(w^3), as the coefficients say. Otherwise ``"figure_of_merit"``:
+        hover power is the ideal induced power / ``figure_of_merit`` and k_d only sets the
+        yaw moment.
+        """
+        fm = self.implied_figure_of_merit
+        return "coefficients" if self.induced_power_factor * fm < 1.0 else "figure_of_merit"
+
     def thrust_to_weight(self, u1_max_N: float) -> float:
         """Thrust-to-weight ratio for a total-thrust limit ``u1_max_N`` [N]."""
         return u1_max_N / self.hover_thrust_N
+
+
+_WARNED: set[str] = set()
+
+
+def _warn_once(message: str) -> None:
+    """Warn once per process and message (every VehicleParams of a scenario is alike)."""
+    if message not in _WARNED:
+        _WARNED.add(message)
+        warnings.warn(message, UserWarning, stacklevel=4)
+
+
+def _inconsistent_rotor_message(p: VehicleParams) -> str:
+    fm = p.implied_figure_of_merit
+    why = (
+        "a figure of merit >= 1, which no rotor reaches"
+        if fm >= 1.0
+        else f"induced power x vehicle.induced_power_factor = {p.induced_power_factor:g} above "
+        "k_d w^3 (negative profile power)"
+    )
+    return (
+        f"vehicle.k_thrust = {p.k_thrust:g}, vehicle.k_torque = {p.k_torque:g} and "
+        f"vehicle.rotor_area_m2 = {p.rotor_area_m2:g} imply a hover figure of merit of "
+        f"{fm:.3f}: {why}; power and energy use the disc area and k_thrust with "
+        f"vehicle.figure_of_merit = {p.figure_of_merit:g} (k_torque sets the yaw moment only)"
+    )
 
 
 def _check_number(name: str, value: object) -> None:
