@@ -48,7 +48,7 @@ FLOORS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
     (2, "models", ("gpmform.vehicle", "gpmform.wind", "gpmform.world", "gpmform.examples")),
     (3, "scenario", ("gpmform.scenario",)),
     (4, "formation", ("gpmform.formation",)),
-    (5, "checking", ("gpmform.verify", "gpmform.options")),
+    (5, "checking", ("gpmform.verify", "gpmform.options", "gpmform.energy")),
     (6, "plan record", ("gpmform.planfolder",)),
     (7, "planning", ("gpmform.planning", "gpmform.replan")),
     (8, "faces", ("gpmform.report", "gpmform.sim", "gpmform.export", "gpmform")),

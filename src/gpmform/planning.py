@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial.distance import pdist
 
 from gpmform import ocp
+from gpmform.energy import battery_check, battery_shortfall, energy_summary
 from gpmform.formation import (
     Disk,
     FormationModel,
@@ -141,6 +142,8 @@ def precheck(model: FormationModel) -> None:
             f"limit allows at most {v_max:.2f} m/s; lengthen the flight time to at least "
             f"{path.length_m / v_max:.0f} s or raise limits.velocity_mps"
         )
+    if shortfall := battery_shortfall(model, scn.mission.duration_s):
+        raise PlanningError(shortfall)
 
 
 def _z_cruise(model: FormationModel) -> float:
@@ -434,6 +437,8 @@ def make_plan(
         samples = _sample(model, scn, sol)
         checked = (samples, *verify_samples(model, *samples))
     (t, states, controls, rates), checks, details = checked
+    energy_table = energy_summary(model, t, states, controls)
+    checks = [*checks, battery_check(model, energy_table)]
     omega = np.sqrt(np.maximum(details["rotor_speeds_squared"], 0.0))
     power = np.stack(
         [np.asarray(shaft_power(omega[i].T, model.params)).ravel() for i in range(model.n_vehicles)]
@@ -456,6 +461,7 @@ def make_plan(
         "nlp_objective": float(sol.objective),
         "objective_dense_grid": j_dense,
         "shaft_energy_J": energy,
+        "energy": energy_table,
         "solve_time_s": float(sol.stats.get("total_solve_time_s", sol.stats["solve_time_s"])),
         "build_time_s": float(sol.stats.get("total_build_time_s", sol.stats["build_time_s"])),
         "compiled": bool(sol.stats.get("compiled", False)),

@@ -51,9 +51,7 @@ def _as_input(v: Any) -> Any:
     return v if ops_for(v).casadi else np.asarray(v, dtype=float)
 
 
-def induced_velocity(
-    thrust: Any, v_perp: Any, v_par_sq: Any, area_m2: float, rho: float
-) -> Any:
+def induced_velocity(thrust: Any, v_perp: Any, v_par_sq: Any, area_m2: float, rho: float) -> Any:
     """Induced velocity [m/s] of one rotor by Glauert's momentum-theory inflow equation.
 
     Solves v = T / (2 rho A sqrt(V_par^2 + (V_perp + v)^2)) in the form
@@ -232,6 +230,6 @@ def level_flight_power(airspeed_mps: Any, params: VehicleParams) -> np.ndarray:
     q = c * v * np.sin(tilt)
     u1 = (0.5 * (q + np.sqrt(q * q + 4.0 * thrust))) ** 2
     zeros = np.zeros_like(v)
-    state = np.stack([zeros, zeros, zeros, v, zeros, zeros, zeros, tilt, zeros, zeros, zeros, zeros])
+    state = np.stack([zeros] * 3 + [v] + [zeros] * 3 + [tilt] + [zeros] * 4)
     control = np.stack([u1, zeros, zeros, zeros])
     return np.asarray(power_components(state, control, np.zeros((3, v.size)), p)["electrical"])
