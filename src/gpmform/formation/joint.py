@@ -15,6 +15,7 @@ import numpy as np
 
 from gpmform import ocp
 
+from .cost import vehicle_cost
 from .model import FormationModel
 from .transformed import add_rotor_constraint, add_vehicle_states
 
@@ -114,7 +115,11 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     rho = scn.solver.rate_regularization
     ph.set_lagrange(
         lambda t, x, u, p: (
-            ca.sumsqr(u.vec) + (rho * sum(ca.sumsqr(xi[9:12]) for xi in xs(x)) if rho > 0 else 0.0)
+            sum(
+                vehicle_cost(model, model.wind, t, xi, ui)
+                for xi, ui in zip(xs(x), us(u), strict=True)
+            )
+            + (rho * sum(ca.sumsqr(xi[9:12]) for xi in xs(x)) if rho > 0 else 0.0)
         )
     )
     # bounds, the linear rotor rows and the (linear) formation rows at both segment ends:

@@ -31,6 +31,7 @@ from gpmform.vehicle import (
 )
 from gpmform.wind import ForecastWind
 
+from .cost import vehicle_cost
 from .model import FormationModel, _rhs_in_wind, follower_controls, follower_motion
 
 __all__ = ["build_transformed", "state_scales", "control_scales", "boundary_conditions"]
@@ -272,11 +273,13 @@ def build_transformed(
 
     def energy(t, x, u, p):
         reg = rho * n_veh * ca.sumsqr(x.vec[9:12]) if rho > 0 else 0.0
+        wind, tt = _wind_in(model, p, replan), clock(t, p)
         if model.uniform_wind:
-            return speed(p) * (n_veh * ca.sumsqr(u.vec) + reg)
-        total = ca.sumsqr(u.vec)
+            return speed(p) * (n_veh * vehicle_cost(model, wind, tt, x.vec, u.vec) + reg)
+        total = vehicle_cost(model, wind, tt, x.vec, u.vec)
         for o in off[1:]:
-            total += ca.sumsqr(follower_controls(rhs_in(p), clock(t, p), x.vec, u.vec, ca.DM(o)))
+            ui = follower_controls(rhs_in(p), tt, x.vec, u.vec, ca.DM(o))
+            total += vehicle_cost(model, wind, tt, ca.vertcat(x.vec[0:3] - o, x.vec[3:12]), ui)
         return speed(p) * (total + reg)
 
     ph.set_lagrange(energy)
@@ -426,9 +429,10 @@ def add_rotating_follower_constraints(
 
     def energy(t, x, u, p):
         _, fol = motion(t, x, u, p)
-        total = ca.sumsqr(u.vec)
-        for _, ui, _ in fol:
-            total += ca.sumsqr(ui)
+        wind, tt = _wind_in(model, p, replan), clock(t, p)
+        total = vehicle_cost(model, wind, tt, x.vec, u.vec)
+        for xi, ui, _ in fol:
+            total += vehicle_cost(model, wind, tt, xi, ui)
         reg = rho * n_veh * ca.sumsqr(x.vec[9:12]) if rho > 0 else 0.0
         return speed(p) * (total + reg)
 

@@ -295,6 +295,7 @@ class SolverSettings:
     rate_regularization: float = 0.0
     bound_margin: float = 0.01
     options: dict[str, Any] = field(default_factory=dict)
+    objective: dict[str, float] = field(default_factory=lambda: {"seed": 1.0})
 
     @classmethod
     def parse(cls, d: dict[str, Any]) -> SolverSettings:
@@ -335,7 +336,29 @@ class SolverSettings:
             kw["bound_margin"] = b
         if "options" in d:
             kw["options"] = dict(_table("solver.options", d["options"]))
+        if "objective" in d:
+            kw["objective"] = _objective(d["objective"])
         return cls(**kw)
+
+
+_OBJECTIVES = ("seed", "electrical")
+
+
+def _objective(v: Any) -> dict[str, float]:
+    """``solver.objective``: "seed", "electrical" or a table of their weights."""
+    fix = 'use "seed", "electrical" or a table like { seed = 1.0, electrical = 0.5 }'
+    if isinstance(v, str):
+        return {_choice("solver.objective", v, _OBJECTIVES): 1.0}
+    if not isinstance(v, dict) or not v:
+        raise ScenarioError(f"solver.objective must be a name or a table of weights; {fix}")
+    out = {}
+    for k, w in v.items():
+        if k not in _OBJECTIVES:
+            raise ScenarioError(f"solver.objective.{k} is not an objective; {fix}")
+        out[k] = _num(f"solver.objective.{k}", w, ">=0")
+    if not any(w > 0 for w in out.values()):
+        raise ScenarioError(f"solver.objective needs a weight > 0; {fix}")
+    return out
 
 
 @dataclass(frozen=True)
