@@ -134,7 +134,8 @@ def precheck(model: FormationModel) -> None:
                 )
     path = _guess_path(model)
     v_max = lim.velocity_mps * math.sqrt(2.0)  # per-axis bounds: the horizontal diagonal
-    need = path.length_m / scn.mission.duration_s
+    t_lo, t_hi = scn.mission.duration_range_s or (scn.mission.duration_s,) * 2
+    need = path.length_m / t_hi
     if need > v_max:
         raise PlanningError(
             f"mission.duration_s: the shortest path around the obstacles is "
@@ -142,7 +143,7 @@ def precheck(model: FormationModel) -> None:
             f"limit allows at most {v_max:.2f} m/s; lengthen the flight time to at least "
             f"{path.length_m / v_max:.0f} s or raise limits.velocity_mps"
         )
-    if shortfall := battery_shortfall(model, scn.mission.duration_s):
+    if shortfall := battery_shortfall(model, t_lo):
         raise PlanningError(shortfall)
 
 
@@ -339,10 +340,10 @@ def plan(
 def _sample(
     model: FormationModel, scn: Scenario, sol: ocp.Solution
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    T = scn.mission.duration_s
+    ps = sol.phase()
+    T = float(ps.tf)  # the scenario's duration, or the optimiser's within its range
     m = int(math.ceil(T * scn.verification.samples_per_second)) + 1
     t = np.linspace(0.0, T, m)
-    ps = sol.phase()
     x, u, xd = ps.interpolate(t, derivative=True)
     n_v = model.n_vehicles
     if scn.solver.formulation == "joint":
@@ -437,6 +438,8 @@ def make_plan(
         samples = _sample(model, scn, sol)
         checked = (samples, *verify_samples(model, *samples))
     (t, states, controls, rates), checks, details = checked
+    if scn.mission.duration_range_s is not None:  # the plan's scenario flies its chosen time
+        scn = replace(scn, mission=replace(scn.mission, duration_s=float(t[-1])))
     energy_table = energy_summary(model, t, states, controls)
     checks = [*checks, battery_check(model, energy_table)]
     omega = np.sqrt(np.maximum(details["rotor_speeds_squared"], 0.0))
@@ -458,6 +461,8 @@ def make_plan(
         "solver": scn.solver.name,
         "solver_status": sol.status,
         "objective": j_seed,
+        "objective_weights": dict(scn.solver.objective),
+        "duration_s": float(t[-1]),
         "nlp_objective": float(sol.objective),
         "objective_dense_grid": j_dense,
         "shaft_energy_J": energy,

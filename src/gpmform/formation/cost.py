@@ -1,4 +1,5 @@
-"""The running cost of one vehicle: the seed's index, electrical power, or a weighted sum.
+"""What a plan minimises: the running cost of one vehicle (the seed's index, electrical
+power, or a weighted sum) and the final time (fixed, or free in a range).
 
 ``solver.objective`` weighs w_s |U|^2 [N^2] (the seed's J = sum_i integral |U_i|^2 dt) and
 w_e P_elec [W] (so the electrical term integrates to joules), P_elec from
@@ -12,11 +13,23 @@ from typing import Any
 
 import casadi as ca
 
+from gpmform import ocp
+from gpmform.scenario import Scenario
 from gpmform.vehicle import electrical_power
 
 from .model import FormationModel
 
-__all__ = ["vehicle_cost"]
+__all__ = ["final_time", "vehicle_cost"]
+
+
+def final_time(scn: Scenario) -> float | ocp.Free:
+    """The phase's final time: ``mission.duration_s``, or free within its range (the
+    optimiser then chooses the flight time; the midpoint is the guess)."""
+    m = scn.mission
+    if m.duration_range_s is None:
+        return m.duration_s
+    lo, hi = m.duration_range_s
+    return ocp.Free(lo, hi, guess=m.duration_s, scale=m.duration_s)
 
 
 def vehicle_cost(model: FormationModel, wind: Any, t: Any, x: Any, u: Any) -> Any:

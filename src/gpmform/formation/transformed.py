@@ -31,7 +31,7 @@ from gpmform.vehicle import (
 )
 from gpmform.wind import ForecastWind
 
-from .cost import vehicle_cost
+from .cost import final_time, vehicle_cost
 from .model import FormationModel, _rhs_in_wind, follower_controls, follower_motion
 
 __all__ = ["build_transformed", "state_scales", "control_scales", "boundary_conditions"]
@@ -193,7 +193,9 @@ def build_transformed(
     margin = scn.solver.constraint_margin_m
     off = model.offsets
     prob = ocp.Problem(f"{scn.name}-transformed")
-    ph = prob.add_phase("leader", t0=0.0, tf=scn.mission.duration_s)
+    ph = prob.add_phase(
+        "leader", t0=0.0, tf=final_time(scn) if not replan else scn.mission.duration_s
+    )
     # ceiling at every follower: z_L - z_Li <= h_max
     add_vehicle_states(
         ph, model, "", np.zeros(3), lim.ceiling_m + float(np.min(off[:, 2])), free_start=replan

@@ -104,12 +104,21 @@ class Mission:
     start_rates_degps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     goal_m: tuple[float, float, float] = (1200.0, 1200.0, 2.0)
     goal_hover: bool = True
+    #: (min, max) when ``duration_s = { min = .., max = .. }``: the optimiser chooses the
+    #: flight time; ``duration_s`` is then its first guess (the midpoint).
+    duration_range_s: tuple[float, float] | None = None
 
     @classmethod
     def parse(cls, d: dict[str, Any]) -> Mission:
+        if "duration_range_s" in d:
+            raise ScenarioError("mission.duration_range_s: write mission.duration_s = "
+                                "{ min = .., max = .. } instead")  # fmt: skip
         _known("mission", d, cls)
         kw: dict[str, Any] = {}
-        if "duration_s" in d:
+        if isinstance(d.get("duration_s"), dict):
+            kw["duration_range_s"] = _duration_range(d["duration_s"])
+            kw["duration_s"] = 0.5 * sum(kw["duration_range_s"])
+        elif "duration_s" in d:
             kw["duration_s"] = _num(
                 "mission.duration_s", d["duration_s"], ">0", "set the flight time in seconds"
             )
@@ -127,6 +136,17 @@ class Mission:
                 raise ScenarioError("mission.goal_hover must be true or false")
             kw["goal_hover"] = d["goal_hover"]
         return cls(**kw)
+
+
+def _duration_range(d: dict[str, Any]) -> tuple[float, float]:
+    fix = "write mission.duration_s = { min = 250, max = 500 } (seconds)"
+    if set(d) != {"min", "max"}:
+        raise ScenarioError(f"mission.duration_s as a table needs exactly min and max; {fix}")
+    lo = _num("mission.duration_s.min", d["min"], ">0", fix)
+    hi = _num("mission.duration_s.max", d["max"], ">0", fix)
+    if not hi > lo:
+        raise ScenarioError(f"mission.duration_s.max ({hi:g}) must exceed min ({lo:g}); {fix}")
+    return (lo, hi)
 
 
 @dataclass(frozen=True)

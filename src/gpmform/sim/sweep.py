@@ -2,7 +2,8 @@
 
 ``--vary wind.gust.v_max_mps=2:8:7`` means 7 values evenly from 2 to 8 (``start:stop:count``);
 ``--vary solver.order=5,6,7`` lists values. Several ``--vary`` make the Cartesian product.
-Every variant is validated before anything is submitted; each variant is one Dask task
+Varying ``mission.duration_s`` also writes ``energy_vs_duration.png``. Every variant is
+validated before anything is submitted; each variant is one Dask task
 (plan, verify and, with ``runs > 0``, a serial Monte Carlo of its own on that worker).
 """
 
@@ -24,6 +25,7 @@ from gpmform._json import finite_or_null
 from gpmform.scenario import ScenarioError, scenario_from_dict
 
 from .cluster import dask_client, map_tasks
+from .energy_figures import write_energy_figure
 from .montecarlo import MonteCarloSettings, run_one, summarise_runs
 
 __all__ = ["SweepError", "parse_vary", "sweep", "variant_sources"]
@@ -192,6 +194,8 @@ def sweep(
             status=s["status"],
             objective=s["objective"],
             shaft_energy_J=s["shaft_energy_J"],
+            electrical_Wh=s["energy"]["electrical_Wh"],
+            duration_s=s["duration_s"],
             min_obstacle_clearance_m=s["min_obstacle_clearance_m"],
             min_terrain_clearance_m=s["min_terrain_clearance_m"],
             max_formation_error_m=s["max_formation_error_m"],
@@ -217,6 +221,8 @@ def sweep(
         "timing": {"wall_s": time.perf_counter() - t0},
     }
     write_text(out / "sweep.json", _json(result, 2))
+    if any(k == "mission.duration_s" for k, _ in vary):
+        write_energy_figure(result, out)
     return result
 
 
