@@ -1,0 +1,67 @@
+"""Energy figures and table of a plan: power per vehicle over time, stacked by component,
+and the per-vehicle watt-hours against the battery (``summary.json``'s ``energy``)."""
+
+from __future__ import annotations
+
+import html
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from gpmform.energy import COMPONENTS, power_samples
+
+__all__ = ["energy_table_html", "fig_power"]
+
+_COLORS = {
+    "induced": "tab:blue",
+    "profile": "tab:orange",
+    "parasitic": "tab:green",
+    "climb": "tab:purple",
+    "acceleration": "tab:gray",
+}
+
+
+def fig_power(plan: Any) -> Figure:
+    """Shaft power of every vehicle over time, one panel each, stacked by component
+    (induced, profile, parasitic, climb; the kinetic-energy rate as a line, as it changes
+    sign), with the electrical power drawn from the battery."""
+    pw = power_samples(plan.model, plan.t, plan.states, plan.controls)
+    names = list(plan.vehicle_names)
+    fig = Figure(figsize=(9.0, 1.9 * len(names) + 0.8), layout="constrained")
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    t = plan.t
+    for i, (ax, name) in enumerate(zip(axes, names, strict=True)):
+        stack = [np.maximum(pw[c][i], 0.0) for c in COMPONENTS[:4]]
+        ax.stackplot(t, stack, colors=[_COLORS[c] for c in COMPONENTS[:4]],
+                     labels=list(COMPONENTS[:4]), alpha=0.8)  # fmt: skip
+        ax.plot(t, pw["acceleration"][i], color=_COLORS["acceleration"], lw=0.8,
+                label="acceleration (d/dt kinetic energy)")  # fmt: skip
+        ax.plot(t, pw["electrical"][i], color="k", lw=1.0, label="electrical")
+        ax.set_ylabel(f"{name}\n[W]", fontsize=8)
+        ax.grid(alpha=0.3)
+        top = float(np.percentile(pw["electrical"][i], 99.5)) * 1.15
+        ax.set_ylim(min(0.0, float(np.min(pw["acceleration"][i]))), top)
+    axes[0].legend(fontsize=7, ncol=3, loc="lower right")
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle("power per vehicle (momentum theory in the wind at each vehicle)", fontsize=10)
+    return fig
+
+
+def energy_table_html(summary: dict[str, Any]) -> str:
+    """The energy table: shaft and electrical Wh per vehicle and the battery share used."""
+    e = summary["energy"]
+    rows = "".join(
+        f"<tr><td>{html.escape(n)}</td><td>{v['shaft_Wh']:.2f}</td>"
+        f"<td>{v['electrical_Wh']:.2f}</td><td>{100 * v['battery_share']:.1f} %</td></tr>"
+        for n, v in e["vehicles"].items()
+    )
+    return (
+        "<table class='energy'><thead><tr><th>vehicle</th><th>shaft [Wh]</th>"
+        "<th>electrical [Wh]</th><th>battery used</th></tr></thead><tbody>"
+        f"{rows}<tr><th>all</th><th>{e['shaft_Wh']:.2f}</th><th>{e['electrical_Wh']:.2f}</th>"
+        f"<th>reserve {100 * e['battery_reserve']:.0f} % of {e['battery_Wh']:g} Wh</th></tr>"
+        f"</tbody></table><p>seed index J = {summary['objective']:.1f} N&sup2;&middot;s; "
+        f"power reading: {html.escape(e['power_reading'])} (implied figure of merit "
+        f"{e['implied_figure_of_merit']:.2f})</p>"
+    )
