@@ -322,6 +322,10 @@ def plan(
     timings["transformed_build_s"] = sol.stats["total_build_time_s"]
     timings["transformed_solve_s"] = sol.stats["total_solve_time_s"]
     if scn.solver.formulation == "joint":
+        if scn.mission.duration_range_s is not None:  # the joint stage keeps the chosen time
+            t_f = float(sol.phase().tf)
+            fixed = replace(scn.mission, duration_s=t_f, duration_range_s=None)
+            model = build_model(replace(scn, mission=fixed))
         jprob = build_joint(model, prob.phases[0].mesh)
         jprob.phases[0].set_guess(function=joint_guess_from_transformed(model, sol.phase()))
         say(f"solving joint problem ({len(model.names)} vehicles), warm-started")
