@@ -19,10 +19,15 @@ ENERGY_FIGURE = "energy_vs_duration.png"
 def fig_energy_vs_duration(result: dict[str, Any]) -> Figure:
     """Total electrical energy [Wh] and the seed's index J over the flight time [s].
 
-    ``result`` is the content of ``sweep.json``; variants without an energy (errors,
-    failed solves) are left out.
+    ``result`` is the content of ``sweep.json``; errors and failed solves are left out
+    (their count is in the title).
     """
-    rows = [r for r in result["variants"] if r.get("electrical_Wh") is not None]
+    # a failed solve's last iterate is not a plan: only solved variants are drawn
+    rows = [
+        r
+        for r in result["variants"]
+        if r.get("electrical_Wh") is not None and r["status"] in ("verified", "unverified")
+    ]
     rows.sort(key=lambda r: r["duration_s"])
     t = np.array([r["duration_s"] for r in rows], dtype=float)
     e = np.array([r["electrical_Wh"] for r in rows], dtype=float)
@@ -32,7 +37,7 @@ def fig_energy_vs_duration(result: dict[str, Any]) -> Figure:
     ax = fig.add_subplot()
     ax.plot(t, e, color="tab:blue", lw=1.2, label="electrical energy, all vehicles")
     ax.plot(t[ok], e[ok], "o", color="tab:blue", ms=5, label="verified plan")
-    ax.plot(t[~ok], e[~ok], "x", color="tab:red", ms=7, label="not verified")
+    ax.plot(t[~ok], e[~ok], "x", color="tab:red", ms=7, label="solved, not verified")
     if e.size:
         k = int(np.argmin(e))
         ax.annotate(
@@ -52,7 +57,9 @@ def fig_energy_vs_duration(result: dict[str, Any]) -> Figure:
     lines = ax.get_legend_handles_labels()
     lines2 = ax2.get_legend_handles_labels()
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=8, loc="upper left")
-    ax.set_title("energy against flight time", fontsize=10)
+    left_out = len(result["variants"]) - len(rows)
+    note = f" ({left_out} variant(s) not solved, left out)" if left_out else ""
+    ax.set_title(f"energy against flight time{note}", fontsize=10)
     return fig
 
 
