@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial.distance import pdist
 
 from gpmform import ocp
+from gpmform.energy import battery_check, battery_shortfall, energy_summary
 from gpmform.formation import (
     Disk,
     FormationModel,
@@ -166,7 +167,8 @@ def _check_route(model: FormationModel) -> None:
     lim = scn.limits
     path = _guess_path(model)
     v_max = lim.velocity_mps * math.sqrt(2.0)  # per-axis bounds: the horizontal diagonal
-    need = path.length_m / scn.mission.duration_s
+    t_lo, t_hi = scn.mission.duration_range_s or (scn.mission.duration_s,) * 2
+    need = path.length_m / t_hi
     if need > v_max:
         raise PlanningError(
             f"mission.duration_s: the shortest path around the obstacles is "
@@ -174,6 +176,8 @@ def _check_route(model: FormationModel) -> None:
             f"limit allows at most {v_max:.2f} m/s; lengthen the flight time to at least "
             f"{path.length_m / v_max:.0f} s or raise limits.velocity_mps"
         )
+    if shortfall := battery_shortfall(model, t_lo):
+        raise PlanningError(shortfall)
 
 
 def _slot_hint(name: str) -> str:
@@ -356,6 +360,10 @@ def plan(
     timings["transformed_build_s"] = sol.stats["total_build_time_s"]
     timings["transformed_solve_s"] = sol.stats["total_solve_time_s"]
     if scn.solver.formulation == "joint":
+        if scn.mission.duration_range_s is not None:  # the joint stage keeps the chosen time
+            t_f = float(sol.phase().tf)
+            fixed = replace(scn.mission, duration_s=t_f, duration_range_s=None)
+            model = build_model(replace(scn, mission=fixed))
         jprob = build_joint(model, prob.phases[0].mesh)
         jprob.phases[0].set_guess(function=joint_guess_from_transformed(model, sol.phase()))
         say(f"solving joint problem ({len(model.names)} vehicles), warm-started")
@@ -374,10 +382,10 @@ def plan(
 def _sample(
     model: FormationModel, scn: Scenario, sol: ocp.Solution
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    T = scn.mission.duration_s
+    ps = sol.phase()
+    T = float(ps.tf)  # the scenario's duration, or the optimiser's within its range
     m = int(math.ceil(T * scn.verification.samples_per_second)) + 1
     t = np.linspace(0.0, T, m)
-    ps = sol.phase()
     x, u, xd = ps.interpolate(t, derivative=True)
     n_v = model.n_vehicles
     if scn.solver.formulation == "joint":
@@ -472,6 +480,10 @@ def make_plan(
         samples = _sample(model, scn, sol)
         checked = (samples, *verify_samples(model, *samples))
     (t, states, controls, rates), checks, details = checked
+    if scn.mission.duration_range_s is not None:  # the plan's scenario flies its chosen time
+        scn = replace(scn, mission=replace(scn.mission, duration_s=float(t[-1])))
+    energy_table = energy_summary(model, t, states, controls)
+    checks = [*checks, battery_check(model, energy_table)]
     omega = np.sqrt(np.maximum(details["rotor_speeds_squared"], 0.0))
     power = np.stack(
         [np.asarray(shaft_power(omega[i].T, model.params)).ravel() for i in range(model.n_vehicles)]
@@ -496,9 +508,12 @@ def make_plan(
         "solver": scn.solver.name,
         "solver_status": sol.status,
         "objective": j_seed,
+        "objective_weights": dict(scn.solver.objective),
+        "duration_s": float(t[-1]),
         "nlp_objective": float(sol.objective),
         "objective_dense_grid": j_dense,
         "shaft_energy_J": energy,
+        "energy": energy_table,
         "solve_time_s": float(sol.stats.get("total_solve_time_s", sol.stats["solve_time_s"])),
         "build_time_s": float(sol.stats.get("total_build_time_s", sol.stats["build_time_s"])),
         "compiled": bool(sol.stats.get("compiled", False)),

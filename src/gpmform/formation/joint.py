@@ -15,6 +15,7 @@ import numpy as np
 
 from gpmform import ocp
 
+from .cost import vehicle_cost
 from .model import FormationModel
 from .transformed import add_rotor_constraint, add_vehicle_states
 
@@ -115,7 +116,10 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     w_yaw = scn.formation.yaw_accel_weight if model.rotating else 0.0
 
     def cost(t, x, u, p):
-        out = ca.sumsqr(u.vec)
+        out = sum(
+            vehicle_cost(model, model.wind, t, xi, ui)
+            for xi, ui in zip(xs(x), us(u), strict=True)
+        )
         if rho > 0:
             out += rho * sum(ca.sumsqr(xi[9:12]) for xi in xs(x))
         if w_yaw > 0:  # the same regularisation of the formation's yaw acceleration

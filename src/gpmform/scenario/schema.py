@@ -109,12 +109,21 @@ class Mission:
     start_rates_degps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     goal_m: tuple[float, float, float] = (1200.0, 1200.0, 2.0)
     goal_hover: bool = True
+    #: (min, max) when ``duration_s = { min = .., max = .. }``: the optimiser chooses the
+    #: flight time; ``duration_s`` is then its first guess (the midpoint).
+    duration_range_s: tuple[float, float] | None = None
 
     @classmethod
     def parse(cls, d: dict[str, Any]) -> Mission:
+        if "duration_range_s" in d:
+            raise ScenarioError("mission.duration_range_s: write mission.duration_s = "
+                                "{ min = .., max = .. } instead")  # fmt: skip
         _known("mission", d, cls)
         kw: dict[str, Any] = {}
-        if "duration_s" in d:
+        if isinstance(d.get("duration_s"), dict):
+            kw["duration_range_s"] = _duration_range(d["duration_s"])
+            kw["duration_s"] = 0.5 * sum(kw["duration_range_s"])
+        elif "duration_s" in d:
             kw["duration_s"] = _num(
                 "mission.duration_s", d["duration_s"], ">0", "set the flight time in seconds"
             )
@@ -137,6 +146,17 @@ class Mission:
                 raise ScenarioError("mission.goal_hover must be true or false")
             kw["goal_hover"] = d["goal_hover"]
         return cls(**kw)
+
+
+def _duration_range(d: dict[str, Any]) -> tuple[float, float]:
+    fix = "write mission.duration_s = { min = 250, max = 500 } (seconds)"
+    if set(d) != {"min", "max"}:
+        raise ScenarioError(f"mission.duration_s as a table needs exactly min and max; {fix}")
+    lo = _num("mission.duration_s.min", d["min"], ">0", fix)
+    hi = _num("mission.duration_s.max", d["max"], ">0", fix)
+    if not hi > lo:
+        raise ScenarioError(f"mission.duration_s.max ({hi:g}) must exceed min ({lo:g}); {fix}")
+    return (lo, hi)
 
 
 @dataclass(frozen=True)
@@ -314,6 +334,7 @@ class SolverSettings:
     rate_regularization: float = 0.0
     bound_margin: float = 0.01
     options: dict[str, Any] = field(default_factory=dict)
+    objective: dict[str, float] = field(default_factory=lambda: {"seed": 1.0})
 
     @classmethod
     def parse(cls, d: dict[str, Any]) -> SolverSettings:
@@ -364,7 +385,29 @@ class SolverSettings:
             kw["bound_margin"] = b
         if "options" in d:
             kw["options"] = dict(_table("solver.options", d["options"]))
+        if "objective" in d:
+            kw["objective"] = _objective(d["objective"])
         return cls(**kw)
+
+
+_OBJECTIVES = ("seed", "electrical")
+
+
+def _objective(v: Any) -> dict[str, float]:
+    """``solver.objective``: "seed", "electrical" or a table of their weights."""
+    fix = 'use "seed", "electrical" or a table like { seed = 1.0, electrical = 0.5 }'
+    if isinstance(v, str):
+        return {_choice("solver.objective", v, _OBJECTIVES): 1.0}
+    if not isinstance(v, dict) or not v:
+        raise ScenarioError(f"solver.objective must be a name or a table of weights; {fix}")
+    out = {}
+    for k, w in v.items():
+        if k not in _OBJECTIVES:
+            raise ScenarioError(f"solver.objective.{k} is not an objective; {fix}")
+        out[k] = _num(f"solver.objective.{k}", w, ">=0")
+    if not any(w > 0 for w in out.values()):
+        raise ScenarioError(f"solver.objective needs a weight > 0; {fix}")
+    return out
 
 
 @dataclass(frozen=True)
