@@ -10,6 +10,7 @@ call it through :func:`gpmform.planning.precheck`.
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -72,7 +73,10 @@ def check_start_state(model: FormationModel) -> None:
 
 
 def check_hover(model: FormationModel) -> None:
-    """The thrust limit above the weight m g: below it no vehicle can keep its height."""
+    """Hover within the limits: the thrust limit above the weight m g, and, in the steady
+    wind (its weighted part), the thrust and tilt that hold a vehicle still against the
+    wind's drag (the goal is reached in hover). Not a bound over the whole flight: gusts,
+    ramps and random wind come on top."""
     p, lim = model.params, model.scenario.limits
     weight = p.hover_thrust_N
     if lim.u1_N[1] <= weight:
@@ -82,6 +86,70 @@ def check_hover(model: FormationModel) -> None:
             f"{p.gravity:g} m/s^2): the vehicles cannot hold their height; raise "
             f"limits.u1_N[1] above {weight:.4g} N or lower vehicle.mass_kg"
         )
+    w = steady_wind(model)
+    speed = float(np.linalg.norm(w))
+    if speed == 0.0:
+        return
+    u1, tilt, drag, _, _ = hover_in_wind(p, w)
+    max_tilt = max(math.radians(lim.roll_deg), math.radians(lim.pitch_deg))
+    if tilt > max_tilt:
+        raise FeasibilityError(
+            f"wind.steady: holding still in the steady wind ({speed:.3g} m/s weighted, drag "
+            f"{drag:.3g} N) needs a tilt of {math.degrees(tilt):.3g} deg, beyond "
+            f"limits.roll_deg / limits.pitch_deg ({math.degrees(max_tilt):.3g} deg); lower "
+            "the wind or raise the attitude limits"
+        )
+    if u1 > lim.u1_N[1]:
+        raise FeasibilityError(
+            f"limits.u1_N: holding still in the steady wind ({speed:.3g} m/s weighted, drag "
+            f"{drag:.3g} N) needs U1 = {u1:.4g} N, above the thrust limit {lim.u1_N[1]:g} N "
+            f"(weight m g = {weight:.4g} N); raise limits.u1_N[1] or lower wind.steady"
+        )
+
+
+def steady_wind(model: FormationModel) -> np.ndarray:
+    """The steady component of the scenario's wind times its weight, world axes [m/s]."""
+    wind = model.wind
+    names = getattr(wind, "names", ())
+    if "steady" not in names:
+        return np.zeros(3)
+    k = names.index("steady")
+    v = np.asarray(wind.component("steady").velocity_world(0.0, np.zeros(3)), dtype=float)
+    return wind.weights[k] * v.ravel()
+
+
+class Hover(NamedTuple):
+    """A vehicle holding still in a constant wind."""
+
+    u1_N: float
+    tilt_rad: float
+    drag_N: float
+    roll_rad: float
+    pitch_rad: float
+
+
+def hover_in_wind(params: Any, wind: np.ndarray) -> Hover:
+    """U1, tilt, drag and attitude (yaw 0) of a vehicle holding still in the constant ``wind``:
+    its thrust axis along m g e_z minus the drag, U1 that axis's force less the rotor's
+    wind lift (a fixed point, solved by iteration)."""
+    from gpmform.vehicle.dynamics import aero_forces
+
+    x = np.zeros(12)
+    u = np.array([params.hover_thrust_N, 0.0, 0.0, 0.0])
+    drag = np.asarray(aero_forces(x, u, wind, params)["drag_world"], dtype=float).ravel()
+    f = np.array([0.0, 0.0, params.hover_thrust_N]) - drag
+    # R = Rz(0) Ry(theta) Rx(phi): body z = (cos phi sin theta, -sin phi, cos phi cos theta)
+    theta = math.atan2(f[0], f[2])
+    phi = math.atan2(-f[1], math.hypot(f[0], f[2]))
+    x[6], x[7] = phi, theta
+    need = float(np.linalg.norm(f))
+    u1 = need
+    for _ in range(50):
+        u[0] = u1
+        lift = float(np.asarray(aero_forces(x, u, wind, params)["wind_lift"]))
+        u1 = need - lift
+    tilt = math.acos(min(1.0, f[2] / need))
+    return Hover(u1, tilt, float(np.linalg.norm(drag)), phi, theta)
 
 
 def check_corridor(model: FormationModel) -> None:
