@@ -3,14 +3,14 @@
     python benchmarks/seed_family.py [--formulation transformed|joint]
         [--ipopt KEY=VALUE ...] [--variants N]
 
-IPOPT's iteration count on one problem reacts to rounding: the seed's transformed NLP took
-39 iterations, and 55 after a change that removed redundant rows and left the optimum equal
-to 2e-8. A solver option or a formulation change is judged here instead: the same first
-NLP that ``gpmform.plan`` solves (planner mesh, obstacle-aware guess, the planner's IPOPT
-options, overridden by ``--ipopt``) on eight variants of the seed (three more random-wind
-seeds, formation spacing 6 and 10 m, duration 330 and 380 s), one solve each. It prints
-each variant's status, iterations, solve time and J, then the totals. Compare totals from
-runs made close together: this machine's speed drifts by 15-25 % over an hour.
+IPOPT's iteration count on one problem reacts to rounding: removing redundant rows, which
+leaves the seed's optimum equal to 2e-8, can move its count by 40 %. A solver option or a
+formulation change is judged here instead: the same first NLP that ``gpmform.plan`` solves
+(planner mesh, obstacle-aware guess, the planner's IPOPT options, overridden by ``--ipopt``)
+on eight variants of the seed (three more random-wind seeds, formation spacing 6 and 10 m,
+duration 330 and 380 s), one solve each. It prints each variant's status, iterations, solve
+time and J, then the totals. Compare totals from runs made close together: a shared
+machine's speed drifts between hours (benchmarks/README.md).
 """
 
 from __future__ import annotations

@@ -5,9 +5,9 @@
     python benchmarks/seed_scenario.py --joint-cold     # + the joint without the warm start
 
 Prints a Markdown table: NLP size, iterations, build and solve time, the seed's objective
-J, verification status, and the ratios joint / transformed. Times are wall-clock seconds
-on this machine (single run each: a run takes about a minute; the solve of each mesh
-iteration is reported by gpmform itself).
+J, verification status, and the ratios joint / transformed. Times are wall-clock seconds,
+a single run each (the solve of each mesh iteration is reported by gpmform itself); compare
+them only within one run.
 """
 
 from __future__ import annotations

@@ -129,7 +129,7 @@ _IPOPT_REPLAN_POLISH = _p(
 _IPOPT_REPLAN_FAST = _p(
     "ipopt",
     "replan-fast",
-    "optimality to 1e-5 and feasibility to 1e-8: 3-4 iterations per warm re-plan against "
+    "optimality to 1e-5 and feasibility to 1e-8: 4-7 iterations per warm re-plan against "
     "about 20 (benchmarks/replan.py)",
     _IPOPT_REPLAN_POLISH.options,
     tol=1e-5,

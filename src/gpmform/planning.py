@@ -316,9 +316,8 @@ def plan(
         )
 
     # refine_until = "verified": a mesh whose plan passes the dense-grid checks is the
-    # answer, even where the error estimate is still above refine_tol (seed: the estimate
-    # stays high at the kinks where the roll rate meets and leaves its bound; three more
-    # meshes met it and changed J by 1.1e-5 relative, at 8.6 s more solve)
+    # answer, even where the error estimate is still above refine_tol (meeting it barely
+    # moves J at several times the solve; docs/formulations.md, "Mesh refinement")
     by_checks = scn.solver.refine_until == "verified"
     last_check: dict[str, Any] = {}  # the latest acceptance test, reused by make_plan
 
@@ -364,7 +363,7 @@ def plan(
 
         # on the transformed plan's mesh the joint optimum (which uses the formation
         # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
-        # (seed, 2026-12-13: verified on the transformed plan's 360-node mesh, 13 its)
+        # (benchmarks/seed_scenario.py --formulations joint)
         sol = solve_stage(jprob, jopts, jrefine, scn)
     timings["total_s"] = time.perf_counter() - t_all
     checked = last_check["result"] if last_check.get("sol") is sol else None

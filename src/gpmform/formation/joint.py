@@ -2,8 +2,9 @@
 
 Vehicles are coupled by the formation constraints ``|p_L - p_i - offset_i| <= tol`` per
 axis and a minimum separation between any two vehicles; each vehicle has its own obstacle,
-ceiling, terrain and bank constraints. It is warm-started from the transformed solution
-(cold joint problems fail to converge; see MEASURED.md).
+ceiling, terrain and bank constraints. It is warm-started from the transformed solution,
+which is near the joint optimum: fewer iterations than from the obstacle-aware guess
+(``benchmarks/seed_scenario.py --joint-cold``).
 """
 
 from __future__ import annotations
@@ -72,9 +73,8 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
         # a pair whose offsets are far enough apart is kept apart by the formation rows
         # themselves (each vehicle within tol per axis of its slot): its separation row is
         # redundant, and dropping it keeps the KKT system a star (leader - each follower)
-        # instead of coupling all vehicles at every node (seed: all 15 rows implied; an
-        # iteration of the joint's first mesh 1.07 s instead of 1.7 s). The verification
-        # checks every pair.
+        # instead of coupling all vehicles at every node (seed: all 15 rows implied; a
+        # joint iteration costs about a third less). The verification checks every pair.
         slack = 2.0 * np.sqrt(3.0) * tol  # slots: |r_a - r_b| = |offset_a - offset_b|
         pairs = [
             (a, b)

@@ -151,9 +151,8 @@ def add_rotor_constraint(ph: ocp.Phase, model: FormationModel, blocks: list[slic
 
     Like the bounds, the NLP asks a little more than the physics: each rotor's thrust is at
     least min(5 x ``solver.bound_margin``, 5 %) of its hover share (0.06 N on the seed), so the
-    polynomials between nodes stay at or above zero. Without the floor the seed's first
-    mesh "pulled" 0.006 N at t = 0.75 s, where the roll rate leaves its bound; with a 1 %
-    floor the joint optimum on that mesh still pulled 0.012 N there.
+    polynomials between nodes stay at or above zero (with a floor of 1 % or none, the
+    seed's rotors "pulled" between nodes where the roll rate leaves its bound).
     """
     p = model.params
     floor = min(5.0 * model.scenario.solver.bound_margin, 0.05) * p.hover_thrust_N / 4

@@ -4,8 +4,8 @@ A transcription evaluates a few small SX functions (dynamics, path constraints, 
 cost and their per-node derivatives, see :mod:`.structure`) at every node, at every
 iteration. CasADi's virtual machine interprets them; compiled C runs the same operations
 in the same order (``-ffp-contract=off``: no fused multiply-adds; identical results on the
-seed problem, checked) faster: the seed's function evaluations took 0.24 s per solve
-instead of 0.59 s, its Lagrangian Hessian 0.06 s instead of 0.25 s.
+seed problem, checked) faster: on the seed about 2.5 times for the function evaluations
+and 4 times for the Lagrangian Hessian.
 :func:`compile_functions` writes all of one transcription's functions into one C file,
 compiles it with the system C compiler (``$CC``, else ``cc``) and loads the library with
 :func:`casadi.external`.
@@ -42,9 +42,8 @@ import casadi as ca
 
 __all__ = ["COMPILE_TIMEOUT_S", "FLAGS", "cache_dir", "compile_functions", "compiler"]
 
-#: Compiler flags. -O1: the seed's library builds in about 1 s, and -O2 evaluates no
-#: faster measurably (2.34 s against 2.41 s per solve, within the noise; 2026-12-13);
-#: -O0 was 0.25 s slower per seed solve.
+#: Compiler flags. -O1: the seed's library builds in about 1 s; -O2 evaluates no faster
+#: within the noise, -O0 measurably slower.
 FLAGS: tuple[str, ...] = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
 #: Longest a compilation may take, seconds (the seed's: about 1 s; 47 followers: 11 s)
 COMPILE_TIMEOUT_S = 120.0

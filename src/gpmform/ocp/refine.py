@@ -22,8 +22,8 @@ raised (the solution is smooth there: p refinement); otherwise it is split into
 ``max(2, ceil((K + P) / min_order))`` equal segments of ``min_order`` nodes (h refinement).
 A segment whose estimate comes from a constraint broken between nodes rather than from the
 dynamics is always split: such an overshoot sits where a constraint becomes active (a kink
-in the control), which no polynomial order fits (seed, with p refinement there: the
-roll-rate segment at 0.1 s went 3e-2, 4e-2, 2e-1 as its order rose 6, 8, 10).
+in the control), which no polynomial order fits (seed: raising the order of the roll-rate
+segment at 0.1 s made its estimate grow).
 Each mesh iteration starts from the previous solution, with ``RefineOptions.restart_options``.
 """
 

@@ -3,8 +3,7 @@
 
 All are selected by name; plugin options are passed through, and an option given as
 ``None`` removes gpmform's default (``{"convexify_strategy": None}``: no convexification).
-Defaults were chosen by measurement (CasADi 3.8.2, this 2-core machine,
-``benchmarks/ocp_examples.py``).
+Defaults were chosen by measurement (``benchmarks/ocp_examples.py``).
 
 IPOPT
     ``tol=1e-9``, adaptive barrier. Warm re-solves (``Transcription.solve(warm=sol)``) use a
@@ -19,53 +18,37 @@ CasADi sqpmethod (``"sqpmethod"``): exact Hessian, convexified
     ``sqpmethod`` with the exact Lagrangian Hessian convexified by eigenvalue clipping
     (``convexify_strategy="eigen-clip"``, margin 1e-7), a line search on the l1 merit
     function, and an active-set (qpOASES) or interior-point (PIQP) sparse QP solver.
-    Measured, and why:
+    Why (``benchmarks/ocp_examples.py``):
 
-    * *Eigenvalue clipping, not regularisation.* On a 20-node leader problem
-      ``"regularize"`` (a Gershgorin shift of the whole Hessian) did not converge in 300
-      iterations; ``"eigen-clip"`` converged in 22. On the Moon lander ``"regularize"``
-      stopped at J = 1.4663 after 300 iterations; ``hessian_approximation="limited-memory"``
-      crawls (1.4218 after 300).
+    * *Eigenvalue clipping, not regularisation*: ``"regularize"`` (a Gershgorin shift of
+      the whole Hessian) did not converge in 300 iterations on a 20-node leader problem or
+      the Moon lander, and ``hessian_approximation="limited-memory"`` crawls.
     * *Lifted global unknowns* (``Transcription(lift=True)``, the default for ``"sqpmethod"``).
       With a free final time every collocation row contains ``tf * f(x_k, u_k)``, so the
-      Hessian is an arrowhead that couples all nodes through tf. CasADi's convexifier then
-      eigen-decomposes one dense block over all nodes (73 x 73 on the 24-node Moon lander)
-      and its symmetric-QR routine (``casadi_cvx_symm_schur``) deflates only at the two ends
-      of the tridiagonal: with interior zeros (variables that enter linearly, rank-deficient
-      blocks: 23 zero eigenvalues in that block) it stalls until ``max_iter_eig`` and
-      sqpmethod returns *without a status* ("SQP_aborted", after 1-2 iterations on the
-      Moon lander; with ``max_iter_eig=1e5`` the same matrix is convexified, 1e6 takes
-      4.4 s). Per-node copies of t0, tf and the static parameters, tied to the master copy
-      by equality rows, make the Hessian block diagonal by node: small blocks, no stall,
-      and a sparse QP. The Moon lander then solves on its first mesh in 10 iterations
-      (before: aborted); the NLP optimum and multipliers are unchanged.
-    * *QP solver.* qpOASES (active set) is robust from a poor start, but the CasADi wheels
-      lack the sparse solvers its Schur-complement mode needs (MA27/MA57), and one QP of the
-      108-node Moon-lander mesh took 2.2 s (dense mode 8.6 s). PIQP (sparse proximal interior
-      point) solved the same QP in 0.01 s, but from the default straight-line guess it returns
-      huge multipliers on the degenerate first QPs (dual infeasibility 1e13 on the
-      brachistochrone, 300 iterations without convergence). So: qpOASES on a cold start,
-      PIQP (:data:`SQP_WARM_QPSOL`) when the solve starts from a previous solution (mesh
-      refinement, ``guess=``/``warm=``). Moon lander with refinement: 75 s with qpOASES
-      throughout, 2 s with the switch, same answer. Naming ``qpsol`` in the options turns
-      the switch off.
-    * *Tolerances.* sqpmethod's ``tol_du`` is absolute on the Lagrangian gradient (IPOPT
-      scales its own by the multipliers). With ``tol_du=1e-9``, Bryson-Denham stopped with
-      "Search_Direction_Becomes_Too_Small" at |grad L| = 3.5e-9 (the clip margin on its
-      zero-curvature directions leaves a residual of order margin * |step|), and a 94-node
-      Moon-lander mesh stalled for 300 iterations at 2.4e-8 with the objective correct to
-      2e-9. ``tol_du=1e-6`` (CasADi's default) still gives Gong-Kang-Ross costates to 1e-9
-      and the brachistochrone t_f to 6e-11; ``tol_du=1e-8`` with PIQP stalled (300
-      iterations). ``tol_pr=1e-9``.
+      Hessian is an arrowhead that couples all nodes through tf, and CasADi's convexifier
+      (``casadi_cvx_symm_schur``) stalls on that dense, rank-deficient block until
+      ``max_iter_eig``: sqpmethod then returns *without a status* ("SQP_aborted"). Per-node
+      copies of t0, tf and the static parameters, tied to the master copy by equality rows,
+      make the Hessian block diagonal by node: small blocks, no stall, a sparse QP, and the
+      same NLP optimum and multipliers (the Moon lander solves on its first mesh).
+    * *QP solver*: qpOASES (active set) on a cold start, where it is robust; the CasADi
+      wheels lack the sparse solvers its Schur-complement mode needs, so it is slow on large
+      meshes. PIQP (sparse proximal interior point, :data:`SQP_WARM_QPSOL`) when the solve
+      starts from a previous solution (mesh refinement, ``guess=``/``warm=``): much faster
+      per QP, but from a straight-line guess it returns huge multipliers on the degenerate
+      first QPs. Naming ``qpsol`` in the options turns the switch off.
+    * *Tolerances*: sqpmethod's ``tol_du`` is absolute on the Lagrangian gradient (IPOPT
+      scales its own by the multipliers); tighter than ``tol_du=1e-6`` (CasADi's default)
+      stalls at the residual the clip margin leaves on zero-curvature directions, and 1e-6
+      still gives Gong-Kang-Ross costates to 1e-9. ``tol_pr=1e-9``.
     * *Limits.* ``max_iter=300``; ``max_iter_eig=5000`` (CasADi's 50 aborts on blocks of a
       few dozen); ``max_iter_ls=30``. A wall-clock budget, gpmform's own option
       ``max_wall_time_s`` (default :data:`SQP_MAX_WALL_TIME_S`; ``None`` disables it), is
       enforced by an iteration callback: the status is then "Maximum_WallTime_Exceeded".
       sqpmethod has no CPU-time option of its own; one QP cannot be interrupted.
-    * *Elastic mode* (``elastic_mode=True``) is available but off: the linearised
-      constraints of the Moon lander at its default guess are infeasible (checked with
-      HiGHS), yet qpOASES's least-violation step recovers; elastic mode made the refined
-      Moon lander slower (88 s against 19 s with qpOASES only) for the same answer.
+    * *Elastic mode* (``elastic_mode=True``) is available but off: qpOASES's least-violation
+      step recovers from infeasible linearised constraints, and elastic mode was slower for
+      the same answer.
 
 A missing sqpmethod status is reported as ``"SQP_aborted"``. ``stats["qpsol"]`` records
 the QP solver used by each SQP solve.
@@ -397,8 +380,8 @@ def heap_padding() -> Iterator[None]:
 
     MUMPS allocates and frees its factorisation workspace at every iteration; with glibc's
     defaults the freed top of the heap goes back to the kernel and the next factorisation
-    faults the pages in again. On the seed problem that was 0.2-0.25 s of system time in
-    a 2.2 s solve (IPOPT's timing statistics); with the pad it is 0.01 s.
+    faults the pages in again: on the seed about a tenth of the solve in system time
+    (IPOPT's timing statistics), which the pad removes.
 
     Any ``mallopt`` of these parameters turns glibc's self-adjusting mmap threshold off
     for the rest of the process, so afterwards the thresholds are left where that

@@ -14,8 +14,8 @@ convention, ``L = f + lam_g' g + lam_x' x``):
    the exact ``H`` is used, for superlinear steps. Why: with the exact Hessian from the
    start, the nonconvex first QPs of Gong-Kang-Ross stepped into another local minimum
    (J = -14.09 with x2 < 0, against the published 3.35) and the brachistochrone took 105
-   iterations; convexified, 7 and 13. A sparse ``ldl`` inertia test was tried instead:
-   CasADi's ``ldl`` does not pivot and met zero pivots on these indefinite KKT matrices.
+   iterations; convexified, 7 and 13. Not a sparse ``ldl`` inertia test instead:
+   CasADi's ``ldl`` does not pivot and meets zero pivots on these indefinite KKT matrices.
 3. *QP* -- ``min 1/2 d' H d + grad' d`` subject to ``lbg - g <= J d <= ubg - g`` and
    ``lbx - x <= d <= ubx - x``, by a CasADi ``conic``: by default IPOPT through the
    ``nlpsol`` conic (it also solves the possibly nonconvex QPs near the solution), given
@@ -28,9 +28,9 @@ convention, ``L = f + lam_g' g + lam_x' x``):
    the restoration phase): a trial point is accepted if it improves the infeasibility
    or the objective against the filter, with an Armijo condition on the objective where
    the step mainly decreases it. A trial point where ``f`` or ``g`` is NaN or infinite
-   (outside the domain of ``sqrt(mu / r)``, say) is rejected: the search backtracks. An
-   l1-merit line search was tried first: its penalty grew to 2.8e4 on the
-   brachistochrone and the steps shrank to 1e-5 (the Maratos effect).
+   (outside the domain of ``sqrt(mu / r)``, say) is rejected: the search backtracks. Not
+   an l1-merit line search: its penalty grows to 2.8e4 on the brachistochrone and the
+   steps shrink to 1e-5 (the Maratos effect).
 5. *Second-order correction* -- when the full step is rejected, the QP is solved once
    more with the rows' bounds shifted by ``g(x + d) - g(x) - J d`` (Nocedal & Wright,
    sec. 18.3), and the corrected step tried before backtracking.

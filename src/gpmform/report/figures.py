@@ -501,8 +501,8 @@ FIGURE_FILES: dict[str, Callable[[Any], Figure]] = {
 }
 # No date or version in the PNG: the same plan gives the same bytes.
 _PNG_METADATA = {"Software": None}
-# zlib level 3: smaller and faster than Pillow's default 6 on these images (view3d.png
-# 299 kB in 40 ms against 275 kB in 66 ms)
+# zlib level 3: on these images faster than Pillow's default 6 for files a few % larger
+# (view3d.png: 40 ms and 299 kB, level 6: 66 ms and 275 kB)
 _PNG_OPTIONS = {"compress_level": 3}
 
 
@@ -517,7 +517,7 @@ def _render(d: ReportData, name: str, path: Path, dpi: int) -> Path:
     return path
 
 
-# the figures that took longest on the seed (0.4-0.55 s of CPU each against 0.25-0.45 s)
+# the figures that take longest on the seed (0.4-0.55 s of CPU each, the others 0.25-0.45 s)
 _COSTLY = ("view3d.png", "topview.png", "fig3_controls.png", "fig5_formation_error.png")
 _WORKER_DATA: ReportData | None = None
 

@@ -4,7 +4,7 @@ Each segment s of a solved phase is integrated from its start support point x(t_
 segment's own control polynomial (the degree-(K-1) Lagrange polynomial through its K LG
 nodes) by ``scipy.integrate.solve_ivp`` at tight tolerances, and the result is compared
 with the state polynomial's value at the segment's end, x(t_{s+1}). The mismatch is the
-defect the collocation left in that segment. MEASURED.md: the vehicle is an open-loop
+defect the collocation left in that segment. The vehicle is an open-loop
 unstable chain of integrators, so the mismatch grows quickly with the segment length; read
 it per segment (short spans), never as a whole-flight integration.
 """
