@@ -285,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.argv[1:] if argv is None else argv
     )
     try:
-        return _run(argv)
+        return _run_noting_warnings(argv)
     except KeyboardInterrupt:
         _error("interrupted")
         return EXIT_INTERRUPTED
@@ -315,6 +315,27 @@ def _interrupted(exc: BaseException) -> bool:
         seen.add(id(e))
         e = e.__cause__ or e.__context__
     return False
+
+
+def _run_noting_warnings(argv: list[str] | None) -> int:
+    """:func:`_run` with gpmform's warnings (e.g. the reading of inconsistent rotor data)
+    printed once each as one ``gpmform: note:`` line after the command, unless it refused
+    its input (then the error line is the whole answer)."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        code = _run(argv)
+    if code != EXIT_BAD_INPUT:
+        given = sys.argv[1:] if argv is None else argv
+        quiet = "-q" in given or "--quiet" in given
+        seen: set[str] = set()
+        for w in caught:
+            text = " ".join(str(w.message).split())
+            if text not in seen and not quiet:
+                seen.add(text)
+                print(f"gpmform: note: {text}", file=sys.stderr)
+    return code
 
 
 def _run(argv: list[str] | None) -> int:

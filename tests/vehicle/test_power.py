@@ -163,7 +163,7 @@ def test_inconsistent_coefficients_warn_naming_the_keys():
     import gpmform.vehicle.params as params_mod
 
     params_mod._WARNED.clear()
-    with pytest.warns(UserWarning, match=r"vehicle\.k_thrust.*vehicle\.k_torque.*rotor_area_m2"):
+    with pytest.warns(UserWarning, match=r"vehicle\.k_thrust, k_torque and rotor_area_m2"):
         VehicleParams()
     assert VehicleParams().implied_figure_of_merit == pytest.approx(1.8975, abs=1e-4)
     with pytest.raises(ValueError, match="vehicle.figure_of_merit"):

@@ -94,7 +94,10 @@ def test_from_dict_round_trip_and_defaults():
         ({"arm_m": "long"}, r"^vehicle\.arm_m must be a number"),
         ({"ixx": True}, r"^vehicle\.ixx must be a number"),
         ({"gravity": float("nan")}, r"^vehicle\.gravity must be finite"),
-        ({"masss_kg": 1.0}, r"^vehicle\.masss_kg is not a vehicle parameter; remove it"),
+        (
+            {"masss_kg": 1.0},
+            r"^vehicle\.masss_kg is not a vehicle parameter; did you mean vehicle\.mass_kg",
+        ),
         ({"izz": 0.05}, r"^vehicle\.izz must be <= vehicle\.ixx \+ vehicle\.iyy"),
     ],
 )

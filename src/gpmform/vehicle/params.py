@@ -8,6 +8,7 @@ or :meth:`VehicleParams.from_toml` and also on direct construction.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import tomllib
 import warnings
@@ -188,10 +189,14 @@ class VehicleParams:
         known = {f.name for f in dataclasses.fields(cls)}
         for key in d:
             if key not in known:
-                raise ValueError(
-                    f"vehicle.{key} is not a vehicle parameter; remove it or use one of: "
-                    + ", ".join(sorted(known))
+                near = [k for k in known if k.lower() == str(key).lower()]
+                near = near or difflib.get_close_matches(str(key), sorted(known), n=3)
+                hint = (
+                    f"did you mean {', '.join('vehicle.' + k for k in near)}?"
+                    if near
+                    else ("docs/scenario.md lists the vehicle keys")
                 )
+                raise ValueError(f"vehicle.{key} is not a vehicle parameter; {hint}")
         return cls(**d)
 
     @classmethod
@@ -259,16 +264,14 @@ def _warn_once(message: str) -> None:
 def _inconsistent_rotor_message(p: VehicleParams) -> str:
     fm = p.implied_figure_of_merit
     why = (
-        "a figure of merit >= 1, which no rotor reaches"
+        "no rotor reaches 1"
         if fm >= 1.0
-        else f"induced power x vehicle.induced_power_factor = {p.induced_power_factor:g} above "
-        "k_d w^3 (negative profile power)"
+        else f"with induced_power_factor {p.induced_power_factor:g} the profile power is < 0"
     )
     return (
-        f"vehicle.k_thrust = {p.k_thrust:g}, vehicle.k_torque = {p.k_torque:g} and "
-        f"vehicle.rotor_area_m2 = {p.rotor_area_m2:g} imply a hover figure of merit of "
-        f"{fm:.3f}: {why}; power and energy use the disc area and k_thrust with "
-        f"vehicle.figure_of_merit = {p.figure_of_merit:g} (k_torque sets the yaw moment only)"
+        f"vehicle.k_thrust, k_torque and rotor_area_m2 imply a hover figure of merit of "
+        f"{fm:.2f} ({why}); power uses rotor_area_m2 and k_thrust with "
+        f"vehicle.figure_of_merit = {p.figure_of_merit:g}, k_torque only the yaw moment"
     )
 
 
