@@ -178,8 +178,8 @@ class Plan:
         )
         plan.vehicle_names = list(plan.model.names)
         plan.offsets = np.asarray(plan.model.offsets, dtype=float)
-        p = plan.states[:, :, 0:3]
-        plan.formation_error = p[0][None] - p - plan.offsets[:, None, :]
+        # the verification's convention: world axes, or the leader's frame for "heading"
+        plan.formation_error = np.asarray(plan.model.formation_error(plan.states), dtype=float)
         return plan
 
     # -------------------------------------------------------------- derived views

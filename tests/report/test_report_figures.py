@@ -302,8 +302,9 @@ def test_view3d_has_axes3d_paths_and_cylinders(plan):
     ax3 = [ax for ax in fig.axes if isinstance(ax, Axes3D)]
     assert len(ax3) == 1
     ax = ax3[0]
-    # one 3D line per vehicle plus the bottom and top ring of each cylinder
-    assert len(ax.get_lines()) == len(NAMES) + 2 * len(plan.keepouts)
+    # one 3D line per vehicle, the bottom and top ring of each cylinder, and the
+    # formation's outline at each snapshot (0, 50, 100, 120 s)
+    assert len(ax.get_lines()) == len(NAMES) + 2 * len(plan.keepouts) + 4
     # terrain surface + one surface per cylinder + start and goal scatter
     assert len(ax.collections) == 1 + len(plan.keepouts) + 2
     assert ax.get_zlim()[1] >= plan.ceiling_m

@@ -27,7 +27,6 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon
-from scipy.spatial import ConvexHull, QhullError
 
 from gpmform._files import atomic_path
 
@@ -55,6 +54,8 @@ _FS_LEGEND = 9
 _FS_NOTE = 8.5
 
 _LEADER_COLOR = COLORS[0]
+_HEADING_COLOR = "tab:orange"
+_SNAPSHOT_COLOR = "navy"
 _BOUND_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.1}
 _CONTROL_LABELS = (
     "U1 thrust [N]",
@@ -217,22 +218,13 @@ def _vehicle_legend(
     _bottom_legend(fig, handles, min(len(handles), _LEGEND_COLUMNS))
 
 
-def _leader_legend(fig: Figure, label: str) -> None:
+def _leader_legend(fig: Figure, label: str, extra: Sequence[Line2D] = ()) -> None:
     handles = [
         Line2D([], [], color=_LEADER_COLOR, linewidth=1.4, label=label),
+        *extra,
         Line2D([], [], **_BOUND_STYLE, label="bound"),
     ]
-    _bottom_legend(fig, handles, 2)
-
-
-def _hull(points: np.ndarray) -> np.ndarray | None:
-    """The convex hull of 2-D points, counter-clockwise; None when they span no area."""
-    if len(points) < 3:
-        return None
-    try:
-        return points[ConvexHull(points).vertices]
-    except QhullError:  # collinear or coincident vehicles
-        return None
+    _bottom_legend(fig, handles, len(handles))
 
 
 def _paths_lead_last(d: ReportData) -> list[int]:
@@ -264,30 +256,55 @@ def fig_controls(plan: Any) -> Figure:
 
 
 def fig_attitude(plan: Any) -> Figure:
-    """The seed's Fig. 4: the leader's roll, pitch and yaw [deg] against time, bounds dashed."""
+    """The seed's Fig. 4: the leader's roll, pitch and yaw [deg] against time, bounds dashed.
+
+    The yaw panel also draws the leader's ground-track heading atan2(v_y, v_x) [deg]
+    (orange, where the leader moves), so yaw following the turns shows.
+    """
     d = prepare(plan)
     fig = _new_figure(d, f"Attitude of the {d.names[d.lead]} (seed Fig. 4)", (9.0, 7.0), fixed=True)
     axs = _time_axes(fig, 3, d)
     for j, ax in enumerate(axs):
         s = d.attitude_deg[j]
         _plot(ax, s, color=_LEADER_COLOR, linewidth=1.4)
+        y = s.y
+        if j == 2 and d.heading_deg is not None:
+            _plot(ax, d.heading_deg, color=_HEADING_COLOR, linewidth=1.1, label="heading")
+            y = np.concatenate([y, d.heading_deg.y])
         lo, hi = d.attitude_bounds_deg[j]
-        _bounded_panel(ax, s.y, lo, hi, "deg", fmt=".4g")
+        _bounded_panel(ax, y, lo, hi, "deg", fmt=".4g")
         _style(ax, _ANGLE_LABELS[j])
-    _leader_legend(fig, f"{d.names[d.lead]} attitude")
+    extra = [Line2D([], [], color=_HEADING_COLOR, linewidth=1.1,
+                    label="ground-track heading atan2(v_y, v_x)")]  # fmt: skip
+    _leader_legend(fig, f"{d.names[d.lead]} attitude", extra)
     return fig
 
 
-def fig_formation_error(plan: Any) -> Figure:
-    """The seed's Fig. 5 (y) with x and z: p_leader - p_i - offset_i per follower [m].
+def _formation_axes(d: ReportData) -> tuple[str, tuple[str, str, str]]:
+    """The frame the formation error is drawn in and its axis names."""
+    if d.formation_frame == "heading":
+        return "in the leader's frame", ("fwd", "left", "up")
+    return "in world axes", _AXES_XYZ
 
-    One line per follower in each of the 3 panels, the ±tolerance band shaded.
+
+def fig_formation_error(plan: Any) -> Figure:
+    """The seed's Fig. 5 (y) with x and z: each follower's deviation from its slot [m].
+
+    ``world`` frame: p_leader - p_i - offset_i in world axes; ``heading`` frame:
+    R_z(psi_L)^T (p_i - p_L) - r_i in the leader's frame (forward, left, up), with a fourth
+    panel of each follower's horizontal speed minus the leader's [m/s] (a formation turning
+    with its leader flies its outer followers faster). One line per follower in each
+    panel, the ±tolerance band shaded.
     """
     d = prepare(plan)
     tol = d.formation_tolerance_m
-    fig = _new_figure(d, "Formation error per axis (seed Fig. 5: y)", (9.0, 7.5), fixed=True)
-    axs = _time_axes(fig, 3, d, legend_rows=_legend_rows(len(d.followers) + 1))
-    for j, ax in enumerate(axs):
+    where, names = _formation_axes(d)
+    turning = d.formation_frame == "heading"
+    fig = _new_figure(d, f"Formation error per axis {where} (seed Fig. 5: y)",
+                      (9.0, 9.5 if turning else 7.5), fixed=True)  # fmt: skip
+    axs = _time_axes(fig, 4 if turning else 3, d,
+                     legend_rows=_legend_rows(len(d.followers) + 1))  # fmt: skip
+    for j, ax in enumerate(axs[:3]):
         ax.axhspan(-tol, tol, color="tab:green", alpha=0.12, linewidth=0, label="tolerance")
         for b in (-tol, tol):
             ax.axhline(b, color="tab:green", linestyle="--", linewidth=0.9)
@@ -296,8 +313,17 @@ def fig_formation_error(plan: Any) -> Figure:
         worst = float(d.formation_error_max[j])
         lim = max(1.25 * tol, 1.1 * worst)
         ax.set_ylim(-lim, lim)
-        _note(ax, f"max |e_{_AXES_XYZ[j]}| = {worst:.3g} m (tolerance {tol:g} m)")
-        _style(ax, f"e_{_AXES_XYZ[j]} [m]")
+        _note(ax, f"max |e_{names[j]}| = {worst:.3g} m (tolerance {tol:g} m)")
+        _style(ax, f"e_{names[j]} [m]")
+    if turning:
+        ax = axs[3]
+        ax.axhline(0.0, color="0.5", linewidth=0.8)
+        for i in d.followers:
+            _plot(ax, d.speed_diff[i], color=d.colors[i], linewidth=1.2, label=d.names[i])
+        worst = max((float(np.nanmax(np.abs(d.speed_diff[i].y))) for i in d.followers),
+                    default=0.0)  # fmt: skip
+        _note(ax, f"max |ΔV| = {worst:.3g} m/s")
+        _style(ax, "ΔV_h [m/s]")
     band = Line2D([], [], color="tab:green", alpha=0.5, linewidth=6, label=f"±{tol:g} m tolerance")
     _vehicle_legend(
         fig, [d.names[i] for i in d.followers], [d.colors[i] for i in d.followers], None, [band]
@@ -361,7 +387,8 @@ def _view3d_keepouts(ax: Axes, d: ReportData, z_lo: float, z_hi: float) -> None:
 
 
 def fig_view3d(plan: Any, *, n_grid: int = 60) -> Figure:
-    """3D view: terrain surface, keep-out cylinders to the ceiling, every path, start/goal.
+    """3D view: terrain surface, keep-out cylinders to the ceiling, every path, the
+    formation's outline about every 50 s, start/goal.
 
     Parameters
     ----------
@@ -381,6 +408,9 @@ def fig_view3d(plan: Any, *, n_grid: int = 60) -> Figure:
         p, lead = d.paths[i].p, i == d.lead
         ax.plot(p[:, 0], p[:, 1], p[:, 2], color=d.colors[i], linewidth=2.6 if lead else 1.0,
                 zorder=4 if lead else 3)  # fmt: skip
+    for ring in d.snapshot_outline:  # the formation's shape (rotated, scaled) every 50 s
+        ax.plot(ring[:, 0], ring[:, 1], ring[:, 2], color=_SNAPSHOT_COLOR, linewidth=1.4,
+                zorder=5)  # fmt: skip
     ax.scatter(*d.start_m, marker="o", s=60, color="tab:green", edgecolor="black", zorder=5)
     ax.scatter(*d.goal_m, marker="*", s=160, color="gold", edgecolor="black", zorder=5)
     ax.set_xlim(x0, x1)
@@ -395,6 +425,7 @@ def fig_view3d(plan: Any, *, n_grid: int = 60) -> Figure:
     ax.tick_params(labelsize=_FS_TICK)
     extra = [
         Line2D([], [], color="tab:red", alpha=0.6, linewidth=6, label="keep-out (to ceiling)"),
+        Line2D([], [], color=_SNAPSHOT_COLOR, label=f"formation every {SNAPSHOT_EVERY_S:g} s"),
         Line2D([], [], marker="o", linestyle="", color="tab:green", mec="black", label="start"),
         Line2D([], [], marker="*", linestyle="", color="gold", mec="black", ms=12, label="goal"),
     ]
@@ -403,14 +434,14 @@ def fig_view3d(plan: Any, *, n_grid: int = 60) -> Figure:
 
 
 def _topview_snapshots(ax: Axes, d: ReportData) -> None:
-    """The formation's hull, its vehicles and the time label at each snapshot."""
-    for tk, pk in zip(d.snapshot_t, d.snapshot_p, strict=True):
+    """The formation's outline, its vehicles and the time label at each snapshot."""
+    for tk, pk, ring in zip(d.snapshot_t, d.snapshot_p, d.snapshot_outline, strict=True):
         pts = pk[:, :2]
-        hull = _hull(pts)
-        if hull is not None:
-            ax.add_patch(
-                Polygon(hull, closed=True, fc="white", ec="navy", alpha=0.8, lw=1.6, zorder=5)
-            )
+        if len(ring) > 3 and np.array_equal(ring[0], ring[-1]):
+            ax.add_patch(Polygon(ring[:-1, :2], closed=True, fc="white", ec=_SNAPSHOT_COLOR,
+                                 alpha=0.8, lw=1.6, zorder=5))  # fmt: skip
+        else:
+            ax.plot(ring[:, 0], ring[:, 1], color=_SNAPSHOT_COLOR, lw=1.6, zorder=5)
         ax.scatter(pts[:, 0], pts[:, 1], s=14, c=list(d.colors), zorder=6, ec="white",
                    linewidths=0.4)  # fmt: skip
         ax.annotate(
@@ -419,7 +450,7 @@ def _topview_snapshots(ax: Axes, d: ReportData) -> None:
             xytext=(6, 6),
             textcoords="offset points",
             fontsize=_FS_NOTE,
-            color="navy",
+            color=_SNAPSHOT_COLOR,
             zorder=7,
             bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.7},
         )
@@ -460,7 +491,7 @@ def fig_topview(plan: Any) -> Figure:
     extra = [
         Line2D([], [], color="tab:red", alpha=0.5, linewidth=6, label="keep-out"),
         Line2D([], [], color="darkred", ls="--", label=f"keep-out + R_s ({r_s:g} m)"),
-        Line2D([], [], color="navy", label=f"formation every {SNAPSHOT_EVERY_S:g} s"),
+        Line2D([], [], color=_SNAPSHOT_COLOR, label=f"formation every {SNAPSHOT_EVERY_S:g} s"),
         Line2D([], [], marker="o", linestyle="", color="tab:green", mec="black", label="start"),
         Line2D([], [], marker="*", linestyle="", color="gold", mec="black", ms=12, label="goal"),
     ]

@@ -222,7 +222,7 @@ def _figures(d: ReportData, mc: dict[str, Any] | None) -> list[tuple[str, str, s
         ("ts-wind", "Wind at the leader", "", plots.fig_wind(d)),
         ("ts-controls", "Leader's controls (seed Fig. 3)", "", plots.fig_controls(d)),
         ("ts-attitude", "Leader's attitude (seed Fig. 4)", "", plots.fig_attitude(d)),
-        ("ts-formation", "Formation errors (seed Fig. 5)", _FORMATION_HELP,
+        ("ts-formation", "Formation errors (seed Fig. 5)", _formation_help(d),
          plots.fig_formation(d)),
         ("ts-positions", "Positions (seed Fig. 6)", "", plots.fig_positions(d)),
     ]  # fmt: skip
@@ -301,12 +301,26 @@ _VIEW3D_HELP = (
     "below jumps here to that time. Click legend entries to hide them (the ceiling is off "
     "by default)."
 )
-_FORMATION_HELP = (
-    "p<sub>leader</sub> − p<sub>i</sub> − offset<sub>i</sub> per axis. In the transformed "
-    "formulation the followers are the shifted leader, so these are zero (values below the "
-    "precision of trajectory.csv, 10 significant digits, are shown as 0); the joint "
-    "formulation keeps them within ±formation.tolerance_m (dashed, in the legend)."
+_FORMATION_TAIL = (
+    " In the transformed formulation the followers are derived from the leader, so these "
+    "are zero (values below the precision of trajectory.csv, 10 significant digits, are "
+    "shown as 0); the joint formulation keeps them within ±formation.tolerance_m (dashed, "
+    "in the legend)."
 )
+
+
+def _formation_help(d: ReportData) -> str:
+    """What the formation-error plot shows, in the plan's formation frame."""
+    if d.formation_frame == "heading":
+        return (
+            "R<sub>z</sub>(ψ<sub>L</sub>)<sup>T</sup>(p<sub>i</sub> − p<sub>leader</sub>) − "
+            "r<sub>i</sub> per axis of the leader's frame (forward, left, up)." + _FORMATION_TAIL
+            + " The bottom panel is each follower's horizontal speed minus the leader's: in a "
+            "turn the outer followers fly faster."
+        )
+    return "p<sub>leader</sub> − p<sub>i</sub> − offset<sub>i</sub> per world axis." + (
+        _FORMATION_TAIL
+    )
 
 
 def _fmt(v: Any, unit: str = "") -> str:

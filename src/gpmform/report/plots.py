@@ -33,6 +33,8 @@ __all__ = [
 
 _RED = "#d62728"
 _WIND = "#17becf"
+_HEADING = "#ff7f0e"
+_SNAPSHOT = "#000080"
 _VSPACE = 0.06  # vertical gap between stacked panels (fraction of the plot height)
 _ANIMATE_NOW = {"mode": "immediate", "frame": {"duration": 0, "redraw": True},
                 "transition": {"duration": 0}}  # fmt: skip
@@ -136,6 +138,21 @@ def _path_traces(d: ReportData) -> list[dict[str, Any]]:
     return out
 
 
+def _snapshot_trace(d: ReportData) -> list[dict[str, Any]]:
+    """The formation's outline (rotated, scaled) about every 50 s, as one broken line."""
+    if not d.snapshot_outline:
+        return []
+    xyz: list[list] = [[], [], []]
+    for ring in d.snapshot_outline:
+        for j in range(3):
+            xyz[j] += [*rounded(ring[:, j]), None]
+    return [{
+        "type": "scatter3d", "mode": "lines", "x": xyz[0], "y": xyz[1], "z": xyz[2],
+        "line": {"color": _SNAPSHOT, "width": 3}, "name": "formation snapshots",
+        "connectgaps": False, "hoverinfo": "skip",
+    }]  # fmt: skip
+
+
 def _wind_scale(d: ReportData) -> float:
     """Metres of wind arrow per m/s: 2 % of the larger side of the view."""
     x0, x1, y0, y1 = d.area
@@ -229,6 +246,7 @@ def fig_view3d(d: ReportData) -> dict[str, Any]:
         z_top = max(z_top, float(d.terrain[2].max()))
     data = [*_terrain_surface(d), *_keepout_traces(d, z_top), *_ceiling_plane(d),
             *_path_traces(d)]  # fmt: skip
+    data += _snapshot_trace(d)
     first_moving = len(data)
     data += _formation_traces(d)
     return {"data": data, "layout": _view3d_layout(d, z_top), "frames": _frames(d, first_moving)}
@@ -333,7 +351,8 @@ def fig_controls(d: ReportData) -> dict[str, Any]:
 
 
 def fig_attitude(d: ReportData) -> dict[str, Any]:
-    """The leader's roll, pitch and yaw [deg]; the bounds in the legend, off by default."""
+    """The leader's roll, pitch and yaw [deg], and its ground-track heading atan2(v_y, v_x)
+    on the yaw panel; the bounds in the legend, off by default."""
     labels = ("roll φ [deg]", "pitch θ [deg]", "yaw ψ [deg]")
     layout = _stacked_layout(3, labels)
     data = []
@@ -341,6 +360,9 @@ def fig_attitude(d: ReportData) -> dict[str, Any]:
         row = j + 1
         data.append(_on_row(_line(s, name=labels[j], line={"color": COLORS[0]},
                                   showlegend=False), row))  # fmt: skip
+        if j == 2 and d.heading_deg is not None:
+            data.append(_on_row(_line(d.heading_deg, name="ground-track heading",
+                                      line={"color": _HEADING}), row))  # fmt: skip
         lo, hi = d.attitude_bounds_deg[j]
         data += _bound_lines(d, float(lo), float(hi), row, False)
         _y_title(layout, row, labels[j].split(" ")[0] + " [deg]")
@@ -348,9 +370,15 @@ def fig_attitude(d: ReportData) -> dict[str, Any]:
 
 
 def fig_formation(d: ReportData) -> dict[str, Any]:
-    """Each follower's formation error per axis, ±tolerance in the legend."""
-    labels = ("x error [m]", "y error [m]", "z error [m]")
-    layout = _stacked_layout(3, labels)
+    """Each follower's formation error per axis (world axes, or the leader's frame for a
+    ``heading`` formation, where a fourth panel gives each follower's horizontal speed
+    minus the leader's); ±tolerance in the legend."""
+    turning = d.formation_frame == "heading"
+    axes = ("forward", "left", "up") if turning else ("x", "y", "z")
+    labels = tuple(f"{a} error [m]" for a in axes)
+    if turning:
+        labels += ("horizontal speed − leader's [m/s]",)
+    layout = _stacked_layout(len(labels), labels)
     tol = d.formation_tolerance_m
     data = []
     for j in range(3):
@@ -362,6 +390,12 @@ def fig_formation(d: ReportData) -> dict[str, Any]:
             data.append(_on_row(_line(d.formation_error[j][i], **style), row))
         data += _bound_lines(d, -tol, tol, row, False)
         _y_title(layout, row, labels[j], exponentformat="e")
+    if turning:
+        for i in d.followers:
+            name = d.names[i]
+            data.append(_on_row(_line(d.speed_diff[i], name=name, legendgroup=name,
+                                      showlegend=False, line={"color": d.colors[i]}), 4))  # fmt: skip
+        _y_title(layout, 4, "ΔV [m/s]")
     return {"data": data, "layout": layout}
 
 

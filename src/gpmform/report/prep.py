@@ -32,7 +32,16 @@ Plan attributes read (V vehicles, M dense samples):
 ``start_m``, ``goal_m``      ndarray (3,)          leader start and goal [m]
 ``wind_world``               ndarray (M, 3)        wind at the leader [m/s] (NaN: unknown)
 ``summary``                  dict                  status, formulation, solver, objective
+``scenario`` (optional)      Scenario              ``formation.frame`` when the summary
+                                                   lacks ``formation_frame``
 ===========================  ====================  ==========================================
+
+The formation snapshots connect the vehicles' actual positions at the snapshot times, so a
+formation that turns with its leader (``formation.frame = "heading"``) or contracts is
+drawn in its rotated and scaled shape. The formation error is drawn as the plan holds it:
+``p_L - p_i - offset_i`` in world axes for the ``world`` frame, ``R_z(psi_L)^T (p_i - p_L)
+- r_i`` in the leader's frame (forward, left, up) for the ``heading`` frame (the
+verification's convention, :meth:`gpmform.formation.FormationModel.formation_error`).
 """
 
 from __future__ import annotations
@@ -43,6 +52,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 __all__ = [
     "COLORS",
@@ -52,6 +62,9 @@ __all__ = [
     "Series",
     "decimate",
     "decimate_indices",
+    "formation_frame",
+    "ground_track_heading",
+    "outline",
     "prepare",
 ]
 
@@ -63,6 +76,9 @@ PATH_POINTS = 1000
 #: Terrain samples per side of the view (120 x 120 over the flight area).
 TERRAIN_GRID = 120
 SNAPSHOT_EVERY_S = 50.0
+#: Below this horizontal speed [m/s] the ground-track heading atan2(v_y, v_x) is not drawn
+#: (the seed arrives in hover, where the direction of a vanishing velocity is noise).
+HEADING_MIN_SPEED_MPS = 0.2
 N_FRAMES = 120
 #: The leader black, then Matplotlib's / Plotly's ten-colour cycle (tab10) for followers.
 COLORS = ("#000000", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
@@ -105,6 +121,12 @@ class ReportData:
     ``t`` is the plan's full time grid (M,). Per-axis series are indexed
     ``[axis][vehicle]``; the leader's formation error is zero. ``wind`` is None when the
     wind is unknown; ``terrain`` is ``(gx (n,), gy (n,), gz (n, n))`` over ``area`` or None.
+    ``formation_frame`` is ``"world"`` or ``"heading"`` (the frame of ``formation_error``).
+    ``heading_deg`` is the leader's ground-track heading atan2(v_y, v_x) [deg], taken
+    within 180 deg of its yaw and NaN below ``HEADING_MIN_SPEED_MPS``; ``speed_diff[i]``
+    is vehicle i's horizontal speed minus the leader's [m/s]. ``snapshot_outline[k]``
+    (n, 3) connects the vehicles at ``snapshot_t[k]`` around their convex hull in the
+    horizontal plane (closed: first point repeated), or along the line they form.
     """
 
     names: tuple[str, ...]
@@ -138,6 +160,10 @@ class ReportData:
     frame_t: np.ndarray
     frame_p: np.ndarray
     frame_wind: np.ndarray
+    formation_frame: str = "world"
+    heading_deg: Series | None = None
+    speed_diff: tuple[Series, ...] = ()
+    snapshot_outline: tuple[np.ndarray, ...] = ()
 
 
 # ---------------------------------------------------------------------- decimation
@@ -320,6 +346,46 @@ def _wind(t: np.ndarray, w: np.ndarray) -> tuple[Series, ...] | None:
     return (*comps, decimate(t, np.linalg.norm(w, axis=1)))
 
 
+def formation_frame(plan: Any) -> str:
+    """``"heading"`` or ``"world"``: from the summary's ``formation_frame``, else the
+    scenario's ``formation.frame``, else ``"world"``."""
+    summary = getattr(plan, "summary", None) or {}
+    frame = summary.get("formation_frame")
+    if frame is None:
+        formation = getattr(getattr(plan, "scenario", None), "formation", None)
+        frame = getattr(formation, "frame", "world")
+    return str(frame)
+
+
+def ground_track_heading(v: np.ndarray, psi: np.ndarray) -> np.ndarray:
+    """atan2(v_y, v_x) [rad] of velocities ``v`` (M, >=2), shifted by whole turns to lie
+    within pi of the yaw ``psi`` (M,); NaN below ``HEADING_MIN_SPEED_MPS``."""
+    chi = np.arctan2(v[:, 1], v[:, 0])
+    chi = psi + (chi - psi + np.pi) % (2.0 * np.pi) - np.pi
+    return np.where(np.hypot(v[:, 0], v[:, 1]) >= HEADING_MIN_SPEED_MPS, chi, np.nan)
+
+
+def outline(points: np.ndarray) -> np.ndarray:
+    """The vehicles ``points`` (V, 3) joined in a ring around their horizontal convex hull
+    (first point repeated), or, when they span no area, along their line (open)."""
+    pts = np.asarray(points, float)
+    xy = pts[:, :2]
+    if len(pts) >= 3:
+        try:
+            ring = ConvexHull(xy).vertices
+            return pts[np.r_[ring, ring[0]]]
+        except QhullError:  # collinear or coincident vehicles
+            pass
+    centred = xy - xy.mean(axis=0)
+    axis = np.linalg.svd(centred, full_matrices=False)[2][0] if len(pts) > 1 else np.ones(2)
+    return pts[np.argsort(centred @ axis, kind="stable")]
+
+
+def _speed_diff(t: np.ndarray, st: np.ndarray, lead: int) -> tuple[Series, ...]:
+    speed = np.hypot(st[:, :, 3], st[:, :, 4])
+    return tuple(decimate(t, speed[i] - speed[lead]) for i in range(st.shape[0]))
+
+
 def prepare(plan: Any) -> ReportData:
     """Decimate and lay out what the figures and the report draw of ``plan``.
 
@@ -357,6 +423,7 @@ def prepare(plan: Any) -> ReportData:
     snap = snapshot_indices(t)
     frames = frame_indices(t.size)
     sb = np.asarray(plan.state_bounds, float)
+    psi_lead = st[lead, :, 8]
     return ReportData(
         names=tuple(names),
         lead=lead,
@@ -393,4 +460,8 @@ def prepare(plan: Any) -> ReportData:
         frame_t=t[frames],
         frame_p=np.transpose(st[:, frames, 0:3], (1, 0, 2)),
         frame_wind=np.nan_to_num(wind[frames]),
+        formation_frame=formation_frame(plan),
+        heading_deg=decimate(t, np.degrees(ground_track_heading(st[lead, :, 3:5], psi_lead))),
+        speed_diff=_speed_diff(t, st, lead),
+        snapshot_outline=tuple(outline(st[:, k, 0:3]) for k in snap),
     )
