@@ -314,7 +314,8 @@ def _formation_help(d: ReportData) -> str:
     if d.formation_frame == "heading":
         return (
             "R<sub>z</sub>(ψ<sub>L</sub>)<sup>T</sup>(p<sub>i</sub> − p<sub>leader</sub>) − "
-            "r<sub>i</sub> per axis of the leader's frame (forward, left, up)." + _FORMATION_TAIL
+            "r<sub>i</sub> per axis of the leader's frame (forward, left, up)."
+            + _FORMATION_TAIL
             + " The bottom panel is each follower's horizontal speed minus the leader's: in a "
             "turn the outer followers fly faster."
         )

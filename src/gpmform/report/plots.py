@@ -392,9 +392,9 @@ def fig_formation(d: ReportData) -> dict[str, Any]:
         _y_title(layout, row, labels[j], exponentformat="e")
     if turning:
         for i in d.followers:
-            name = d.names[i]
-            data.append(_on_row(_line(d.speed_diff[i], name=name, legendgroup=name,
-                                      showlegend=False, line={"color": d.colors[i]}), 4))  # fmt: skip
+            style = {"name": d.names[i], "legendgroup": d.names[i], "showlegend": False,
+                     "line": {"color": d.colors[i]}}  # fmt: skip
+            data.append(_on_row(_line(d.speed_diff[i], **style), 4))
         _y_title(layout, 4, "ΔV [m/s]")
     return {"data": data, "layout": layout}
 
