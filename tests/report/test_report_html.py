@@ -296,3 +296,24 @@ def test_report_of_a_plan_in_memory_decodes_to_the_prepared_data():
     # bounds of ±inf are left out rather than written as non-JSON numbers
     (spec,) = _FIGURES.findall(text)
     assert "Infinity" not in spec and "NaN" not in spec
+
+
+def test_the_report_has_the_energy_table_of_the_summary(plan_dir):
+    s = json.loads((plan_dir / "summary.json").read_text())
+    text = (plan_dir / "report.html").read_text(encoding="utf-8")
+    assert "<h2>Energy</h2>" in text
+    for name, v in s["energy"]["vehicles"].items():
+        assert (
+            f"<td>{name}</td><td>{v['shaft_Wh']:.2f}</td><td>{v['electrical_Wh']:.2f}</td>" in text
+        )
+
+
+def test_the_figures_output_draws_power_per_vehicle(tiny_plan, tmp_path):
+    from PIL import Image
+
+    from gpmform.report.energy import write_power_figure
+
+    (path,) = write_power_figure(tiny_plan, tmp_path)
+    with Image.open(path) as im:
+        assert im.size[1] > im.size[0] / 2  # one panel per vehicle
+        assert len(set(im.convert("RGB").getdata())) > 50  # drawn, not blank

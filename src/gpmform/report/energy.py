@@ -4,14 +4,20 @@ and the per-vehicle watt-hours against the battery (``summary.json``'s ``energy`
 from __future__ import annotations
 
 import html
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from gpmform._files import atomic_path
 from gpmform.energy import COMPONENTS, power_samples
 
-__all__ = ["energy_table_html", "fig_power"]
+__all__ = ["energy_table_html", "fig_power", "write_power_figure"]
+
+#: No date or version in the PNG (the same plan gives the same bytes); zlib level 3 as the
+#: other figures
+_PNG = {"metadata": {"Software": None}, "pil_kwargs": {"compress_level": 3}}
 
 _COLORS = {
     "induced": "tab:blue",
@@ -65,3 +71,14 @@ def energy_table_html(summary: dict[str, Any]) -> str:
         f"power reading: {html.escape(e['power_reading'])} (implied figure of merit "
         f"{e['implied_figure_of_merit']:.2f})</p>"
     )
+
+
+def write_power_figure(plan: Any, out_dir: Any, *, dpi: int = 120) -> list[Path]:
+    """Write ``power.png`` (:func:`fig_power`) into ``out_dir``; nothing for a plan
+    without an energy table in its summary."""
+    if "energy" not in plan.summary:
+        return []
+    path = Path(out_dir) / "power.png"
+    with atomic_path(path) as tmp:
+        fig_power(plan).savefig(tmp, format="png", dpi=dpi, **_PNG)
+    return [path]

@@ -251,10 +251,20 @@ def _body(plan: Any, d: ReportData, figs, mc: dict[str, Any] | None, notes: list
         + '<p id="gpmform-loading" class="help">Drawing the plots …</p>'
         + parts[0]
         + _checks_html(s)
+        + _energy_html(s)
         + (_mc_table_html(mc) if mc is not None else "")
         + "".join(parts[1:])
         + _footer_html(plan)
     )
+
+
+def _energy_html(summary: dict[str, Any]) -> str:
+    """The energy table (watt-hours per vehicle against the battery), when the plan has one."""
+    if "energy" not in summary:
+        return ""
+    from .energy import energy_table_html
+
+    return f"<section><h2>Energy</h2>{energy_table_html(summary)}</section>"
 
 
 @functools.cache

@@ -30,7 +30,12 @@ def plan_outputs(
             say("drawing the figures")
             return start_figures(plan, d)  # in worker processes, while the rest is written
 
-        out.append(draw_figures)
+        def draw_power(plan: Plan, d: Path) -> list[Path]:
+            from .energy import write_power_figure
+
+            return write_power_figure(plan, d)  # here, while the workers draw the rest
+
+        out.extend([draw_figures, draw_power])
     if report:
 
         def draw_report(plan: Plan, d: Path) -> list[Path]:
