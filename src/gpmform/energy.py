@@ -117,13 +117,14 @@ def battery_shortfall(model: FormationModel, duration_s: float) -> str | None:
     least the best-endurance level-flight power for ``duration_s``.
     """
     p = model.params
-    need = best_endurance_power_W(model) * duration_s / _WH
+    p_min = best_endurance_power_W(model)
+    need = p_min * duration_s / _WH
     usable = p.battery_Wh * (1.0 - p.battery_reserve)
     if need <= usable:
         return None
     return (
         f"vehicle.battery_Wh: every vehicle needs at least {need:.1f} Wh for "
-        f"mission.duration_s = {duration_s:g} s ({best_endurance_power_W(model):.1f} W at the "
+        f"mission.duration_s = {duration_s:g} s ({p_min:.1f} W at the "
         f"best-endurance airspeed), but vehicle.battery_Wh = {p.battery_Wh:g} Wh with "
         f"vehicle.battery_reserve = {p.battery_reserve:g} leaves {usable:.1f} Wh; raise "
         f"battery_Wh to at least {need / (1.0 - p.battery_reserve):.1f} or shorten the flight"

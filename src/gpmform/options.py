@@ -106,12 +106,8 @@ _IPOPT_JOINT = _p(
     "the transformed optimum is feasible and near the joint optimum: start at the end of "
     "the barrier path (mu 1e-8) and let Newton polish it (benchmarks/seed_scenario.py "
     "--formulations joint)",
-    _IPOPT_FIRST.options,
-    _FROM_SOLUTION,
-    mu_strategy="monotone",
+    _IPOPT_REFINED.options,
     mu_init=1e-8,
-    bound_push=1e-6,
-    bound_frac=1e-6,
 )
 
 _IPOPT_REPLAN_POLISH = _p(

@@ -362,7 +362,7 @@ def plan(
         if scn.mission.duration_range_s is not None:  # the joint stage keeps the chosen time
             t_f = float(sol.phase().tf)
             fixed = replace(scn.mission, duration_s=t_f, duration_range_s=None)
-            model = build_model(replace(scn, mission=fixed))
+            model = replace(model, scenario=replace(scn, mission=fixed))  # no CasADi rebuilt
         jprob = build_joint(model, prob.phases[0].mesh)
         jprob.phases[0].set_guess(function=joint_guess_from_transformed(model, sol.phase()))
         say(f"solving joint problem ({len(model.names)} vehicles), warm-started")
@@ -492,8 +492,11 @@ def make_plan(
     # the seed's energy index J = sum_i integral |U_i|^2 dt, on the dense grid
     j_by_vehicle = np.trapezoid(np.sum(controls**2, axis=2), t, axis=1)
     j_dense = float(np.sum(j_by_vehicle))
-    j_seed = _seed_objective(model, scn, sol)
     solved = bool(sol.success)
+    j_seed = _seed_objective(model, scn, sol)
+    if not solved:  # a failed solve's last iterate is no result: its measures are not shown
+        j_seed = j_dense = energy = float("nan")
+        energy_by_vehicle = j_by_vehicle = np.full(model.n_vehicles, np.nan)
     verified = solved and all(c.passed for c in checks)
     status = "verified" if verified else ("unverified" if solved else "failed")
     hist = sol.stats.get("refinement", [])

@@ -117,8 +117,7 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
 
     def cost(t, x, u, p):
         out = sum(
-            vehicle_cost(model, model.wind, t, xi, ui)
-            for xi, ui in zip(xs(x), us(u), strict=True)
+            vehicle_cost(model, model.wind, t, xi, ui) for xi, ui in zip(xs(x), us(u), strict=True)
         )
         if rho > 0:
             out += rho * sum(ca.sumsqr(xi[9:12]) for xi in xs(x))

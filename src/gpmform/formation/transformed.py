@@ -18,6 +18,9 @@ at every follower position they equal the leader's and J = N ∫|U_L|^2 dt.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import casadi as ca
 import numpy as np
 
@@ -143,8 +146,17 @@ def add_vehicle_states(
         )
 
 
-def add_rotor_constraint(ph: ocp.Phase, model: FormationModel, blocks: list[slice]) -> None:
+def add_rotor_constraint(
+    ph: ocp.Phase,
+    model: FormationModel,
+    blocks: list[slice],
+    *,
+    name: str = "rotor_thrust",
+    controls: Callable[..., list[Any]] | None = None,
+) -> None:
     """Each rotor's thrust k_T w_i^2 >= 0 (the mixer's inverse): U1..U4 must be reachable.
+    The rows are named ``name``; ``controls(t, x, u, p)`` gives each bounded vehicle's
+    U1..U4 (default: the ``blocks`` of the phase's controls; derived followers pass theirs).
 
     Table 2 allows |U2|, |U3| <= 0.67 N m, but with the 0.075 m arm a moment needs a thrust
     difference U/d across the rotors: near hover (4.9 N in all) at most about 0.18 N m is
@@ -158,15 +170,20 @@ def add_rotor_constraint(ph: ocp.Phase, model: FormationModel, blocks: list[slic
     p = model.params
     floor = min(5.0 * model.scenario.solver.bound_margin, 0.05) * p.hover_thrust_N / 4
 
+    def vehicle_controls(t, x, u, prm):  # U1..U4 of each vehicle whose rotors are bounded
+        return [u.vec[b] for b in blocks]
+
+    each = controls or vehicle_controls
+
     def rotor_thrust(t, x, u, prm):
         out = []
-        for b in blocks:
-            w2 = rotor_speeds_squared(u.vec[b], p)
+        for ui in each(t, x, u, prm):
+            w2 = rotor_speeds_squared(ui, p)
             out.extend(p.k_thrust * w2[i] for i in range(4))
         return out
 
     ph.add_path_constraint(
-        "rotor_thrust",
+        name,
         rotor_thrust,
         lower=floor,
         upper=np.inf,
@@ -388,22 +405,12 @@ def add_rotating_follower_constraints(
             lower=lo,
             upper=hi,
         )
-        p_v = model.params
-        floor = min(5.0 * frac, 0.05) * p_v.hover_thrust_N / 4
-
-        def rotors(t, x, u, p):
-            out = []
-            for _, ui, _ in motion(t, x, u, p)[1]:
-                w2 = rotor_speeds_squared(ui, p_v)
-                out.extend(p_v.k_thrust * w2[j] for j in range(4))
-            return out
-
-        ph.add_path_constraint(
-            "follower_rotor_thrust",
-            rotors,
-            lower=floor,
-            upper=np.inf,
-            scale=max(p_v.hover_thrust_N / 4, 1e-3),
+        add_rotor_constraint(
+            ph,
+            model,
+            [],
+            name="follower_rotor_thrust",
+            controls=lambda t, x, u, p: [ui for _, ui, _ in motion(t, x, u, p)[1]],
         )
     side = scn.formation.max_sideslip_mps
     t_align = scn.formation.align_after_s
