@@ -81,9 +81,9 @@ def test_follower_kinematics_match_finite_differences(model, flight):
         p_expected = x[:, 0:3] + np.array([model.slot_world(c, slot) for c in x[:, 8]])
         np.testing.assert_allclose(xi[:, 0:3], p_expected, atol=1e-12)
         v_fd = (xi[2:, 0:3] - xi[:-2, 0:3]) / (2 * h)
-        np.testing.assert_allclose(v_fd, xi[1:-1, 3:6], atol=2e-4)
+        np.testing.assert_allclose(v_fd, xi[1:-1, 3:6], atol=1e-4)
         a_fd = (xi[2:, 3:6] - xi[:-2, 3:6]) / (2 * h)
-        np.testing.assert_allclose(a_fd, ai[1:-1], atol=2e-4)
+        np.testing.assert_allclose(a_fd, ai[1:-1], atol=1e-4)
         # the turn is real: the rear slots move relative to the leader
         assert np.max(np.abs(xi[:, 3:6] - x[:, 3:6])) > 0.05
 
@@ -115,7 +115,7 @@ def test_follower_rate_is_the_time_derivative(model, flight):
         xi, _, _ = _derived(model, t, x, u, slot)
         rate = np.asarray(fr(t[None, :], x.T, u.T, xd.T, ud.T, slot)).T
         fd = (xi[2:] - xi[:-2]) / (2 * h)
-        np.testing.assert_allclose(fd, rate[1:-1], atol=2e-4)
+        np.testing.assert_allclose(fd, rate[1:-1], atol=1e-4)
 
 
 def test_world_frame_keeps_the_seed_offsets():

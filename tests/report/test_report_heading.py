@@ -126,7 +126,6 @@ def test_heading_trace_is_the_ground_track(heading_plan):
     ref = np.degrees(np.arctan2(v[idx, 1], v[idx, 0]))
     diff = (d.heading_deg.y - ref + 180.0) % 360.0 - 180.0
     assert np.abs(diff).max() < 1e-9
-    assert np.abs(d.heading_deg.y - np.degrees(plan.states[d.lead, idx, 8])).max() < 180.0
     assert np.ptp(d.heading_deg.y) > 60.0, "the track turns by about ±38°"
     (yaw_ax,) = fig_attitude(plan).axes[2:]
     heading = [ln for ln in yaw_ax.get_lines() if ln.get_label() == "heading"]

@@ -127,7 +127,7 @@ def test_head_wind_costs_more_than_tail_wind():
         u1 = u1_for_thrust(state, wind, math.hypot(W, drag))
         return float(power_components(state, [u1, 0, 0, 0], wind, P)["shaft"])
 
-    assert shaft(-3.3) > shaft(0.0) > shaft(3.3) - 5.0
+    assert shaft(-3.3) > shaft(0.0) > shaft(3.3)
 
 
 @pytest.mark.parametrize("a", [-1.9, -1.0, -0.3, 0.0, 0.5, 3.0])

@@ -12,8 +12,11 @@ iteration, to 1e-14 rad).
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 __all__ = [
+    "body_rates",
+    "quaternions",
     "WGS84_A",
     "WGS84_F",
     "ecef_to_geodetic",
@@ -90,3 +93,24 @@ def enu_to_geodetic(
     lat0, lon0, h0 = (float(v) for v in origin)
     ecef = geodetic_to_ecef(lat0, lon0, h0) + np.asarray(enu, dtype=float) @ _enu_basis(lat0, lon0)
     return ecef_to_geodetic(ecef)
+
+
+def quaternions(attitude: np.ndarray) -> np.ndarray:
+    """(x, y, z, w) quaternions of Z-Y-X Euler angles ``attitude[..., (phi, theta, psi)]``."""
+    a = np.asarray(attitude, dtype=float).reshape(-1, 3)
+    q = Rotation.from_euler("ZYX", a[:, ::-1]).as_quat()
+    return q.reshape(*np.shape(attitude)[:-1], 4)
+
+
+def body_rates(attitude: np.ndarray, euler_rates: np.ndarray) -> np.ndarray:
+    """Body angular velocity (p, q, r) of Z-Y-X Euler angles and their rates, (..., 3)."""
+    phi, theta = attitude[..., 0], attitude[..., 1]
+    dphi, dtheta, dpsi = euler_rates[..., 0], euler_rates[..., 1], euler_rates[..., 2]
+    return np.stack(
+        (
+            dphi - dpsi * np.sin(theta),
+            dtheta * np.cos(phi) + dpsi * np.cos(theta) * np.sin(phi),
+            -dtheta * np.sin(phi) + dpsi * np.cos(theta) * np.cos(phi),
+        ),
+        axis=-1,
+    )

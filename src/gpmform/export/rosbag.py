@@ -21,35 +21,14 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .common import ExportError, ExportResult, needs
 from .curves import PlanCurves
+from .frames import body_rates, quaternions
 
 __all__ = ["FRAME_ID", "body_rates", "quaternions", "write_rosbag2"]
 
 FRAME_ID = "map"
-
-
-def quaternions(attitude: np.ndarray) -> np.ndarray:
-    """(x, y, z, w) quaternions of Z-Y-X Euler angles ``attitude[..., (phi, theta, psi)]``."""
-    a = np.asarray(attitude, dtype=float).reshape(-1, 3)
-    q = Rotation.from_euler("ZYX", a[:, ::-1]).as_quat()
-    return q.reshape(*np.shape(attitude)[:-1], 4)
-
-
-def body_rates(attitude: np.ndarray, euler_rates: np.ndarray) -> np.ndarray:
-    """Body angular velocity (p, q, r) of Z-Y-X Euler angles and their rates, (..., 3)."""
-    phi, theta = attitude[..., 0], attitude[..., 1]
-    dphi, dtheta, dpsi = euler_rates[..., 0], euler_rates[..., 1], euler_rates[..., 2]
-    return np.stack(
-        (
-            dphi - dpsi * np.sin(theta),
-            dtheta * np.cos(phi) + dpsi * np.cos(theta) * np.sin(phi),
-            -dtheta * np.sin(phi) + dpsi * np.cos(theta) * np.cos(phi),
-        ),
-        axis=-1,
-    )
 
 
 def _sec_nanosec(t: float) -> tuple[int, int]:

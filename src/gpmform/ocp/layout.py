@@ -53,7 +53,6 @@ class PhaseLayout:
     path_rows: slice
     event_rows: slice
     n_path: int
-    path_scale: np.ndarray | None = None
     path_bounds: tuple[np.ndarray, np.ndarray] | None = None  # scaled (lower, upper)
     segment_end_rows: slice | None = None  # rows imposed at segment ends, if enabled
     end_c: Any = None  # (function, lower, upper, scale) of path rows at segment ends

@@ -37,7 +37,7 @@ from .nodes import differentiation_matrix, lagrange_matrix, lg_nodes
 from .problem import Endpoint, Free, Phase, PhaseEnds, Problem, ProblemError, Vars
 from .solution import Solution
 from .solvers import SolverError, make_solver, read_stats
-from .structure import Block, structured_derivatives
+from .structure import Block, _to_dm, structured_derivatives
 
 __all__ = ["COMPILE_MIN_VARIABLES", "Transcription", "PhaseLayout"]
 
@@ -57,13 +57,6 @@ def _column(value: Any, n: int, what: str) -> Any:
     if col.shape[0] != n:
         raise ProblemError(f"{what} returned {col.shape[0]} values, expected {n}")
     return col
-
-
-def _to_dm_sparse(m: sp.spmatrix) -> ca.DM:
-    m = sp.csc_matrix(m)
-    m.sort_indices()
-    sparsity = ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist())
-    return ca.DM(sparsity, m.data.tolist())
 
 
 def _ref_of_bounds(lo: np.ndarray, hi: np.ndarray, given: np.ndarray | None) -> np.ndarray:
@@ -104,15 +97,6 @@ class _PhaseSymbols:
     def node_function(self, name: str, expr: Any) -> ca.Function:
         """``expr`` of one node as a function ``(t, x, u, p)``."""
         return ca.Function(name, [self.t, self.x, self.u, self.p], [expr])
-
-
-def _parameter_names(prob: Problem) -> list[str]:
-    """Names of the entries of the parameter vector: the parameters, then each constant's
-    values (``name_i`` for a multi-valued one)."""
-    names: list[str] = [v.name for v in prob.parameters]
-    for name, val in prob.constants.items():
-        names.extend([name] if val.size == 1 else [f"{name}_{i}" for i in range(val.size)])
-    return names
 
 
 def _collocation_matrices(lay: PhaseLayout) -> tuple[sp.lil_matrix, sp.lil_matrix, sp.lil_matrix]:
@@ -266,7 +250,6 @@ class Transcription:
         c = ca.MX.sym("c", self.n_const)
         p_opt = z[self.p_slice] * ca.DM(self.p_ref) if prob.parameters else ca.MX(0, 1)
         p_all = ca.vertcat(p_opt, c)
-        self._p_names = _parameter_names(prob)
         p_sym = ca.SX.sym("p", p_all.shape[0])
         p_vars = _ParamVars(p_sym, prob, [v.name for v in prob.parameters])
 
@@ -399,12 +382,10 @@ class Transcription:
             half_span = 1.0
         else:
             half_span = 0.5 * (s.tf - s.t0)
-        defect = ca.mtimes(s.xt, _to_dm_sparse(D_all.T)) - half_span * ca.mtimes(
+        defect = ca.mtimes(s.xt, _to_dm(D_all.T)) - half_span * ca.mtimes(
             F_scaled, ca.diag(ca.DM(dsig))
         )
-        quad = ca.mtimes(s.xt, _to_dm_sparse(E.T)) - half_span * ca.mtimes(
-            F_scaled, _to_dm_sparse(Wq.T)
-        )
+        quad = ca.mtimes(s.xt, _to_dm(E.T)) - half_span * ca.mtimes(F_scaled, _to_dm(Wq.T))
         n_seg = lay.mesh.n_segments
         lay.defect_rows = rows.add(ca.vec(defect), 0.0, 0.0, np.tile(lay.x_ref, n_nodes), "defect")
         lay.quad_rows = rows.add(ca.vec(quad), 0.0, 0.0, np.tile(lay.x_ref, n_seg), "quadrature")
@@ -433,7 +414,6 @@ class Transcription:
             np.tile(sc, n_nodes),
             "path",
         )
-        lay.path_scale = sc
         lay.path_bounds = (lo / sc, hi / sc)
         sel = ph.segment_end_path
         if not ph.segment_end_checks or sel == "all":
@@ -468,7 +448,7 @@ class Transcription:
         eu, frac, ends = _segment_end_interpolation(lay)
         X, t0, tf = s.X, s.t0, s.tf
         Xe = X[:, ends.tolist()]
-        Ue = ca.mtimes(s.U, _to_dm_sparse(eu.T)) if lay.nu else ca.MX(0, 2 * n_s)
+        Ue = ca.mtimes(s.U, _to_dm(eu.T)) if lay.nu else ca.MX(0, 2 * n_s)
         Te = t0 + (tf - t0) * ca.DM(frac).T
         start = rows.n
         if lay.end_c is not None:
@@ -948,10 +928,11 @@ class Transcription:
             ``guess`` and only the multipliers come from ``warm`` (a re-plan whose
             trajectory has moved on the same mesh).
 
-        Without ``warm``, SQP starts from the least-squares multipliers of the start point
-        (:meth:`multiplier_estimate`) when that point comes from a solution (``guess``, or
-        a phase guess from one), else from zero; its option ``start_multipliers``
-        ("auto", "least-squares", "zero") overrides that. IPOPT fits its own.
+        Without ``warm``, gpmform's SQP starts from the least-squares multipliers of the
+        start point (:meth:`multiplier_estimate`); CasADi's sqpmethod only where that point
+        comes from a solution (``guess``, or a phase guess from one), else from zero. The
+        option ``start_multipliers`` ("auto", "least-squares", "zero") overrides that; IPOPT
+        fits its own.
         ``stats["start_multipliers"]`` says which were used.
         """
         cvec = self.constants_vector(constants)
@@ -1001,8 +982,9 @@ class Transcription:
         from_solution: bool,
     ) -> tuple[np.ndarray | None, np.ndarray | None, str]:
         """The multipliers to start from and what they are ("solution", "solver",
-        "least-squares", "zero"): IPOPT fits its own; SQP's default is the least-squares
-        fit where the start point is a solution's, else zero."""
+        "least-squares", "zero"): IPOPT fits its own; gpmform's SQP's default is the
+        least-squares fit from any start, sqpmethod's only where the start is a solution's,
+        else zero."""
         if lam_x0 is not None:
             return lam_x0, lam_g0, "solution"
         if self.solver_name not in ("sqp", "sqpmethod"):

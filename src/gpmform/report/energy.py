@@ -13,11 +13,10 @@ from matplotlib.figure import Figure
 from gpmform._files import atomic_path
 from gpmform.energy import COMPONENTS, power_samples
 
+from .figures import PNG_SAVE
+
 __all__ = ["energy_table_html", "fig_power", "write_power_figure"]
 
-#: No date or version in the PNG (the same plan gives the same bytes); zlib level 3 as the
-#: other figures
-_PNG = {"metadata": {"Software": None}, "pil_kwargs": {"compress_level": 3}}
 
 _COLORS = {
     "induced": "tab:blue",
@@ -80,5 +79,5 @@ def write_power_figure(plan: Any, out_dir: Any, *, dpi: int = 120) -> list[Path]
         return []
     path = Path(out_dir) / "power.png"
     with atomic_path(path) as tmp:
-        fig_power(plan).savefig(tmp, format="png", dpi=dpi, **_PNG)
+        fig_power(plan).savefig(tmp, format="png", dpi=dpi, **PNG_SAVE)
     return [path]

@@ -47,7 +47,6 @@ __all__ = [
 
 # Font sizes [pt], set explicitly on each artist (not through rcParams, which are global).
 _FS_SUPTITLE = 13
-_FS_TITLE = 11
 _FS_LABEL = 11
 _FS_TICK = 9.5
 _FS_LEGEND = 9
@@ -530,11 +529,10 @@ FIGURE_FILES: dict[str, Callable[[Any], Figure]] = {
     "topview.png": fig_topview,
     "wind.png": fig_wind,
 }
-# No date or version in the PNG: the same plan gives the same bytes.
-_PNG_METADATA = {"Software": None}
-# zlib level 3: on these images faster than Pillow's default 6 for files a few % larger
-# (view3d.png: 40 ms and 299 kB, level 6: 66 ms and 275 kB)
-_PNG_OPTIONS = {"compress_level": 3}
+#: ``savefig`` options of every PNG: no date or version (the same plan gives the same
+#: bytes); zlib level 3, faster than Pillow's default 6 for files a few % larger
+#: (view3d.png: 40 ms and 299 kB, level 6: 66 ms and 275 kB)
+PNG_SAVE: dict[str, Any] = {"metadata": {"Software": None}, "pil_kwargs": {"compress_level": 3}}
 
 
 def _render(d: ReportData, name: str, path: Path, dpi: int) -> Path:
@@ -542,7 +540,7 @@ def _render(d: ReportData, name: str, path: Path, dpi: int) -> Path:
     fig = FIGURE_FILES[name](d)
     try:
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=dpi, metadata=_PNG_METADATA, pil_kwargs=_PNG_OPTIONS)
+            fig.savefig(tmp, format="png", dpi=dpi, **PNG_SAVE)
     finally:
         fig.clear()
     return path

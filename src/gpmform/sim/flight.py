@@ -133,20 +133,19 @@ def fly(
     -------
     Flight
     """
-    fp = plan
     if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1 (got {substeps!r})")
     substeps = int(substeps)
-    model = fp.model
+    model = plan.model
     wind = model.scenario.wind if wind is None else wind
     gains = gains or TrackingGains()
-    n_v, m = fp.states.shape[0], fp.t.size
-    t_grid = np.asarray(fp.t, dtype=float)
+    n_v, m = plan.states.shape[0], plan.t.size
+    t_grid = np.asarray(plan.t, dtype=float)
     dt = float(t_grid[1] - t_grid[0])
     h = dt / substeps
     n_steps = (m - 1) * substeps
     # reference at every half step (the RK4 stage times), linear between plan samples
-    ref = np.concatenate((fp.states, fp.controls), axis=2)  # (V, M, 16)
+    ref = np.concatenate((plan.states, plan.controls), axis=2)  # (V, M, 16)
     half = np.arange(2 * n_steps + 1) / (2 * substeps)  # in plan-sample units
     j = np.minimum(np.floor(half).astype(int), m - 2)
     wgt = (half - j)[None, :, None]
@@ -154,7 +153,7 @@ def fly(
     t_h = t_grid[0] + half * dt
     stage_fun, step_fun = _closed_loop_functions(model, gains, h)
     y = np.zeros((n_v, 15))
-    y[:, :12] = fp.states[:, 0]
+    y[:, :12] = plan.states[:, 0]
     if initial_error is not None:
         y[:, :12] += np.broadcast_to(np.asarray(initial_error, dtype=float), (n_v, 12))
     states = np.full((n_v, m, 12), np.nan)
@@ -206,7 +205,7 @@ def fly(
         _, u, sat = stage_fun.map(n_v)(y.T, ref_h[:, -1].T, np.broadcast_to(v_w, (3, n_v)))
         states[:, -1], controls[:, -1] = y[:, :12], np.asarray(u).T
         saturated[:, -1] = np.asarray(sat).ravel() > 0.5
-    return _record(fp, states, controls, saturated)
+    return _record(plan, states, controls, saturated)
 
 
 def _closed_loop_functions(model: Any, gains: TrackingGains, h: float) -> tuple[Any, Any]:
@@ -290,8 +289,8 @@ def _time_only(field: Any) -> bool:
         return False
 
 
-def _record(fp: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.ndarray) -> Flight:
-    model = fp.model
+def _record(plan: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.ndarray) -> Flight:
+    model = plan.model
     scn = model.scenario
     params = model.params
     n_v = states.shape[0]
@@ -301,7 +300,7 @@ def _record(fp: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.nd
     omega = np.sqrt(np.maximum(w2, 0.0))
     power = np.stack([np.asarray(shaft_power(omega[i].T, params)).ravel() for i in range(n_v)])
     pos = states[..., 0:3]
-    tracking = np.linalg.norm(pos - fp.states[..., 0:3], axis=2)
+    tracking = np.linalg.norm(pos - plan.states[..., 0:3], axis=2)
     formation = np.linalg.norm(model.formation_error(states), axis=2)  # the model's frame
     px, py = pos[..., 0], pos[..., 1]
     if model.keepouts:
@@ -314,7 +313,7 @@ def _record(fp: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.nd
     sb = model.state_bounds.copy()
     sb[2, 1] = min(sb[2, 1], scn.limits.ceiling_m)
     # a flight is not blamed for the plan's own bound violation (judged by the planner)
-    plan_viol = np.maximum(sb[:, 0] - fp.states, 0.0) + np.maximum(fp.states - sb[:, 1], 0.0)
+    plan_viol = np.maximum(sb[:, 0] - plan.states, 0.0) + np.maximum(plan.states - sb[:, 1], 0.0)
     plan_viol = float(np.where(np.isfinite(plan_viol), plan_viol, 0.0).max(initial=0.0))
     limits = {
         "formation_tolerance_m": scn.formation.tolerance_m,
@@ -326,7 +325,7 @@ def _record(fp: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.nd
     }
     nan_to = np.nan_to_num
     return Flight(
-        fp.t,
+        plan.t,
         states,
         controls,
         omega,

@@ -90,12 +90,12 @@ _PLANS: dict[str, Plan] = {}
 def _plan_from(payload: dict[str, Any]) -> Plan:
     """The plan of a payload, built once per process (models hold CasADi functions)."""
     key = payload["key"]
-    fp = _PLANS.get(key)
-    if fp is None:
+    plan = _PLANS.get(key)
+    if plan is None:
         if len(_PLANS) > 4:
             _PLANS.clear()
-        fp = _PLANS[key] = payload["plan"]
-    return fp
+        plan = _PLANS[key] = payload["plan"]
+    return plan
 
 
 def run_one(payload: dict[str, Any], task: tuple[int, int, MonteCarloSettings]) -> dict[str, Any]:
@@ -105,25 +105,25 @@ def run_one(payload: dict[str, Any], task: tuple[int, int, MonteCarloSettings]) 
     follower's formation error at each sample (shape (M,)).
     """
     run, run_seed, settings = task
-    fp = _plan_from(payload)
+    plan = _plan_from(payload)
     t0 = time.perf_counter()
     rng = np.random.default_rng(run_seed)
-    wind, realised = flight_wind(fp.model, rng, settings.perturbation)
-    flight = fly(fp, wind, gains=settings.gains, substeps=settings.substeps)
+    wind, realised = flight_wind(plan.model, rng, settings.perturbation)
+    flight = fly(plan, wind, gains=settings.gains, substeps=settings.substeps)
     rec = {"run": run, "seed": run_seed, "status": "ok", **flight.metrics(), "wind": realised}
     rec["_series"] = flight.formation_error_max_t
     if settings.simulator == "rotorpy":
         from .rotorpy_sim import fly_rotorpy
 
         rec["simulators"] = {
-            "builtin": _per_vehicle(fp, flight),
-            "rotorpy": fly_rotorpy(fp, wind),
+            "builtin": _per_vehicle(plan, flight),
+            "rotorpy": fly_rotorpy(plan, wind),
         }
     rec["_elapsed_s"] = time.perf_counter() - t0
     return rec
 
 
-def _per_vehicle(fp: Plan, flight: Any) -> dict[str, dict[str, float]]:
+def _per_vehicle(plan: Plan, flight: Any) -> dict[str, dict[str, float]]:
     """Each vehicle's tracking error and share of saturated control steps in one flight."""
     e, sat = flight.tracking_error, flight.saturated
     return {
@@ -132,7 +132,7 @@ def _per_vehicle(fp: Plan, flight: Any) -> dict[str, dict[str, float]]:
             "rms_tracking_error_m": float(np.sqrt(np.mean(e[i] ** 2))),
             "saturated_fraction": float(sat[i].mean()),
         }
-        for i, name in enumerate(fp.vehicle_names)
+        for i, name in enumerate(plan.vehicle_names)
     }
 
 
@@ -152,13 +152,13 @@ def per_vehicle_summary(records: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def task_payload(fp: Plan) -> dict[str, Any]:
+def task_payload(plan: Plan) -> dict[str, Any]:
     """The plan as a task argument, keyed so each worker rebuilds its model once."""
-    h = hashlib.sha1(json.dumps(fp.scenario.source, sort_keys=True, default=str).encode())
-    h.update(fp.formulation.encode())
-    for a in (fp.t, fp.states, fp.controls):
+    h = hashlib.sha1(json.dumps(plan.scenario.source, sort_keys=True, default=str).encode())
+    h.update(plan.formulation.encode())
+    for a in (plan.t, plan.states, plan.controls):
         h.update(np.ascontiguousarray(a).tobytes())
-    return {"plan": fp, "key": h.hexdigest()}
+    return {"plan": plan, "key": h.hexdigest()}
 
 
 # ---------------------------------------------------------------------- the study
@@ -208,8 +208,7 @@ def monte_carlo(
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer (got {seed!r})")
     settings = settings or MonteCarloSettings()
-    fp = plan
-    payload = task_payload(fp)
+    payload = task_payload(plan)
     items = [(i, int(seed) + i, settings) for i in range(int(runs))]
     t0 = time.perf_counter()
     with dask_client(scheduler, workers, processes=processes, client=client) as c:
@@ -228,7 +227,7 @@ def monte_carlo(
                 {"run": i, "seed": s, "status": "failed", "error": o["error"],
                  "traceback": o["traceback"]}
             )  # fmt: skip
-    result = summarise_runs(fp, records, seed=int(seed), settings=settings)
+    result = summarise_runs(plan, records, seed=int(seed), settings=settings)
     result["timing"] = {
         "wall_s": wall,
         "workers": n_workers,
@@ -253,13 +252,13 @@ def _dist(values: np.ndarray) -> dict[str, float]:
 
 
 def summarise_runs(
-    fp: Plan, records: list[dict[str, Any]], *, seed: int, settings: MonteCarloSettings
+    plan: Plan, records: list[dict[str, Any]], *, seed: int, settings: MonteCarloSettings
 ) -> dict[str, Any]:
     """Distributions, constraint shares, envelopes and per-run records (JSON-ready)."""
     ok = [r for r in records if r.get("status") == "ok"]
     failed = [r for r in records if r.get("status") != "ok"]
     dists = {k: _dist(np.array([r[k] for r in ok], dtype=float)) for k in METRICS}
-    tol = fp.scenario.formation.tolerance_m
+    tol = plan.scenario.formation.tolerance_m
     n = len(ok)
     share = lambda flags: float(np.mean(flags)) if n else float("nan")  # noqa: E731
     constraints = sorted({k for r in ok for k in r["keeps"]})
@@ -272,12 +271,12 @@ def summarise_runs(
             "max": np.nanmax(series, axis=0),
         }
     else:
-        env = {k: np.full(fp.t.size, np.nan) for k in ("mean", "p95", "max")}
+        env = {k: np.full(plan.t.size, np.nan) for k in ("mean", "p95", "max")}
     clean = [{k: v for k, v in r.items() if not k.startswith("_")} for r in records]
     return {
-        "plan_scenario": fp.scenario.name,
-        "formulation": fp.formulation,
-        "vehicles": fp.vehicle_names,
+        "plan_scenario": plan.scenario.name,
+        "formulation": plan.formulation,
+        "vehicles": plan.vehicle_names,
         "seed": seed,
         "runs": len(records),
         "completed": n,
@@ -292,7 +291,7 @@ def summarise_runs(
         ),
         "distribution": dists,
         **({"per_vehicle": per_vehicle_summary(ok)} if any("simulators" in r for r in ok) else {}),
-        "t": fp.t.tolist(),
+        "t": plan.t.tolist(),
         "formation_error_envelope": {k: _json_floats(v) for k, v in env.items()},
         "per_run": finite_or_null(clean),
     }

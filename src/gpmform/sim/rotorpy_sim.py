@@ -45,7 +45,8 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+from gpmform.export.frames import body_rates, quaternions
 
 __all__ = [
     "MOTOR_TIME_CONSTANT_S",
@@ -162,17 +163,8 @@ class PlanWind:
 
 
 def _initial_state(x12: np.ndarray, omega0: np.ndarray) -> dict[str, np.ndarray]:
-    phi, theta, psi = x12[6:9]
-    q = Rotation.from_euler("ZYX", [psi, theta, phi]).as_quat()
-    # body rates of the Euler rates (Z-Y-X kinematics)
-    dphi, dtheta, dpsi = x12[9:12]
-    w = np.array(
-        [
-            dphi - dpsi * math.sin(theta),
-            dtheta * math.cos(phi) + dpsi * math.cos(theta) * math.sin(phi),
-            -dtheta * math.sin(phi) + dpsi * math.cos(theta) * math.cos(phi),
-        ]
-    )
+    q = quaternions(np.asarray(x12[6:9], dtype=float))
+    w = body_rates(np.asarray(x12[6:9], dtype=float), np.asarray(x12[9:12], dtype=float))
     return {
         "x": np.array(x12[0:3], dtype=float),
         "v": np.array(x12[3:6], dtype=float),
@@ -186,8 +178,8 @@ def _initial_state(x12: np.ndarray, omega0: np.ndarray) -> dict[str, np.ndarray]
 def _rk4_step(vehicle, state: dict, cmd: dict, h: float) -> dict:
     """One classical RK4 step of RotorPy's own state derivative (``Multirotor._s_dot_fn``)
     for the commanded rotor speeds held over the step, as ``Multirotor.step`` does with
-    scipy's adaptive RK45 (4 derivative evaluations instead of 7-14 and no solver set-up:
-    about 4x faster at the same result, ``tests/sim/test_sim_rotorpy.py``)."""
+    scipy's adaptive RK45 (4 derivative evaluations instead of 7-14 and no solver set-up;
+    ``tests/sim/test_sim_rotorpy.py`` checks it against ``Multirotor.step``)."""
     from rotorpy.vehicles.multirotor import Multirotor
 
     w_cmd = np.clip(

@@ -131,15 +131,14 @@ def plan_variant(_shared: Any, item: tuple[int, dict, dict, int, int, MonteCarlo
         "source": source,
     }
     if runs > 0 and p.solution.success:
-        fp = p
-        payload = task_payload(fp)
+        payload = task_payload(p)
         recs = []
         for i in range(runs):
             try:
                 recs.append(run_one(payload, (i, seed + i, settings)))
             except Exception as exc:  # noqa: BLE001 - reported with its seed, others kept
                 recs.append({"run": i, "seed": seed + i, "status": "failed", "error": repr(exc)})
-        mc = summarise_runs(fp, recs, seed=seed, settings=settings)
+        mc = summarise_runs(p, recs, seed=seed, settings=settings)
         res["montecarlo"] = mc
     res["elapsed_s"] = time.perf_counter() - t0
     return res
