@@ -64,12 +64,17 @@ def power_samples(
 
 
 def energy_summary(
-    model: FormationModel, t: np.ndarray, states: np.ndarray, controls: np.ndarray
+    model: FormationModel,
+    t: np.ndarray,
+    states: np.ndarray,
+    controls: np.ndarray,
+    power: dict[str, np.ndarray] | None = None,
 ) -> dict[str, Any]:
     """The ``energy`` table of ``summary.json``: shaft and electrical Wh per vehicle, the
-    battery share each uses, and the reading of the rotor data behind the power."""
+    battery share each uses, and the reading of the rotor data behind the power.
+    ``power``: the :func:`power_samples` of these arrays, when the caller has them."""
     p = model.params
-    pw = power_samples(model, t, states, controls)
+    pw = power if power is not None else power_samples(model, t, states, controls)
     shaft = np.trapezoid(pw["shaft"], t, axis=1) / _WH
     elec = np.trapezoid(pw["electrical"], t, axis=1) / _WH
     parts = {c: np.trapezoid(pw[c], t, axis=1) / _WH for c in COMPONENTS}

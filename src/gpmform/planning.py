@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial.distance import pdist
 
 from gpmform import ocp
-from gpmform.energy import battery_check, battery_shortfall, energy_summary
+from gpmform.energy import battery_check, battery_shortfall, energy_summary, power_samples
 from gpmform.formation import (
     Disk,
     FormationModel,
@@ -481,7 +481,8 @@ def make_plan(
     (t, states, controls, rates), checks, details = checked
     if scn.mission.duration_range_s is not None:  # the plan's scenario flies its chosen time
         scn = replace(scn, mission=replace(scn.mission, duration_s=float(t[-1])))
-    energy_table = energy_summary(model, t, states, controls)
+    details["power"] = power_samples(model, t, states, controls)  # kept for power.png
+    energy_table = energy_summary(model, t, states, controls, details["power"])
     checks = [*checks, battery_check(model, energy_table)]
     omega = np.sqrt(np.maximum(details["rotor_speeds_squared"], 0.0))
     power = np.stack(

@@ -31,7 +31,9 @@ def fig_power(plan: Any) -> Figure:
     """Shaft power of every vehicle over time, one panel each, stacked by component
     (induced, profile, parasitic, climb; the kinetic-energy rate as a line, as it changes
     sign), with the electrical power drawn from the battery."""
-    pw = power_samples(plan.model, plan.t, plan.states, plan.controls)
+    pw = getattr(plan, "details", {}).get("power")  # a fresh plan has them; a read one not
+    if pw is None:
+        pw = power_samples(plan.model, plan.t, plan.states, plan.controls)
     names = list(plan.vehicle_names)
     fig = Figure(figsize=(9.0, 1.9 * len(names) + 0.8), layout="constrained")
     axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
