@@ -56,7 +56,7 @@ def _const(expr: Any) -> sp.csc_matrix:
     return sp.csc_matrix(val.sparse())
 
 
-def _to_dm(m: sp.spmatrix) -> ca.DM:
+def to_dm(m: sp.spmatrix) -> ca.DM:
     m = sp.csc_matrix(m)
     m.sort_indices()
     sparsity = ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist())
@@ -108,7 +108,7 @@ class _Scatter:
         is_c = k < 0
         const = np.bincount(pos[is_c], weights=val[is_c], minlength=uniq.size)
         m = sp.csr_matrix((val[~is_c], (pos[~is_c], k[~is_c])), shape=(uniq.size, self.n_v))
-        nz = ca.mtimes(_to_dm(m), v) + ca.DM(const) if self.n_v else ca.MX(ca.DM(const))
+        nz = ca.mtimes(to_dm(m), v) + ca.DM(const) if self.n_v else ca.MX(ca.DM(const))
         return ca.MX(spars, nz)
 
 
@@ -339,7 +339,7 @@ def _first_derivatives(
         pick = sp.csc_matrix(
             (np.ones(nl_rows.size), (nl_rows, np.arange(nl_rows.size))), shape=(ng, nl_rows.size)
         )
-        jac = jac + ca.mtimes(_to_dm(pick), real(ca.jacobian(g_h[nl_rows.tolist()], x)))
+        jac = jac + ca.mtimes(to_dm(pick), real(ca.jacobian(g_h[nl_rows.tolist()], x)))
     return jac, grad_f
 
 
@@ -357,7 +357,7 @@ def _hessian(
     nz = x.shape[0]
     hes_sc = _Scatter((nz, nz))
     hes_parts = []
-    mu_all = ca.mtimes(_to_dm(lin.bmat.T), lin.lam_g) + lin.lam_f * lin.b_f.T
+    mu_all = ca.mtimes(to_dm(lin.bmat.T), lin.lam_g) + lin.lam_f * lin.b_f.T
     h_off = 0
     for b, amap, (_, _, hsp, hfun) in zip(blocks, in_maps, node, strict=True):
         t, xx, uu, pp = b.args

@@ -37,7 +37,7 @@ from .nodes import differentiation_matrix, lagrange_matrix, lg_nodes
 from .problem import Endpoint, Free, Phase, PhaseEnds, Problem, ProblemError, Vars
 from .solution import Solution
 from .solvers import SolverError, make_solver, read_stats
-from .structure import Block, _to_dm, structured_derivatives
+from .structure import Block, structured_derivatives, to_dm
 
 __all__ = ["COMPILE_MIN_VARIABLES", "Transcription", "PhaseLayout"]
 
@@ -382,10 +382,10 @@ class Transcription:
             half_span = 1.0
         else:
             half_span = 0.5 * (s.tf - s.t0)
-        defect = ca.mtimes(s.xt, _to_dm(D_all.T)) - half_span * ca.mtimes(
+        defect = ca.mtimes(s.xt, to_dm(D_all.T)) - half_span * ca.mtimes(
             F_scaled, ca.diag(ca.DM(dsig))
         )
-        quad = ca.mtimes(s.xt, _to_dm(E.T)) - half_span * ca.mtimes(F_scaled, _to_dm(Wq.T))
+        quad = ca.mtimes(s.xt, to_dm(E.T)) - half_span * ca.mtimes(F_scaled, to_dm(Wq.T))
         n_seg = lay.mesh.n_segments
         lay.defect_rows = rows.add(ca.vec(defect), 0.0, 0.0, np.tile(lay.x_ref, n_nodes), "defect")
         lay.quad_rows = rows.add(ca.vec(quad), 0.0, 0.0, np.tile(lay.x_ref, n_seg), "quadrature")
@@ -448,7 +448,7 @@ class Transcription:
         eu, frac, ends = _segment_end_interpolation(lay)
         X, t0, tf = s.X, s.t0, s.tf
         Xe = X[:, ends.tolist()]
-        Ue = ca.mtimes(s.U, _to_dm(eu.T)) if lay.nu else ca.MX(0, 2 * n_s)
+        Ue = ca.mtimes(s.U, to_dm(eu.T)) if lay.nu else ca.MX(0, 2 * n_s)
         Te = t0 + (tf - t0) * ca.DM(frac).T
         start = rows.n
         if lay.end_c is not None:
