@@ -228,9 +228,11 @@ def planning_mesh(scn: Scenario) -> ocp.Mesh:
     """
     T = scn.mission.duration_s
     grade = graded_breaks(T, min(T / scn.solver.segments, T / 4))
-    return ocp.Mesh.with_breaks(
-        0.0, T, [*scn.wind.breakpoints(), *grade], scn.solver.order, scn.solver.segments
-    )
+    events = list(scn.wind.breakpoints())
+    t_align = scn.formation.align_after_s
+    if scn.formation.frame == "heading" and 0.0 < t_align < T:
+        events.append(t_align)
+    return ocp.Mesh.with_breaks(0.0, T, [*events, *grade], scn.solver.order, scn.solver.segments)
 
 
 def first_problem(model: FormationModel, guess: tuple | None = None) -> ocp.Problem:

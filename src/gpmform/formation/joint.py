@@ -155,20 +155,12 @@ def _start_offset(model: FormationModel, i: int) -> np.ndarray:
 
 def _add_heading_rows(ph: ocp.Phase, model: FormationModel, xs) -> None:
     """The leader's track alignment and yaw-acceleration limit, as in the transformed."""
-    fm = model.scenario.formation
-    side, t_align, yaw_acc = fm.max_sideslip_mps, fm.align_after_s, fm.max_yaw_accel_radps2
-
-    def sideslip(t, x, u, p):
-        xl = xs(x)[0]
-        v_side = -ca.sin(xl[8]) * xl[3] + ca.cos(xl[8]) * xl[4]
-        return ca.if_else(t >= t_align, v_side, 0.0) if t_align > 0 else v_side
-
+    yaw_acc = model.scenario.formation.max_yaw_accel_radps2
     ph.add_path_constraint(
         "track_alignment",
-        sideslip,
-        lower=-side,
-        upper=side,
-        scale=model.scenario.limits.velocity_mps,
+        lambda t, x, u, p: model.sideslip_ratio(t, xs(x)[0]),
+        lower=-1.0,
+        upper=1.0,
     )
     ph.add_path_constraint(
         "formation_yaw_accel",

@@ -106,6 +106,23 @@ class FormationModel:
         """The formation heading chi of a leader state: its yaw, or the constant reference."""
         return x[8] if self.rotating else self.heading_ref
 
+    def sideslip_ratio(self, t: Any, x: Any) -> Any:
+        """The leader's ground velocity across its heading over its allowed value (|.| <= 1).
+
+        The allowed sideslip closes linearly from the whole horizontal speed range
+        (sqrt(2) v_max) at t = 0 to ``formation.max_sideslip_mps`` at ``align_after_s``
+        and stays there: an alignment switched on at once made the optimum turn the track
+        onto the yaw in the last node before it (residual 0.1 m/s^2 on the seed's first mesh).
+        """
+        fm = self.scenario.formation
+        v_side = -ca.sin(x[8]) * x[3] + ca.cos(x[8]) * x[4]
+        side, t_align = fm.max_sideslip_mps, fm.align_after_s
+        if t_align <= 0.0:
+            return v_side / side
+        wide = math.sqrt(2.0) * self.scenario.limits.velocity_mps
+        allowed = side + max(wide - side, 0.0) * ca.fmax(0.0, 1.0 - t / t_align)
+        return v_side / allowed
+
     def slot_world(self, chi: Any, slot: Any) -> list[Any]:
         """R_z(chi) r: a slot in world axes (CasADi or NumPy; chi scalar or array)."""
         c, s = _cos(chi), _sin(chi)

@@ -412,16 +412,11 @@ def add_rotating_follower_constraints(
             name="follower_rotor_thrust",
             controls=lambda t, x, u, p: [ui for _, ui, _ in motion(t, x, u, p)[1]],
         )
-    side = scn.formation.max_sideslip_mps
-    t_align = scn.formation.align_after_s
-
-    def sideslip(t, x, u, p):  # the ground velocity across the leader's heading
-        psi = x.vec[8]
-        v_side = -ca.sin(psi) * x.vec[3] + ca.cos(psi) * x.vec[4]
-        return ca.if_else(clock(t, p) >= t_align, v_side, 0.0) if t_align > 0 else v_side
-
     ph.add_path_constraint(
-        "track_alignment", sideslip, lower=-side, upper=side, scale=lim.velocity_mps
+        "track_alignment",
+        lambda t, x, u, p: model.sideslip_ratio(clock(t, p), x.vec),
+        lower=-1.0,
+        upper=1.0,
     )
     yaw_acc = scn.formation.max_yaw_accel_radps2
     ph.add_path_constraint(
