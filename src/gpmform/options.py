@@ -70,7 +70,10 @@ _IPOPT_FIRST = _p(
     "first",
     "monotone barrier from mu 3e-6 with bound multipliers on its path (mu-based), MUMPS "
     "with AMD and no MC64 scaling, IPOPT's curvature test, three barrier stages: the "
-    "fewest iterations over the eight seed variants (benchmarks/seed_family.py)",
+    "fewest iterations over the eight seed variants (benchmarks/seed_family.py); MUMPS "
+    "pivot tolerance 1e-4: at 1e-6 the heading frame's iterative refinement failed at "
+    "every iteration once mu reached 1e-8 and IPOPT raised it to 0.1, refactorising "
+    "(benchmarks/formation_frame.py)",
     {},
     tol=1e-7,
     acceptable_tol=1e-5,
@@ -80,6 +83,7 @@ _IPOPT_FIRST = _p(
     bound_mult_init_method="mu-based",
     mumps_pivot_order=0,
     mumps_permuting_scaling=0,
+    mumps_pivtol=1e-4,
     neg_curv_test_tol=1e-12,
     mu_superlinear_decrease_power=1.8,
 )

@@ -23,6 +23,7 @@ __all__ = [
     "formation_slots",
     "slots_to_offsets",
     "vehicle_names",
+    "extreme_slots",
 ]
 
 #: Sweep of the vee and echelon arms behind the leader, from the heading [deg]
@@ -126,3 +127,27 @@ def triangle_offsets(rows: Sequence[int], spacing_m: float, heading_deg: float) 
 def vehicle_names(n_vehicles: int) -> list[str]:
     """``["leader", "follower1", ...]``."""
     return ["leader"] + [f"follower{i}" for i in range(1, n_vehicles)]
+
+
+def extreme_slots(slots: np.ndarray) -> list[int]:
+    """Indices of the slots that are vertices of the convex hull of all slots in (x, y).
+
+    A quantity affine in the slot (a follower's velocity v_L + chi' e_z x R r, per axis)
+    takes its extremes over the formation at these slots, so bounding it there bounds it
+    for every vehicle. Collinear slots: the two ends of the line; coincident: the first.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    xy = np.unique(np.asarray(slots, dtype=float)[:, :2], axis=0, return_index=True)
+    pts, first = xy
+    if len(pts) <= 2:
+        return sorted(int(i) for i in first)
+    try:
+        hull = ConvexHull(pts)
+    except QhullError:  # collinear: the ends along the line's direction
+        centred = pts - pts.mean(axis=0)
+        axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+        proj = centred @ axis
+        return sorted({int(first[np.argmin(proj)]), int(first[np.argmax(proj)])})
+    return sorted(int(first[v]) for v in hull.vertices)
+

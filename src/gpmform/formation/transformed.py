@@ -35,6 +35,7 @@ from gpmform.vehicle import (
 from gpmform.wind import ForecastWind
 
 from .cost import final_time, vehicle_cost
+from .geometry import extreme_slots
 from .model import FormationModel, follower_controls, follower_motion, rhs_in_wind
 
 __all__ = ["build_transformed", "state_scales", "control_scales", "boundary_conditions"]
@@ -320,10 +321,12 @@ def add_rotating_follower_constraints(
     acceleration from the leader's state, controls and dynamics). Rows per node: the
     obstacle soft-minimum over every vehicle's slot; terrain clearance at every slot; the
     leader's and every follower's bank limit |a_lat,i| <= g tan(phi_max); every follower's
-    horizontal velocity per axis (Table 2; v_z is the leader's), thrust U1_i <= U1_max,
-    pitch bound (roll too when Table 2's roll bound is below 90 deg) and rotor thrusts
-    k_T w_j^2 >= floor; the leader's track alignment |v_body,y| <= max_sideslip_mps. The
-    follower moment bounds are implied by the rotor rows and U1 <= U1_max (docs/model.md).
+    horizontal velocity per axis (Table 2; v_z is the leader's; at the slots on the
+    formation's convex hull, where this affine function of the slot has its extremes),
+    thrust U1_i <= U1_max, pitch bound (roll too when Table 2's roll bound is below
+    90 deg) and rotor thrusts k_T w_j^2 >= floor; the leader's track alignment
+    (``FormationModel.sideslip_ratio``). The follower moment bounds are implied by the
+    rotor rows and U1 <= U1_max (docs/model.md).
     The cost is the seed's index summed over every vehicle's own controls.
     """
     scn = model.scenario
@@ -380,9 +383,11 @@ def add_rotating_follower_constraints(
     ph.add_path_constraint("bank_limit", bank, lower=-a_max, upper=a_max)
     v_max = lim.velocity_mps * (1.0 - frac)
     if followers:
+        # v_i is affine in the slot: its extremes are at the hull's vertices
+        outer = [i - 1 for i in extreme_slots(slots) if i > 0]
         ph.add_path_constraint(
             "follower_velocity",
-            lambda t, x, u, p: [xi[k] for xi, _, _ in motion(t, x, u, p)[1] for k in (3, 4)],
+            lambda t, x, u, p: [motion(t, x, u, p)[1][i][0][k] for i in outer for k in (3, 4)],
             lower=-v_max,
             upper=v_max,
             scale=lim.velocity_mps,
