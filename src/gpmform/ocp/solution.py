@@ -311,6 +311,18 @@ class Solution:
             v["time"] = None if ph is None or v["node"] is None else float(ph.t_nodes[v["node"]])
         return out
 
+    def path_constraint(self, name: str, phase: str | None = None) -> dict[str, np.ndarray]:
+        """Path constraint ``name`` at the nodes of this solution: ``value`` (N, m), its
+        ``lower`` and ``upper`` bounds (m,) and the NLP's ``multiplier`` (N, m), > 0 where
+        the upper bound is active (:meth:`Transcription.path_rows`). Row m of a vector
+        constraint is its m-th component."""
+        if self._transcription is None:
+            raise ValueError("a retimed solution has no rows (path_constraint of the original)")
+        ph = self.phase(phase).name
+        return self._transcription.path_rows(
+            self._z_scaled, self._constants, self._lam_g, ph, name
+        )
+
     def phase(self, name: str | None = None) -> PhaseSolution:
         """A phase by name (the only phase when ``name`` is None)."""
         if name is None:

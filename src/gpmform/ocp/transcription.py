@@ -802,6 +802,37 @@ class Transcription:
             })  # fmt: skip
         return sorted(out, key=lambda d: -d["scaled"])
 
+    def path_rows(
+        self, z: np.ndarray, constants: np.ndarray, lam_g: np.ndarray, phase: str, name: str
+    ) -> dict[str, np.ndarray]:
+        """Path constraint ``name`` of ``phase`` at the collocation nodes of the point ``z``.
+
+        Returns
+        -------
+        dict
+            ``value`` (N, m) in the constraint's own units; ``lower``, ``upper`` (m,);
+            ``multiplier`` (N, m): ``lam_g`` of those rows per unit of the row and of the
+            objective, in CasADi's sign (> 0 where the upper bound is active, < 0 at the
+            lower), so that d(objective)/d(upper bound at node k) = -multiplier[k].
+        """
+        lay = next((la for la in self.layouts if la.phase.name == phase), None)
+        if lay is None:
+            raise KeyError(f"no phase {phase!r}; known: {[la.phase.name for la in self.layouts]}")
+        mine = np.array([n == name for n in lay.path_names], dtype=bool)
+        if not mine.any():
+            raise KeyError(f"no path constraint {name!r}; known: {list(dict.fromkeys(lay.path_names))}")
+        rows = np.arange(lay.path_rows.start, lay.path_rows.stop).reshape(lay.n_nodes, lay.n_path)
+        rows = rows[:, mine]  # node-major: the n_path rows of node 0, then node 1, ...
+        g = np.asarray(self._g_fun(z, constants), dtype=float).ravel()
+        s = self.g_scale[rows]
+        return {
+            "value": g[rows] * s,
+            "lower": self.lbg[rows[0]] * s[0],
+            "upper": self.ubg[rows[0]] * s[0],
+            "multiplier": np.asarray(lam_g, dtype=float).ravel()[rows]
+            / (s * self.objective_scale),
+        }
+
     # ------------------------------------------------------------------ multipliers
     def multiplier_estimate(
         self, z: np.ndarray, constants: dict[str, Any] | None = None, *, active_tol: float = 1e-6
