@@ -319,9 +319,7 @@ class Solution:
         if self._transcription is None:
             raise ValueError("a retimed solution has no rows (path_constraint of the original)")
         ph = self.phase(phase).name
-        return self._transcription.path_rows(
-            self._z_scaled, self._constants, self._lam_g, ph, name
-        )
+        return self._transcription.path_rows(self._z_scaled, self._constants, self._lam_g, ph, name)
 
     def phase(self, name: str | None = None) -> PhaseSolution:
         """A phase by name (the only phase when ``name`` is None)."""

@@ -820,7 +820,8 @@ class Transcription:
             raise KeyError(f"no phase {phase!r}; known: {[la.phase.name for la in self.layouts]}")
         mine = np.array([n == name for n in lay.path_names], dtype=bool)
         if not mine.any():
-            raise KeyError(f"no path constraint {name!r}; known: {list(dict.fromkeys(lay.path_names))}")
+            known = list(dict.fromkeys(lay.path_names))
+            raise KeyError(f"no path constraint {name!r}; known: {known}")
         rows = np.arange(lay.path_rows.start, lay.path_rows.stop).reshape(lay.n_nodes, lay.n_path)
         rows = rows[:, mine]  # node-major: the n_path rows of node 0, then node 1, ...
         g = np.asarray(self._g_fun(z, constants), dtype=float).ravel()
@@ -829,8 +830,7 @@ class Transcription:
             "value": g[rows] * s,
             "lower": self.lbg[rows[0]] * s[0],
             "upper": self.ubg[rows[0]] * s[0],
-            "multiplier": np.asarray(lam_g, dtype=float).ravel()[rows]
-            / (s * self.objective_scale),
+            "multiplier": np.asarray(lam_g, dtype=float).ravel()[rows] / (s * self.objective_scale),
         }
 
     # ------------------------------------------------------------------ multipliers
