@@ -106,3 +106,22 @@ def test_the_nlp_active_row_is_the_outer_followers_velocity(turn_plan):
     assert np.max(np.abs(lam_inner)) < 1e-3 * np.max(np.abs(lam))
     # the leader's own velocity never comes near its bound at the nodes
     assert np.max(np.abs(ps.x_nodes[:, 3:5])) < 0.95 * p.scenario.limits.velocity_mps
+
+
+@pytest.mark.slow
+def test_the_joint_plan_binds_the_same_follower(turn_plan):
+    """Every vehicle with its own dynamics (joint, warm-started from the transformed plan):
+    it verifies within 1 % of the transformed J, and the outer follower's own velocity
+    (finite differences of its own positions) is again the one at its limit."""
+    jo = plan(SHARP, formulation="joint")
+    assert jo.status == "verified", [c.as_dict() for c in jo.checks if not c.passed]
+    gap = (turn_plan.summary["objective"] - jo.summary["objective"]) / jo.summary["objective"]
+    assert abs(gap) <= 0.01
+    h = jo.t[1] - jo.t[0]
+    v_max = jo.scenario.limits.velocity_mps
+    peak = np.array(
+        [np.max(np.abs(_central(jo.states[i][:, 0:2], h))) / v_max for i in range(jo.n_vehicles)]
+    )
+    outer = 1 + int(np.argmin(jo.model.slots[1:, 1]))
+    assert int(np.argmax(peak)) == outer
+    assert 1.0 - peak[outer] < 0.01 and 1.0 - peak[0] > 0.05, peak
