@@ -120,7 +120,7 @@ def test_follower_rate_is_the_time_derivative(model, flight):
 
 def test_world_frame_keeps_the_seed_offsets():
     scn = load_scenario("seed")
-    m = build_model(scn)
+    m = build_model(replace(scn, formation=replace(scn.formation, frame="world")))
     assert m.frame == "world" and m.follower_fun is None
     np.testing.assert_array_equal(m.offsets, triangle_offsets((1, 2, 3), 8.0, 45.0))
     np.testing.assert_allclose(slots_to_offsets(m.slots, 45.0), m.offsets, atol=0)
@@ -187,3 +187,35 @@ def test_precheck_names_the_slot_inside_a_keepout():
         precheck(m)
     d["formation"]["offsets_m"] = [[0.0, -40.0, 0.0]]  # the other side: clear
     precheck(build_model(scenario_from_dict(d)))
+
+
+def test_sideslip_ratio_closes_linearly_to_the_bound(model):
+    """|v_side| / b(t), b(t) = b + (sqrt(2) v_max - b)(1 - t/t_a) before t_a, b after."""
+    fm, v_max = model.scenario.formation, model.scenario.limits.velocity_mps
+    b, t_a = fm.max_sideslip_mps, fm.align_after_s
+    assert t_a > 0
+    psi = 0.3
+    x = np.zeros(12)
+    x[8] = psi
+    x[3:5] = [-math.sin(psi) * 1.7, math.cos(psi) * 1.7]  # 1.7 m/s across the heading
+    for t in (0.0, 0.25 * t_a, 0.5 * t_a, t_a, 2.0 * t_a):
+        allowed = b + (math.sqrt(2.0) * v_max - b) * max(0.0, 1.0 - t / t_a)
+        assert float(model.sideslip_ratio(t, x)) == pytest.approx(1.7 / allowed, rel=1e-12)
+
+
+def test_velocity_rows_at_the_hull_bound_every_follower():
+    """An affine function of the slot (a follower's velocity per axis) is largest at a
+    slot :func:`extreme_slots` keeps, for random formations and random coefficients."""
+    from gpmform.formation.geometry import extreme_slots, triangle_slots
+
+    assert extreme_slots(triangle_slots((1, 2, 3), 8.0)) == [0, 3, 5]
+    line = np.array([[0.0, 0.0, 0.0], [0.0, 8.0, 0.0], [0.0, -8.0, 0.0], [0.0, 16.0, 0.0]])
+    assert extreme_slots(line) == [2, 3]
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        slots = rng.normal(size=(int(rng.integers(2, 9)), 3)) * 10.0
+        keep = extreme_slots(slots)
+        a, c = rng.normal(size=2), rng.normal()
+        vals = slots[:, :2] @ a + c
+        assert vals[keep].max() == pytest.approx(vals.max(), abs=1e-12)
+        assert vals[keep].min() == pytest.approx(vals.min(), abs=1e-12)

@@ -1,0 +1,70 @@
+"""The built-in seed plans in the ``heading`` frame: the formation turns with its path.
+
+References: the leader's ground track from finite differences of its sampled positions
+(not the plan's velocity states), and the slot geometry of the scenario.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from gpmform.planning import plan
+
+FULL = os.environ.get("GPMFORM_FULL") == "1"
+
+
+@pytest.fixture(scope="module")
+def seed_plan():
+    return plan("seed")
+
+
+def _track(t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ground-track angle and horizontal speed from central differences of positions."""
+    v = np.gradient(p[:, 0:2], t, axis=0)
+    return np.unwrap(np.arctan2(v[:, 1], v[:, 0])), np.hypot(v[:, 0], v[:, 1])
+
+
+def test_seed_plans_verified_in_the_heading_frame(seed_plan):
+    assert seed_plan.summary["formation_frame"] == "heading"
+    assert seed_plan.summary["status"] == "verified", seed_plan.summary["checks"]
+
+
+def test_follower_vectors_turn_with_the_path_and_keep_their_lengths(seed_plan):
+    p = seed_plan
+    scn = p.scenario
+    t, x = p.t, p.states
+    track, speed = _track(t, x[0, :, 0:3])
+    moving = (t >= scn.formation.align_after_s) & (speed > 2.0)
+    # the path turns: otherwise the rotation test below could not fail
+    assert np.ptp(track[moving]) > np.radians(20.0)
+    # allowed angle between yaw and track after alignment: asin(max_sideslip / speed)
+    slack = np.arcsin(np.minimum(scn.formation.max_sideslip_mps / speed[moving], 1.0))
+    slots = p.model.slots
+    tol = scn.formation.tolerance_m
+    for i in range(1, len(slots)):
+        d = x[i, :, 0:2] - x[0, :, 0:2]
+        ang = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+        slot_ang = np.arctan2(slots[i, 1], slots[i, 0])
+        off = ang[moving] - track[moving] - slot_ang
+        off = (off + np.pi) % (2 * np.pi) - np.pi
+        # the vector to follower i keeps its angle to the track within the sideslip
+        # (plus 1e-2 rad for the finite-difference track at 20 Hz)
+        assert np.all(np.abs(off) <= slack + 1e-2), (i, np.abs(off).max())
+        # and its length: the slot's, within the formation tolerance
+        r = np.linalg.norm(d, axis=1)
+        np.testing.assert_allclose(r, np.linalg.norm(slots[i, 0:2]), atol=tol)
+    # the leader's yaw follows its track (within the same sideslip bound)
+    yaw_off = (x[0, moving, 8] - track[moving] + np.pi) % (2 * np.pi) - np.pi
+    assert np.all(np.abs(yaw_off) <= slack + 1e-2)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not FULL, reason="the joint seed plan takes minutes; GPMFORM_FULL=1")
+def test_joint_seed_verifies_within_one_percent(seed_plan):
+    j = plan("seed", formulation="joint")
+    assert j.summary["status"] == "verified", j.summary["checks"]
+    gap = abs(seed_plan.summary["objective"] - j.summary["objective"]) / j.summary["objective"]
+    assert gap <= 0.01
