@@ -9,8 +9,9 @@ A plan folder (``format_version`` 2) holds:
 ``summary.json``    ``format_version``, status, formulation, solver, objective, the
                     verification table, timings
 ``plan.npz``        full-precision arrays: time, every vehicle's states, controls and rotor
-                    speeds, the formation offsets, the formation error, the vehicle names and
-                    the solved phase (nodes, costates, mesh)
+                    speeds, the formation offsets, the formation error, the vehicle names,
+                    the formation scale s(t) of a reconfiguring formation (``scale``, absent
+                    otherwise) and the solved phase (nodes, costates, mesh)
 ``scenario.toml``   the scenario as given (its TOML text, or the TOML of its table when it
                     was built in Python); read back with the plan's formulation and solver
 ``trajectory.csv``  every vehicle's samples for tools that read CSV (never read back)
@@ -107,6 +108,9 @@ class Plan:
         The formation's offsets p_leader - p_i [m].
     formation_error : ndarray, shape (V, M, 3)
         Each vehicle's deviation from its slot [m], as the verification measured it.
+    scale : ndarray, shape (M,), or None
+        The formation scale s(t) multiplying every slot (``formation.scale_min < 1``);
+        None for a rigid formation (s = 1).
     checks : list of Check
         The verification table.
     summary : dict
@@ -142,6 +146,7 @@ class Plan:
     timings: dict[str, float] = field(default_factory=dict)
     path: Path | None = None
     notes: list[str] = field(default_factory=list)
+    scale: np.ndarray | None = None
     _model: Any = field(default=None, repr=False)
     _wind: np.ndarray | None = field(default=None, repr=False)
 
@@ -155,11 +160,13 @@ class Plan:
         *,
         formulation: str = "transformed",
         model: Any = None,
+        scale: np.ndarray | None = None,
     ) -> Plan:
         """A plan from given trajectories (not solved, not verified): to fly or draw one.
 
         The offsets are the scenario's formation; ``model`` (optional) is its
-        :class:`~gpmform.formation.FormationModel` when the caller has it.
+        :class:`~gpmform.formation.FormationModel` when the caller has it; ``scale`` the
+        formation scale s(t) of a reconfiguring formation.
         """
         plan = cls(
             scenario=scenario,
@@ -174,12 +181,15 @@ class Plan:
             formation_error=np.zeros((*np.shape(states)[:2], 3)),
             checks=[],
             summary={"status": "unverified", "formulation": formulation},
+            scale=None if scale is None else np.asarray(scale, dtype=float),
             _model=model,
         )
         plan.vehicle_names = list(plan.model.names)
         plan.offsets = np.asarray(plan.model.offsets, dtype=float)
         # the verification's convention: world axes, or the leader's frame for "heading"
-        plan.formation_error = np.asarray(plan.model.formation_error(plan.states), dtype=float)
+        plan.formation_error = np.asarray(
+            plan.model.formation_error(plan.states, plan.scale), dtype=float
+        )
         return plan
 
     # -------------------------------------------------------------- derived views
@@ -286,6 +296,8 @@ class Plan:
             "vehicle_names": np.array(self.vehicle_names),
             "formulation": np.array(self.formulation),
         }
+        if self.scale is not None:
+            out["scale"] = np.asarray(self.scale, dtype=float)
         ps = self.phase
         if ps is not None:
             out.update({f"phase_{k}": v for k, v in ps.to_arrays().items()})
@@ -566,7 +578,21 @@ def read_plan(path: str | Path) -> Plan:
         phase=_phase(data),
         details={"formation_error": form},
         path=d,
+        scale=_scale(data, d),
     )
+
+
+def _scale(data: dict[str, np.ndarray], d: Path) -> np.ndarray | None:
+    """The stored formation scale s(t), or None (a rigid formation, or an older folder)."""
+    if "scale" not in data:
+        return None
+    scale = np.asarray(data["scale"], dtype=float)
+    if scale.shape != data["t"].shape:
+        raise PlanFolderError(
+            f"{d / 'plan.npz'}: scale of shape {scale.shape} for {data['t'].size} samples; "
+            "re-run `gpmform plan`"
+        )
+    return scale
 
 
 def _num(v: Any) -> float:

@@ -64,6 +64,10 @@ def _guess_disks(model: FormationModel, z_cruise: float) -> list[Disk]:
     off = model.offsets[:, :2]
     centre_off = off.mean(axis=0)
     spread = float(np.max(np.hypot(*(off - centre_off).T)))
+    pad = 5.0
+    if model.scaling:  # a contracting formation may pass gaps its full size cannot
+        spread *= scn.formation.scale_min
+        pad = 0.0
     floor = z_cruise - lim.ground_clearance_m - scn.terrain.base.bound_m
     disks = []
     for idx, pk in enumerate(scn.terrain.peaks):
@@ -77,7 +81,7 @@ def _guess_disks(model: FormationModel, z_cruise: float) -> list[Disk]:
                 Disk(
                     pk.x_m + centre_off[0],
                     pk.y_m + centre_off[1],
-                    r + spread + lim.safety_distance_m + 5.0,
+                    r + spread + lim.safety_distance_m + pad,
                 )
             )
     return disks
@@ -98,8 +102,17 @@ def precheck(model: FormationModel) -> None:
     scn = model.scenario
     if model.n_vehicles > 1:
         closest = float(pdist(model.offsets).min())
-        if closest < scn.formation.min_separation_m:
+        s_min = scn.formation.scale_min if model.scaling else 1.0
+        if s_min * closest < scn.formation.min_separation_m:
             key = "offsets_m" if scn.formation.shape == "offsets" else "spacing_m"
+            if s_min < 1.0:
+                raise PlanningError(
+                    f"formation.scale_min = {s_min:g}: contracted, the closest two slots of "
+                    f"formation.shape = {scn.formation.shape!r} are {s_min * closest:.2f} m "
+                    f"apart, below formation.min_separation_m = "
+                    f"{scn.formation.min_separation_m} m; raise scale_min to at least "
+                    f"{scn.formation.min_separation_m / closest:.3g} or widen formation.{key}"
+                )
             raise PlanningError(
                 f"formation.{key}: the closest two slots of formation.shape = "
                 f"{scn.formation.shape!r} are {closest:.2f} m apart, below "
@@ -203,10 +216,11 @@ def _guess_path(model: FormationModel):
 
 
 def initial_guess(model: FormationModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The obstacle-aware guess of the leader: (t (m,), x (m, 12), u (m, 4))."""
+    """The obstacle-aware guess of the leader: (t (m,), x (m, 12), u (m, 4)); a
+    reconfiguring formation's adds s = 1, s' = 0 (x (m, 14)) and s'' = 0 (u (m, 5))."""
     scn = model.scenario
     path = _guess_path(model)
-    return timed_guess(
+    tg, xg, ug = timed_guess(
         path,
         scn.mission.duration_s,
         scn.mission.start_m[2],
@@ -216,6 +230,10 @@ def initial_guess(model: FormationModel) -> tuple[np.ndarray, np.ndarray, np.nda
         model.params.gravity,
         track_yaw=math.radians(scn.mission.start_attitude_deg[2]) if model.rotating else None,
     )
+    if model.scaling:
+        xg = np.column_stack((xg, np.ones(tg.size), np.zeros(tg.size)))
+        ug = np.column_stack((ug, np.zeros(tg.size)))
+    return tg, xg, ug
 
 
 def planning_mesh(scn: Scenario) -> ocp.Mesh:
@@ -382,21 +400,28 @@ def plan(
 
 def _sample(
     model: FormationModel, scn: Scenario, sol: ocp.Solution
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """(t, states, controls, rates, scale) on the verification grid; ``scale`` is the
+    formation scale s (M,) of a reconfiguring formation, else None."""
     ps = sol.phase()
     T = float(ps.tf)  # the scenario's duration, or the optimiser's within its range
     m = int(math.ceil(T * scn.verification.samples_per_second)) + 1
     t = np.linspace(0.0, T, m)
     x, u, xd = ps.interpolate(t, derivative=True)
     n_v = model.n_vehicles
+    scale = None
     if scn.solver.formulation == "joint":
         states = np.stack([x[:, 12 * i : 12 * (i + 1)] for i in range(n_v)])
         controls = np.stack([u[:, 4 * i : 4 * (i + 1)] for i in range(n_v)])
         rates = np.stack([xd[:, 12 * i : 12 * (i + 1)] for i in range(n_v)])
+        if model.scaling:
+            scale = x[:, 12 * n_v]
     else:
         ud = ps.control_rate(t) if model.rotating else None
         states, controls, rates = formation_samples(model, t, x, u, xd, ud)
-    return t, states, controls, rates
+        if model.scaling:
+            scale = x[:, 12]
+    return t, states, controls, rates, scale
 
 
 def formation_samples(
@@ -414,7 +439,8 @@ def formation_samples(
     of the leader's samples (the functions the optimiser used), and its rates are the exact
     time derivative of that derived trajectory along the leader's polynomials (``ud``, the
     leader's du/dt, is then needed): the verification flies every follower in its own
-    dynamics with them.
+    dynamics with them. A reconfiguring formation's leader samples carry s, s' (x[:, 12:14])
+    and s'' (u[:, 4]) after the leader's own columns.
     """
     n_v = model.n_vehicles
     if model.rotating:
@@ -423,7 +449,7 @@ def formation_samples(
         states = np.empty((n_v, t.size, 12))
         controls = np.empty((n_v, t.size, 4))
         rates = np.empty((n_v, t.size, 12))
-        states[0], controls[0], rates[0] = x, u, xd
+        states[0], controls[0], rates[0] = x[:, 0:12], u[:, 0:4], xd[:, 0:12]
         ff = model.follower_fun.map(t.size)
         fr = model.follower_rate_fun.map(t.size)
         for i in range(1, n_v):
@@ -448,10 +474,10 @@ def _seed_objective(model: FormationModel, scn: Scenario, sol: ocp.Solution) -> 
     ps = sol.phase()
     w = ps.quadrature_weights
     u = ps.u_nodes
-    if scn.solver.formulation == "joint":
-        return float(w @ np.sum(u**2, axis=1))
+    if scn.solver.formulation == "joint":  # every vehicle's U1..U4 (not the scale's s'')
+        return float(w @ np.sum(u[:, 0 : 4 * model.n_vehicles] ** 2, axis=1))
     if model.rotating:
-        total = w @ np.sum(u**2, axis=1)
+        total = w @ np.sum(u[:, 0:4] ** 2, axis=1)
         ff = model.follower_fun.map(ps.t_nodes.size)
         for r in model.slots[1:]:
             ui = np.asarray(ff(ps.t_nodes[None, :], ps.x_nodes.T, u.T, r)[1]).T
@@ -480,7 +506,7 @@ def make_plan(
     if checked is None:
         samples = _sample(model, scn, sol)
         checked = (samples, *verify_samples(model, *samples))
-    (t, states, controls, rates), checks, details = checked
+    (t, states, controls, rates, scale), checks, details = checked
     if scn.mission.duration_range_s is not None:  # the plan's scenario flies its chosen time
         scn = replace(scn, mission=replace(scn.mission, duration_s=float(t[-1])))
     details["power"] = power_samples(model, t, states, controls)  # kept for power.png
@@ -533,6 +559,7 @@ def make_plan(
         "vehicles": model.names,
         "formation_frame": model.frame,
         "formation_shape": scn.formation.shape,
+        **({"min_scale": float(np.min(scale))} if scale is not None else {}),
         "energy_by_vehicle": [
             {"vehicle": n, "shaft_energy_J": float(e), "objective_dense_grid": float(j)}
             for n, e, j in zip(model.names, energy_by_vehicle, j_by_vehicle, strict=True)
@@ -570,6 +597,7 @@ def make_plan(
         rotor_speeds=omega,
         offsets=model.offsets,
         formation_error=details["formation_error"],
+        scale=scale,
         checks=checks,
         summary=summary,
         phase=sol.phase(),

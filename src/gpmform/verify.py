@@ -9,7 +9,9 @@ checked for
   thrusts that would need a negative rotor speed squared);
 * the horizontal clearance from every keep-out cylinder (>= R_s) and the height above the
   exact terrain (>= the ground clearance);
-* the formation error ``|p_L - p_i - offset_i|`` per axis and the terminal position error.
+* the formation error ``|p_L - p_i - offset_i|`` per axis (in the ``heading`` frame from the
+  slot turned with the leader and scaled by the formation scale s) and the terminal position
+  error.
 
 ``status`` is ``"verified"`` only if every check passes its threshold.
 """
@@ -62,6 +64,7 @@ def verify_samples(
     states: np.ndarray,
     controls: np.ndarray,
     state_rates: np.ndarray,
+    scale: np.ndarray | None = None,
 ) -> tuple[list[Check], dict[str, Any]]:
     """Run every check on sampled trajectories.
 
@@ -73,6 +76,9 @@ def verify_samples(
     controls : ndarray, shape (V, M, 4)
     state_rates : ndarray, shape (V, M, 12)
         dx/dt of each vehicle's interpolated state.
+    scale : ndarray, shape (M,), optional
+        The formation scale s of a reconfiguring formation: the formation error is measured
+        from the scaled slots s r_i (else s = 1).
 
     Returns
     -------
@@ -130,8 +136,9 @@ def verify_samples(
         d = np.linalg.norm(pos[a + 1 :] - pos[a], axis=-1)
         min_sep = min(min_sep, float(d.min()))
     # formation and terminal errors
-    form = model.formation_error(states)
+    form = model.formation_error(states, scale)
     max_form = float(np.abs(form[1:]).max(initial=0.0))
+    # the goal slots at full size: a reconfiguring formation arrives at s = 1
     goal = model.slot_positions(np.asarray(scn.mission.goal_m), float(states[0, -1, 8]))
     term = float(np.max(np.linalg.norm(states[:, -1, 0:3] - goal, axis=1)))
     kin = np.abs(resid[..., [0, 1, 2, 6, 7, 8]]).max()

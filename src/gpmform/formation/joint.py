@@ -18,7 +18,7 @@ from gpmform import ocp
 
 from .cost import vehicle_cost
 from .model import FormationModel
-from .transformed import add_rotor_constraint, add_vehicle_states
+from .transformed import add_rotor_constraint, add_scale_states, add_vehicle_states
 
 __all__ = ["build_joint", "joint_guess_from_transformed"]
 
@@ -38,6 +38,8 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
             )
         else:
             add_vehicle_states(ph, model, f"{name}_", off[i], lim.ceiling_m)
+    if model.scaling:  # the formation scale s(t), after every vehicle's states
+        add_scale_states(ph, model)
 
     def xs(x):  # per-vehicle 12-state columns
         return [x.vec[12 * i : 12 * (i + 1)] for i in range(n)]
@@ -45,9 +47,13 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     def us(u):
         return [u.vec[4 * i : 4 * (i + 1)] for i in range(n)]
 
+    def scale_rhs(x, u):  # s' and s'' integrate to s and s'
+        return [x.vec[12 * n + 1], u.vec[4 * n]] if model.scaling else []
+
     ph.set_dynamics(
         lambda t, x, u, p: ca.vertcat(
-            *[model.rhs(t, xi, ui) for xi, ui in zip(xs(x), us(u), strict=True)]
+            *[model.rhs(t, xi, ui) for xi, ui in zip(xs(x), us(u), strict=True)],
+            *scale_rhs(x, u),
         )
     )
 
@@ -58,12 +64,13 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
 
     def formation(t, x, u, p):
         xl = xs(x)
-        if model.rotating:  # R_z(chi)^T (p_i - p_L) - r_i, chi the leader's yaw
+        if model.rotating:  # R_z(chi)^T (p_i - p_L) - s r_i, chi the leader's yaw
             c, s = ca.cos(xl[0][8]), ca.sin(xl[0][8])
+            k = x.vec[12 * n] if model.scaling else 1.0
             out = []
             for i in range(1, n):
                 d = xl[i][0:3] - xl[0][0:3]
-                r = model.slots[i]
+                r = k * model.slots[i]
                 out += [c * d[0] + s * d[1] - r[0], -s * d[0] + c * d[1] - r[1], d[2] - r[2]]
             return out
         return [xl[0][k] - xl[i][k] - off[i][k] for i in range(1, n) for k in range(3)]
@@ -77,10 +84,11 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
         # instead of coupling all vehicles at every node (seed: all 15 rows implied; a
         # joint iteration costs about a third less). The verification checks every pair.
         slack = 2.0 * np.sqrt(3.0) * tol  # slots: |r_a - r_b| = |offset_a - offset_b|
+        s_min = scn.formation.scale_min if model.scaling else 1.0  # the contracted slots
         pairs = [
             (a, b)
             for a, b in itertools.combinations(range(n), 2)
-            if np.linalg.norm(off[a] - off[b]) - slack < dmin
+            if s_min * np.linalg.norm(off[a] - off[b]) - slack < dmin
         ]
 
         def separation(t, x, u, p):
@@ -137,7 +145,7 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
         # declared the seed's joint NLP infeasible)
         end_tol = 0.25 * scn.verification.max_terminal_error_m / np.sqrt(3.0)
 
-        def final_slots(s, e, p):
+        def final_slots(s, e, p):  # at s = 1 (the scale's final value)
             return formation(None, e.x, None, None)
 
         ph.add_event_constraint("final_slots", final_slots, lower=-end_tol, upper=end_tol)
@@ -172,18 +180,21 @@ def _add_heading_rows(ph: ocp.Phase, model: FormationModel, xs) -> None:
 
 
 def joint_guess_from_transformed(model: FormationModel, leader) -> tuple:
-    """``f(t) -> (x (m, 12V), u (m, 4V))``: followers shifted, controls in their own wind."""
+    """``f(t) -> (x (m, 12V), u (m, 4V))``: followers shifted, controls in their own wind;
+    a reconfiguring formation's scale states and control (the transformed plan's) last."""
     off = model.offsets
 
     def f(t: np.ndarray):
         x_l, u_l = leader.interpolate(np.clip(t, leader.t0, leader.tf))
         if model.rotating:  # every follower as the transformed plan derived it
             ff = model.follower_fun.map(t.size)
-            xs, us = [x_l], [u_l]
+            xs, us = [x_l[:, 0:12]], [u_l[:, 0:4]]
             for r in model.slots[1:]:
                 xi, ui, _ = ff(t[None, :], x_l.T, u_l.T, r)
                 xs.append(np.asarray(xi).T)
                 us.append(np.asarray(ui).T)
+            xs.append(x_l[:, 12:])  # s, s' (nothing without scaling)
+            us.append(u_l[:, 4:])
             return np.hstack(xs), np.hstack(us)
         xs, us = [], []
         fu = model.follower_u_fun.map(t.size)

@@ -52,6 +52,13 @@ class FormationModel:
         return self.frame == "heading"
 
     @property
+    def scaling(self) -> bool:
+        """Whether the formation reconfigures: a scale s(t) in [scale_min, 1] multiplies every
+        slot (``formation.scale_min < 1``; needs the ``heading`` frame). The leader's phase
+        then has the states s, s' (indices 12, 13) and the control s'' (index 4)."""
+        return self.rotating and self.scenario.formation.scale_min < 1.0
+
+    @property
     def n_vehicles(self) -> int:
         return len(self.names)
 
@@ -128,10 +135,11 @@ class FormationModel:
         c, s = _cos(chi), _sin(chi)
         return [c * slot[0] - s * slot[1], s * slot[0] + c * slot[1], slot[2] + 0.0 * c]
 
-    def formation_error(self, states: np.ndarray) -> np.ndarray:
-        """``R_z(chi)^T (p_i - p_L) - r_i`` of sampled states (V, M, 12): (V, M, 3) [m].
+    def formation_error(self, states: np.ndarray, scale: np.ndarray | None = None) -> np.ndarray:
+        """``R_z(chi)^T (p_i - p_L) - s r_i`` of sampled states (V, M, 12): (V, M, 3) [m].
 
-        In the ``world`` frame this is ``p_L - p_i - offset_i`` up to sign, as before.
+        ``scale``: the formation scale s (M,) of a reconfiguring plan (else s = 1). In the
+        ``world`` frame this is ``p_L - p_i - offset_i`` up to sign, as before.
         """
         if not self.rotating:
             return states[0:1, :, 0:3] - states[:, :, 0:3] - self.offsets[:, None, :]
@@ -139,13 +147,15 @@ class FormationModel:
         chi = states[0, :, 8]
         c, s = np.cos(chi), np.sin(chi)
         local = np.stack((c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]))
-        return np.moveaxis(local, 0, -1) - self.slots[:, None, :]
+        s = np.ones(chi.shape) if scale is None else np.asarray(scale, dtype=float)
+        return np.moveaxis(local, 0, -1) - s[None, :, None] * self.slots[:, None, :]
 
-    def slot_positions(self, p_leader: np.ndarray, chi: float) -> np.ndarray:
-        """World positions (V, 3) of every slot for a leader at ``p_leader`` heading ``chi``."""
+    def slot_positions(self, p_leader: np.ndarray, chi: float, scale: float = 1.0) -> np.ndarray:
+        """World positions (V, 3) of every slot for a leader at ``p_leader`` heading ``chi``
+        with the formation at ``scale``."""
         if not self.rotating:
-            return np.asarray(p_leader, dtype=float) - self.offsets
-        rw = np.array([self.slot_world(chi, r) for r in self.slots], dtype=float)
+            return np.asarray(p_leader, dtype=float) - scale * self.offsets
+        rw = np.array([self.slot_world(chi, scale * r) for r in self.slots], dtype=float)
         return np.asarray(p_leader, dtype=float) + rw
 
 
@@ -189,6 +199,7 @@ def follower_motion(
     *,
     uniform: bool = False,
     xdot: Any = None,
+    scale: tuple[Any, Any, Any] | None = None,
 ):
     """The follower in slot ``r`` of a formation turning with the leader (x, u): CasADi.
 
@@ -197,6 +208,9 @@ def follower_motion(
 
     * p_i = p_L + R r,  v_i = v_L + chi' e_z x R r,
       a_i = a_L + chi'' e_z x R r - chi'^2 (R r)_horizontal;
+      with the formation scale ``scale = (s, s', s'')`` (reconfiguration):
+      p_i = p_L + s R r,  v_i = v_L + s' R r + s chi' e_z x R r,
+      a_i = a_L + s'' R r + 2 s' chi' e_z x R r + s chi'' e_z x R r - s chi'^2 (R r)_h;
     * its thrust axis n_i along T_i = m (a_i + g e_z) - f_drag(v_i - w_i) (w_i: the wind at
       p_i), yaw chi, so roll and pitch follow from n_i' = R^T n_i = (c_phi s_theta, -s_phi,
       c_theta c_phi);
@@ -225,9 +239,20 @@ def follower_motion(
     c, s = ca.cos(psi), ca.sin(psi)
     rw = ca.vertcat(c * r[0] - s * r[1], s * r[0] + c * r[1], r[2])
     perp = ca.vertcat(-rw[1], rw[0], 0.0)  # e_z x R r
-    pos = x[0:3] + rw
-    vel = x[3:6] + dpsi * perp
-    acc = xdot[3:6] + ddpsi * perp - dpsi**2 * ca.vertcat(rw[0], rw[1], 0.0)
+    if scale is None:
+        pos = x[0:3] + rw
+        vel = x[3:6] + dpsi * perp
+        acc = xdot[3:6] + ddpsi * perp - dpsi**2 * ca.vertcat(rw[0], rw[1], 0.0)
+    else:  # d/dt (s R r) = s' R r + s chi' e_z x R r
+        k, dk, ddk = scale
+        pos = x[0:3] + k * rw
+        vel = x[3:6] + dk * rw + k * dpsi * perp
+        acc = (
+            xdot[3:6]
+            + ddk * rw
+            + (2.0 * dk * dpsi + k * ddpsi) * perp
+            - k * dpsi**2 * ca.vertcat(rw[0], rw[1], 0.0)
+        )
     w = w_lead if uniform else wind.velocity_world(t, pos)
     probe = ca.vertcat(pos, vel, x[6:12])  # drag is independent of the attitude
     drag = ca.vertcat(*veh.aero_forces(probe, u, w, p)["drag_world"])
@@ -292,6 +317,7 @@ def build_model(scn: Scenario) -> FormationModel:
     horiz, vert = _wind_depends_on(scn.wind)
     uniform = not horiz and (not vert or bool(np.all(offsets[:, 2] == 0.0)))
     rotating = fm.frame == "heading"
+    scaling = rotating and fm.scale_min < 1.0
 
     params = scn.vehicle
     t = ca.SX.sym("t")
@@ -316,7 +342,12 @@ def build_model(scn: Scenario) -> FormationModel:
         # Table 2's yaw bound is read relative to the reference heading (docs/model.md)
         sb[8] += math.radians(heading)
         slot = ca.SX.sym("slot", 3)
-        xi, ui, ai = follower_motion(scn.wind, params, t, x, u, slot, uniform=uniform)
+        # a reconfiguring formation: the leader's phase carries s, s' (states) and s''
+        x, u = (ca.SX.sym("x", 14), ca.SX.sym("u", 5)) if scaling else (x, u)
+        xi, ui, ai = follower_motion(
+            scn.wind, params, t, x[0:12], u[0:4], slot, uniform=uniform,
+            scale=(x[12], x[13], u[4]) if scaling else None,
+        )  # fmt: skip
         follower_fun = ca.Function(
             "follower_motion",
             [t, x, u, slot],
@@ -325,7 +356,7 @@ def build_model(scn: Scenario) -> FormationModel:
             ["x_follower", "u_follower", "a_follower"],
         )
         # d/dt of the follower's state along the leader's trajectory (x', u' given)
-        xd, ud = ca.SX.sym("xd", 12), ca.SX.sym("ud", 4)
+        xd, ud = ca.SX.sym("xd", x.numel()), ca.SX.sym("ud", u.numel())
         z = ca.vertcat(t, x, u)
         rate = ca.jtimes(xi, z, ca.vertcat(1.0, xd, ud))
         follower_rate_fun = ca.Function(

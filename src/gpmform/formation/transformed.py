@@ -37,7 +37,14 @@ from gpmform.wind import ForecastWind
 from .cost import final_time, vehicle_cost
 from .model import FormationModel, follower_controls, follower_motion, rhs_in_wind
 
-__all__ = ["build_transformed", "state_scales", "control_scales", "boundary_conditions"]
+__all__ = [
+    "build_transformed",
+    "state_scales",
+    "control_scales",
+    "boundary_conditions",
+    "add_scale_states",
+    "ceiling_offset",
+]
 
 
 def state_scales(model: FormationModel) -> np.ndarray:
@@ -146,6 +153,29 @@ def add_vehicle_states(
         )
 
 
+def add_scale_states(ph: ocp.Phase, model: FormationModel) -> None:
+    """The formation scale of a reconfiguring formation: states s, s' and control s''.
+
+    s in [scale_min, 1] multiplies every slot; s' and s'' are bounded by
+    ``formation.max_scale_rate_per_s`` and ``max_scale_accel_per_s2``. s'' is the control so
+    that the followers' accelerations (which contain s'') are those of the NLP's variables.
+    The formation starts and arrives at full size and at rest in s.
+    """
+    fm = model.scenario.formation
+    ph.add_state("s", lower=fm.scale_min, upper=1.0, initial=1.0, final=1.0, scale=1.0)
+    rate, acc = fm.max_scale_rate_per_s, fm.max_scale_accel_per_s2
+    ph.add_state("ds", lower=-rate, upper=rate, initial=0.0, final=0.0, unit="1/s", scale=rate)
+    ph.add_control("dds", lower=-acc, upper=acc, unit="1/s^2", scale=acc)
+
+
+def ceiling_offset(model: FormationModel) -> float:
+    """min_i (p_L - p_i)_z over the scales the formation can take: the ceiling bound of
+    z_L is ``h_max + ceiling_offset`` (a slot above the leader at full size binds)."""
+    off_z = model.offsets[:, 2]
+    s_min = model.scenario.formation.scale_min if model.scaling else 1.0
+    return float(np.min(np.minimum(off_z, s_min * off_z)))
+
+
 def add_rotor_constraint(
     ph: ocp.Phase,
     model: FormationModel,
@@ -208,14 +238,21 @@ def build_transformed(
     lim = scn.limits
     margin = scn.solver.constraint_margin_m
     off = model.offsets
+    if replan and model.scaling:
+        raise ValueError(
+            "formation.scale_min < 1: re-planning a reconfiguring formation is not supported; "
+            "set formation.scale_min = 1 to re-plan"
+        )
     prob = ocp.Problem(f"{scn.name}-transformed")
     ph = prob.add_phase(
         "leader", t0=0.0, tf=final_time(scn) if not replan else scn.mission.duration_s
     )
     # ceiling at every follower: z_L - z_Li <= h_max
     add_vehicle_states(
-        ph, model, "", np.zeros(3), lim.ceiling_m + float(np.min(off[:, 2])), free_start=replan
+        ph, model, "", np.zeros(3), lim.ceiling_m + ceiling_offset(model), free_start=replan
     )
+    if model.scaling:
+        add_scale_states(ph, model)
     if replan:
         init, _ = boundary_conditions(model)
         prob.add_constant("t_shift", 0.0)
@@ -251,7 +288,15 @@ def build_transformed(
         def speed(p):
             return 1.0
 
-    ph.set_dynamics(lambda t, x, u, p: speed(p) * rhs_in(p)(clock(t, p), x.vec, u.vec))
+    if model.scaling:  # the leader's 12 states, then s' and s'' integrating to s, s'
+        ph.set_dynamics(
+            lambda t, x, u, p: speed(p)
+            * ca.vertcat(
+                rhs_in(p)(clock(t, p), x.vec[0:12], u.vec[0:4]), x.vec[13], u.vec[4]
+            )
+        )
+    else:
+        ph.set_dynamics(lambda t, x, u, p: speed(p) * rhs_in(p)(clock(t, p), x.vec, u.vec))
 
     if model.rotating:
         add_rotating_follower_constraints(ph, model, rhs_in, clock, speed, replan=replan)
@@ -306,6 +351,11 @@ def build_transformed(
     return prob
 
 
+def _scale_of(model: FormationModel, x, u) -> tuple | None:
+    """(s, s', s'') of a reconfiguring formation's leader phase, else None."""
+    return (x.vec[12], x.vec[13], u.vec[4]) if model.scaling else None
+
+
 def _wind_in(model: FormationModel, p, replan: bool):
     return ForecastWind(model.wind, p["t_shift"], p["wind_bias"]) if replan else model.wind
 
@@ -324,7 +374,9 @@ def add_rotating_follower_constraints(
     pitch bound (roll too when Table 2's roll bound is below 90 deg) and rotor thrusts
     k_T w_j^2 >= floor; the leader's track alignment |v_body,y| <= max_sideslip_mps. The
     follower moment bounds are implied by the rotor rows and U1 <= U1_max (docs/model.md).
-    The cost is the seed's index summed over every vehicle's own controls.
+    The cost is the seed's index summed over every vehicle's own controls. A reconfiguring
+    formation (``model.scaling``) has every slot scaled by the state s (x[12]); the
+    followers' motion then contains s' (x[13]) and s'' (u[4]).
     """
     scn = model.scenario
     lim = scn.limits
@@ -339,12 +391,14 @@ def add_rotating_follower_constraints(
         key = id(x.vec)
         if key not in memo:
             tt = clock(t, p)
-            xdot = rhs_in(p)(tt, x.vec, u.vec)
+            xl, ul = x.vec[0:12], u.vec[0:4]
+            xdot = rhs_in(p)(tt, xl, ul)
             wind = _wind_in(model, p, replan)
             fol = [
                 follower_motion(
-                    wind, model.params, tt, x.vec, u.vec, r, uniform=model.uniform_wind, xdot=xdot
-                )
+                    wind, model.params, tt, xl, ul, r, uniform=model.uniform_wind, xdot=xdot,
+                    scale=_scale_of(model, x, u),
+                )  # fmt: skip
                 for r in followers
             ]
             memo[key] = (x.vec, xdot, fol)  # holding x.vec keeps the id unique
@@ -352,7 +406,10 @@ def add_rotating_follower_constraints(
 
     def positions(x):
         chi = x.vec[8]
-        return [[x.vec[k] + w for k, w in enumerate(model.slot_world(chi, r))] for r in slots]
+        k = x.vec[12] if model.scaling else 1.0
+        return [
+            [x.vec[j] + k * w for j, w in enumerate(model.slot_world(chi, r))] for r in slots
+        ]
 
     if model.keepouts:
         ph.add_path_constraint(
@@ -414,7 +471,7 @@ def add_rotating_follower_constraints(
         )
     ph.add_path_constraint(
         "track_alignment",
-        lambda t, x, u, p: model.sideslip_ratio(clock(t, p), x.vec),
+        lambda t, x, u, p: model.sideslip_ratio(clock(t, p), x.vec[0:12]),
         lower=-1.0,
         upper=1.0,
     )
@@ -435,7 +492,7 @@ def add_rotating_follower_constraints(
     def energy(t, x, u, p):
         xdot, fol = motion(t, x, u, p)
         wind, tt = _wind_in(model, p, replan), clock(t, p)
-        total = vehicle_cost(model, wind, tt, x.vec, u.vec)
+        total = vehicle_cost(model, wind, tt, x.vec[0:12], u.vec[0:4])
         for xi, ui, _ in fol:
             total += vehicle_cost(model, wind, tt, xi, ui)
         reg = rho * n_veh * ca.sumsqr(x.vec[9:12]) if rho > 0 else 0.0

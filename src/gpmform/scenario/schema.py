@@ -177,6 +177,11 @@ class Formation:
     max_bank_deg: float = 60.0
     tolerance_m: float = 0.1
     min_separation_m: float = 3.0
+    #: reconfiguration: the formation scale s(t) in [scale_min, 1] multiplies every slot
+    #: (1 = rigid formation, no scale states in the NLP); |s'| and |s''| are bounded
+    scale_min: float = 1.0
+    max_scale_rate_per_s: float = 0.05
+    max_scale_accel_per_s2: float = 0.02
 
     @classmethod
     def parse(cls, d: dict[str, Any]) -> Formation:
@@ -225,9 +230,23 @@ class Formation:
             ("align_after_s", ">=0"),
             ("max_yaw_accel_radps2", ">0"),
             ("yaw_accel_weight", ">=0"),
+            ("scale_min", ">0"),
+            ("max_scale_rate_per_s", ">0"),
+            ("max_scale_accel_per_s2", ">0"),
         ):
             if k in d:
                 kw[k] = _num(f"formation.{k}", d[k], rule)
+        if kw.get("scale_min", 1.0) > 1.0:
+            raise ScenarioError(
+                f"formation.scale_min must be in (0, 1] (got {shown(d['scale_min'])}): the "
+                "formation contracts to this fraction of its size; 1 keeps it rigid"
+            )
+        if kw.get("scale_min", 1.0) < 1.0 and kw.get("frame", "world") != "heading":
+            raise ScenarioError(
+                f"formation.scale_min = {kw['scale_min']:g} needs formation.frame = "
+                '"heading" (the scaled slots are derived in the leader\'s frame); set the '
+                "frame or scale_min = 1"
+            )
         if "heading_deg" in d:
             h = d["heading_deg"]
             kw["heading_deg"] = (
