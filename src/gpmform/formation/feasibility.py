@@ -2,8 +2,8 @@
 
 Each check rejects only what cannot be planned (the optimiser would run and fail):
 a start state outside the Table-2 limits, a thrust limit below the weight, a flight
-corridor between terrain and ceiling that is closed, and solver options the solver
-refuses. :func:`check_feasible` runs them all; ``gpmform scenario check`` and ``plan``
+corridor between terrain and ceiling that is closed, a wall of keep-outs whose gaps the
+formation cannot pass (at its smallest scale), and solver options the solver refuses. :func:`check_feasible` runs them all; ``gpmform scenario check`` and ``plan``
 call it through :func:`gpmform.planning.precheck`.
 """
 
@@ -19,7 +19,7 @@ from gpmform.ocp.solvers import OptionError, SolverError, check_options
 from .model import FormationModel
 
 __all__ = ["FeasibilityError", "check_feasible", "check_start_state", "check_hover",
-           "check_corridor", "check_solver_options"]  # fmt: skip
+           "check_corridor", "check_gaps", "gap_blocked", "check_solver_options"]  # fmt: skip
 
 
 class FeasibilityError(ValueError):
@@ -41,6 +41,7 @@ def check_feasible(model: FormationModel, solver_base: dict | None = None) -> No
     check_start_state(model)
     check_hover(model)
     check_corridor(model)
+    check_gaps(model)
     check_solver_options(model, solver_base)
 
 
@@ -57,6 +58,16 @@ def check_start_state(model: FormationModel) -> None:
             )
     for i, ((what, key), deg) in enumerate(zip(_ANGLES, m.start_attitude_deg, strict=True)):
         bound = getattr(lim, key)
+        if i == 2 and model.rotating:  # the yaw bound is read about the reference heading
+            lo, hi = np.degrees(model.state_bounds[8])
+            if not lo - 1e-9 <= deg <= hi + 1e-9:
+                raise FeasibilityError(
+                    f"mission.start_attitude_deg[2] (yaw) = {deg:g} deg is outside "
+                    f"[{lo:g}, {hi:g}] deg, limits.yaw_deg = {bound:g} deg about the formation's "
+                    'reference heading (formation.frame = "heading"); turn the start yaw '
+                    "toward the heading or raise limits.yaw_deg"
+                )
+            continue
         if abs(deg) > bound:
             raise FeasibilityError(
                 f"mission.start_attitude_deg[{i}] ({what}) = {deg:g} deg is outside "
@@ -177,6 +188,200 @@ def check_corridor(model: FormationModel) -> None:
                 f"margin ({lim.ceiling_m - margin:.2f} m); raise limits.ceiling_m or lower "
                 "the clearance or the margin"
             )
+
+
+#: heading samples of the gap check [rad]; between samples the slots move by at most
+#: |r| * step / 2, which the check subtracts (so it holds for every heading, not only these)
+_GAP_HEADING_STEP = math.radians(1.0)
+
+
+class Gate(NamedTuple):
+    """Two keep-outs (indices into ``model.keepouts``) and the free gap between them [m]."""
+
+    a: int
+    b: int
+    gap_m: float
+
+
+def _reach(model: FormationModel) -> tuple[np.ndarray, np.ndarray, float]:
+    """Foci (start, goal; horizontal) and the distance sum L of the reachable ellipse:
+    per-axis velocity bounds allow at most sqrt(2) v_max horizontally, so every point the
+    leader reaches on its way satisfies |p - start| + |p - goal| <= sqrt(2) v_max T."""
+    scn = model.scenario
+    t_max = scn.mission.duration_range_s[1] if scn.mission.duration_range_s else (
+        scn.mission.duration_s
+    )
+    start = np.asarray(scn.mission.start_m[:2], dtype=float)
+    goal = np.asarray(scn.mission.goal_m[:2], dtype=float)
+    return start, goal, math.sqrt(2.0) * scn.limits.velocity_mps * t_max
+
+
+def gap_blocked(model: FormationModel, s_min: float) -> list[Gate] | None:
+    """The chain of keep-outs that no formation of scale in [s_min, 1] can pass, or None.
+
+    Leader positions at heading chi and scale s where vehicle i would be inside keep-out
+    j's disk D_j (centre c_j, radius rho_j = R_j + R_s) form the disk D_j - s R(chi) r_i.
+    A gate (j, k) is closed if one fixed pair of slots (a, b) makes D_j - s R r_a and
+    D_k - s R r_b overlap for every heading chi of the yaw bounds and every s in
+    [s_min, 1] (the distance is convex in s: both ends are checked), and the copies of a
+    keep-out overlap (s |r_i| < 2 rho). A path of closed gates between two keep-outs that
+    reach outside the reachable ellipse, whose centre polyline (extended out of the
+    ellipse) crosses the segment start -> goal an odd number of times, is then a wall
+    that moves continuously with (chi, s) and never opens: the leader cannot get from
+    start to goal (docs/model.md, "Reconfiguration"). Start and goal must lie farther than
+    max_i |r_i| from every gate (so the detours of the wall through the copies do not
+    change the count); otherwise nothing is claimed.
+    """
+    kos = model.keepouts
+    if len(kos) < 2 or model.n_vehicles < 1:
+        return None
+    start, goal, reach = _reach(model)
+    if reach <= np.linalg.norm(goal - start):
+        return None  # the route check speaks for this
+    lim = model.scenario.limits
+    c = np.array([[k.x_m, k.y_m] for k in kos], dtype=float)
+    rho = np.array([k.radius_m for k in kos]) + lim.safety_distance_m
+    slots = np.asarray(model.slots, dtype=float)[:, :2]
+    r_max = float(np.max(np.linalg.norm(slots, axis=1)))
+    if model.rotating:
+        lo, hi = (float(v) for v in model.state_bounds[8])
+        chis = np.linspace(lo, hi, max(2, int(math.ceil((hi - lo) / _GAP_HEADING_STEP)) + 1))
+        step = (hi - lo) / max(chis.size - 1, 1)
+    else:
+        chis, step = np.array([model.heading_ref]), 0.0
+    rot = np.stack([[np.cos(chis), -np.sin(chis)], [np.sin(chis), np.cos(chis)]])  # 2,2,H
+    diffs = slots[None, :, :] - slots[:, None, :]  # (a, b): r_b - r_a
+    d_flat = diffs.reshape(-1, 2)
+    turned = np.einsum("ijh,pj->phi", rot, d_flat)  # (P, H, 2)
+    d_len = np.linalg.norm(d_flat, axis=1)
+    n = len(kos)
+    closed: dict[tuple[int, int], float] = {}
+    for j in range(n):
+        for k in range(j + 1, n):
+            if 2.0 * rho[j] <= r_max or 2.0 * rho[k] <= r_max:
+                continue  # the copies of a keep-out need not touch: no wall through it
+            dc = c[j] - c[k]
+            worst = np.full(d_flat.shape[0], -np.inf)
+            for scale in (s_min, 1.0):
+                dist = np.linalg.norm(dc[None, None, :] + scale * turned, axis=2)
+                worst = np.maximum(worst, dist.max(axis=1) + scale * d_len * step / 2.0)
+            if np.min(worst) < rho[j] + rho[k]:
+                closed[(j, k)] = float(np.linalg.norm(dc) - rho[j] - rho[k])
+    if not closed:
+        return None
+    far = _reaches_out(c, rho, start, goal, reach)
+    adj: dict[int, list[int]] = {i: [] for i in range(n)}
+    for j, k in closed:
+        adj[j].append(k)
+        adj[k].append(j)
+    ends = [i for i in range(n) if far[i] is not None]
+    for x, u in enumerate(ends):
+        for v in ends[x + 1 :]:
+            path = _bfs(adj, u, v)
+            if path is None:
+                continue
+            gates = [(min(p, q), max(p, q)) for p, q in zip(path[:-1], path[1:], strict=True)]
+            if any(_seg_dist(p, c[a], c[b]) <= r_max for a, b in gates for p in (start, goal)):
+                continue
+            poly = [far[u], *c[path], far[v]]
+            crossings = sum(
+                _crosses(start, goal, poly[i], poly[i + 1]) for i in range(len(poly) - 1)
+            )
+            if crossings % 2 == 1:
+                return [Gate(a, b, closed[(a, b)]) for a, b in gates]
+    return None
+
+
+def _reaches_out(c, rho, start, goal, reach) -> list[np.ndarray | None]:
+    """Per keep-out, a point of its disk outside the reachable ellipse (or None): the
+    distance sum is convex, so f(c + rho' g) >= f(c) + rho' |g| with g its gradient at c."""
+    out: list[np.ndarray | None] = []
+    for ci, ri in zip(c, rho, strict=True):
+        ea, eb = ci - start, ci - goal
+        na, nb = np.linalg.norm(ea), np.linalg.norm(eb)
+        grad = ea / max(na, 1e-12) + eb / max(nb, 1e-12)
+        g = float(np.linalg.norm(grad))
+        inner = 0.999 * ri
+        if g > 0 and na + nb + inner * g > reach:
+            out.append(ci + inner * grad / g)
+        else:
+            out.append(None)
+    return out
+
+
+def _bfs(adj: dict[int, list[int]], u: int, v: int) -> list[int] | None:
+    prev = {u: u}
+    queue = [u]
+    for node in queue:
+        if node == v:
+            path = [v]
+            while path[-1] != u:
+                path.append(prev[path[-1]])
+            return path[::-1]
+        for w in adj[node]:
+            if w not in prev:
+                prev[w] = node
+                queue.append(w)
+    return None
+
+
+def _seg_dist(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    t = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def _crosses(p1, p2, q1, q2) -> bool:
+    """Whether segments p1p2 and q1q2 cross (proper intersection)."""
+
+    def orient(a, b, c):
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
+    d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
+    return d1 * d2 < 0 and d3 * d4 < 0
+
+
+def check_gaps(model: FormationModel) -> None:
+    """No wall of keep-outs that the formation cannot pass at any scale it may take
+    (:func:`gap_blocked` with ``formation.scale_min``) lies across every reachable path.
+
+    The message names the narrowest gap of the wall, the formation's width, and the
+    largest ``formation.scale_min`` that would let the formation contract through.
+    """
+    fm = model.scenario.formation
+    s_min = fm.scale_min if model.scaling else 1.0
+    wall = gap_blocked(model, s_min)
+    if wall is None:
+        return
+    scn = model.scenario
+    gate = min(wall, key=lambda g: g.gap_m)
+    peaks = [model.keepouts[i].peak_index for i in (gate.a, gate.b)]
+    names = " and ".join(f"terrain.peaks[{p}]" if p is not None else "a peak" for p in peaks)
+    slots = np.asarray(model.slots, dtype=float)[:, :2]
+    width = float(np.max(np.linalg.norm(slots[:, None] - slots[None], axis=2)))
+    time_key = "mission.duration_s"
+    lo, hi = 0.0, s_min  # the largest scale_min that opens the wall, by bisection
+    if gap_blocked(model, 1e-3) is not None:
+        raise FeasibilityError(
+            f"{time_key}: the keep-outs of {names} (gap {gate.gap_m:.1f} m after "
+            f"limits.safety_distance_m) close every path reachable in the flight time at "
+            f"limits.velocity_mps, even for one vehicle; lengthen the flight or move the peaks"
+        )
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if gap_blocked(model, mid) is None else (lo, mid)
+    fix = (
+        f"set formation.scale_min below {math.floor(lo * 100) / 100:.2f} "
+        '(with formation.frame = "heading") so the formation can contract through it'
+    )
+    raise FeasibilityError(
+        f"formation.scale_min = {s_min:g}: the gap between the keep-outs of {names} "
+        f"({gate.gap_m:.1f} m after limits.safety_distance_m = {scn.limits.safety_distance_m:g} "
+        f"m) is too narrow for formation.shape = {fm.shape!r} ({width * s_min:.1f} m across), "
+        f"and no path around it is reachable in {time_key} at limits.velocity_mps; {fix}, "
+        "or widen the gap"
+    )
 
 
 def check_solver_options(model: FormationModel, base: dict | None = None) -> None:
