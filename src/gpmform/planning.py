@@ -217,7 +217,7 @@ def _guess_path(model: FormationModel):
 
 def initial_guess(model: FormationModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The obstacle-aware guess of the leader: (t (m,), x (m, 12), u (m, 4)); a
-    reconfiguring formation's adds s = 1, s' = 0 (x (m, 14)) and s'' = 0 (u (m, 5))."""
+    reconfiguring formation's adds s = 1, s' = s'' = 0 (x (m, 15)) and s''' = 0 (u (m, 5))."""
     scn = model.scenario
     path = _guess_path(model)
     tg, xg, ug = timed_guess(
@@ -231,7 +231,7 @@ def initial_guess(model: FormationModel) -> tuple[np.ndarray, np.ndarray, np.nda
         track_yaw=math.radians(scn.mission.start_attitude_deg[2]) if model.rotating else None,
     )
     if model.scaling:
-        xg = np.column_stack((xg, np.ones(tg.size), np.zeros(tg.size)))
+        xg = np.column_stack((xg, np.ones(tg.size), np.zeros((tg.size, 2))))
         ug = np.column_stack((ug, np.zeros(tg.size)))
     return tg, xg, ug
 
@@ -439,8 +439,8 @@ def formation_samples(
     of the leader's samples (the functions the optimiser used), and its rates are the exact
     time derivative of that derived trajectory along the leader's polynomials (``ud``, the
     leader's du/dt, is then needed): the verification flies every follower in its own
-    dynamics with them. A reconfiguring formation's leader samples carry s, s' (x[:, 12:14])
-    and s'' (u[:, 4]) after the leader's own columns.
+    dynamics with them. A reconfiguring formation's leader samples carry s, s', s''
+    (x[:, 12:15]) and s''' (u[:, 4]) after the leader's own columns.
     """
     n_v = model.n_vehicles
     if model.rotating:

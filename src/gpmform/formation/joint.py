@@ -47,8 +47,8 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     def us(u):
         return [u.vec[4 * i : 4 * (i + 1)] for i in range(n)]
 
-    def scale_rhs(x, u):  # s' and s'' integrate to s and s'
-        return [x.vec[12 * n + 1], u.vec[4 * n]] if model.scaling else []
+    def scale_rhs(x, u):  # s', s'' and s''' integrate to s, s' and s''
+        return [x.vec[12 * n + 1], x.vec[12 * n + 2], u.vec[4 * n]] if model.scaling else []
 
     ph.set_dynamics(
         lambda t, x, u, p: ca.vertcat(

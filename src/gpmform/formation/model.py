@@ -55,7 +55,7 @@ class FormationModel:
     def scaling(self) -> bool:
         """Whether the formation reconfigures: a scale s(t) in [scale_min, 1] multiplies every
         slot (``formation.scale_min < 1``; needs the ``heading`` frame). The leader's phase
-        then has the states s, s' (indices 12, 13) and the control s'' (index 4)."""
+        then has the states s, s', s'' (indices 12, 13, 14) and the control s''' (index 4)."""
         return self.rotating and self.scenario.formation.scale_min < 1.0
 
     @property
@@ -343,10 +343,10 @@ def build_model(scn: Scenario) -> FormationModel:
         sb[8] += math.radians(heading)
         slot = ca.SX.sym("slot", 3)
         # a reconfiguring formation: the leader's phase carries s, s' (states) and s''
-        x, u = (ca.SX.sym("x", 14), ca.SX.sym("u", 5)) if scaling else (x, u)
+        x, u = (ca.SX.sym("x", 15), ca.SX.sym("u", 5)) if scaling else (x, u)
         xi, ui, ai = follower_motion(
             scn.wind, params, t, x[0:12], u[0:4], slot, uniform=uniform,
-            scale=(x[12], x[13], u[4]) if scaling else None,
+            scale=(x[12], x[13], x[14]) if scaling else None,
         )  # fmt: skip
         follower_fun = ca.Function(
             "follower_motion",

@@ -154,18 +154,23 @@ def add_vehicle_states(
 
 
 def add_scale_states(ph: ocp.Phase, model: FormationModel) -> None:
-    """The formation scale of a reconfiguring formation: states s, s' and control s''.
+    """The formation scale of a reconfiguring formation: states s, s', s'', control s'''.
 
-    s in [scale_min, 1] multiplies every slot; s' and s'' are bounded by
-    ``formation.max_scale_rate_per_s`` and ``max_scale_accel_per_s2``. s'' is the control so
-    that the followers' accelerations (which contain s'') are those of the NLP's variables.
-    The formation starts and arrives at full size and at rest in s.
+    s in [scale_min, 1] multiplies every slot; s', s'' and s''' are bounded by
+    ``formation.max_scale_rate_per_s``, ``max_scale_accel_per_s2`` and
+    ``max_scale_jerk_per_s3``. The followers' accelerations contain s'' (a state, so they
+    are functions of the NLP's variables), and their attitude, derived from that
+    acceleration, moves away from the leader's at a rate of order |r| s''' / g: the
+    verification measures it, the jerk bound keeps it small. The formation starts and
+    arrives at full size, at rest in s.
     """
     fm = model.scenario.formation
     ph.add_state("s", lower=fm.scale_min, upper=1.0, initial=1.0, final=1.0, scale=1.0)
     rate, acc = fm.max_scale_rate_per_s, fm.max_scale_accel_per_s2
+    jerk = fm.max_scale_jerk_per_s3
     ph.add_state("ds", lower=-rate, upper=rate, initial=0.0, final=0.0, unit="1/s", scale=rate)
-    ph.add_control("dds", lower=-acc, upper=acc, unit="1/s^2", scale=acc)
+    ph.add_state("dds", lower=-acc, upper=acc, initial=0.0, final=0.0, unit="1/s^2", scale=acc)
+    ph.add_control("ddds", lower=-jerk, upper=jerk, unit="1/s^3", scale=jerk)
 
 
 def ceiling_offset(model: FormationModel) -> float:
@@ -288,11 +293,11 @@ def build_transformed(
         def speed(p):
             return 1.0
 
-    if model.scaling:  # the leader's 12 states, then s' and s'' integrating to s, s'
+    if model.scaling:  # the leader's 12 states, then s, s', s'' (rates s', s'', s''')
         ph.set_dynamics(
             lambda t, x, u, p: speed(p)
             * ca.vertcat(
-                rhs_in(p)(clock(t, p), x.vec[0:12], u.vec[0:4]), x.vec[13], u.vec[4]
+                rhs_in(p)(clock(t, p), x.vec[0:12], u.vec[0:4]), x.vec[13:15], u.vec[4]
             )
         )
     else:
@@ -352,8 +357,8 @@ def build_transformed(
 
 
 def _scale_of(model: FormationModel, x, u) -> tuple | None:
-    """(s, s', s'') of a reconfiguring formation's leader phase, else None."""
-    return (x.vec[12], x.vec[13], u.vec[4]) if model.scaling else None
+    """(s, s', s'') of a reconfiguring formation's leader phase (states), else None."""
+    return (x.vec[12], x.vec[13], x.vec[14]) if model.scaling else None
 
 
 def _wind_in(model: FormationModel, p, replan: bool):
@@ -376,7 +381,7 @@ def add_rotating_follower_constraints(
     follower moment bounds are implied by the rotor rows and U1 <= U1_max (docs/model.md).
     The cost is the seed's index summed over every vehicle's own controls. A reconfiguring
     formation (``model.scaling``) has every slot scaled by the state s (x[12]); the
-    followers' motion then contains s' (x[13]) and s'' (u[4]).
+    followers' motion then contains s' (x[13]) and s'' (x[14]).
     """
     scn = model.scenario
     lim = scn.limits

@@ -182,6 +182,7 @@ class Formation:
     scale_min: float = 1.0
     max_scale_rate_per_s: float = 0.05
     max_scale_accel_per_s2: float = 0.02
+    max_scale_jerk_per_s3: float = 0.02
 
     @classmethod
     def parse(cls, d: dict[str, Any]) -> Formation:
@@ -233,6 +234,7 @@ class Formation:
             ("scale_min", ">0"),
             ("max_scale_rate_per_s", ">0"),
             ("max_scale_accel_per_s2", ">0"),
+            ("max_scale_jerk_per_s3", ">0"),
         ):
             if k in d:
                 kw[k] = _num(f"formation.{k}", d[k], rule)
