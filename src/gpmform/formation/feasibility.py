@@ -3,8 +3,9 @@
 Each check rejects only what cannot be planned (the optimiser would run and fail):
 a start state outside the Table-2 limits, a thrust limit below the weight, a flight
 corridor between terrain and ceiling that is closed, a wall of keep-outs whose gaps the
-formation cannot pass (at its smallest scale), and solver options the solver refuses. :func:`check_feasible` runs them all; ``gpmform scenario check`` and ``plan``
-call it through :func:`gpmform.planning.precheck`.
+formation cannot pass (at its smallest scale), and solver options the solver refuses.
+:func:`check_feasible` runs them all; ``gpmform scenario check`` and ``plan`` call it
+through :func:`gpmform.planning.precheck`.
 """
 
 from __future__ import annotations

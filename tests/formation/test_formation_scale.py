@@ -1,0 +1,231 @@
+"""Reconfiguration: a formation scale s(t) multiplies every slot of the ``heading`` frame.
+
+The derived followers are checked against finite differences of a leader flight (with its
+scale states) integrated by SciPy; the gap scenario (tests/data/gap.toml) must contract
+through the gap and verify, and be rejected before solving with ``scale_min = 1``.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import gpmform
+from gpmform.formation import build_model, build_transformed
+from gpmform.formation.feasibility import gap_blocked
+from gpmform.planfolder import read_plan
+from gpmform.planning import PlanningError, planning_mesh, precheck
+from gpmform.scenario import ScenarioError, load_scenario, scenario_from_dict
+
+GAP = Path(__file__).parents[1] / "data" / "gap.toml"
+
+
+def _load(path: Path = GAP, **formation):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the seed vehicle's figure-of-merit note
+        scn = load_scenario(path)
+    return replace(scn, formation=replace(scn.formation, **formation)) if formation else scn
+
+
+@pytest.fixture(scope="module")
+def model():
+    return build_model(_load())
+
+
+def _jerk(t: float) -> float:
+    return 0.01 * math.cos(0.8 * t)
+
+
+@pytest.fixture(scope="module")
+def flight(model):
+    """A leader flight with a breathing formation: its 12 states under smooth controls and
+    s, s', s'' under a smooth s''' (DOP853, tolerance 1e-11)."""
+    hover = model.params.hover_thrust_N
+
+    def controls(t):
+        return np.array(
+            [
+                hover * (1.0 + 0.02 * math.sin(0.7 * t)),
+                2e-4 * math.sin(1.3 * t),
+                -2e-4 * math.cos(0.9 * t),
+                3e-3 * math.sin(0.5 * t),
+                _jerk(t),
+            ]
+        )
+
+    def rates(t):
+        return np.array(
+            [
+                hover * 0.02 * 0.7 * math.cos(0.7 * t),
+                2e-4 * 1.3 * math.cos(1.3 * t),
+                2e-4 * 0.9 * math.sin(0.9 * t),
+                3e-3 * 0.5 * math.cos(0.5 * t),
+                -0.008 * math.sin(0.8 * t),
+            ]
+        )
+
+    def f(t, x):
+        u = controls(t)
+        lead = np.asarray(model.rhs_fun(t, x[0:12], u[0:4])).ravel()
+        return np.concatenate((lead, [x[13], x[14], u[4]]))
+
+    x0 = np.array([10.0, 12.0, 5.0, 2.0, 2.0, 0.0, 0.0, 0.0, 0.8, 0.0, 0.0, 0.05,
+                   0.8, -0.03, 0.01])  # fmt: skip
+    t = np.linspace(10.0, 16.0, 601)
+    sol = solve_ivp(f, (t[0], t[-1]), x0, t_eval=t, rtol=1e-11, atol=1e-11, method="DOP853")
+    u = np.array([controls(tk) for tk in t])
+    ud = np.array([rates(tk) for tk in t])
+    xd = np.array([f(tk, xk) for tk, xk in zip(t, sol.y.T, strict=True)])
+    return t, sol.y.T, u, xd, ud
+
+
+def _derived(model, t, x, u, slot):
+    xi, ui, ai = model.follower_fun.map(t.size)(t[None, :], x.T, u.T, slot)
+    return np.asarray(xi).T, np.asarray(ui).T, np.asarray(ai).T
+
+
+def test_scaled_follower_kinematics_match_finite_differences(model, flight):
+    """p_i = p_L + s R r_i; v_i and a_i (with s', s'') against central differences.
+
+    Step 0.01 s: the difference error is about h^2/6 |p'''| (below 1e-4 here)."""
+    t, x, u, _, _ = flight
+    h = t[1] - t[0]
+    assert model.scaling
+    for slot in model.slots[1:]:
+        xi, _, ai = _derived(model, t, x, u, slot)
+        turned = np.array([model.slot_world(c, slot) for c in x[:, 8]])
+        np.testing.assert_allclose(xi[:, 0:3], x[:, 0:3] + x[:, 12:13] * turned, atol=1e-12)
+        v_fd = (xi[2:, 0:3] - xi[:-2, 0:3]) / (2 * h)
+        np.testing.assert_allclose(v_fd, xi[1:-1, 3:6], atol=1e-4)
+        a_fd = (xi[2:, 3:6] - xi[:-2, 3:6]) / (2 * h)
+        np.testing.assert_allclose(a_fd, ai[1:-1], atol=1e-4)
+        # the scale terms are real: s' R r alone is 0.03 x 8 m/s
+        unscaled = _unscaled_velocity(x, slot)
+        assert np.max(np.abs(xi[:, 3:6] - unscaled)) > 0.1
+
+
+def _unscaled_velocity(x, slot):
+    """v_L + chi' e_z x R r: a rigid formation's follower velocity (s = 1, s' = 0)."""
+    c, s = np.cos(x[:, 8]), np.sin(x[:, 8])
+    rx, ry = c * slot[0] - s * slot[1], s * slot[0] + c * slot[1]
+    return x[:, 3:6] + x[:, 11:12] * np.column_stack((-ry, rx, 0.0 * rx))
+
+
+def test_scaled_follower_flies_its_own_dynamics(model, flight):
+    """The derived state and controls in the follower's own vehicle model give the derived
+    acceleration (to 1e-9); the follower rate function is the time derivative."""
+    t, x, u, xd, ud = flight
+    h = t[1] - t[0]
+    fmap = model.rhs_fun.map(t.size)
+    fr = model.follower_rate_fun.map(t.size)
+    for slot in model.slots[1:]:
+        xi, ui, ai = _derived(model, t, x, u, slot)
+        own = np.asarray(fmap(t[None, :], xi.T, ui.T)).T
+        np.testing.assert_allclose(own[:, 3:6], ai, atol=1e-9)
+        rate = np.asarray(fr(t[None, :], x.T, u.T, xd.T, ud.T, slot)).T
+        fd = (xi[2:] - xi[:-2]) / (2 * h)
+        np.testing.assert_allclose(fd, rate[1:-1], atol=1e-4)
+
+
+def test_rigid_formation_has_no_scale_variables():
+    """scale_min = 1 leaves the NLP as it was: 12 states and 4 controls; < 1 adds s, s', s''
+    and s'''."""
+    rigid = build_model(_load(scale_min=1.0))
+    scaled = build_model(_load())
+    for m, nx, nu in ((rigid, 12, 4), (scaled, 15, 5)):
+        ph = build_transformed(m, planning_mesh(m.scenario)).phases[0]
+        assert (len(ph.states), len(ph.controls)) == (nx, nu)
+
+
+def test_scale_keys_are_checked():
+    with pytest.raises(ScenarioError, match=r"formation.scale_min must be in \(0, 1\]"):
+        scenario_from_dict({"formation": {"scale_min": 1.5, "frame": "heading"}})
+    with pytest.raises(ScenarioError, match='formation.scale_min = 0.5 needs formation.frame'):
+        scenario_from_dict({"formation": {"scale_min": 0.5}})
+    with pytest.raises(ScenarioError, match="formation.max_scale_rate_per_s must be > 0"):
+        scenario_from_dict({"formation": {"max_scale_rate_per_s": 0.0}})
+
+
+# ---------------------------------------------------------------------- the gap
+def _gate(scn):
+    """Midpoint and free width of the gap between the scenario's two keep-outs."""
+    a, b = scn.keepouts
+    ca, cb = np.array([a.x_m, a.y_m]), np.array([b.x_m, b.y_m])
+    u = (cb - ca) / np.linalg.norm(cb - ca)
+    rs = scn.limits.safety_distance_m
+    edge_a, edge_b = ca + (a.radius_m + rs) * u, cb - (b.radius_m + rs) * u
+    return 0.5 * (edge_a + edge_b), float(np.linalg.norm(edge_b - edge_a))
+
+
+@pytest.fixture(scope="module")
+def gap_plan():
+    return gpmform.plan(_load())
+
+
+def test_gap_plan_contracts_through_the_gap_and_verifies(gap_plan, tmp_path):
+    p = gap_plan
+    assert p.status == "verified", [c.as_dict() for c in p.checks if not c.passed]
+    mid, free = _gate(p.scenario)
+    k = int(np.argmin(np.linalg.norm(p.states[0, :, 0:2] - mid, axis=1)))
+    assert np.linalg.norm(p.states[0, k, 0:2] - mid) < 1.0  # the leader flies the gap
+    width = np.ptp(p.model.slots[:, 1])  # the line's span across its heading, 16 m
+    assert width > free  # the full formation does not fit
+    # in the gap the followers span less than the free width: s < free / width
+    assert p.scale[k] < free / width < 1.0
+    assert p.scale[0] == pytest.approx(1.0, abs=1e-9)
+    assert p.scale[-1] == pytest.approx(1.0, abs=1e-9)
+    assert p.summary["min_scale"] == pytest.approx(float(p.scale.min()))
+    # the verification measured the followers against the scaled slots: against the full
+    # slots they are metres off
+    rigid = p.model.formation_error(p.states)
+    assert np.abs(rigid).max() > 4.0 and p.summary["max_formation_error_m"] < 1e-6
+    # the plan folder keeps s(t); a folder without it reads as a rigid formation
+    p.write(tmp_path / "gap")
+    back = read_plan(tmp_path / "gap")
+    np.testing.assert_array_equal(back.scale, p.scale)
+
+
+@pytest.mark.slow
+def test_gap_joint_plan_follows_the_scale():
+    p = gpmform.plan(_load(), formulation="joint")
+    assert p.status == "verified"
+    assert p.summary["min_scale"] < 0.5 and p.scale[-1] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_rigid_formation_is_rejected_before_solving():
+    with pytest.raises(PlanningError, match=r"^formation.scale_min = 1: the gap") as err:
+        gpmform.plan(_load(scale_min=1.0))
+    assert "\n" not in str(err.value)
+
+
+def test_cli_rejects_the_rigid_gap_formation_with_exit_2(tmp_path):
+    f = tmp_path / "gap.toml"
+    f.write_text(GAP.read_text().replace("scale_min = 0.4", "scale_min = 1.0"))
+    r = subprocess.run(
+        [sys.executable, "-m", "gpmform.cli", "plan", str(f), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2
+    errors = [line for line in r.stderr.splitlines() if line.startswith("gpmform: error")]
+    assert len(errors) == 1 and "formation.scale_min" in errors[0]
+    assert "Traceback" not in r.stderr and not (tmp_path / "o").exists()
+
+
+def test_gap_check_claims_only_what_cannot_be_flown():
+    """A wider gap, or a flight long enough to go around the wall, is not rejected."""
+    rigid = _load(scale_min=1.0)
+    assert gap_blocked(build_model(rigid), 1.0) is not None
+    wide = replace(rigid, formation=replace(rigid.formation, spacing_m=3.0))
+    assert gap_blocked(build_model(wide), 1.0) is None  # 6 m across, the gap is 9.2 m
+    slow = replace(rigid, mission=replace(rigid.mission, duration_s=120.0))
+    assert gap_blocked(build_model(slow), 1.0) is None  # the ellipse reaches around
+    precheck(build_model(_load()))  # contracting to 0.4 opens it
