@@ -148,7 +148,7 @@ def test_rigid_formation_has_no_scale_variables():
 def test_scale_keys_are_checked():
     with pytest.raises(ScenarioError, match=r"formation.scale_min must be in \(0, 1\]"):
         scenario_from_dict({"formation": {"scale_min": 1.5, "frame": "heading"}})
-    with pytest.raises(ScenarioError, match='formation.scale_min = 0.5 needs formation.frame'):
+    with pytest.raises(ScenarioError, match="formation.scale_min = 0.5 needs formation.frame"):
         scenario_from_dict({"formation": {"scale_min": 0.5}})
     with pytest.raises(ScenarioError, match="formation.max_scale_rate_per_s must be > 0"):
         scenario_from_dict({"formation": {"max_scale_rate_per_s": 0.0}})

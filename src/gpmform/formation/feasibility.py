@@ -209,8 +209,10 @@ def _reach(model: FormationModel) -> tuple[np.ndarray, np.ndarray, float]:
     per-axis velocity bounds allow at most sqrt(2) v_max horizontally, so every point the
     leader reaches on its way satisfies |p - start| + |p - goal| <= sqrt(2) v_max T."""
     scn = model.scenario
-    t_max = scn.mission.duration_range_s[1] if scn.mission.duration_range_s else (
-        scn.mission.duration_s
+    t_max = (
+        scn.mission.duration_range_s[1]
+        if scn.mission.duration_range_s
+        else (scn.mission.duration_s)
     )
     start = np.asarray(scn.mission.start_m[:2], dtype=float)
     goal = np.asarray(scn.mission.goal_m[:2], dtype=float)

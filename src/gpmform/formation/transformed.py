@@ -295,9 +295,11 @@ def build_transformed(
 
     if model.scaling:  # the leader's 12 states, then s, s', s'' (rates s', s'', s''')
         ph.set_dynamics(
-            lambda t, x, u, p: speed(p)
-            * ca.vertcat(
-                rhs_in(p)(clock(t, p), x.vec[0:12], u.vec[0:4]), x.vec[13:15], u.vec[4]
+            lambda t, x, u, p: (
+                speed(p)
+                * ca.vertcat(
+                    rhs_in(p)(clock(t, p), x.vec[0:12], u.vec[0:4]), x.vec[13:15], u.vec[4]
+                )
             )
         )
     else:
@@ -401,7 +403,14 @@ def add_rotating_follower_constraints(
             wind = _wind_in(model, p, replan)
             fol = [
                 follower_motion(
-                    wind, model.params, tt, xl, ul, r, uniform=model.uniform_wind, xdot=xdot,
+                    wind,
+                    model.params,
+                    tt,
+                    xl,
+                    ul,
+                    r,
+                    uniform=model.uniform_wind,
+                    xdot=xdot,
                     scale=_scale_of(model, x, u),
                 )  # fmt: skip
                 for r in followers
@@ -412,9 +421,7 @@ def add_rotating_follower_constraints(
     def positions(x):
         chi = x.vec[8]
         k = x.vec[12] if model.scaling else 1.0
-        return [
-            [x.vec[j] + k * w for j, w in enumerate(model.slot_world(chi, r))] for r in slots
-        ]
+        return [[x.vec[j] + k * w for j, w in enumerate(model.slot_world(chi, r))] for r in slots]
 
     if model.keepouts:
         ph.add_path_constraint(
