@@ -293,15 +293,17 @@ def fig_formation_error(plan: Any) -> Figure:
     R_z(psi_L)^T (p_i - p_L) - r_i in the leader's frame (forward, left, up), with a fourth
     panel of each follower's horizontal speed minus the leader's [m/s] (a formation turning
     with its leader flies its outer followers faster). One line per follower in each
-    panel, the ±tolerance band shaded.
+    panel, the ±tolerance band shaded. A reconfiguring formation adds a last panel with
+    the formation scale s(t) (the errors are measured from the scaled slots s r_i).
     """
     d = prepare(plan)
     tol = d.formation_tolerance_m
     where, names = _formation_axes(d)
     turning = d.formation_frame == "heading"
+    n_panels = (4 if turning else 3) + (d.scale is not None)
     fig = _new_figure(d, f"Formation error per axis {where} (seed Fig. 5: y)",
-                      (9.0, 9.5 if turning else 7.5), fixed=True)  # fmt: skip
-    axs = _time_axes(fig, 4 if turning else 3, d,
+                      (9.0, 7.5 + 2.0 * (n_panels - 3)), fixed=True)  # fmt: skip
+    axs = _time_axes(fig, n_panels, d,
                      legend_rows=_legend_rows(len(d.followers) + 1))  # fmt: skip
     for j, ax in enumerate(axs[:3]):
         ax.axhspan(-tol, tol, color="tab:green", alpha=0.12, linewidth=0, label="tolerance")
@@ -323,6 +325,13 @@ def fig_formation_error(plan: Any) -> Figure:
                     default=0.0)  # fmt: skip
         _note(ax, f"max |ΔV| = {worst:.3g} m/s")
         _style(ax, "ΔV_h [m/s]")
+    if d.scale is not None:
+        ax = axs[-1]
+        _plot(ax, d.scale, color=d.colors[d.lead], linewidth=1.4)
+        ax.axhline(1.0, color="0.5", linewidth=0.8)
+        ax.set_ylim(0.0, 1.08)
+        _note(ax, f"min s = {float(np.min(d.scale.y)):.3g}")
+        _style(ax, "scale s")
     band = Line2D([], [], color="tab:green", alpha=0.5, linewidth=6, label=f"±{tol:g} m tolerance")
     _vehicle_legend(
         fig, [d.names[i] for i in d.followers], [d.colors[i] for i in d.followers], None, [band]
@@ -424,7 +433,7 @@ def fig_view3d(plan: Any, *, n_grid: int = 60) -> Figure:
     ax.tick_params(labelsize=_FS_TICK)
     extra = [
         Line2D([], [], color="tab:red", alpha=0.6, linewidth=6, label="keep-out (to ceiling)"),
-        Line2D([], [], color=_SNAPSHOT_COLOR, label=f"formation every {SNAPSHOT_EVERY_S:g} s"),
+        Line2D([], [], color=_SNAPSHOT_COLOR, label=_snapshot_label(d)),
         Line2D([], [], marker="o", linestyle="", color="tab:green", mec="black", label="start"),
         Line2D([], [], marker="*", linestyle="", color="gold", mec="black", ms=12, label="goal"),
     ]
@@ -453,6 +462,11 @@ def _topview_snapshots(ax: Axes, d: ReportData) -> None:
             zorder=7,
             bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.7},
         )
+
+
+def _snapshot_label(d: ReportData) -> str:
+    extra = " and at its smallest scale" if d.scale is not None else ""
+    return f"formation every {SNAPSHOT_EVERY_S:g} s{extra}"
 
 
 def fig_topview(plan: Any) -> Figure:
@@ -490,7 +504,7 @@ def fig_topview(plan: Any) -> Figure:
     extra = [
         Line2D([], [], color="tab:red", alpha=0.5, linewidth=6, label="keep-out"),
         Line2D([], [], color="darkred", ls="--", label=f"keep-out + R_s ({r_s:g} m)"),
-        Line2D([], [], color=_SNAPSHOT_COLOR, label=f"formation every {SNAPSHOT_EVERY_S:g} s"),
+        Line2D([], [], color=_SNAPSHOT_COLOR, label=_snapshot_label(d)),
         Line2D([], [], marker="o", linestyle="", color="tab:green", mec="black", label="start"),
         Line2D([], [], marker="*", linestyle="", color="gold", mec="black", ms=12, label="goal"),
     ]

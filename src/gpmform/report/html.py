@@ -362,6 +362,8 @@ def _header_html(plan: Any, d: ReportData) -> str:
         ("min terrain clearance", _fmt(s.get("min_terrain_clearance_m"), "m")),
         ("max formation error", _fmt(s.get("max_formation_error_m"), "m")),
     ]
+    if s.get("min_scale") is not None:  # a reconfiguring formation
+        items.append(("min formation scale", _fmt(s.get("min_scale"), "")))
     cards = "".join(
         f'<div class="card"><div class="k">{html.escape(k)}</div><div class="v">{v}</div></div>'
         for k, v in items

@@ -372,12 +372,15 @@ def fig_attitude(d: ReportData) -> dict[str, Any]:
 def fig_formation(d: ReportData) -> dict[str, Any]:
     """Each follower's formation error per axis (world axes, or the leader's frame for a
     ``heading`` formation, where a fourth panel gives each follower's horizontal speed
-    minus the leader's); ±tolerance in the legend."""
+    minus the leader's, and a reconfiguring one a last panel with its scale s(t));
+    ±tolerance in the legend."""
     turning = d.formation_frame == "heading"
     axes = ("forward", "left", "up") if turning else ("x", "y", "z")
     labels = tuple(f"{a} error [m]" for a in axes)
     if turning:
         labels += ("horizontal speed − leader's [m/s]",)
+    if d.scale is not None:
+        labels += ("formation scale s",)
     layout = _stacked_layout(len(labels), labels)
     tol = d.formation_tolerance_m
     data = []
@@ -396,6 +399,10 @@ def fig_formation(d: ReportData) -> dict[str, Any]:
                      "line": {"color": d.colors[i]}}  # fmt: skip
             data.append(_on_row(_line(d.speed_diff[i], **style), 4))
         _y_title(layout, 4, "ΔV [m/s]")
+    if d.scale is not None:
+        row = len(labels)
+        data.append(_on_row(_line(d.scale, name="scale s", line={"color": d.colors[d.lead]}), row))
+        _y_title(layout, row, "s")
     return {"data": data, "layout": layout}
 
 

@@ -126,7 +126,9 @@ class ReportData:
     within 180 deg of its yaw and NaN below ``HEADING_MIN_SPEED_MPS``; ``speed_diff[i]``
     is vehicle i's horizontal speed minus the leader's [m/s]. ``snapshot_outline[k]``
     (n, 3) connects the vehicles at ``snapshot_t[k]`` around their convex hull in the
-    horizontal plane (closed: first point repeated), or along the line they form.
+    horizontal plane (closed: first point repeated), or along the line they form (drawn
+    from the vehicles' positions, so rotated and scaled as flown). ``scale`` is the
+    formation scale s(t) of a reconfiguring formation (``plan.scale``), else None.
     """
 
     names: tuple[str, ...]
@@ -164,6 +166,7 @@ class ReportData:
     heading_deg: Series | None = None
     speed_diff: tuple[Series, ...] = ()
     snapshot_outline: tuple[np.ndarray, ...] = ()
+    scale: Series | None = None
 
 
 # ---------------------------------------------------------------------- decimation
@@ -421,6 +424,8 @@ def prepare(plan: Any) -> ReportData:
         k = _path_indices(st[i, :, 0:3])
         paths.append(Path3(t[k], st[i, k, 0:3]))
     snap = snapshot_indices(t)
+    if getattr(plan, "scale", None) is not None:  # and the formation at its smallest
+        snap = np.union1d(snap, [int(np.argmin(plan.scale))])
     frames = frame_indices(t.size)
     sb = np.asarray(plan.state_bounds, float)
     psi_lead = st[lead, :, 8]
@@ -464,4 +469,16 @@ def prepare(plan: Any) -> ReportData:
         heading_deg=decimate(t, np.degrees(ground_track_heading(st[lead, :, 3:5], psi_lead))),
         speed_diff=_speed_diff(t, st, lead),
         snapshot_outline=tuple(outline(st[:, k, 0:3]) for k in snap),
+        scale=_scale(plan, t),
     )
+
+
+def _scale(plan: Any, t: np.ndarray) -> Series | None:
+    """The decimated formation scale s(t) of a plan that stores one (else None)."""
+    s = getattr(plan, "scale", None)
+    if s is None:
+        return None
+    s = np.asarray(s, dtype=float)
+    if s.shape != t.shape:
+        raise ValueError(f"plan.scale must have shape {t.shape} (got {s.shape})")
+    return decimate(t, s)
