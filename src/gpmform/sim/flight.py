@@ -301,7 +301,8 @@ def _record(plan: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.
     power = np.stack([np.asarray(shaft_power(omega[i].T, params)).ravel() for i in range(n_v)])
     pos = states[..., 0:3]
     tracking = np.linalg.norm(pos - plan.states[..., 0:3], axis=2)
-    formation = np.linalg.norm(model.formation_error(states), axis=2)  # the model's frame
+    # the model's frame, from the plan's scaled slots for a reconfiguring formation
+    formation = np.linalg.norm(model.formation_error(states, plan.scale), axis=2)
     px, py = pos[..., 0], pos[..., 1]
     if model.keepouts:
         obs = np.min(
