@@ -342,7 +342,8 @@ def build_model(scn: Scenario) -> FormationModel:
         # Table 2's yaw bound is read relative to the reference heading (docs/model.md)
         sb[8] += math.radians(heading)
         slot = ca.SX.sym("slot", 3)
-        # a reconfiguring formation: the leader's phase carries s, s' (states) and s''
+        # a reconfiguring formation: the leader's phase vector carries s, s', s'' (states)
+        # and s''' (control); follower_fun and follower_rate_fun take the whole vector
         x, u = (ca.SX.sym("x", 15), ca.SX.sym("u", 5)) if scaling else (x, u)
         xi, ui, ai = follower_motion(
             scn.wind, params, t, x[0:12], u[0:4], slot, uniform=uniform,

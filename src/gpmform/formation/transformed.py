@@ -358,7 +358,7 @@ def build_transformed(
     return prob
 
 
-def _scale_of(model: FormationModel, x, u) -> tuple | None:
+def _scale_of(model: FormationModel, x) -> tuple | None:
     """(s, s', s'') of a reconfiguring formation's leader phase (states), else None."""
     return (x.vec[12], x.vec[13], x.vec[14]) if model.scaling else None
 
@@ -411,8 +411,8 @@ def add_rotating_follower_constraints(
                     r,
                     uniform=model.uniform_wind,
                     xdot=xdot,
-                    scale=_scale_of(model, x, u),
-                )  # fmt: skip
+                    scale=_scale_of(model, x),
+                )
                 for r in followers
             ]
             memo[key] = (x.vec, xdot, fol)  # holding x.vec keeps the id unique
