@@ -332,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-sqp", action="store_true")
     ap.add_argument("--no-slsqp", action="store_true")
     args = ap.parse_args(argv)
-    scn = load_scenario("seed")
+    scn = load_scenario("seed-world")
     rows: list[dict] = []
 
     def add(label, row):

@@ -3,9 +3,11 @@ transformed with ``formation.frame = "world"``, transformed with ``"heading"``, 
 with ``"heading"`` (warm-started from the heading transformed plan).
 
 Prints each plan's status, J, IPOPT iterations, solve and build time, and the ratios
-heading / world (transformed) and joint / transformed (heading).
+heading / world (transformed) and joint / transformed (heading). With ``--repeat N`` the
+two transformed plans are solved N times, alternately, and the ratio uses each one's
+fastest solve (the machine's speed drifts between runs).
 
-    PYTHONPATH=src python benchmarks/formation_frame.py [scenario.toml] [--no-joint]
+    PYTHONPATH=src python benchmarks/formation_frame.py [scenario.toml] [--no-joint] [--repeat N]
 """
 
 from __future__ import annotations
@@ -41,10 +43,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenario", nargs="?", default="seed")
     ap.add_argument("--no-joint", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1, help="solves of each transformed plan")
     args = ap.parse_args()
     base = load_scenario(args.scenario)
-    world = _row("transformed / world", plan(_with_frame(base, "world")))
-    heading = _row("transformed / heading", plan(_with_frame(base, "heading")))
+    best: dict[str, dict] = {}
+    for _ in range(max(args.repeat, 1)):
+        for frame in ("world", "heading"):
+            s = _row(f"transformed / {frame}", plan(_with_frame(base, frame)))
+            if frame not in best or s["solve_time_s"] < best[frame]["solve_time_s"]:
+                best[frame] = s
+    world, heading = best["world"], best["heading"]
     print(
         f"heading / world: solve time x{heading['solve_time_s'] / world['solve_time_s']:.2f}, "
         f"iterations x{heading['iterations'] / world['iterations']:.2f}, "

@@ -102,7 +102,7 @@ def _timed(write: Callable[[Any, Path], list[Path]], plan: Any, out: Path, repea
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="seed")
+    ap.add_argument("--scenario", default="seed-world")
     ap.add_argument("--out", help="folder to write into (default: a temporary one)")
     ap.add_argument("--repeat", type=int, default=1, help="writes per output (median)")
     ap.add_argument("--figure-workers", type=int, nargs="+", metavar="N",

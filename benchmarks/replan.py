@@ -27,7 +27,7 @@ import gpmform  # noqa: E402
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="seed")
+    ap.add_argument("--scenario", default="seed-world")
     ap.add_argument("--every", type=float, default=5.0)
     ap.add_argument("--count", type=int, default=8)
     ap.add_argument("--sigma", type=float, default=0.2)

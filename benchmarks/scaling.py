@@ -74,7 +74,7 @@ def case_nodes(n_nodes: int, kind: str) -> dict:
     from gpmform.planning import graded_breaks, initial_guess
     from gpmform.scenario import load_scenario
 
-    scn = load_scenario("seed")
+    scn = load_scenario("seed-world")
     model = build_model(scn)
     T = scn.mission.duration_s
     tg, xg, ug = initial_guess(model)

@@ -42,7 +42,7 @@ def _value(text: str):
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--scenario", default="seed")
+    ap.add_argument("--scenario", default="seed-world")
     ap.add_argument("--ipopt", nargs="*", default=[], metavar="KEY=VALUE")
     ap.add_argument("--timing", action="store_true")
     ap.add_argument("--from-optimum", action="store_true")

@@ -25,7 +25,7 @@ import gpmform  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--solvers", nargs="+", default=["ipopt"], choices=["ipopt", "sqp"])
-    ap.add_argument("--scenario", default="seed")
+    ap.add_argument("--scenario", default="seed-world")
     forms = ["transformed", "joint"]
     ap.add_argument("--formulations", nargs="+", default=forms, choices=forms)
     ap.add_argument(

@@ -46,7 +46,7 @@ def main() -> None:
         plan(TINY).write(tmp / "tiny")
         cases.append(("tiny", load_plan(tmp / "tiny")))
         if args.seed_scenario:
-            plan("seed").write(tmp / "seed")
+            plan("seed-world").write(tmp / "seed")
             cases.append(("seed", load_plan(tmp / "seed")))
     print("| plan | workers | runs | wall [s] | runs/s |")
     print("|---|---|---|---|---|")

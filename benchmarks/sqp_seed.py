@@ -35,7 +35,7 @@ def stage_time(p: gpmform.Plan, form: str) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="seed")
+    ap.add_argument("--scenario", default="seed-world")
     forms = ["transformed", "joint"]
     ap.add_argument("--formulations", nargs="+", default=forms, choices=forms)
     ap.add_argument("--solvers", nargs="+", default=["ipopt", "sqp"], choices=["ipopt", "sqp"])

@@ -140,7 +140,7 @@ def _parser() -> argparse.ArgumentParser:
         epilog=_epilog("gpmform scenario show seed > my.toml"),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    show.add_argument("name", nargs="?", default="seed", choices=("seed",))
+    show.add_argument("name", nargs="?", default="seed", choices=("seed", "seed-world"))
     _verbosity(show)
     chk = ssub.add_parser(
         "check",
@@ -364,7 +364,7 @@ def _cmd_scenario(args: argparse.Namespace, ap: argparse.ArgumentParser) -> int:
     from gpmform.scenario import ScenarioError, load_scenario, seed_toml_text
 
     if args.scenario_command == "show":
-        sys.stdout.write(seed_toml_text())
+        sys.stdout.write(seed_toml_text(args.name))
         return EXIT_OK
     if args.scenario_command == "check":
         from gpmform.formation import build_model

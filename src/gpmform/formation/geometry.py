@@ -150,4 +150,3 @@ def extreme_slots(slots: np.ndarray) -> list[int]:
         proj = centred @ axis
         return sorted({int(first[np.argmin(proj)]), int(first[np.argmax(proj)])})
     return sorted(int(first[v]) for v in hull.vertices)
-

@@ -6,6 +6,7 @@ fix, e.g. ``mission.duration_s must be > 0 (got -3); set the flight time in seco
 """
 
 from .schema import (
+    BUILTIN_SCENARIOS,
     Formation,
     Limits,
     Mission,
@@ -28,5 +29,6 @@ __all__ = [
     "Verification",
     "load_scenario",
     "scenario_from_dict",
+    "BUILTIN_SCENARIOS",
     "seed_toml_text",
 ]

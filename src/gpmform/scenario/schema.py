@@ -604,21 +604,35 @@ def _prefixed(section: str, exc: Exception) -> str:
     return msg if msg.startswith(section) else f"{section}: {msg}"
 
 
-def seed_toml_text() -> str:
-    """The built-in seed scenario as TOML text (with comments)."""
-    return resources.files("gpmform.scenario").joinpath("seed.toml").read_text(encoding="utf-8")
+#: built-in scenarios: the seed, and the seed with its formation translating (``world``)
+BUILTIN_SCENARIOS = ("seed", "seed-world")
+
+
+def seed_toml_text(name: str = "seed") -> str:
+    """A built-in scenario as TOML text (with comments): ``"seed"``, or ``"seed-world"``,
+    the seed with ``formation.frame = "world"`` (the slots fixed in world axes; the
+    baseline the ``heading`` frame is measured against)."""
+    text = resources.files("gpmform.scenario").joinpath("seed.toml").read_text(encoding="utf-8")
+    if name == "seed":
+        return text
+    if name != "seed-world":
+        raise ValueError(f"unknown built-in scenario {name!r}; one of {BUILTIN_SCENARIOS}")
+    frame, name_line = '\nframe = "heading"', '\nname = "seed"'
+    assert frame in text and name_line in text
+    text = text.replace(name_line, '\nname = "seed-world"', 1)
+    return text.replace(frame, '\nframe = "world"  ', 1)
 
 
 def load_scenario(source: str | Path = "seed") -> Scenario:
-    """Load ``"seed"`` (built in) or a TOML file path, validated.
+    """Load a built-in scenario (``"seed"``, ``"seed-world"``) or a TOML file, validated.
 
     Raises
     ------
     ScenarioError
         The file is missing, not TOML, or a key or value is wrong (the message says which).
     """
-    if str(source) == "seed":
-        text = seed_toml_text()
+    if str(source) in BUILTIN_SCENARIOS:
+        text = seed_toml_text(str(source))
     else:
         path = Path(source)
         if not path.exists() or path.is_dir():
