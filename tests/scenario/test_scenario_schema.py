@@ -14,6 +14,19 @@ def seed_dict() -> dict:
     return tomllib.loads(seed_toml_text())
 
 
+def test_seed_world_is_the_seed_with_a_translating_formation():
+    """Every key of ``seed-world`` equals the seed's except the name and the frame."""
+    a, b = tomllib.loads(seed_toml_text("seed")), tomllib.loads(seed_toml_text("seed-world"))
+    assert (a["formation"]["frame"], b["formation"]["frame"]) == ("heading", "world")
+    assert b["name"] == "seed-world"
+    for d in (a, b):
+        del d["formation"]["frame"], d["name"]
+    assert a == b
+    assert load_scenario("seed-world").formation.frame == "world"
+    with pytest.raises(ValueError, match="unknown built-in"):
+        seed_toml_text("seed-heading")
+
+
 def test_seed_loads_with_the_papers_numbers():
     scn = load_scenario("seed")
     assert scn.mission.start_m == (20.0, 20.0, 2.0)
