@@ -33,6 +33,7 @@ import json
 import os
 import shutil
 import tempfile
+import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field, replace
@@ -46,7 +47,7 @@ from gpmform._files import atomic_path, current_umask, write_text
 from gpmform._json import finite_or_null
 from gpmform.ocp import Mesh, PhaseSolution
 from gpmform.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
-from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES
+from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES, RotorDataWarning
 from gpmform.verify import Check
 
 __all__ = [
@@ -276,7 +277,9 @@ class Plan:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         source, text, solver = state.pop("_scenario_source")
-        scn = scenario_from_dict(source)
+        with warnings.catch_warnings():  # reported where the plan was made, not per worker
+            warnings.simplefilter("ignore", RotorDataWarning)
+            scn = scenario_from_dict(source)
         state["scenario"] = replace(scn, source_text=text).with_solver(
             formulation=state["formulation"], name=solver
         )

@@ -125,3 +125,24 @@ def test_sweep_on_local_cluster(tmp_path, client):
     r = sweep(src, [parse_vary("wind.gust.v_max_mps=1,3")], tmp_path, runs=1, client=client)
     assert [v["status"] for v in r["variants"]] == ["verified", "verified"]
     assert (tmp_path / "sweep.json").is_file() and (tmp_path / "variant-001" / "plan.npz").is_file()
+
+
+def test_a_worker_does_not_repeat_the_rotor_data_warning(tiny_dir):
+    """The planner reports the rotor-data reading once; a plan unpickled in a fresh Dask
+    worker (its scenario rebuilt from its table) stays quiet about it."""
+    import pickle
+    import warnings
+
+    from gpmform import read_plan
+    from gpmform.vehicle import RotorDataWarning, VehicleParams, params
+
+    blob = pickle.dumps(read_plan(tiny_dir))
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        params._WARNED.clear()  # as in a fresh worker process
+        VehicleParams()  # the seed's Table 1 warns
+        assert any(issubclass(w.category, RotorDataWarning) for w in seen)
+        params._WARNED.clear()
+        seen.clear()
+        pickle.loads(blob)
+    assert not [w for w in seen if issubclass(w.category, RotorDataWarning)]

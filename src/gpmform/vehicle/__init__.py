@@ -26,7 +26,7 @@ from .mixer import (
     shaft_power,
     shaft_power_from_controls,
 )
-from .params import VehicleParams
+from .params import RotorDataWarning, VehicleParams
 from .power import (
     electrical_power,
     induced_velocity,
@@ -36,6 +36,7 @@ from .power import (
 )
 
 __all__ = [
+    "RotorDataWarning",
     "CONTROL_NAMES",
     "CONTROL_UNITS",
     "MOMENT_AXES",

@@ -251,6 +251,11 @@ class VehicleParams:
         return u1_max_N / self.hover_thrust_N
 
 
+class RotorDataWarning(UserWarning):
+    """Rotor coefficients that no real rotor has (a figure of merit >= 1), and the reading
+    of them that gpmform uses instead."""
+
+
 _WARNED: set[str] = set()
 
 
@@ -258,7 +263,7 @@ def _warn_once(message: str) -> None:
     """Warn once per process and message (every VehicleParams of a scenario is alike)."""
     if message not in _WARNED:
         _WARNED.add(message)
-        warnings.warn(message, UserWarning, stacklevel=4)
+        warnings.warn(message, RotorDataWarning, stacklevel=4)
 
 
 def _inconsistent_rotor_message(p: VehicleParams) -> str:
