@@ -68,3 +68,38 @@ def test_joint_seed_verifies_within_one_percent(seed_plan):
     assert j.summary["status"] == "verified", j.summary["checks"]
     gap = abs(seed_plan.summary["objective"] - j.summary["objective"]) / j.summary["objective"]
     assert gap <= 0.01
+
+
+def _sideslip(x: np.ndarray) -> np.ndarray:
+    """Ground velocity across the leader's yaw [m/s] of sampled leader states (M, 12)."""
+    return -np.sin(x[:, 8]) * x[:, 3] + np.cos(x[:, 8]) * x[:, 4]
+
+
+def test_sideslip_stays_in_its_funnel(seed_plan):
+    """On the dense grid, with the velocity from finite differences of the positions:
+    |v_side| <= b(t) = b + (sqrt(2) v_max - b)(1 - t/t_a) before t_a, b after (+ 2 %
+    for the polynomials between nodes and the 20 Hz differences), and the bound is used."""
+    scn = seed_plan.scenario
+    fm, v_max = scn.formation, scn.limits.velocity_mps
+    t, x = seed_plan.t, seed_plan.states[0].copy()
+    x[:, 3:5] = np.gradient(x[:, 0:2], t, axis=0)
+    allowed = fm.max_sideslip_mps + (np.sqrt(2) * v_max - fm.max_sideslip_mps) * np.maximum(
+        0.0, 1.0 - t / fm.align_after_s
+    )
+    ratio = np.abs(_sideslip(x)) / allowed
+    assert ratio[2:-2].max() <= 1.02
+    assert ratio[t > fm.align_after_s].max() >= 0.9  # active somewhere: the check can fail
+
+
+def test_a_replan_after_alignment_keeps_the_aligned_sideslip(seed_plan):
+    """The re-plan's clock starts at t_now; its sideslip bound is the mission's, b after
+    align_after_s (not a funnel reopened at t_now)."""
+    from gpmform.replan import Replanner
+
+    scn = seed_plan.scenario
+    t_now = 100.0
+    assert t_now > scn.formation.align_after_s
+    q = Replanner(seed_plan).replan(t_now, wind_bias=(1.5, -1.5, 0.0))
+    assert q.summary["status"] == "verified"
+    side = np.abs(_sideslip(q.states[0]))
+    assert side.max() <= 1.02 * scn.formation.max_sideslip_mps

@@ -397,6 +397,9 @@ def add_rotating_follower_constraints(
     followers = [ca.DM(r) for r in slots[1:]]
     memo: dict[int, tuple] = {}
 
+    def mission_time(t, p):  # a re-plan's clock starts at t_shift
+        return p["t_shift"] + clock(t, p) if replan else clock(t, p)
+
     def motion(t, x, u, p):
         """(leader xdot, [(x_i, u_i, a_i) per follower]) once per symbolic node."""
         key = id(x.vec)
@@ -489,7 +492,7 @@ def add_rotating_follower_constraints(
         )
     ph.add_path_constraint(
         "track_alignment",
-        lambda t, x, u, p: model.sideslip_ratio(clock(t, p), x.vec[0:12]),
+        lambda t, x, u, p: model.sideslip_ratio(mission_time(t, p), x.vec[0:12]),
         lower=-1.0,
         upper=1.0,
     )
