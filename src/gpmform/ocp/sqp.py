@@ -406,8 +406,9 @@ class SQP:
                 "lam_a0": lam_g,
                 "lam_x0": lam_x,
             }
-            step, status = self._step(x, p, f, theta, g, jac_sp, qp, bounds, deadline)
+            step, failure = self._step(x, p, f, theta, g, jac_sp, qp, bounds, deadline)
             if step is None:
+                status = failure
                 break
             x, alpha, lq_g, lq_x = step
             lam_g = lam_g + alpha * (lq_g - lam_g)
