@@ -12,6 +12,11 @@ gong_kang_ross     J* = 3.35, lambda1 = 4, lambda2 = 64 / (2+t)^3  Gong, Kang & 
 orbit_raising      r(t_f)* = 1.5252777 (maximised)                 Bryson & Ho (1975), sec. 2.7
 goddard            h(t_f)* = 18550.872 ft (maximised)              GPOPS-II goddardRocket
 =================  ==============================================  ===========================
+
+Each :class:`Example` carries the relative error to that answer a solve must reach
+(``tolerance``): :data:`SMOOTH_TOL` on smooth optima, :data:`NONSMOOTH_TOL` with a bang-bang
+or singular arc (Moon lander, Goddard). ``tests/ocp/test_ocp_examples.py`` holds IPOPT and
+SQP to it from the examples' own guesses.
 """
 
 from __future__ import annotations
@@ -33,6 +38,8 @@ __all__ = [
     "goddard",
     "EXAMPLES",
     "Example",
+    "SMOOTH_TOL",
+    "NONSMOOTH_TOL",
 ]
 
 G0 = 9.80665  # standard gravity, m/s^2
@@ -253,14 +260,25 @@ def goddard(nodes: int = 8, segments: int = 2) -> ocp.Problem:
     return prob
 
 
+#: relative distance to the published objective an example's solve must reach: smooth
+#: optima, and optima with a bang-bang or singular arc (Moon lander, Goddard)
+SMOOTH_TOL, NONSMOOTH_TOL = 1e-6, 1e-5
+
+
 @dataclass(frozen=True)
 class Example:
-    """A worked example: its builder, the published objective and how we solve it."""
+    """A worked example: its builder, the published objective, how we solve it, and the
+    relative error to the published objective its solve must reach (``tolerance``)."""
 
     build: Callable[..., ocp.Problem]
     objective: float
     refine: ocp.RefineOptions | None
     source: str
+    tolerance: float = SMOOTH_TOL
+
+    def relative_error(self, objective: float) -> float:
+        """``|objective - published| / |published|`` (NaN for a failed solve's NaN)."""
+        return abs(objective - self.objective) / abs(self.objective)
 
 
 EXAMPLES: dict[str, Example] = {
@@ -269,9 +287,13 @@ EXAMPLES: dict[str, Example] = {
         bryson_denham, 4.0, ocp.RefineOptions(tol=1e-7, max_iterations=10), "4/(9 l), l = 1/9"
     ),
     "moon_lander": Example(
-        moon_lander, 1.4203126, ocp.RefineOptions(tol=1e-8, max_iterations=12), "bang-bang"
+        moon_lander,
+        1.4203126,
+        ocp.RefineOptions(tol=1e-8, max_iterations=12),
+        "bang-bang",
+        NONSMOOTH_TOL,
     ),
     "gong_kang_ross": Example(gong_kang_ross, 3.35, None, "Gong, Kang & Ross 2006"),
     "orbit_raising": Example(orbit_raising, 1.5252777, None, "Bryson & Ho 1975"),
-    "goddard": Example(goddard, 18550.872, None, "GPOPS-II goddardRocket"),
+    "goddard": Example(goddard, 18550.872, None, "GPOPS-II goddardRocket", NONSMOOTH_TOL),
 }

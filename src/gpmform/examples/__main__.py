@@ -34,6 +34,8 @@ def main(argv: list[str] | None = None) -> int:
                 "objective": sol.objective if sol.success else None,
                 "last_objective": sol.stats.get("last_objective"),
                 "reference_objective": ex.objective,
+                "relative_error": ex.relative_error(sol.objective) if sol.success else None,
+                "tolerance": ex.tolerance,
                 "final_time": sol.final_time,
                 "nodes": st["nodes"],
                 "iterations": sum(h["iterations"] for h in st["refinement"]),

@@ -133,6 +133,72 @@ class _Stats:
         return dict(self.__dict__)
 
 
+class _IpoptQP:
+    """The QP ``min 1/2 d' H d + c' d, lba <= A d <= uba, lbx <= d <= ubx`` as an IPOPT
+    ``nlpsol`` whose parameters are the nonzeros of ``H`` and ``A`` and the vector ``c``,
+    called like a CasADi ``conic`` (``h``, ``g``, ``a``, bounds; ``x``, ``lam_a``, ``lam_x``).
+
+    The QP's derivatives are given to IPOPT as functions (``H d + c``, ``A``,
+    ``lam_f triu(H)``), so no AD runs at construction: CasADi's ``nlpsol`` conic, which
+    derives them, took 4-5 s to build for a 4805-variable QP (orbit raising on 64 segments),
+    this 0.04 s, with the same solution and iterations. The builds are per wall-time budget
+    (see :meth:`SQP._qpsol`), so a cheap build is what keeps the budget.
+    """
+
+    def __init__(self, h_sp: ca.Sparsity, a_sp: ca.Sparsity):
+        self.h_sp, self.a_sp = h_sp, a_sp
+        nx, ng = h_sp.size1(), a_sp.size1()
+        d = ca.MX.sym("d", nx)
+        h_nz, a_nz = ca.MX.sym("h", h_sp.nnz()), ca.MX.sym("a", a_sp.nnz())
+        c = ca.MX.sym("c", nx)
+        hes, jac = ca.MX(h_sp, h_nz), ca.MX(a_sp, a_nz)
+        p = ca.vertcat(h_nz, a_nz, c)
+        hd, ad = ca.mtimes(hes, d), ca.mtimes(jac, d)
+        f = 0.5 * ca.dot(d, hd) + ca.dot(c, d)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+        self.nlp = {"x": d, "p": p, "f": f, "g": ad}
+        self.derivatives = {
+            "grad_f": ca.Function("qp_grad_f", [d, p], [f, hd + c], ["x", "p"], ["f", "grad_f_x"]),
+            "jac_g": ca.Function("qp_jac_g", [d, p], [ad, jac], ["x", "p"], ["g", "jac_g_x"]),
+            "hess_lag": ca.Function(
+                "qp_hess_lag",
+                [d, p, lam_f, lam_g],
+                [lam_f * ca.triu(hes)],
+                ["x", "p", "lam_f", "lam_g"],
+                ["triu_hess_gamma_x_x"],
+            ),
+        }
+
+    def solver(self, ipopt_options: dict[str, Any]) -> _IpoptQPSolver:
+        opts = {**ipopt_options, **self.derivatives, "calc_lam_p": False, "error_on_fail": False}
+        return _IpoptQPSolver(self, ca.nlpsol("gpm_sqp_qp", "ipopt", self.nlp, opts))
+
+
+class _IpoptQPSolver:
+    """One IPOPT of :class:`_IpoptQP` (one set of options), called like a ``conic``."""
+
+    def __init__(self, qp: _IpoptQP, nlpsol: Any):
+        self._qp, self._nlpsol = qp, nlpsol
+
+    def __call__(self, **a: Any) -> dict[str, Any]:
+        h = ca.project(ca.DM(a["h"]), self._qp.h_sp).nonzeros()
+        jac = ca.project(ca.DM(a["a"]), self._qp.a_sp).nonzeros()
+        p = np.concatenate((h, jac, np.asarray(a["g"], dtype=float).ravel()))
+        res = self._nlpsol(
+            p=p,
+            lbx=a["lbx"],
+            ubx=a["ubx"],
+            lbg=a["lba"],
+            ubg=a["uba"],
+            lam_g0=a.get("lam_a0", 0),
+            lam_x0=a.get("lam_x0", 0),
+        )
+        return {"x": res["x"], "lam_a": res["lam_g"], "lam_x": res["lam_x"], "cost": res["f"]}
+
+    def stats(self) -> dict[str, Any]:
+        return self._nlpsol.stats()
+
+
 class SQP:
     """An SQP solver for one NLP, called like a CasADi ``nlpsol`` (``x0``, bounds, ``p``,
     ``lam_x0``, ``lam_g0``); :meth:`stats` as CasADi's (``return_status``, ``success``,
@@ -185,6 +251,7 @@ class SQP:
         self._a_sp = self._jac_fg.sparsity_out(3)
         self._eye = ca.DM(ca.Sparsity.diag(self.nx), 1.0)
         self._qp_cache: dict[Any, Any] = {}
+        self._ipopt_qp: _IpoptQP | None = None
         self._stats = _Stats()
 
     @staticmethod
@@ -212,9 +279,14 @@ class SQP:
             inner["ipopt.max_wall_time"] = 2.0**level
             base["nlpsol_options"] = inner
         if key not in self._qp_cache:
-            self._qp_cache[key] = ca.conic(
-                "gpm_sqp_qp", name, {"h": self._h_sp, "a": self._a_sp}, base
-            )
+            if name == "nlpsol" and base.get("nlpsol", "ipopt") == "ipopt":
+                if self._ipopt_qp is None:
+                    self._ipopt_qp = _IpoptQP(self._h_sp, self._a_sp)
+                self._qp_cache[key] = self._ipopt_qp.solver(base.get("nlpsol_options", {}))
+            else:
+                self._qp_cache[key] = ca.conic(
+                    "gpm_sqp_qp", name, {"h": self._h_sp, "a": self._a_sp}, base
+                )
         return self._qp_cache[key]
 
     def _solve_qp(self, qp_args: dict[str, Any], deadline: float | None) -> tuple[Any, ...]:
@@ -450,7 +522,8 @@ class SQP:
                 print(f"     QP failed (finite={finite}): regularise")
             delta = self._raise(delta)
             if delta > o["delta_max"]:
-                return None, "Line_Search_Failed" if finite else "QP_Failed"
+                # the last QP's own verdict: a QP that did not solve is no line search's fault
+                return None, "Line_Search_Failed" if finite and ok else "QP_Failed"
 
     def _raise(self, delta: float) -> float:
         return self.opts["delta_first"] if delta == 0.0 else 10.0 * delta
