@@ -1,8 +1,10 @@
 """Benchmark the worked examples under every solver; print a Markdown table.
 
-For each example and solver: nodes of the final mesh, NLP iterations summed over the mesh
-iterations, mesh iterations, build time and solve time (totals over the mesh iterations,
-median of ``--repeat`` runs), objective and its distance to the published value.
+For each example and solver, from the example's own cold guess: status, nodes of the final
+mesh, NLP iterations summed over the mesh iterations, mesh iterations, build time and solve
+time (totals over the mesh iterations, median of ``--repeat`` runs), the solve time over
+IPOPT's in the same run, the objective (NaN for a failed solve) and its relative error to
+the published value, and whether that error is within the example's tolerance.
 
 Run: ``python benchmarks/ocp_examples.py [--repeat 3] [--solver ipopt --solver sqp]``.
 """
@@ -27,6 +29,7 @@ def run(name: str, solver: str, repeat: int) -> dict[str, object]:
         solves.append(sol.stats["total_solve_time_s"])
     assert sol is not None
     hist = sol.stats["refinement"]
+    error = ex.relative_error(sol.objective)
     return {
         "example": name,
         "solver": solver,
@@ -37,21 +40,26 @@ def run(name: str, solver: str, repeat: int) -> dict[str, object]:
         "build_s": statistics.median(builds),
         "solve_s": statistics.median(solves),
         "objective": sol.objective,
-        "error": abs(sol.objective - ex.objective),
+        "error": error,
+        "within": bool(sol.success and error <= ex.tolerance),
     }
 
 
 def table(rows: list[dict[str, object]]) -> str:
     head = (
         "| example | solver | status | nodes | NLP its | mesh its | build s | solve s "
-        "| objective | abs error |"
+        "| solve / IPOPT | objective | rel. error | within tol. |"
     )
-    out = [head, "|" + "---|" * 10]
+    ipopt = {r["example"]: r["solve_s"] for r in rows if r["solver"] == "ipopt"}
+    out = [head, "|" + "---|" * 12]
     for r in rows:
+        ref = ipopt.get(r["example"])
+        ratio = f"{r['solve_s'] / ref:.1f}" if ref else "—"
         out.append(
             f"| {r['example']} | {r['solver']} | {r['status']} | {r['nodes']} "
             f"| {r['nlp_iterations']} | {r['mesh_iterations']} | {r['build_s']:.3f} "
-            f"| {r['solve_s']:.3f} | {r['objective']:.10f} | {r['error']:.1e} |"
+            f"| {r['solve_s']:.3f} | {ratio} | {r['objective']:.10g} | {r['error']:.1e} "
+            f"| {'yes' if r['within'] else 'no'} |"
         )
     return "\n".join(out)
 
@@ -68,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         for solver in (args.solver or list(ocp.SOLVERS))
     ]
     print(table(rows))
-    return 0 if all(str(r["status"]) == "Solve_Succeeded" for r in rows) else 1
+    return 0 if all(r["within"] for r in rows) else 1
 
 
 if __name__ == "__main__":

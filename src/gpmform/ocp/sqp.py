@@ -11,19 +11,25 @@ convention, ``L = f + lam_g' g + lam_x' x``):
    sparsity (one per collocation node on a fixed-time mesh) have their eigenvalues raised
    to ``clip_margin``; a block larger than :attr:`SQP.DENSE_BLOCK_MAX` (the arrowhead of a
    free final time) is shifted by its smallest eigenvalue (``eigsh``). Near a KKT point
-   the exact ``H`` is used, for superlinear steps. Why: with the exact Hessian from the
+   the exact ``H`` is used, for superlinear steps; the QP solver (IPOPT) corrects the
+   inertia of that QP's KKT matrices itself. Why: with the exact Hessian from the
    start, the nonconvex first QPs of Gong-Kang-Ross stepped into another local minimum
    (J = -14.09 with x2 < 0, against the published 3.35) and the brachistochrone took 105
-   iterations; convexified, 7 and 13. Not a sparse ``ldl`` inertia test instead:
-   CasADi's ``ldl`` does not pivot and meets zero pivots on these indefinite KKT matrices.
+   iterations; convexified, 7 and 13. Not an inertia correction of our own by CasADi's
+   sparse ``ldl`` (``Linsol.neig`` of ``[[H + delta I, J'], [J, -eps I]]``): it does not
+   pivot, so zero pivots raise ``delta`` where none is needed; inertia-corrected from the
+   start Gong-Kang-Ross again reached J = -14.09, clipped far and inertia-corrected near
+   the solution Goddard ran out of its 300 iterations.
 3. *QP* -- ``min 1/2 d' H d + grad' d`` subject to ``lbg - g <= J d <= ubg - g`` and
-   ``lbx - x <= d <= ubx - x``, by a CasADi ``conic``: by default IPOPT through the
-   ``nlpsol`` conic (it also solves the possibly nonconvex QPs near the solution), given
-   the largest power of two within the time left as its ``max_wall_time``, so that the
-   budget ``max_wall_time_s`` holds inside a QP; ``bound_relax_factor`` 0 (a step
-   leaving the box is clipped back and the rows then stayed violated at 3e-8 on
-   Bryson-Denham). A QP that fails, or a line search that fails, is retried with
-   ``delta I`` added (1e-4, then x10: shorter, better-conditioned steps).
+   ``lbx - x <= d <= ubx - x``: by default IPOPT as an ``nlpsol`` whose parameters are the
+   nonzeros of ``H`` and ``J`` and whose derivatives are given (:class:`_IpoptQP`; it also
+   solves the possibly nonconvex QPs near the solution), else a CasADi ``conic``
+   (``qpsol``). IPOPT is given the largest power of two within the time left as its
+   ``max_wall_time``, so that the budget ``max_wall_time_s`` holds inside a QP;
+   ``bound_relax_factor`` 0 (a step leaving the box is clipped back and the rows then
+   stayed violated at 3e-8 on Bryson-Denham). A QP that fails, or a line search that
+   fails, is retried with ``delta I`` added (1e-4, then x10: shorter, better-conditioned
+   steps).
 4. *Globalisation* -- a backtracking filter line search (Waechter & Biegler 2006, without
    the restoration phase): a trial point is accepted if it improves the infeasibility
    or the objective against the filter, with an Armijo condition on the objective where
@@ -44,9 +50,9 @@ IPOPT's multiplier scaling (divided by ``max(1, mean |lam| / 100)``).
 
 Status is honest: only a point meeting those tests returns ``success`` True
 ("Solve_Succeeded"); otherwise the status names the reason ("Maximum_Iterations_Exceeded",
-"Maximum_WallTime_Exceeded", "Line_Search_Failed", "QP_Failed", "Invalid_Start_Point",
-"Evaluation_Failed") and the returned point is the last iterate, which
-:class:`~gpmform.ocp.solution.Solution` labels as such.
+"Maximum_WallTime_Exceeded", "Line_Search_Failed", "QP_Failed" -- the last QP did not
+solve --, "Invalid_Start_Point", "Evaluation_Failed") and the returned point is the last
+iterate, which :class:`~gpmform.ocp.solution.Solution` labels as such.
 """
 
 from __future__ import annotations
