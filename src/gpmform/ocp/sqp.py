@@ -83,6 +83,11 @@ QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
             # no relaxed bounds: a step that leaves the box would be clipped back, and
             # the rows it then misses were stuck at 3e-8 on Bryson-Denham
             "ipopt.bound_relax_factor": 0.0,
+            # a QP's Hessian and Jacobians are constant: evaluated once per QP (about a
+            # tenth less solve time on orbit raising; benchmarks/ocp_examples.py)
+            "ipopt.hessian_constant": "yes",
+            "ipopt.jac_c_constant": "yes",
+            "ipopt.jac_d_constant": "yes",
             "print_time": False,
         },
         "error_on_fail": False,
