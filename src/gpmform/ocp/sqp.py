@@ -152,8 +152,8 @@ class _IpoptQP:
     The QP's derivatives are given to IPOPT as functions (``H d + c``, ``A``,
     ``lam_f triu(H)``), so no AD runs at construction: CasADi's ``nlpsol`` conic, which
     derives them, took 4-5 s to build for a 4805-variable QP (orbit raising on 64 segments),
-    this 0.04 s, with the same solution and iterations. The builds are per wall-time budget
-    (see :meth:`SQP._qpsol`), so a cheap build is what keeps the budget.
+    this 0.04 s, for the same solution (``tests/ocp/test_ocp_sqp_qp.py``). One is built
+    per power of two of the time left (:meth:`SQP._qpsol`): a cheap build keeps the budget.
     """
 
     def __init__(self, h_sp: ca.Sparsity, a_sp: ca.Sparsity):
