@@ -47,3 +47,27 @@ def test_active_path_rows_and_their_multipliers_match_the_bound_sensitivity():
 def test_unknown_path_constraint_is_named():
     with pytest.raises(KeyError, match="no path constraint 'bank'; known: \\['speed'\\]"):
         _solve(0.25).path_constraint("bank")
+
+
+def test_multipliers_keep_their_solve_objective_scale_after_another_solve():
+    """A second solve of the same transcription (another guess: another automatic
+    objective scale) leaves the first solution's multipliers as they were."""
+    prob = ocp.Problem("di-speed")
+    ph = prob.add_phase("main", t0=0.0, tf=1.0)
+    ph.add_state("x", initial=0.0, final=0.2, lower=-10.0, upper=10.0)
+    ph.add_state("v", initial=0.0, final=0.0, lower=-10.0, upper=10.0)
+    ph.add_control("u", lower=-10.0, upper=10.0)
+    ph.set_dynamics(lambda t, x, u, p: [x.v, u.u])
+    ph.set_lagrange(lambda t, x, u, p: 500.0 * u.u**2)  # J(optimum) ~ 300: scale 1/J
+    ph.add_path_constraint("speed", lambda t, x, u, p: x.v, lower=-1.0, upper=0.25, scale=0.5)
+    ph.set_mesh(ocp.Mesh.uniform(10, 5))
+    tr = ocp.Transcription(prob, "ipopt", {"tol": 1e-12})
+    s1 = tr.solve()
+    before = s1.path_constraint("speed")["multiplier"].copy()
+    scale1 = tr.objective_scale
+    s2 = tr.solve(guess=s1)
+    assert tr.objective_scale != pytest.approx(scale1)  # the case this test is about
+    np.testing.assert_allclose(s1.path_constraint("speed")["multiplier"], before, rtol=1e-12)
+    np.testing.assert_allclose(
+        s2.path_constraint("speed")["multiplier"], before, rtol=1e-5, atol=1e-5
+    )

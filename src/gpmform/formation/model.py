@@ -118,8 +118,7 @@ class FormationModel:
 
         The allowed sideslip closes linearly from the whole horizontal speed range
         (sqrt(2) v_max) at t = 0 to ``formation.max_sideslip_mps`` at ``align_after_s``
-        and stays there: an alignment switched on at once made the optimum turn the track
-        onto the yaw in the last node before it (residual 0.1 m/s^2 on the seed's first mesh).
+        and stays there (a bound switched on at once asks for a sudden turn of the track).
         """
         fm = self.scenario.formation
         v_side = -ca.sin(x[8]) * x[3] + ca.cos(x[8]) * x[4]

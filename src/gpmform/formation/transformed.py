@@ -522,3 +522,4 @@ def add_rotating_follower_constraints(
         return speed(p) * (total + reg)
 
     ph.set_lagrange(energy)
+

@@ -250,6 +250,10 @@ class Solution:
         stats: dict[str, Any],
     ):
         self._transcription = tr
+        # the rows this point belongs to, and the objective scale of the solve that found
+        # it (a later solve of the same transcription may rescale the objective)
+        self._rows = tr
+        self._objective_scale = float(getattr(tr, "objective_scale", 1.0))
         self._z_scaled = z
         self._lam_x = lam_x
         self._lam_g = lam_g
@@ -305,7 +309,7 @@ class Solution:
         """The largest violation of each named group of rows at this solution's point
         (:meth:`Transcription.row_violations`), largest first, with ``time``: the time of
         the node where it is largest (None for rows not at one node)."""
-        out = self._transcription.row_violations(self._z_scaled, self._constants)
+        out = self._rows.row_violations(self._z_scaled, self._constants)
         for v in out:
             ph = self.phases.get(v["phase"]) if v["phase"] is not None else None
             v["time"] = None if ph is None or v["node"] is None else float(ph.t_nodes[v["node"]])
@@ -316,10 +320,10 @@ class Solution:
         ``lower`` and ``upper`` bounds (m,) and the NLP's ``multiplier`` (N, m), > 0 where
         the upper bound is active (:meth:`Transcription.path_rows`). Row m of a vector
         constraint is its m-th component."""
-        if self._transcription is None:
-            raise ValueError("a retimed solution has no rows (path_constraint of the original)")
         ph = self.phase(phase).name
-        return self._transcription.path_rows(self._z_scaled, self._constants, self._lam_g, ph, name)
+        return self._rows.path_rows(
+            self._z_scaled, self._constants, self._lam_g, ph, name, self._objective_scale
+        )
 
     def phase(self, name: str | None = None) -> PhaseSolution:
         """A phase by name (the only phase when ``name`` is None)."""

@@ -803,7 +803,13 @@ class Transcription:
         return sorted(out, key=lambda d: -d["scaled"])
 
     def path_rows(
-        self, z: np.ndarray, constants: np.ndarray, lam_g: np.ndarray, phase: str, name: str
+        self,
+        z: np.ndarray,
+        constants: np.ndarray,
+        lam_g: np.ndarray,
+        phase: str,
+        name: str,
+        objective_scale: float | None = None,
     ) -> dict[str, np.ndarray]:
         """Path constraint ``name`` of ``phase`` at the collocation nodes of the point ``z``.
 
@@ -814,6 +820,8 @@ class Transcription:
             ``multiplier`` (N, m): ``lam_g`` of those rows per unit of the row and of the
             objective, in CasADi's sign (> 0 where the upper bound is active, < 0 at the
             lower), so that d(objective)/d(upper bound at node k) = -multiplier[k].
+            ``objective_scale``: the one of the solve that gave ``lam_g`` (default: the
+            current one).
         """
         lay = next((la for la in self.layouts if la.phase.name == phase), None)
         if lay is None:
@@ -826,11 +834,12 @@ class Transcription:
         rows = rows[:, mine]  # node-major: the n_path rows of node 0, then node 1, ...
         g = np.asarray(self._g_fun(z, constants), dtype=float).ravel()
         s = self.g_scale[rows]
+        obj_scale = self.objective_scale if objective_scale is None else objective_scale
         return {
             "value": g[rows] * s,
             "lower": self.lbg[rows[0]] * s[0],
             "upper": self.ubg[rows[0]] * s[0],
-            "multiplier": np.asarray(lam_g, dtype=float).ravel()[rows] / (s * self.objective_scale),
+            "multiplier": np.asarray(lam_g, dtype=float).ravel()[rows] / (s * obj_scale),
         }
 
     # ------------------------------------------------------------------ multipliers
