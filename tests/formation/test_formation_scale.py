@@ -14,6 +14,7 @@ import warnings
 from dataclasses import replace
 from pathlib import Path
 
+import casadi
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -21,6 +22,7 @@ from scipy.integrate import solve_ivp
 import gpmform
 from gpmform.formation import build_model, build_transformed
 from gpmform.formation.feasibility import gap_blocked
+from gpmform.ocp.problem import Vars
 from gpmform.planfolder import read_plan
 from gpmform.planning import PlanningError, planning_mesh, precheck
 from gpmform.scenario import ScenarioError, load_scenario, scenario_from_dict
@@ -143,6 +145,48 @@ def test_rigid_formation_has_no_scale_variables():
     for m, nx, nu in ((rigid, 12, 4), (scaled, 15, 5)):
         ph = build_transformed(m, planning_mesh(m.scenario)).phases[0]
         assert (len(ph.states), len(ph.controls)) == (nx, nu)
+
+
+def _path_rows(ph, name):
+    """The symbolic rows of path constraint ``name`` at one node of the leader phase."""
+    con = next(c for c in ph.path if c.name == name)
+    x = Vars(casadi.SX.sym("x", len(ph.states)), ph.state_names)
+    u = Vars(casadi.SX.sym("u", len(ph.controls)), ph.control_names)
+    rows = casadi.vertcat(*con.fun(casadi.SX.sym("t"), x, u, None))
+    return casadi.Function("rows", [x.vec, u.vec], [rows]), con
+
+
+def test_stacked_followers_get_vertical_velocity_rows():
+    """v_iz = v_Lz + s' r_iz: with a scale and slots at z = +-3 m the follower_velocity rows
+    gain v_z of the lowest and highest slot, bounded like v_x, v_y; the row values are
+    v_Lz + s' r_z, and the rigid formation has no v_z rows."""
+    slots = [[-6.0, 4.0, 3.0], [-6.0, -4.0, -3.0], [-10.0, 0.0, 1.0]]
+    kw = {"shape": "offsets", "offsets_m": tuple(map(tuple, slots))}
+    x0 = np.array([10.0, 12.0, 5.0, 2.0, 2.0, 0.3, 0.0, 0.0, 0.8, 0.0, 0.0, 0.05,
+                   0.8, -0.03, 0.01])  # fmt: skip
+    counts = {}
+    for s_min in (1.0, 0.5):
+        m = build_model(_load(scale_min=s_min, **kw))
+        ph = build_transformed(m, planning_mesh(m.scenario)).phases[0]
+        fun, con = _path_rows(ph, "follower_velocity")
+        counts[s_min] = fun.size1_out(0)
+        bound = m.scenario.limits.velocity_mps * (1.0 - m.scenario.solver.bound_margin)
+        np.testing.assert_allclose(con.upper, bound)
+        np.testing.assert_allclose(con.lower, -bound)
+    # the hull in (x, y): all three followers (6 rows); the scale adds z = +3 and -3 (in
+    # follower order)
+    assert counts == {1.0: 6, 0.5: 8}
+    u0 = np.zeros(5)
+    u0[0] = m.params.hover_thrust_N
+    vz = np.asarray(fun(x0, u0)).ravel()[-2:]
+    np.testing.assert_allclose(vz, x0[5] + x0[13] * np.array([3.0, -3.0]), atol=1e-12)
+    # the derived follower's v_z against a central difference of its z_i = z_L + s r_z
+    xi = np.asarray(m.follower_fun(0.0, x0, u0, slots[0])[0]).ravel()
+    h = 1e-6
+    xd = np.concatenate((np.asarray(m.rhs_fun(0.0, x0[:12], u0[:4])).ravel(), x0[13:15], [0]))
+    z = [x[2] + x[12] * slots[0][2] for x in (x0 + h * xd, x0 - h * xd)]
+    assert xi[5] == pytest.approx((z[0] - z[1]) / (2 * h), abs=1e-7)
+    assert xi[5] == pytest.approx(x0[5] + x0[13] * 3.0, abs=1e-12)
 
 
 def test_scale_keys_are_checked():

@@ -364,6 +364,16 @@ def _scale_of(model: FormationModel, x) -> tuple | None:
     return (x.vec[12], x.vec[13], x.vec[14]) if model.scaling else None
 
 
+def _vertical_extremes(model: FormationModel) -> list[int]:
+    """Followers (0-based) whose v_z needs a row: v_iz = v_Lz + s' r_iz is affine in r_iz,
+    so with a scale and some r_z != 0 the followers with the smallest and largest r_z bound
+    it; a rigid formation's followers have the leader's v_z (bounded already)."""
+    r_z = model.slots[1:, 2]
+    if not model.scaling or not np.any(r_z != 0.0):
+        return []
+    return sorted({int(np.argmin(r_z)), int(np.argmax(r_z))})
+
+
 def _wind_in(model: FormationModel, p, replan: bool):
     return ForecastWind(model.wind, p["t_shift"], p["wind_bias"]) if replan else model.wind
 
@@ -378,8 +388,10 @@ def add_rotating_follower_constraints(
     acceleration from the leader's state, controls and dynamics). Rows per node: the
     obstacle soft-minimum over every vehicle's slot; terrain clearance at every slot; the
     leader's and every follower's bank limit |a_lat,i| <= g tan(phi_max); every follower's
-    horizontal velocity per axis (Table 2; v_z is the leader's; at the slots on the
-    formation's convex hull, where this affine function of the slot has its extremes),
+    horizontal velocity per axis (Table 2; at the slots on the formation's convex hull,
+    where this affine function of the slot has its extremes) and, with a scale, vertical
+    velocity v_Lz + s' r_iz at the slots of smallest and largest r_z (rigid: v_z is the
+    leader's, bounded already),
     thrust U1_i <= U1_max, pitch bound (roll too when Table 2's roll bound is below
     90 deg) and rotor thrusts k_T w_j^2 >= floor; the leader's track alignment
     (``FormationModel.sideslip_ratio``). The follower moment bounds are implied by the
@@ -454,10 +466,11 @@ def add_rotating_follower_constraints(
     v_max = lim.velocity_mps * (1.0 - frac)
     if followers:
         # v_i is affine in the slot: its extremes are at the hull's vertices
-        outer = [i - 1 for i in extreme_slots(slots) if i > 0]
+        rows = [(i - 1, k) for i in extreme_slots(slots) if i > 0 for k in (3, 4)]
+        rows += [(i, 5) for i in _vertical_extremes(model)]
         ph.add_path_constraint(
             "follower_velocity",
-            lambda t, x, u, p: [motion(t, x, u, p)[1][i][0][k] for i in outer for k in (3, 4)],
+            lambda t, x, u, p: [motion(t, x, u, p)[1][i][0][k] for i, k in rows],
             lower=-v_max,
             upper=v_max,
             scale=lim.velocity_mps,
