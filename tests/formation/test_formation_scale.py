@@ -264,6 +264,37 @@ def test_cli_rejects_the_rigid_gap_formation_with_exit_2(tmp_path):
     assert "Traceback" not in r.stderr and not (tmp_path / "o").exists()
 
 
+def _check_cli(tmp_path, text):
+    f = tmp_path / "gap.toml"
+    f.write_text(text)
+    r = subprocess.run(
+        [sys.executable, "-m", "gpmform.cli", "scenario", "check", str(f)],
+        capture_output=True,
+        text=True,
+    )
+    return r, [line for line in r.stderr.splitlines() if line.startswith("gpmform: error")]
+
+
+@pytest.mark.parametrize(
+    ("key", "given", "slow"),
+    [("max_scale_rate_per_s", "0.1", "1e-9"), ("max_scale_accel_per_s2", "0.05", "1e-3")],
+)
+def test_gap_check_knows_how_far_the_scale_can_move(tmp_path, key, given, slow):
+    """In T = 34 s the scale moves out and back at most rate T/2 or accel T^2/16: a scale
+    too slow to contract is rejected (exit 2, one line naming the key and its fix), and the
+    value the message suggests passes the check."""
+    base = GAP.read_text()
+    assert f"{key} = {given}\n" in base
+    r, errors = _check_cli(tmp_path, base.replace(f"{key} = {given}", f"{key} = {slow}"))
+    assert r.returncode == 2 and len(errors) == 1, r.stderr
+    assert errors[0].startswith(f"gpmform: error: formation.{key} = ")
+    assert "Traceback" not in r.stderr
+    fix = float(errors[0].split(f"set formation.{key} above ")[1].split()[0])
+    precheck(build_model(_load(**{key: fix})))  # the suggested bound opens the gap
+    with pytest.raises(PlanningError, match=f"^formation.{key}"):
+        precheck(build_model(_load(**{key: 0.9 * fix})))
+
+
 def test_gap_check_claims_only_what_cannot_be_flown():
     """A wider gap, or a flight long enough to go around the wall, is not rejected."""
     rigid = _load(scale_min=1.0)

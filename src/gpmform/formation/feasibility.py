@@ -204,16 +204,45 @@ class Gate(NamedTuple):
     gap_m: float
 
 
+def _longest_flight_s(scn) -> float:
+    """The longest flight time the mission allows [s]."""
+    rng = scn.mission.duration_range_s
+    return float(rng[1] if rng else scn.mission.duration_s)
+
+
+def reachable_scale_min(model: FormationModel) -> tuple[float, str]:
+    """The smallest scale the formation can reach and the key that limits it.
+
+    s starts and ends at 1 at rest, so in the flight time T it moves out and back: at most
+    Delta = rate T/2 under ``max_scale_rate_per_s`` and accel T^2/16 (bang-bang) under
+    ``max_scale_accel_per_s2``. The jerk bound is left out, so the value is never above the
+    true one (the check stays necessary). Returns (max(scale_min, 1 - Delta), key); a rigid
+    formation gives (1, "formation.scale_min").
+    """
+    fm = model.scenario.formation
+    if not model.scaling:
+        return 1.0, "formation.scale_min"
+    t = _longest_flight_s(model.scenario)
+    by_rate, by_accel = fm.max_scale_rate_per_s * t / 2.0, fm.max_scale_accel_per_s2 * t**2 / 16
+    delta = min(by_rate, by_accel)
+    if fm.scale_min >= 1.0 - delta:
+        return fm.scale_min, "formation.scale_min"
+    key = "max_scale_rate_per_s" if by_rate <= by_accel else "max_scale_accel_per_s2"
+    return 1.0 - delta, f"formation.{key}"
+
+
+def _round_up(x: float) -> float:
+    """x rounded up to two significant digits."""
+    step = 10.0 ** (math.floor(math.log10(x)) - 1)
+    return math.ceil(x / step - 1e-9) * step
+
+
 def _reach(model: FormationModel) -> tuple[np.ndarray, np.ndarray, float]:
     """Foci (start, goal; horizontal) and the distance sum L of the reachable ellipse:
     per-axis velocity bounds allow at most sqrt(2) v_max horizontally, so every point the
     leader reaches on its way satisfies |p - start| + |p - goal| <= sqrt(2) v_max T."""
     scn = model.scenario
-    t_max = (
-        scn.mission.duration_range_s[1]
-        if scn.mission.duration_range_s
-        else (scn.mission.duration_s)
-    )
+    t_max = _longest_flight_s(scn)
     start = np.asarray(scn.mission.start_m[:2], dtype=float)
     goal = np.asarray(scn.mission.goal_m[:2], dtype=float)
     return start, goal, math.sqrt(2.0) * scn.limits.velocity_mps * t_max
@@ -346,14 +375,16 @@ def _crosses(p1, p2, q1, q2) -> bool:
 
 
 def check_gaps(model: FormationModel) -> None:
-    """No wall of keep-outs that the formation cannot pass at any scale it may take
-    (:func:`gap_blocked` with ``formation.scale_min``) lies across every reachable path.
+    """No wall of keep-outs that the formation cannot pass at any scale it can reach
+    (:func:`gap_blocked` at :func:`reachable_scale_min`) lies across every reachable path.
 
-    The message names the narrowest gap of the wall, the formation's width, and the
-    largest ``formation.scale_min`` that would let the formation contract through.
+    The message names the key that limits the scale (``formation.scale_min``, or the scale
+    rate or acceleration bound when the flight is too short to contract that far), the
+    narrowest gap of the wall, the formation's width, and the values that would let the
+    formation contract through.
     """
     fm = model.scenario.formation
-    s_min = fm.scale_min if model.scaling else 1.0
+    s_min, key = reachable_scale_min(model)
     wall = gap_blocked(model, s_min)
     if wall is None:
         return
@@ -364,7 +395,7 @@ def check_gaps(model: FormationModel) -> None:
     slots = np.asarray(model.slots, dtype=float)[:, :2]
     width = float(np.max(np.linalg.norm(slots[:, None] - slots[None], axis=2)))
     time_key = "mission.duration_s"
-    lo, hi = 0.0, s_min  # the largest scale_min that opens the wall, by bisection
+    lo, hi = 0.0, s_min  # the largest scale that opens the wall, by bisection
     if gap_blocked(model, 1e-3) is not None:
         raise FeasibilityError(
             f"{time_key}: the keep-outs of {names} (gap {gate.gap_m:.1f} m after "
@@ -374,17 +405,33 @@ def check_gaps(model: FormationModel) -> None:
     for _ in range(30):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if gap_blocked(model, mid) is None else (lo, mid)
-    fix = (
-        f"set formation.scale_min below {math.floor(lo * 100) / 100:.2f} "
-        '(with formation.frame = "heading") so the formation can contract through it'
-    )
     raise FeasibilityError(
-        f"formation.scale_min = {s_min:g}: the gap between the keep-outs of {names} "
+        f"{key} = {getattr(fm, key.split('.')[1]):g}: the gap between the keep-outs of {names} "
         f"({gate.gap_m:.1f} m after limits.safety_distance_m = {scn.limits.safety_distance_m:g} "
-        f"m) is too narrow for formation.shape = {fm.shape!r} ({width * s_min:.1f} m across), "
-        f"and no path around it is reachable in {time_key} at limits.velocity_mps; {fix}, "
-        "or widen the gap"
+        f"m) is too narrow for formation.shape = {fm.shape!r} ({width * s_min:.1f} m across "
+        f"at the smallest reachable scale {s_min:.3g}), and no path around it is reachable in "
+        f"{time_key} at limits.velocity_mps; {_gap_fix(model, lo)} so the formation can "
+        "contract through it, or widen the gap"
     )
+
+
+def _gap_fix(model: FormationModel, s_open: float) -> str:
+    """What lets the formation reach a scale below ``s_open`` (the largest that opens the
+    wall): each key whose bound alone keeps the scale above it."""
+    fm = model.scenario.formation
+    t = _longest_flight_s(model.scenario)
+    need = 1.0 - s_open  # the excursion the scale must make
+    fixes = []
+    if fm.scale_min > s_open:
+        fixes.append(f"set formation.scale_min below {math.floor(s_open * 100) / 100:.2f}")
+    if fm.max_scale_rate_per_s * t / 2.0 < need:
+        fixes.append(f"formation.max_scale_rate_per_s above {_round_up(2.0 * need / t):g}")
+    if fm.max_scale_accel_per_s2 * t**2 / 16.0 < need:
+        fixes.append(f"formation.max_scale_accel_per_s2 above {_round_up(16 * need / t**2):g}")
+    if not model.scaling:
+        fixes[0] += ' (with formation.frame = "heading")'
+    text = ", ".join(fixes[:-1]) + (" and " if len(fixes) > 1 else "") + fixes[-1]
+    return text if text.startswith("set") else f"set {text}"
 
 
 def check_solver_options(model: FormationModel, base: dict | None = None) -> None:
