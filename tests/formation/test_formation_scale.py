@@ -189,13 +189,38 @@ def test_stacked_followers_get_vertical_velocity_rows():
     assert xi[5] == pytest.approx(x0[5] + x0[13] * 3.0, abs=1e-12)
 
 
+@pytest.mark.parametrize("value", [0, -1, 0.0, 1.5, 2])
+def test_scale_min_out_of_range_gets_one_message_with_the_fix(value):
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict({"formation": {"scale_min": value, "frame": "heading"}})
+    assert str(err.value) == (
+        f"formation.scale_min must be in (0, 1] (got {value}): the fraction of its size the "
+        "formation may contract to; set e.g. 0.5 to let the formation contract to half its "
+        "size, or 1 to keep it rigid"
+    )
+
+
+@pytest.mark.parametrize(
+    ("key", "unit"),
+    [
+        ("max_scale_rate_per_s", "1/s"),
+        ("max_scale_accel_per_s2", "1/s^2"),
+        ("max_scale_jerk_per_s3", "1/s^3"),
+    ],
+)
+def test_scale_bounds_must_be_positive_with_the_fix(key, unit):
+    default = getattr(scenario_from_dict({}).formation, key)
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict({"formation": {key: 0.0}})
+    assert str(err.value) == (
+        f"formation.{key} must be > 0 (got 0.0); set a positive bound, e.g. the default "
+        f"{default:g} [{unit}]"
+    )
+
+
 def test_scale_keys_are_checked():
-    with pytest.raises(ScenarioError, match=r"formation.scale_min must be in \(0, 1\]"):
-        scenario_from_dict({"formation": {"scale_min": 1.5, "frame": "heading"}})
     with pytest.raises(ScenarioError, match="formation.scale_min = 0.5 needs formation.frame"):
         scenario_from_dict({"formation": {"scale_min": 0.5}})
-    with pytest.raises(ScenarioError, match="formation.max_scale_rate_per_s must be > 0"):
-        scenario_from_dict({"formation": {"max_scale_rate_per_s": 0.0}})
 
 
 # ---------------------------------------------------------------------- the gap

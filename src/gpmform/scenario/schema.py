@@ -178,7 +178,8 @@ class Formation:
     tolerance_m: float = 0.1
     min_separation_m: float = 3.0
     #: reconfiguration: the formation scale s(t) in [scale_min, 1] multiplies every slot
-    #: (1 = rigid formation, no scale states in the NLP); |s'| and |s''| are bounded
+    #: (1 = rigid formation, no scale states in the NLP); |s'|, |s''| and the control
+    #: |s'''| are bounded
     scale_min: float = 1.0
     max_scale_rate_per_s: float = 0.05
     max_scale_accel_per_s2: float = 0.02
@@ -231,18 +232,10 @@ class Formation:
             ("align_after_s", ">=0"),
             ("max_yaw_accel_radps2", ">0"),
             ("yaw_accel_weight", ">=0"),
-            ("scale_min", ">0"),
-            ("max_scale_rate_per_s", ">0"),
-            ("max_scale_accel_per_s2", ">0"),
-            ("max_scale_jerk_per_s3", ">0"),
         ):
             if k in d:
                 kw[k] = _num(f"formation.{k}", d[k], rule)
-        if kw.get("scale_min", 1.0) > 1.0:
-            raise ScenarioError(
-                f"formation.scale_min must be in (0, 1] (got {shown(d['scale_min'])}): the "
-                "formation contracts to this fraction of its size; 1 keeps it rigid"
-            )
+        kw.update(_scale_keys(d))
         if kw.get("scale_min", 1.0) < 1.0 and kw.get("frame", "world") != "heading":
             raise ScenarioError(
                 f"formation.scale_min = {kw['scale_min']:g} needs formation.frame = "
@@ -261,6 +254,34 @@ class Formation:
         if kw.get("shape") == "diamond":
             kw.setdefault("n_vehicles", 4)
         return cls(**kw)
+
+
+_SCALE_BOUNDS = {
+    "max_scale_rate_per_s": "1/s",
+    "max_scale_accel_per_s2": "1/s^2",
+    "max_scale_jerk_per_s3": "1/s^3",
+}
+
+
+def _scale_keys(d: dict[str, Any]) -> dict[str, float]:
+    """formation.scale_min in (0, 1] and the positive bounds on the scale's rate,
+    acceleration and jerk."""
+    kw: dict[str, float] = {}
+    if "scale_min" in d:
+        fix = "set e.g. 0.5 to let the formation contract to half its size, or 1 to keep it rigid"
+        f = _num("formation.scale_min", d["scale_min"], "", fix)
+        if not 0.0 < f <= 1.0:
+            raise ScenarioError(
+                f"formation.scale_min must be in (0, 1] (got {shown(d['scale_min'])}): the "
+                f"fraction of its size the formation may contract to; {fix}"
+            )
+        kw["scale_min"] = f
+    for k, unit in _SCALE_BOUNDS.items():
+        if k in d:
+            default = Formation.__dataclass_fields__[k].default
+            fix = f"set a positive bound, e.g. the default {default:g} [{unit}]"
+            kw[k] = _num(f"formation.{k}", d[k], ">0", fix)
+    return kw
 
 
 #: formation.shape values (gpmform.formation.geometry.formation_slots)
