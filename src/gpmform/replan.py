@@ -72,6 +72,12 @@ class Replanner:
                 f"replan: needs a transformed plan (got {plan.formulation!r}); plan with "
                 "--formulation transformed"
             )
+        if plan.model.scaling:
+            raise PlanningError(
+                f"replan: formation.scale_min = {plan.scenario.formation.scale_min:g} "
+                "(a reconfiguring formation) cannot be re-planned; plan with "
+                "formation.scale_min = 1 to re-plan"
+            )
         self.scenario: Scenario = plan.scenario
         self.model = plan.model
         mesh = plan.solution.phase().mesh

@@ -25,6 +25,7 @@ from gpmform.formation.feasibility import gap_blocked
 from gpmform.ocp.problem import Vars
 from gpmform.planfolder import read_plan
 from gpmform.planning import PlanningError, planning_mesh, precheck
+from gpmform.replan import Replanner
 from gpmform.scenario import ScenarioError, load_scenario, scenario_from_dict
 
 GAP = Path(__file__).parents[1] / "data" / "gap.toml"
@@ -260,6 +261,12 @@ def test_gap_plan_contracts_through_the_gap_and_verifies(gap_plan, tmp_path):
     p.write(tmp_path / "gap")
     back = read_plan(tmp_path / "gap")
     np.testing.assert_array_equal(back.scale, p.scale)
+
+
+def test_a_scaled_plan_is_not_replanned(gap_plan):
+    with pytest.raises(PlanningError, match=r"^replan: formation.scale_min = 0.4 ") as err:
+        Replanner(gap_plan)
+    assert "\n" not in str(err.value) and "formation.scale_min = 1" in str(err.value)
 
 
 @pytest.mark.slow
