@@ -193,7 +193,7 @@ def joint_guess_from_transformed(model: FormationModel, leader) -> tuple:
                 xi, ui, _ = ff(t[None, :], x_l.T, u_l.T, r)
                 xs.append(np.asarray(xi).T)
                 us.append(np.asarray(ui).T)
-            xs.append(x_l[:, 12:])  # s, s' (nothing without scaling)
+            xs.append(x_l[:, 12:])  # s, s', s'' (nothing without scaling)
             us.append(u_l[:, 4:])
             return np.hstack(xs), np.hstack(us)
         xs, us = [], []
