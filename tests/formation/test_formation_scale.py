@@ -102,7 +102,7 @@ def test_scaled_follower_kinematics_match_finite_differences(model, flight):
     t, x, u, _, _ = flight
     h = t[1] - t[0]
     assert model.scaling
-    for slot in model.slots[1:]:
+    for slot in _slots_with_height(model):
         xi, _, ai = _derived(model, t, x, u, slot)
         turned = np.array([model.slot_world(c, slot) for c in x[:, 8]])
         np.testing.assert_allclose(xi[:, 0:3], x[:, 0:3] + x[:, 12:13] * turned, atol=1e-12)
@@ -113,6 +113,14 @@ def test_scaled_follower_kinematics_match_finite_differences(model, flight):
         # the scale terms are real: s' R r alone is 0.03 x 8 m/s
         unscaled = _unscaled_velocity(x, slot)
         assert np.max(np.abs(xi[:, 3:6] - unscaled)) > 0.1
+        # vertically: v_iz = v_Lz + s' r_z (0.03 x 2.5 m/s for the slot above the line)
+        np.testing.assert_allclose(xi[:, 5], x[:, 5] + x[:, 13] * slot[2], atol=1e-12)
+
+
+def _slots_with_height(model):
+    """The line's follower slots (z = 0) and one above and behind it, so the s' r_z and
+    s'' r_z terms are exercised."""
+    return [*model.slots[1:], np.array([-5.0, 3.0, 2.5])]
 
 
 def _unscaled_velocity(x, slot):
@@ -129,7 +137,7 @@ def test_scaled_follower_flies_its_own_dynamics(model, flight):
     h = t[1] - t[0]
     fmap = model.rhs_fun.map(t.size)
     fr = model.follower_rate_fun.map(t.size)
-    for slot in model.slots[1:]:
+    for slot in _slots_with_height(model):
         xi, ui, ai = _derived(model, t, x, u, slot)
         own = np.asarray(fmap(t[None, :], xi.T, ui.T)).T
         np.testing.assert_allclose(own[:, 3:6], ai, atol=1e-9)
