@@ -21,7 +21,7 @@ from scipy.integrate import solve_ivp
 
 import gpmform
 from gpmform.formation import build_model, build_transformed
-from gpmform.formation.feasibility import gap_blocked
+from gpmform.formation.feasibility import gap_blocked, reachable_scale_min
 from gpmform.ocp.problem import Vars
 from gpmform.planfolder import read_plan
 from gpmform.planning import PlanningError, planning_mesh, precheck
@@ -333,6 +333,17 @@ def test_gap_check_knows_how_far_the_scale_can_move(tmp_path, key, given, slow):
     precheck(build_model(_load(**{key: fix})))  # the suggested bound opens the gap
     with pytest.raises(PlanningError, match=f"^formation.{key}"):
         precheck(build_model(_load(**{key: 0.9 * fix})))
+
+
+def test_reachable_scale_is_the_out_and_back_excursion():
+    """T = 34 s: rate T/2 and accel T^2/16 against the hand-computed values."""
+    assert reachable_scale_min(build_model(_load())) == (0.4, "formation.scale_min")
+    s, key = reachable_scale_min(build_model(_load(max_scale_rate_per_s=0.01)))
+    assert key == "formation.max_scale_rate_per_s" and s == pytest.approx(1 - 0.17, abs=1e-12)
+    s, key = reachable_scale_min(build_model(_load(max_scale_accel_per_s2=1e-3)))
+    assert key == "formation.max_scale_accel_per_s2"
+    assert s == pytest.approx(1 - 1e-3 * 34**2 / 16, abs=1e-12)
+    assert reachable_scale_min(build_model(_load(scale_min=1.0))) == (1.0, "formation.scale_min")
 
 
 def test_gap_check_claims_only_what_cannot_be_flown():

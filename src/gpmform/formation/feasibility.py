@@ -20,7 +20,8 @@ from gpmform.ocp.solvers import OptionError, SolverError, check_options
 from .model import FormationModel
 
 __all__ = ["FeasibilityError", "check_feasible", "check_start_state", "check_hover",
-           "check_corridor", "check_gaps", "gap_blocked", "check_solver_options"]  # fmt: skip
+           "check_corridor", "check_gaps", "gap_blocked", "reachable_scale_min",
+           "check_solver_options"]  # fmt: skip
 
 
 class FeasibilityError(ValueError):
