@@ -48,7 +48,7 @@ VARIANTS: list[tuple[str, ...]] = [
 
 
 def variant(change: tuple) -> dict:
-    d = tomllib.loads(seed_toml_text())
+    d = tomllib.loads(seed_toml_text("seed-world"))
     if change:
         section, key, value = change
         node = d

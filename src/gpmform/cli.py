@@ -70,7 +70,7 @@ def _parser() -> argparse.ArgumentParser:
         "scenario",
         nargs="?",
         default="seed",
-        help="a scenario TOML file, or 'seed' (default) for the built-in one",
+        help="a scenario TOML file, or 'seed' (default) or 'seed-world' (built in)",
     )
     p.add_argument("--out", default="gpmform-out", help="output directory (default: %(default)s)")
     p.add_argument(
@@ -231,7 +231,7 @@ def _parser() -> argparse.ArgumentParser:
         "and OUT/variant-NNN/.",
         epilog="example: gpmform sweep seed --vary wind.gust.v_max_mps=2:8:7 --out sweep/gust",
     )
-    sw.add_argument("scenario", help="a scenario TOML file, or 'seed'")
+    sw.add_argument("scenario", help="a scenario TOML file, 'seed' or 'seed-world'")
     sw.add_argument(
         "--vary",
         action="append",

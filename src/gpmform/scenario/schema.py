@@ -639,7 +639,8 @@ def seed_toml_text(name: str = "seed") -> str:
     if name != "seed-world":
         raise ValueError(f"unknown built-in scenario {name!r}; one of {BUILTIN_SCENARIOS}")
     frame, name_line = '\nframe = "heading"', '\nname = "seed"'
-    assert frame in text and name_line in text
+    if frame not in text or name_line not in text:
+        raise RuntimeError("seed.toml lost its name or formation.frame line; seed-world needs both")
     text = text.replace(name_line, '\nname = "seed-world"', 1)
     return text.replace(frame, '\nframe = "world"  ', 1)
 
