@@ -212,6 +212,12 @@ def _guess_path(model: FormationModel):
         raise PlanningError(
             f"mission: no obstacle-free route for the initial guess ({exc}); move the start or "
             "goal, or lower the peaks"
+            + (
+                ", or shrink the formation (formation.spacing_m, formation.rows; each "
+                "keep-out is widened by the formation's radius)"
+                if model.n_vehicles > 1
+                else ""
+            )
         ) from None
 
 

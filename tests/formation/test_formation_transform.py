@@ -16,7 +16,7 @@ from gpmform.scenario import load_scenario
 
 @pytest.fixture(scope="module")
 def model():
-    return build_model(load_scenario("seed"))
+    return build_model(load_scenario("seed-world"))
 
 
 def test_triangle_is_equilateral_lattice():

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from gpmform import plan
+from gpmform.formation.geometry import extreme_slots
 
 SHARP = Path(__file__).parents[1] / "data" / "sharp_turn.toml"
 
@@ -83,18 +84,20 @@ def test_the_nlp_active_row_is_the_outer_followers_velocity(turn_plan):
     sol = p.solution
     ps = sol.phase()
     rows = sol.path_constraint("follower_velocity")
-    n_f = m.n_vehicles - 1
-    assert rows["value"].shape == (ps.t_nodes.size, 2 * n_f)
+    # rows (vx, vy) of each follower on the slots' hull, in slot order
+    hull = [i for i in extreme_slots(m.slots) if i > 0]
+    assert hull == [1, 2]  # both ends of the line: every follower has rows here
+    assert rows["value"].shape == (ps.t_nodes.size, 2 * len(hull))
     bound = p.scenario.limits.velocity_mps * (1.0 - p.scenario.solver.bound_margin)
     np.testing.assert_allclose(rows["upper"], bound, rtol=1e-12)
     # the row values against central differences of p_L + R r_i on the leader's polynomials
     d = 1e-4
-    for f, slot in enumerate(m.slots[1:]):
+    for f, slot in enumerate(m.slots[hull]):
         ahead = _slot_positions(ps.interpolate(ps.t_nodes + d)[0], slot)
         behind = _slot_positions(ps.interpolate(ps.t_nodes - d)[0], slot)
         v_fd = (ahead - behind)[:, 0:2] / (2 * d)
         np.testing.assert_allclose(rows["value"][:, 2 * f : 2 * f + 2], v_fd, atol=1e-5)
-    outer = int(np.argmin(m.slots[1:, 1]))  # the right-hand follower (index among followers)
+    outer = int(np.argmin(m.slots[hull, 1]))  # the right-hand follower (index among rows)
     inner = 1 - outer
     val = rows["value"][:, 2 * outer : 2 * outer + 2]
     lam = rows["multiplier"][:, 2 * outer : 2 * outer + 2]

@@ -189,6 +189,7 @@ def check_corridor(model: FormationModel) -> None:
                 f"{ground[i] + lim.ground_clearance_m + margin:.2f} m) and the ceiling - "
                 f"margin ({lim.ceiling_m - margin:.2f} m); raise limits.ceiling_m or lower "
                 "the clearance or the margin"
+                + (", or move the slot (formation.spacing_m, formation.rows)" if i > 0 else "")
             )
 
 
