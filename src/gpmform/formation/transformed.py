@@ -535,4 +535,3 @@ def add_rotating_follower_constraints(
         return speed(p) * (total + reg)
 
     ph.set_lagrange(energy)
-
