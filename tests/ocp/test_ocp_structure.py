@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
@@ -15,11 +16,27 @@ from gpmform.scenario import load_scenario
 TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 
 
-def _tiny(kind: str) -> ocp.Problem:
+def _tiny(kind: str, free: bool = False) -> ocp.Problem:
     scn = load_scenario(TINY)
+    if free:
+        scn = replace(scn, mission=replace(scn.mission, duration_range_s=(40.0, 80.0)))
     model = build_model(scn)
     mesh = ocp.Mesh.with_breaks(0.0, scn.mission.duration_s, scn.wind.breakpoints(), 4, 4)
     return build_transformed(model, mesh) if kind == "transformed" else build_joint(model, mesh)
+
+
+def _parameter_and_free_time() -> ocp.Problem:
+    """A static parameter in the dynamics and cost, and a free final time."""
+    prob = ocp.Problem("param_free")
+    ph = prob.add_phase("main", t0=0.0, tf=ocp.Free(0.5, 3.0, guess=1.2))
+    ph.add_state("x", initial=0.0, final=1.0)
+    ph.add_state("v", initial=0.0)
+    ph.add_control("a", lower=-2.0, upper=2.0)
+    prob.add_parameter("k", lower=0.1, upper=5.0, guess=1.0)
+    ph.set_dynamics(lambda t, x, u, p: [x.v, p.k * u.a - 0.1 * x.v * t])
+    ph.set_lagrange(lambda t, x, u, p: u.a**2 + 0.3 * (p.k - 1.0) ** 2 + t * x.v**2)
+    ph.set_mesh(ocp.Mesh.uniform(2, 4))
+    return prob
 
 
 PROBLEMS = {
@@ -27,6 +44,11 @@ PROBLEMS = {
     "gong_kang_ross": lambda: examples.gong_kang_ross(nodes=8, segments=2),
     "tiny_transformed": lambda: _tiny("transformed"),
     "tiny_joint": lambda: _tiny("joint"),
+    # free phase times and parameters enter each node as inputs (transcription._with_globals)
+    "brachistochrone_free_tf": lambda: examples.brachistochrone(nodes=6, segments=2),
+    "goddard_free_phase_times": lambda: examples.goddard(nodes=4, segments=2),
+    "parameter_and_free_time": _parameter_and_free_time,
+    "tiny_transformed_free_duration": lambda: _tiny("transformed", free=True),
 }
 
 
@@ -43,9 +65,10 @@ def _reference(tr: ocp.Transcription):
     return jac, hes, grad
 
 
-@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+@pytest.mark.parametrize("solver", ["ipopt", "sqp", "sqpmethod"])
 @pytest.mark.parametrize("name", list(PROBLEMS))
 def test_structured_derivatives_equal_casadi_ad(name, solver):
+    """Exact to rounding; ``sqpmethod`` lifts the free globals (a copy per node)."""
     prob = PROBLEMS[name]()
     tr = ocp.Transcription(prob, solver, derivatives="structured")
     funs = tr._derivatives
@@ -81,13 +104,24 @@ def test_structured_derivatives_equal_casadi_ad(name, solver):
         assert np.max(np.abs(h - h_ref)) <= 1e-9 * (1.0 + np.max(np.abs(h_ref)))
 
 
-def test_free_final_time_falls_back_with_a_reason():
-    prob = examples.brachistochrone(nodes=8)
-    tr = ocp.Transcription(prob, "ipopt")
-    assert tr._derivatives is None
-    assert "depend on the unknowns" in tr.derivatives_reason
-    with pytest.raises(ocp.ProblemError, match="structured derivatives are not available"):
-        ocp.Transcription(examples.brachistochrone(nodes=8), "ipopt", derivatives="structured")
+def test_free_final_time_keeps_structured_derivatives():
+    tr = ocp.Transcription(examples.brachistochrone(nodes=8), "ipopt")
+    assert tr._derivatives is not None, tr.derivatives_reason
+    assert tr.derivatives_reason == ""
+
+
+def test_free_final_time_solves_agree_with_casadi_ad():
+    """Brachistochrone: both derivative paths reach the same optimum, the cycloid's
+    t_f* = 1.8016031225 s (examples.brachistochrone)."""
+    sols = [
+        ocp.Transcription(examples.brachistochrone(nodes=12), "ipopt", derivatives=d).solve()
+        for d in ("structured", "casadi")
+    ]
+    for s in sols:
+        assert s.success, s.status
+    assert abs(sols[0].objective - sols[1].objective) < 1e-8
+    assert abs(sols[0].phase().tf - sols[1].phase().tf) < 1e-7
+    assert abs(sols[0].phase().tf - 1.8016031225) < 1e-6
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "sqp"])

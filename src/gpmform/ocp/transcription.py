@@ -93,10 +93,39 @@ class _PhaseSymbols:
     uv: Vars
     pv: Vars
     lift: list[tuple[Any, np.ndarray]]  # rows tying the lifted copies to their masters, scale
+    #: free globals (t0, tf - t0, the parameters) per node, (2 + n_p, N), and their masters
+    #: (2 + n_p, 1); None when the phase times are fixed and there are no parameters
+    globals_nodes: Any = None
+    globals_master: Any = None
+    constants: Any = None  # the NLP's constants, one column
+
+    @property
+    def free(self) -> bool:
+        """The node functions take the free globals as inputs (:meth:`Transcription._call`)."""
+        return self.globals_nodes is not None
 
     def node_function(self, name: str, expr: Any) -> ca.Function:
         """``expr`` of one node as a function ``(t, x, u, p)``."""
         return ca.Function(name, [self.t, self.x, self.u, self.p], [expr])
+
+
+def _with_globals(fun: ca.Function, n_p: int, scaled: bool) -> ca.Function:
+    """``fun(t, x, u, p)`` of a phase with free times or parameters as a node function
+    ``(sigma, [x; t0; h; p_opt], u, c)`` of the time fraction sigma (a constant), with
+    t = t0 + h sigma, h = tf - t0, p = [p_opt; c]; ``scaled``: h times ``fun``.
+
+    The unknown globals enter the node as inputs, like its states: every row stays linear
+    in the node outputs, so the structured derivatives hold for a free final time
+    (``benchmarks/free_time.py``).
+    """
+    n_x, n_u = fun.size1_in(1), fun.size1_in(2)
+    n_c = fun.size1_in(3) - n_p
+    sigma = ca.SX.sym("sigma")
+    xg = ca.SX.sym("xg", n_x + 2 + n_p)
+    u, c = ca.SX.sym("u", n_u), ca.SX.sym("c", n_c)
+    x, t0, h = xg[:n_x], xg[n_x], xg[n_x + 1]
+    out = fun(t0 + h * sigma, x, u, ca.vertcat(xg[n_x + 2 :], c))
+    return ca.Function(f"{fun.name()}_free", [sigma, xg, u, c], [h * out if scaled else out])
 
 
 def _collocation_matrices(lay: PhaseLayout) -> tuple[sp.lil_matrix, sp.lil_matrix, sp.lil_matrix]:
@@ -309,6 +338,18 @@ class Transcription:
         t0_row, tf_row, P_nodes, lift = self._lifted_globals(lay, z, c, t0, tf, p_all)
         span_row = tf_row - t0_row
         ts, xs, us = ca.SX.sym("t"), ca.SX.sym("x", nx), ca.SX.sym("u", nu)
+        g_nodes = g_master = None
+        if lay.t0_index is not None or lay.tf_index is not None or self.problem.parameters:
+            n_p = len(self.problem.parameters)
+            p_nodes = P_nodes[:n_p, :] if P_nodes.shape[1] == n_nodes else ca.repmat(
+                P_nodes[:n_p, :], 1, n_nodes
+            )
+            g_nodes = ca.vertcat(
+                ca.repmat(t0_row, 1, n_nodes) if t0_row.shape[1] == 1 else t0_row,
+                ca.repmat(span_row, 1, n_nodes) if span_row.shape[1] == 1 else span_row,
+                p_nodes,
+            )
+            g_master = ca.vertcat(t0, tf - t0, p_all[:n_p])
         return _PhaseSymbols(
             xt=xt,
             X=X,
@@ -328,6 +369,9 @@ class Transcription:
             uv=Vars(us, ph.control_names),
             pv=p_vars,
             lift=lift,
+            globals_nodes=g_nodes,
+            globals_master=g_master,
+            constants=c,
         )
 
     def _lifted_globals(
@@ -356,9 +400,23 @@ class Transcription:
         ]
         return t0, tf, p_all, lift
 
-    def _at_nodes(self, fun: Any, lay: PhaseLayout, s: _PhaseSymbols) -> Any:
-        """A node function evaluated at all collocation nodes of the phase."""
-        return self._mapped(fun, lay.n_nodes, s.T_nodes, s.X_nodes, s.U, s.P_nodes)
+    def _at_nodes(self, fun: Any, lay: PhaseLayout, s: _PhaseSymbols, scaled: bool = False) -> Any:
+        """A node function evaluated at all collocation nodes of the phase. With free
+        globals, ``scaled`` multiplies it by each node's time span (the collocation and
+        cost rows then stay linear in the node outputs)."""
+        if not s.free:
+            return self._mapped(fun, lay.n_nodes, s.T_nodes, s.X_nodes, s.U, s.P_nodes)
+        return self._call_free(fun, s, lay.node_frac, s.X_nodes, s.U, s.globals_nodes, scaled)
+
+    def _call_free(
+        self, fun: Any, s: _PhaseSymbols, frac: Any, X: Any, U: Any, G: Any, scaled: bool = False
+    ) -> Any:
+        """``fun`` at the time fractions ``frac`` of a phase with free globals ``G`` (one
+        column per call): mapped as :func:`_with_globals`, whose time input is a constant,
+        so that the NLP keeps its structured derivatives (:mod:`.structure`)."""
+        wrapped = _with_globals(fun, G.shape[0] - 2, scaled)
+        frac_row = ca.DM(np.asarray(frac, dtype=float)).T
+        return self._mapped(wrapped, X.shape[1], frac_row, ca.vertcat(X, G), U, s.constants)
 
     def _collocation_rows(self, lay: PhaseLayout, s: _PhaseSymbols, rows: Rows) -> None:
         """The dynamics at the nodes, then the collocation rows (nx per node) and the
@@ -371,17 +429,14 @@ class Transcription:
                 raise ProblemError(f"phase {ph.name!r} dynamics: no derivative for {missing}")
             fdyn = [fdyn[n] for n in ph.state_names]
         f_fun = s.node_function(f"f_{ph.name}", _column(fdyn, nx, f"phase {ph.name!r} dynamics"))
-        F = self._at_nodes(f_fun, lay, s)
+        F = self._at_nodes(f_fun, lay, s, scaled=True)
         lay.f_fun = f_fun
 
         D_all, E, Wq = _collocation_matrices(lay)
         dsig = np.repeat(np.diff(lay.mesh.fractions), lay.mesh.orders)
         F_scaled = ca.mtimes(ca.diag(ca.DM(1.0 / lay.x_ref)), F)
-        if lay.n_lift:  # each node's own copy of the time span
-            F_scaled = F_scaled * ca.repmat(0.5 * s.span_row, nx, 1)
-            half_span = 1.0
-        else:
-            half_span = 0.5 * (s.tf - s.t0)
+        # free times: F is already the span times f (each node's own copy, if lifted)
+        half_span = 0.5 if s.free else 0.5 * (s.tf - s.t0)
         defect = ca.mtimes(s.xt, to_dm(D_all.T)) - half_span * ca.mtimes(
             F_scaled, ca.diag(ca.DM(dsig))
         )
@@ -470,7 +525,12 @@ class Transcription:
                 if sel.size == 0:
                     continue
                 fun = ca.Function(f"{c_end.name()}_{name}", sym_in, [out[sel.tolist()]])
-                C = self._mapped(fun, n, T_, X_, U_, s.p_all)
+                if s.free:
+                    f_ = frac if name == "u" else mesh.fractions
+                    G = ca.repmat(s.globals_master, 1, n)
+                    C = self._call_free(fun, s, f_, X_, U_, G)
+                else:
+                    C = self._mapped(fun, n, T_, X_, U_, s.p_all)
                 rows.add(
                     ca.vec(C),
                     np.tile(lo[sel], n),
@@ -540,10 +600,10 @@ class Transcription:
             l_fun = s.node_function(f"l_{ph.name}", ca.vertcat(ph.lagrange(s.t, s.xv, s.uv, s.pv)))
             if l_fun.size1_out(0) != 1 or l_fun.size2_out(0) != 1:
                 raise ProblemError(f"phase {ph.name!r}: the Lagrange term must be a scalar")
-            L = self._at_nodes(l_fun, lay, s)
+            L = self._at_nodes(l_fun, lay, s, scaled=True)
             lay.l_fun = l_fun
-            if lay.n_lift:
-                terms.append(ca.mtimes(L * s.span_row, ca.DM(lay.quad_weights)))
+            if s.free:  # L is already the span times the running cost
+                terms.append(ca.mtimes(L, ca.DM(lay.quad_weights)))
             else:
                 terms.append((s.tf - s.t0) * ca.mtimes(L, ca.DM(lay.quad_weights)))
         if ph.mayer is not None:
