@@ -9,6 +9,7 @@ the user's options win, in every stage, including warm re-solves.
 stage               when
 ==================  ===========================================================================
 ``first``           the transformed problem's first mesh, from the obstacle-aware guess
+``free-time``       the same with a free final time (``mission.duration_s = {min, max}``)
 ``refined``         a refined mesh, started from the previous mesh's solution
 ``joint``           the joint problem (and its refined meshes), from the transformed optimum
 ``warm``            a primal-dual warm re-solve of an NLP already solved (the re-planner)
@@ -39,7 +40,7 @@ __all__ = [
     "warm_options",
 ]
 
-STAGES = ("first", "refined", "joint", "warm", "replan-fast", "replan-polish")
+STAGES = ("first", "free-time", "refined", "joint", "warm", "replan-fast", "replan-polish")
 
 #: Wall-clock budget of one SQP solve in the planner [s] (the seed's joint stage takes
 #: about 5 min; benchmarks/seed_scenario.py --solvers sqp)
@@ -82,6 +83,17 @@ _IPOPT_FIRST = _p(
     mumps_permuting_scaling=0,
     neg_curv_test_tol=1e-12,
     mu_superlinear_decrease_power=1.8,
+)
+
+_IPOPT_FREE_TIME = _p(
+    "ipopt",
+    "free-time",
+    "a free final time moves the optimum far from the guess (tiny: 60 s to 33.5 s), where "
+    "the first solve's monotone barrier from mu 3e-6 crawled in tiny steps (727 "
+    "iterations on tiny): the adaptive barrier from mu 0.1 took 28 (benchmarks/free_time.py)",
+    _IPOPT_FIRST.options,
+    mu_strategy="adaptive",
+    mu_init=0.1,
 )
 
 #: a start from a solution: IPOPT's constant bound-multiplier start (the first solve's
@@ -186,6 +198,7 @@ PRESETS: Mapping[tuple[str, str], Preset] = MappingProxyType(
         (p.solver, p.stage): p
         for p in (
             _IPOPT_FIRST,
+            _IPOPT_FREE_TIME,
             _IPOPT_REFINED,
             _IPOPT_JOINT,
             _IPOPT_WARM,

@@ -357,6 +357,11 @@ def plan(
         )
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
     first = stage_options("first", name, user)
+    if scn.mission.duration_range_s is not None:
+        t0 = time.perf_counter()
+        prob, model = _free_time_start(model, prob, name, user, say)
+        timings["free_time_start_s"] = time.perf_counter() - t0
+        first = stage_options("refined" if name == "ipopt" else "first", name, user)
     sol = solve_stage(prob, first, refine, scn.with_solver(formulation="transformed"))
     timings["transformed_build_s"] = sol.stats["total_build_time_s"]
     timings["transformed_solve_s"] = sol.stats["total_solve_time_s"]
@@ -378,6 +383,30 @@ def plan(
     timings["total_s"] = time.perf_counter() - t_all
     checked = last_check["result"] if last_check.get("sol") is sol else None
     return make_plan(model, scn, sol, timings, say, checked)
+
+
+def _free_time_start(
+    model: FormationModel, prob: ocp.Problem, name: str, user: dict[str, Any], say: Progress
+) -> tuple[ocp.Problem, FormationModel]:
+    """A free final time's start: one solve on the first mesh from the guess (the
+    ``free-time`` preset), then the problem on :func:`planning_mesh` of the duration it
+    chose, started from that solution (the wind's corners and the end grading are mesh
+    boundaries at their times again). Where the first solve fails, the problem as given.
+    """
+    s0 = ocp.solve(prob, name, stage_options("free-time", name, user))
+    t_f = float(s0.phase().tf)
+    say(
+        f"free final time: {t_f:.1f} s after {s0.stats['iterations']} iterations "
+        f"({s0.status}); mesh laid out for it"
+    )
+    if not s0.success:
+        return prob, model
+    scn = model.scenario
+    chosen = replace(scn, mission=replace(scn.mission, duration_s=t_f))  # guess and scale
+    model = replace(model, scenario=chosen)  # no CasADi rebuilt
+    again = build_transformed(model, planning_mesh(chosen))
+    again.phases[0].set_guess(solution=s0.phase())
+    return again, model
 
 
 def _sample(
