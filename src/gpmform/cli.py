@@ -429,7 +429,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(
             f"{s['status']}: {s['formulation']}/{s['solver']}, J = {s['objective']:.6g}, "
-            f"shaft energy {s['shaft_energy_J']:.6g} J, {s['nodes']} nodes, "
+            f"electrical {s['energy']['electrical_Wh']:.2f} Wh (shaft "
+            f"{s['energy']['shaft_Wh']:.2f} Wh), {s['duration_s']:.1f} s, {s['nodes']} nodes, "
             f"{s['iterations']} iterations, solve {s['solve_time_s']:.2f} s -> {out}/"
         )
         if s.get("failure"):
@@ -677,7 +678,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 else ""
             )
             desc = row.get("error") or (
-                f"J = {row['objective']:.6g}, energy {row['shaft_energy_J']:.6g} J{extra}"
+                f"{row['duration_s']:.1f} s, J = {row['objective']:.6g}, electrical "
+                f"{row['electrical_Wh']:.3f} Wh{extra}"
             )
             print(f"  {row['dir']} {row['overrides']}: {row['status']}: {desc}")
     if not args.quiet:

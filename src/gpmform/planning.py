@@ -357,9 +357,10 @@ def plan(
         )
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
     first = stage_options("first", name, user)
+    start_its = 0
     if scn.mission.duration_range_s is not None:
         t0 = time.perf_counter()
-        prob, model = _free_time_start(model, prob, name, user, say)
+        prob, model, start_its = _free_time_start(model, prob, name, user, say)
         timings["free_time_start_s"] = time.perf_counter() - t0
         first = stage_options("refined" if name == "ipopt" else "first", name, user)
     sol = solve_stage(prob, first, refine, scn.with_solver(formulation="transformed"))
@@ -382,16 +383,20 @@ def plan(
         sol = solve_stage(jprob, jopts, jrefine, scn)
     timings["total_s"] = time.perf_counter() - t_all
     checked = last_check["result"] if last_check.get("sol") is sol else None
-    return make_plan(model, scn, sol, timings, say, checked)
+    out = make_plan(model, scn, sol, timings, say, checked)
+    if start_its:  # the free final time's first solve counts too
+        out.summary["iterations"] += start_its
+    return out
 
 
 def _free_time_start(
     model: FormationModel, prob: ocp.Problem, name: str, user: dict[str, Any], say: Progress
-) -> tuple[ocp.Problem, FormationModel]:
+) -> tuple[ocp.Problem, FormationModel, int]:
     """A free final time's start: one solve on the first mesh from the guess (the
     ``free-time`` preset), then the problem on :func:`planning_mesh` of the duration it
     chose, started from that solution (the wind's corners and the end grading are mesh
     boundaries at their times again). Where the first solve fails, the problem as given.
+    Also returns the first solve's iterations.
     """
     s0 = ocp.solve(prob, name, stage_options("free-time", name, user))
     t_f = float(s0.phase().tf)
@@ -399,14 +404,15 @@ def _free_time_start(
         f"free final time: {t_f:.1f} s after {s0.stats['iterations']} iterations "
         f"({s0.status}); mesh laid out for it"
     )
+    its = int(s0.stats["iterations"])
     if not s0.success:
-        return prob, model
+        return prob, model, its
     scn = model.scenario
     chosen = replace(scn, mission=replace(scn.mission, duration_s=t_f))  # guess and scale
     model = replace(model, scenario=chosen)  # no CasADi rebuilt
     again = build_transformed(model, planning_mesh(chosen))
     again.phases[0].set_guess(solution=s0.phase())
-    return again, model
+    return again, model, its
 
 
 def _sample(
@@ -496,6 +502,18 @@ def _seed_objective(model: FormationModel, scn: Scenario, sol: ocp.Solution) -> 
     return float(total)
 
 
+def _without_values(energy: dict[str, Any]) -> dict[str, Any]:
+    """The energy table of a failed solve: its watt-hours and shares as NaN (a last iterate
+    is no result), the reading of the rotor data kept."""
+    measures = ("shaft_Wh", "electrical_Wh", "battery_share", "max_battery_share")
+    out = {k: (float("nan") if k in measures else v) for k, v in energy.items()}
+    out["vehicles"] = {
+        n: {k: (float("nan") if k in measures else v) for k, v in row.items()}
+        for n, row in energy["vehicles"].items()
+    }
+    return out
+
+
 def make_plan(
     model: FormationModel,
     scn: Scenario,
@@ -516,6 +534,8 @@ def make_plan(
     energy_table = energy_summary(model, t, states, controls, details["power"])
     checks = [*checks, battery_check(model, energy_table)]
     omega = np.sqrt(np.maximum(details["rotor_speeds_squared"], 0.0))
+    # k_d sum(w^3): the seed's rotor-coefficient figure, kept for comparison with the seed;
+    # the vehicles' shaft and electrical energy is the power model's (energy_table)
     power = np.stack(
         [np.asarray(shaft_power(omega[i].T, model.params)).ravel() for i in range(model.n_vehicles)]
     )
@@ -529,6 +549,7 @@ def make_plan(
     if not solved:  # a failed solve's last iterate is no result: its measures are not shown
         j_seed = j_dense = energy = float("nan")
         energy_by_vehicle = j_by_vehicle = np.full(model.n_vehicles, np.nan)
+        energy_table = _without_values(energy_table)
     verified = solved and all(c.passed for c in checks)
     status = "verified" if verified else ("unverified" if solved else "failed")
     hist = sol.stats.get("refinement", [])
@@ -546,8 +567,8 @@ def make_plan(
         "duration_s": float(t[-1]),
         "nlp_objective": float(sol.objective),
         "objective_dense_grid": j_dense,
-        "shaft_energy_J": energy,
         "energy": energy_table,
+        "rotor_coefficient_energy_J": energy,
         "solve_time_s": float(sol.stats.get("total_solve_time_s", sol.stats["solve_time_s"])),
         "build_time_s": float(sol.stats.get("total_build_time_s", sol.stats["build_time_s"])),
         "compiled": bool(sol.stats.get("compiled", False)),
@@ -563,7 +584,7 @@ def make_plan(
         "formation_frame": model.frame,
         "formation_shape": scn.formation.shape,
         "energy_by_vehicle": [
-            {"vehicle": n, "shaft_energy_J": float(e), "objective_dense_grid": float(j)}
+            {"vehicle": n, "rotor_coefficient_energy_J": float(e), "objective_dense_grid": float(j)}
             for n, e, j in zip(model.names, energy_by_vehicle, j_by_vehicle, strict=True)
         ],
         "per_vehicle": details["per_vehicle"],

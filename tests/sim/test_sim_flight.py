@@ -44,7 +44,9 @@ def test_planning_wind_reproduces_tiny_plan(tiny_written):
     m = fly(p).metrics()
     assert m["max_tracking_error_m"] <= 0.01
     assert m["max_formation_error_m"] <= 0.01
-    assert abs(m["energy_J"] - p.summary["shaft_energy_J"]) <= 1e-3 * p.summary["shaft_energy_J"]
+    # the simulator's energy is the seed's k_d sum(w^3) figure, as the plan's
+    kd = p.summary["rotor_coefficient_energy_J"]
+    assert abs(m["energy_J"] - kd) <= 1e-3 * kd
     assert m["keeps_all"]
 
 

@@ -70,7 +70,20 @@ def energy_table_html(summary: dict[str, Any]) -> str:
         f"<th>reserve {100 * e['battery_reserve']:.0f} % of {e['battery_Wh']:g} Wh</th></tr>"
         f"</tbody></table><p>seed index J = {summary['objective']:.1f} N&sup2;&middot;s; "
         f"power reading: {html.escape(e['power_reading'])} (implied figure of merit "
-        f"{e['implied_figure_of_merit']:.2f})</p>"
+        f"{e['implied_figure_of_merit']:.2f}). Shaft and electrical energy are the power "
+        f"model's (momentum theory in the wind; docs/model.md).{_rotor_note(summary)}</p>"
+    )
+
+
+def _rotor_note(summary: dict[str, Any]) -> str:
+    """The seed's k_d sum(w^3) figure, labelled as such (a summary without it: none)."""
+    kd = summary.get("rotor_coefficient_energy_J")
+    if kd is None or not np.isfinite(kd):
+        return ""
+    return (
+        f" For comparison, the seed's rotor-coefficient figure k<sub>d</sub> &Sigma; "
+        f"&omega;&sup3; integrates to {kd / 3600.0:.2f} Wh: not a shaft energy where the "
+        "rotor data imply a figure of merit of 1 or more."
     )
 
 

@@ -352,7 +352,8 @@ def _header_html(plan: Any, d: ReportData) -> str:
     items = [
         ("formulation / solver", f"{s.get('formulation', '?')} / {s.get('solver', '?')}"),
         ("energy index J", _fmt(s.get("objective"), "N²·s")),
-        ("shaft energy", _fmt(s.get("shaft_energy_J"), "J")),
+        ("electrical energy", _fmt(s.get("energy", {}).get("electrical_Wh"), "Wh")),
+        ("shaft energy", _fmt(s.get("energy", {}).get("shaft_Wh"), "Wh")),
         # no solve time: the page of a plan is the same bytes on every run and machine
         # (the timings are in summary.json)
         ("nodes / iterations", f"{s.get('nodes', '?')} / {s.get('iterations', '?')}"),

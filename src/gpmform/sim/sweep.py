@@ -2,7 +2,10 @@
 
 ``--vary wind.gust.v_max_mps=2:8:7`` means 7 values evenly from 2 to 8 (``start:stop:count``);
 ``--vary solver.order=5,6,7`` lists values. Several ``--vary`` make the Cartesian product.
-Varying ``mission.duration_s`` also writes ``energy_vs_duration.png``. Every variant is
+Varying ``mission.duration_s`` (alone, over several numbers) adds one variant whose duration
+is free over the swept range (``mission.duration_s = {min, max}``: the optimiser chooses
+it, for the scenario's ``solver.objective``) and writes ``energy_vs_duration.png`` with it
+on the curve. Every variant is
 validated before anything is submitted; each variant is one Dask task
 (plan, verify and, with ``runs > 0``, a serial Monte Carlo of its own on that worker).
 """
@@ -28,7 +31,7 @@ from .cluster import dask_client, map_tasks
 from .energy_figures import write_energy_figure
 from .montecarlo import MonteCarloSettings, run_one, summarise_runs
 
-__all__ = ["SweepError", "parse_vary", "sweep", "variant_sources"]
+__all__ = ["SweepError", "free_duration_range", "parse_vary", "sweep", "variant_sources"]
 
 
 class SweepError(ValueError):
@@ -89,10 +92,26 @@ def _set(d: dict[str, Any], key: str, value: Any) -> None:
     node[parts[-1]] = value
 
 
+DURATION_KEY = "mission.duration_s"
+
+
+def free_duration_range(vary: list[tuple[str, list[Any]]]) -> tuple[float, float] | None:
+    """The swept range of a sweep over ``mission.duration_s`` alone (two or more numbers),
+    for its free-duration variant; else None."""
+    if len(vary) != 1 or vary[0][0] != DURATION_KEY:
+        return None
+    values = vary[0][1]
+    if len(values) < 2 or not all(isinstance(v, int | float) for v in values):
+        return None
+    lo, hi = float(min(values)), float(max(values))
+    return (lo, hi) if hi > lo else None
+
+
 def variant_sources(
     source: dict[str, Any], vary: list[tuple[str, list[Any]]]
 ) -> list[tuple[dict[str, Any], dict[str, Any]]]:
-    """All (overrides, scenario table) pairs of the product, each validated.
+    """All (overrides, scenario table) pairs of the product (and the free-duration variant
+    of :func:`free_duration_range`), each validated.
 
     Raises
     ------
@@ -100,10 +119,12 @@ def variant_sources(
         A variant is not a valid scenario (the message names the key and value).
     """
     keys = [k for k, _ in vary]
+    combos = [dict(zip(keys, c, strict=True)) for c in itertools.product(*(v for _, v in vary))]
+    if free := free_duration_range(vary):
+        combos.append({DURATION_KEY: {"min": free[0], "max": free[1]}})
     out = []
-    for combo in itertools.product(*(v for _, v in vary)):
+    for over in combos:
         d = copy.deepcopy(source)
-        over = dict(zip(keys, combo, strict=True))
         for k, v in over.items():
             _set(d, k, v)
         try:
@@ -161,7 +182,7 @@ def sweep(
     """Plan every variant through Dask; write ``OUT/variant-NNN/`` and ``OUT/sweep.json``.
 
     Returns the content of ``sweep.json``: one row per variant with its overrides, status,
-    objective, shaft energy, verification extremes and (with ``runs``) the Monte Carlo
+    objective, shaft and electrical Wh, verification extremes and (with ``runs``) the Monte Carlo
     share within tolerance; failed variants carry their error.
     """
     variants = variant_sources(source, vary)
@@ -191,8 +212,10 @@ def sweep(
         r["plan"].write(vdir, outputs=mc_out)
         row.update(
             status=s["status"],
+            free_duration=isinstance(over.get(DURATION_KEY), dict),
             objective=s["objective"],
-            shaft_energy_J=s["shaft_energy_J"],
+            objective_weights=s["objective_weights"],
+            shaft_Wh=s["energy"]["shaft_Wh"],
             electrical_Wh=s["energy"]["electrical_Wh"],
             duration_s=s["duration_s"],
             min_obstacle_clearance_m=s["min_obstacle_clearance_m"],
@@ -220,7 +243,7 @@ def sweep(
         "timing": {"wall_s": time.perf_counter() - t0},
     }
     write_text(out / "sweep.json", _json(result, 2))
-    if any(k == "mission.duration_s" for k, _ in vary):
+    if any(k == DURATION_KEY for k, _ in vary):
         write_energy_figure(result, out)
     return result
 
