@@ -68,7 +68,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(TINY), help="a TOML path or 'seed'")
     ap.add_argument("--range", nargs=2, type=float, default=None, metavar=("MIN", "MAX"))
-    ap.add_argument("--first-preset", action="store_true", help="also the free plan without its start")
+    ap.add_argument(
+        "--first-preset", action="store_true", help="also the free plan without its start"
+    )
     ap.add_argument("--timeout", type=float, default=900.0, help="bound of --first-preset [s]")
     args = ap.parse_args()
     text = seed_toml_text() if args.scenario == "seed" else Path(args.scenario).read_text()
@@ -85,7 +87,10 @@ def main() -> None:
     if args.first_preset:
         cases.append(("free, electrical, first preset, no start", free, "electrical", True))
     print(f"fixed at {t_fixed:g} s; free in [{lo:g}, {hi:g}] s")
-    print("| case | derivatives | build s | solve s | wall s | wall / fixed | its | T s | J | Wh | status |")
+    print(
+        "| case | derivatives | build s | solve s | wall s | wall / fixed | its | T s | J | Wh "
+        "| status |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     fixed_wall: dict[str, float] = {}
     ctx = mp.get_context("fork")

@@ -61,19 +61,15 @@ def fig_energy_vs_duration(result: dict[str, Any]) -> Figure:
     ax.plot(t[ok], e[ok], "o", color="tab:blue", ms=5, label="verified plan")
     ax.plot(t[~ok], e[~ok], "x", color="tab:red", ms=7, label="solved, not verified")
     ax2.plot(t, j, color="0.4", ls="--", lw=1, marker=".", label="seed index J")
-    for axis, v, unit, dy in ((ax, e, "Wh", 14), (ax2, j, "N$^2$ s", -20)):
+    notes = []
+    for what, v, unit in (("electrical", e, "Wh"), ("J", j, "N$^2$ s")):
         if v.size:
             k, inside = curve_minimum(t, v)
             where = "interior" if inside else "at the end of the range"
-            axis.annotate(
-                f"min {v[k]:.4g} {unit} at {t[k]:g} s ({where})",
-                (t[k], v[k]),
-                xytext=(0, dy),
-                textcoords="offset points",
-                ha="center",
-                fontsize=8,
-                color=axis.get_lines()[0].get_color(),
-            )
+            notes.append(f"least {what}: {v[k]:.4g} {unit} at {t[k]:g} s ({where})")
+    if notes:
+        ax.text(0.98, 0.03, "\n".join(notes), transform=ax.transAxes, ha="right", va="bottom",
+                fontsize=8, bbox={"fc": "white", "ec": "0.7", "alpha": 0.9})  # fmt: skip
     for r in free:
         name = _objective_name(r.get("objective_weights"))
         ax.plot(
