@@ -2,18 +2,18 @@
 
     python benchmarks/free_time.py                      # tests/data/tiny.toml
     python benchmarks/free_time.py --scenario seed --range 250 500
-    python benchmarks/free_time.py --first-preset       # also the free plan without its start
+    python benchmarks/free_time.py --before             # also the free plan as before
 
 Plans the scenario at the fixed duration with the seed's objective and with the electrical
 one, then free within the range with each objective. A free final time enters every node
 function as an input (``ocp.transcription._with_globals``), so the structured derivatives
-hold; the free plan starts with one adaptive-barrier solve (the ``free-time`` preset) and
+hold; the free plan starts with one solve of the ``free-time`` preset and
 re-lays the mesh for the duration it chose (``planning._free_time_start``). With
-``--first-preset`` the free electrical plan is also solved the way it was before that
-start: the first solve's monotone barrier from mu 3e-6, on the guess duration's mesh
-(``--timeout`` bounds it). The table gives build and solve times, the wall time and its
-ratio to the fixed plan with the same objective, iterations (the start's included), the
-chosen duration and both energies.
+``--before`` the free electrical plan is also solved without that start (the first
+solve's preset on the guess duration's mesh), once with the structured derivatives and
+once with CasADi's AD as before (``--timeout`` bounds each). The table gives build and
+solve times, the wall time and its ratio to the fixed plan with the same objective,
+iterations (the start's + the rest), the chosen duration and both energies.
 """
 
 from __future__ import annotations
@@ -45,33 +45,53 @@ def _scenario(text: str, mission: dict, objective: str, options: dict | None = N
     return scenario_from_dict(d)
 
 
+def _without_start(before: bool) -> None:
+    """The free plan as it was solved before its start (in this child process only): the
+    first solve's preset on the guess duration's mesh; ``before`` also with CasADi's AD."""
+    import gpmform.planning as planning
+
+    def no_start(model, prob, name, user, say):
+        start = {"duration_s": float("nan"), "iterations": 0, "build_time_s": 0.0,
+                 "solve_time_s": 0.0}  # fmt: skip
+        return prob, model, start, planning.stage_options("first", name, user)
+
+    planning._free_time_start = no_start
+    if before:
+        init = ocp.Transcription.__init__
+
+        def with_ad(self, *a, **k):
+            k.setdefault("derivatives", "casadi")
+            init(self, *a, **k)
+
+        ocp.Transcription.__init__ = with_ad
+
+
 def _run(args: tuple) -> dict:
-    """One plan (in a child process for the bounded case): its summary and wall time."""
-    text, mission, objective, old_path = args
+    """One plan in a child process: its summary, wall time and derivative path."""
+    text, mission, objective, mode = args
     warnings.simplefilter("ignore")
+    if mode != "new":
+        _without_start(before=mode == "before")
     scn = _scenario(text, mission, objective)
-    if old_path:  # no free-time start: the first preset on the guess duration's mesh
-        import gpmform.planning as planning
-
-        def _no_start(model, prob, name, user, say):
-            return prob, model, 0
-
-        planning._free_time_start = _no_start
-        scn = _scenario(text, mission, objective, {"mu_strategy": "monotone", "mu_init": 3e-6})
     how = ocp.Transcription(first_problem(build_model(scn)), "ipopt").derivatives_reason
     t0 = time.perf_counter()
     p = plan(scn)
     return {"summary": p.summary, "wall": time.perf_counter() - t0, "how": how or "structured"}
 
 
+def _its(summary: dict) -> str:
+    """Iterations in all, with the free-time start's first: "60 + 99"."""
+    start = summary.get("free_time_start", {}).get("iterations", 0)
+    rest = summary["iterations"] - start
+    return f"{start} + {rest}" if start else str(rest)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(TINY), help="a TOML path or 'seed'")
     ap.add_argument("--range", nargs=2, type=float, default=None, metavar=("MIN", "MAX"))
-    ap.add_argument(
-        "--first-preset", action="store_true", help="also the free plan without its start"
-    )
-    ap.add_argument("--timeout", type=float, default=900.0, help="bound of --first-preset [s]")
+    ap.add_argument("--before", action="store_true", help="also the free plan as before")
+    ap.add_argument("--timeout", type=float, default=900.0, help="bound of --before's [s]")
     args = ap.parse_args()
     text = seed_toml_text() if args.scenario == "seed" else Path(args.scenario).read_text()
     base = tomllib.loads(text)
@@ -79,13 +99,16 @@ def main() -> None:
     lo, hi = args.range or (0.5 * t_fixed, 1.5 * t_fixed)
     free = {"duration_s": {"min": lo, "max": hi}}
     cases = [
-        ("fixed, seed J", {"duration_s": t_fixed}, "seed", False),
-        ("fixed, electrical", {"duration_s": t_fixed}, "electrical", False),
-        ("free, seed J", free, "seed", False),
-        ("free, electrical", free, "electrical", False),
+        ("fixed, seed J", {"duration_s": t_fixed}, "seed", "new"),
+        ("fixed, electrical", {"duration_s": t_fixed}, "electrical", "new"),
+        ("free, seed J", free, "seed", "new"),
+        ("free, electrical", free, "electrical", "new"),
     ]
-    if args.first_preset:
-        cases.append(("free, electrical, first preset, no start", free, "electrical", True))
+    if args.before:
+        cases += [
+            ("free, electrical, first preset, no start", free, "electrical", "first"),
+            ("free, electrical, as before: that and CasADi AD", free, "electrical", "before"),
+        ]
     print(f"fixed at {t_fixed:g} s; free in [{lo:g}, {hi:g}] s")
     print(
         "| case | derivatives | build s | solve s | wall s | wall / fixed | its | T s | J | Wh "
@@ -94,11 +117,11 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     fixed_wall: dict[str, float] = {}
     ctx = mp.get_context("fork")
-    for name, mission, objective, old in cases:
-        with ctx.Pool(1) as pool:  # a fresh process per case; the bounded one can be cut
-            job = pool.apply_async(_run, ((text, mission, objective, old),))
+    for name, mission, objective, mode in cases:
+        with ctx.Pool(1) as pool:  # a fresh process per case; the bounded ones can be cut
+            job = pool.apply_async(_run, ((text, mission, objective, mode),))
             try:
-                r = job.get(timeout=args.timeout if old else None)
+                r = job.get(timeout=args.timeout if mode != "new" else None)
             except mp.TimeoutError:
                 print(f"| {name} | | | | > {args.timeout:.0f} | | | | | | not finished |")
                 continue
@@ -107,7 +130,7 @@ def main() -> None:
         ratio = wall / fixed_wall[objective]
         print(
             f"| {name} | {r['how']} | {s['build_time_s']:.1f} | {s['solve_time_s']:.1f} | "
-            f"{wall:.1f} | {ratio:.1f} | {s['iterations']} | {s['duration_s']:.1f} | "
+            f"{wall:.1f} | {ratio:.1f} | {_its(s)} | {s['duration_s']:.1f} | "
             f"{s['objective']:.1f} | {s['energy']['electrical_Wh']:.3f} | {s['status']} |",
             flush=True,
         )

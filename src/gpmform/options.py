@@ -85,20 +85,22 @@ _IPOPT_FIRST = _p(
     mu_superlinear_decrease_power=1.8,
 )
 
+#: a start from a solution: IPOPT's constant bound-multiplier start (the first solve's
+#: mu-based one made these crawl; benchmarks/seed_repeat.py --from-optimum)
+_FROM_SOLUTION = {"bound_mult_init_method": "constant"}
+
 _IPOPT_FREE_TIME = _p(
     "ipopt",
     "free-time",
     "a free final time moves the optimum far from the guess (tiny: 60 s to 33.5 s), where "
-    "the first solve's monotone barrier from mu 3e-6 crawled in tiny steps (727 "
-    "iterations on tiny): the adaptive barrier from mu 0.1 took 28 (benchmarks/free_time.py)",
+    "the first solve's mu-based bound multipliers crawled in tiny steps (727 iterations on "
+    "tiny); the constant start with variables pushed little off their bounds took 20 "
+    "(benchmarks/free_time.py)",
     _IPOPT_FIRST.options,
-    mu_strategy="adaptive",
-    mu_init=0.1,
+    _FROM_SOLUTION,
+    bound_push=1e-6,
+    bound_frac=1e-6,
 )
-
-#: a start from a solution: IPOPT's constant bound-multiplier start (the first solve's
-#: mu-based one made these crawl; benchmarks/seed_repeat.py --from-optimum)
-_FROM_SOLUTION = {"bound_mult_init_method": "constant"}
 
 _IPOPT_REFINED = _p(
     "ipopt",

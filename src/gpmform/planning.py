@@ -357,12 +357,10 @@ def plan(
         )
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
     first = stage_options("first", name, user)
-    start_its = 0
+    start: dict[str, Any] = {}
     if scn.mission.duration_range_s is not None:
-        t0 = time.perf_counter()
-        prob, model, start_its = _free_time_start(model, prob, name, user, say)
-        timings["free_time_start_s"] = time.perf_counter() - t0
-        first = stage_options("refined" if name == "ipopt" else "first", name, user)
+        prob, model, start, first = _free_time_start(model, prob, name, user, say)
+        timings["free_time_start_s"] = start["build_time_s"] + start["solve_time_s"]
     sol = solve_stage(prob, first, refine, scn.with_solver(formulation="transformed"))
     timings["transformed_build_s"] = sol.stats["total_build_time_s"]
     timings["transformed_solve_s"] = sol.stats["total_solve_time_s"]
@@ -384,35 +382,46 @@ def plan(
     timings["total_s"] = time.perf_counter() - t_all
     checked = last_check["result"] if last_check.get("sol") is sol else None
     out = make_plan(model, scn, sol, timings, say, checked)
-    if start_its:  # the free final time's first solve counts too
-        out.summary["iterations"] += start_its
+    if start:  # the free final time's first solve counts too
+        for key in ("iterations", "solve_time_s", "build_time_s"):
+            out.summary[key] += start[key]
+        out.summary["free_time_start"] = start
     return out
 
 
 def _free_time_start(
     model: FormationModel, prob: ocp.Problem, name: str, user: dict[str, Any], say: Progress
-) -> tuple[ocp.Problem, FormationModel, int]:
+) -> tuple[ocp.Problem, FormationModel, dict[str, Any], dict[str, Any]]:
     """A free final time's start: one solve on the first mesh from the guess (the
     ``free-time`` preset), then the problem on :func:`planning_mesh` of the duration it
     chose, started from that solution (the wind's corners and the end grading are mesh
-    boundaries at their times again). Where the first solve fails, the problem as given.
-    Also returns the first solve's iterations.
+    boundaries at their times again; benchmarks/free_time.py). Where the first solve
+    fails, the problem as given.
+
+    Returns
+    -------
+    problem, model, start, options
+        The problem to solve next and its model, the start's duration, iterations, build
+        and solve times, and the options of the solve that follows.
     """
     s0 = ocp.solve(prob, name, stage_options("free-time", name, user))
     t_f = float(s0.phase().tf)
-    say(
-        f"free final time: {t_f:.1f} s after {s0.stats['iterations']} iterations "
-        f"({s0.status}); mesh laid out for it"
-    )
-    its = int(s0.stats["iterations"])
+    start = {
+        "duration_s": t_f,
+        "iterations": int(s0.stats["iterations"]),
+        "build_time_s": float(s0.stats["build_time_s"]),
+        "solve_time_s": float(s0.stats["solve_time_s"]),
+    }
+    say(f"free final time: {t_f:.1f} s after {start['iterations']} iterations ({s0.status})")
     if not s0.success:
-        return prob, model, its
+        return prob, model, start, stage_options("free-time", name, user)
     scn = model.scenario
     chosen = replace(scn, mission=replace(scn.mission, duration_s=t_f))  # guess and scale
     model = replace(model, scenario=chosen)  # no CasADi rebuilt
     again = build_transformed(model, planning_mesh(chosen))
     again.phases[0].set_guess(solution=s0.phase())
-    return again, model, its
+    after = stage_options("refined" if name == "ipopt" else "first", name, user)
+    return again, model, start, after
 
 
 def _sample(

@@ -341,8 +341,10 @@ class Transcription:
         g_nodes = g_master = None
         if lay.t0_index is not None or lay.tf_index is not None or self.problem.parameters:
             n_p = len(self.problem.parameters)
-            p_nodes = P_nodes[:n_p, :] if P_nodes.shape[1] == n_nodes else ca.repmat(
-                P_nodes[:n_p, :], 1, n_nodes
+            p_nodes = (
+                P_nodes[:n_p, :]
+                if P_nodes.shape[1] == n_nodes
+                else ca.repmat(P_nodes[:n_p, :], 1, n_nodes)
             )
             g_nodes = ca.vertcat(
                 ca.repmat(t0_row, 1, n_nodes) if t0_row.shape[1] == 1 else t0_row,
