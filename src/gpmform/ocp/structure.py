@@ -20,8 +20,8 @@ without expanding the whole graph to SX (CasADi's ``expand``: seconds on the see
 problem) and evaluated without the colored directional sweeps of MX automatic
 differentiation (tens of milliseconds per Jacobian there). :func:`structured_derivatives`
 checks every assumption above symbolically and returns ``None`` (with the reason) where one
-fails, for example a free final time, which makes ``B`` depend on ``z``; CasADi's own AD is
-then used.
+fails, for example a node time that depends on ``z`` (the transcription passes free phase
+times to the node functions as inputs instead); CasADi's own AD is then used.
 """
 
 from __future__ import annotations

@@ -101,7 +101,7 @@ class _PhaseSymbols:
 
     @property
     def free(self) -> bool:
-        """The node functions take the free globals as inputs (:meth:`Transcription._call`)."""
+        """The node functions take the free globals as inputs (:func:`_with_globals`)."""
         return self.globals_nodes is not None
 
     def node_function(self, name: str, expr: Any) -> ca.Function:
@@ -202,8 +202,9 @@ class Transcription:
         them (faster evaluation, slow to build on large meshes).
     derivatives : {"auto", "structured", "casadi"}
         ``"structured"``: the NLP Jacobian and Lagrangian Hessian are assembled from
-        per-node derivatives (:mod:`gpmform.ocp.structure`; fast to build and to evaluate);
-        it needs fixed phase times and no static parameters, and raises otherwise.
+        per-node derivatives (:mod:`gpmform.ocp.structure`; fast to build and to evaluate;
+        free phase times and static parameters enter each node function as inputs), and
+        raises where its conditions fail.
         ``"casadi"``: CasADi's automatic differentiation of the whole NLP. ``"auto"``
         (default): structured where possible (``derivatives_reason`` says why not).
     objective_scale : float or "auto"
