@@ -183,6 +183,14 @@ def test_outputs_are_written(tiny_plan, tmp_path):
         "terminal_position_error_m",
     ):
         assert key in summary
+    # the power model's shaft energy is the only one; the k_d figure is labelled as such
+    assert "shaft_energy_J" not in summary
+    kd = np.trapezoid(
+        tiny_plan.model.params.k_torque * np.sum(tiny_plan.rotor_speeds**3, axis=2),
+        tiny_plan.t,
+        axis=1,
+    )
+    np.testing.assert_allclose(summary["rotor_coefficient_energy_J"], kd.sum(), rtol=1e-12)
     with open(tmp_path / "trajectory.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == 3 * tiny_plan.t.size

@@ -306,6 +306,11 @@ def test_the_report_has_the_energy_table_of_the_summary(plan_dir):
         assert (
             f"<td>{name}</td><td>{v['shaft_Wh']:.2f}</td><td>{v['electrical_Wh']:.2f}</td>" in text
         )
+    # one shaft energy (the power model's); k_d sum(w^3) only as the seed's labelled figure
+    assert f"{s['energy']['shaft_Wh']:.4g} Wh" in text
+    kd_wh = s["rotor_coefficient_energy_J"] / 3600.0
+    kd_label = "rotor-coefficient figure k<sub>d</sub> &Sigma; &omega;&sup3; integrates to"
+    assert f"{kd_label} {kd_wh:.2f} Wh" in text
 
 
 def test_the_figures_output_draws_power_per_vehicle(tiny_plan, tmp_path):
