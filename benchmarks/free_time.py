@@ -1,7 +1,7 @@
 """Free flight time against a fixed one, in one process.
 
     python benchmarks/free_time.py                      # tests/data/tiny.toml
-    python benchmarks/free_time.py --scenario seed --range 250 500
+    python benchmarks/free_time.py --scenario seed-world --range 250 500
     python benchmarks/free_time.py --before             # also the free plan as before
 
 Plans the scenario at the fixed duration with the seed's objective and with the electrical
@@ -31,7 +31,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from gpmform import ocp, plan  # noqa: E402
 from gpmform.formation import build_model  # noqa: E402
 from gpmform.planning import first_problem  # noqa: E402
-from gpmform.scenario import scenario_from_dict, seed_toml_text  # noqa: E402
+from gpmform.scenario import BUILTIN_SCENARIOS, scenario_from_dict, seed_toml_text  # noqa: E402
 
 TINY = Path(__file__).parents[1] / "tests" / "data" / "tiny.toml"
 
@@ -88,12 +88,13 @@ def _its(summary: dict) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default=str(TINY), help="a TOML path or 'seed'")
+    ap.add_argument("--scenario", default=str(TINY), help="a TOML path, 'seed' or 'seed-world'")
     ap.add_argument("--range", nargs=2, type=float, default=None, metavar=("MIN", "MAX"))
     ap.add_argument("--before", action="store_true", help="also the free plan as before")
     ap.add_argument("--timeout", type=float, default=900.0, help="bound of --before's [s]")
     args = ap.parse_args()
-    text = seed_toml_text() if args.scenario == "seed" else Path(args.scenario).read_text()
+    builtin = args.scenario in BUILTIN_SCENARIOS
+    text = seed_toml_text(args.scenario) if builtin else Path(args.scenario).read_text()
     base = tomllib.loads(text)
     t_fixed = float(base.get("mission", {}).get("duration_s", 350.0))
     lo, hi = args.range or (0.5 * t_fixed, 1.5 * t_fixed)

@@ -35,9 +35,17 @@ from gpmform.vehicle import (
 from gpmform.wind import ForecastWind
 
 from .cost import final_time, vehicle_cost
+from .geometry import extreme_slots
 from .model import FormationModel, follower_controls, follower_motion, rhs_in_wind
 
-__all__ = ["build_transformed", "state_scales", "control_scales", "boundary_conditions"]
+__all__ = [
+    "build_transformed",
+    "state_scales",
+    "control_scales",
+    "boundary_conditions",
+    "add_scale_states",
+    "ceiling_offset",
+]
 
 
 def state_scales(model: FormationModel) -> np.ndarray:
@@ -146,6 +154,34 @@ def add_vehicle_states(
         )
 
 
+def add_scale_states(ph: ocp.Phase, model: FormationModel) -> None:
+    """The formation scale of a reconfiguring formation: states s, s', s'', control s'''.
+
+    s in [scale_min, 1] multiplies every slot; s', s'' and s''' are bounded by
+    ``formation.max_scale_rate_per_s``, ``max_scale_accel_per_s2`` and
+    ``max_scale_jerk_per_s3``. The followers' accelerations contain s'' (a state, so they
+    are functions of the NLP's variables), and their attitude, derived from that
+    acceleration, moves away from the leader's at a rate of order |r| s''' / g: the
+    verification measures it, the jerk bound keeps it small. The formation starts and
+    arrives at full size, at rest in s.
+    """
+    fm = model.scenario.formation
+    ph.add_state("s", lower=fm.scale_min, upper=1.0, initial=1.0, final=1.0, scale=1.0)
+    rate, acc = fm.max_scale_rate_per_s, fm.max_scale_accel_per_s2
+    jerk = fm.max_scale_jerk_per_s3
+    ph.add_state("ds", lower=-rate, upper=rate, initial=0.0, final=0.0, unit="1/s", scale=rate)
+    ph.add_state("dds", lower=-acc, upper=acc, initial=0.0, final=0.0, unit="1/s^2", scale=acc)
+    ph.add_control("ddds", lower=-jerk, upper=jerk, unit="1/s^3", scale=jerk)
+
+
+def ceiling_offset(model: FormationModel) -> float:
+    """min_i (p_L - p_i)_z over the scales the formation can take: the ceiling bound of
+    z_L is ``h_max + ceiling_offset`` (a slot above the leader at full size binds)."""
+    off_z = model.offsets[:, 2]
+    s_min = model.scenario.formation.scale_min if model.scaling else 1.0
+    return float(np.min(np.minimum(off_z, s_min * off_z)))
+
+
 def add_rotor_constraint(
     ph: ocp.Phase,
     model: FormationModel,
@@ -208,14 +244,21 @@ def build_transformed(
     lim = scn.limits
     margin = scn.solver.constraint_margin_m
     off = model.offsets
+    if replan and model.scaling:
+        raise ValueError(
+            "formation.scale_min < 1: re-planning a reconfiguring formation is not supported; "
+            "set formation.scale_min = 1 to re-plan"
+        )
     prob = ocp.Problem(f"{scn.name}-transformed")
     ph = prob.add_phase(
         "leader", t0=0.0, tf=final_time(scn) if not replan else scn.mission.duration_s
     )
     # ceiling at every follower: z_L - z_Li <= h_max
     add_vehicle_states(
-        ph, model, "", np.zeros(3), lim.ceiling_m + float(np.min(off[:, 2])), free_start=replan
+        ph, model, "", np.zeros(3), lim.ceiling_m + ceiling_offset(model), free_start=replan
     )
+    if model.scaling:
+        add_scale_states(ph, model)
     if replan:
         init, _ = boundary_conditions(model)
         prob.add_constant("t_shift", 0.0)
@@ -251,7 +294,17 @@ def build_transformed(
         def speed(p):
             return 1.0
 
-    ph.set_dynamics(lambda t, x, u, p: speed(p) * rhs_in(p)(clock(t, p), x.vec, u.vec))
+    if model.scaling:  # the leader's 12 states, then s, s', s'' (rates s', s'', s''')
+        ph.set_dynamics(
+            lambda t, x, u, p: (
+                speed(p)
+                * ca.vertcat(
+                    rhs_in(p)(clock(t, p), x.vec[0:12], u.vec[0:4]), x.vec[13:15], u.vec[4]
+                )
+            )
+        )
+    else:
+        ph.set_dynamics(lambda t, x, u, p: speed(p) * rhs_in(p)(clock(t, p), x.vec, u.vec))
 
     if model.rotating:
         add_rotating_follower_constraints(ph, model, rhs_in, clock, speed, replan=replan)
@@ -306,6 +359,11 @@ def build_transformed(
     return prob
 
 
+def _scale_of(model: FormationModel, x) -> tuple | None:
+    """(s, s', s'') of a reconfiguring formation's leader phase (states), else None."""
+    return (x.vec[12], x.vec[13], x.vec[14]) if model.scaling else None
+
+
 def _wind_in(model: FormationModel, p, replan: bool):
     return ForecastWind(model.wind, p["t_shift"], p["wind_bias"]) if replan else model.wind
 
@@ -320,11 +378,16 @@ def add_rotating_follower_constraints(
     acceleration from the leader's state, controls and dynamics). Rows per node: the
     obstacle soft-minimum over every vehicle's slot; terrain clearance at every slot; the
     leader's and every follower's bank limit |a_lat,i| <= g tan(phi_max); every follower's
-    horizontal velocity per axis (Table 2; v_z is the leader's), thrust U1_i <= U1_max,
-    pitch bound (roll too when Table 2's roll bound is below 90 deg) and rotor thrusts
-    k_T w_j^2 >= floor; the leader's track alignment |v_body,y| <= max_sideslip_mps. The
-    follower moment bounds are implied by the rotor rows and U1 <= U1_max (docs/model.md).
-    The cost is the seed's index summed over every vehicle's own controls.
+    horizontal velocity per axis (Table 2; v_z is the leader's; at the slots on the
+    formation's convex hull, where this affine function of the slot has its extremes),
+    thrust U1_i <= U1_max, pitch bound (roll too when Table 2's roll bound is below
+    90 deg) and rotor thrusts k_T w_j^2 >= floor; the leader's track alignment
+    (``FormationModel.sideslip_ratio``). The follower moment bounds are implied by the
+    rotor rows and U1 <= U1_max (docs/model.md).
+    The cost is the seed's index summed over every vehicle's own controls. A reconfiguring
+    formation (``model.scaling``) has every slot scaled by the state s (x[12]); the
+    followers' motion then contains s' (x[13]) and s'' (x[14]) (velocity still affine in
+    the slot).
     """
     scn = model.scenario
     lim = scn.limits
@@ -334,16 +397,28 @@ def add_rotating_follower_constraints(
     followers = [ca.DM(r) for r in slots[1:]]
     memo: dict[int, tuple] = {}
 
+    def mission_time(t, p):  # a re-plan's clock starts at t_shift
+        return p["t_shift"] + clock(t, p) if replan else clock(t, p)
+
     def motion(t, x, u, p):
         """(leader xdot, [(x_i, u_i, a_i) per follower]) once per symbolic node."""
         key = id(x.vec)
         if key not in memo:
             tt = clock(t, p)
-            xdot = rhs_in(p)(tt, x.vec, u.vec)
+            xl, ul = x.vec[0:12], u.vec[0:4]
+            xdot = rhs_in(p)(tt, xl, ul)
             wind = _wind_in(model, p, replan)
             fol = [
                 follower_motion(
-                    wind, model.params, tt, x.vec, u.vec, r, uniform=model.uniform_wind, xdot=xdot
+                    wind,
+                    model.params,
+                    tt,
+                    xl,
+                    ul,
+                    r,
+                    uniform=model.uniform_wind,
+                    xdot=xdot,
+                    scale=_scale_of(model, x),
                 )
                 for r in followers
             ]
@@ -352,7 +427,8 @@ def add_rotating_follower_constraints(
 
     def positions(x):
         chi = x.vec[8]
-        return [[x.vec[k] + w for k, w in enumerate(model.slot_world(chi, r))] for r in slots]
+        k = x.vec[12] if model.scaling else 1.0
+        return [[x.vec[j] + k * w for j, w in enumerate(model.slot_world(chi, r))] for r in slots]
 
     if model.keepouts:
         ph.add_path_constraint(
@@ -380,9 +456,11 @@ def add_rotating_follower_constraints(
     ph.add_path_constraint("bank_limit", bank, lower=-a_max, upper=a_max)
     v_max = lim.velocity_mps * (1.0 - frac)
     if followers:
+        # v_i is affine in the slot: its extremes are at the hull's vertices
+        outer = [i - 1 for i in extreme_slots(slots) if i > 0]
         ph.add_path_constraint(
             "follower_velocity",
-            lambda t, x, u, p: [xi[k] for xi, _, _ in motion(t, x, u, p)[1] for k in (3, 4)],
+            lambda t, x, u, p: [motion(t, x, u, p)[1][i][0][k] for i in outer for k in (3, 4)],
             lower=-v_max,
             upper=v_max,
             scale=lim.velocity_mps,
@@ -414,7 +492,7 @@ def add_rotating_follower_constraints(
         )
     ph.add_path_constraint(
         "track_alignment",
-        lambda t, x, u, p: model.sideslip_ratio(clock(t, p), x.vec),
+        lambda t, x, u, p: model.sideslip_ratio(mission_time(t, p), x.vec[0:12]),
         lower=-1.0,
         upper=1.0,
     )
@@ -435,7 +513,7 @@ def add_rotating_follower_constraints(
     def energy(t, x, u, p):
         xdot, fol = motion(t, x, u, p)
         wind, tt = _wind_in(model, p, replan), clock(t, p)
-        total = vehicle_cost(model, wind, tt, x.vec, u.vec)
+        total = vehicle_cost(model, wind, tt, x.vec[0:12], u.vec[0:4])
         for xi, ui, _ in fol:
             total += vehicle_cost(model, wind, tt, xi, ui)
         reg = rho * n_veh * ca.sumsqr(x.vec[9:12]) if rho > 0 else 0.0

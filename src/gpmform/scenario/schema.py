@@ -177,6 +177,12 @@ class Formation:
     max_bank_deg: float = 60.0
     tolerance_m: float = 0.1
     min_separation_m: float = 3.0
+    #: reconfiguration: the formation scale s(t) in [scale_min, 1] multiplies every slot
+    #: (1 = rigid formation, no scale states in the NLP); |s'| and |s''| are bounded
+    scale_min: float = 1.0
+    max_scale_rate_per_s: float = 0.05
+    max_scale_accel_per_s2: float = 0.02
+    max_scale_jerk_per_s3: float = 0.02
 
     @classmethod
     def parse(cls, d: dict[str, Any]) -> Formation:
@@ -225,9 +231,24 @@ class Formation:
             ("align_after_s", ">=0"),
             ("max_yaw_accel_radps2", ">0"),
             ("yaw_accel_weight", ">=0"),
+            ("scale_min", ">0"),
+            ("max_scale_rate_per_s", ">0"),
+            ("max_scale_accel_per_s2", ">0"),
+            ("max_scale_jerk_per_s3", ">0"),
         ):
             if k in d:
                 kw[k] = _num(f"formation.{k}", d[k], rule)
+        if kw.get("scale_min", 1.0) > 1.0:
+            raise ScenarioError(
+                f"formation.scale_min must be in (0, 1] (got {shown(d['scale_min'])}): the "
+                "formation contracts to this fraction of its size; 1 keeps it rigid"
+            )
+        if kw.get("scale_min", 1.0) < 1.0 and kw.get("frame", "world") != "heading":
+            raise ScenarioError(
+                f"formation.scale_min = {kw['scale_min']:g} needs formation.frame = "
+                '"heading" (the scaled slots are derived in the leader\'s frame); set the '
+                "frame or scale_min = 1"
+            )
         if "heading_deg" in d:
             h = d["heading_deg"]
             kw["heading_deg"] = (
@@ -583,21 +604,35 @@ def _prefixed(section: str, exc: Exception) -> str:
     return msg if msg.startswith(section) else f"{section}: {msg}"
 
 
-def seed_toml_text() -> str:
-    """The built-in seed scenario as TOML text (with comments)."""
-    return resources.files("gpmform.scenario").joinpath("seed.toml").read_text(encoding="utf-8")
+#: built-in scenarios: the seed, and the seed with its formation translating (``world``)
+BUILTIN_SCENARIOS = ("seed", "seed-world")
+
+
+def seed_toml_text(name: str = "seed") -> str:
+    """A built-in scenario as TOML text (with comments): ``"seed"``, or ``"seed-world"``,
+    the seed with ``formation.frame = "world"`` (the slots fixed in world axes; the
+    baseline the ``heading`` frame is measured against)."""
+    text = resources.files("gpmform.scenario").joinpath("seed.toml").read_text(encoding="utf-8")
+    if name == "seed":
+        return text
+    if name != "seed-world":
+        raise ValueError(f"unknown built-in scenario {name!r}; one of {BUILTIN_SCENARIOS}")
+    frame, name_line = '\nframe = "heading"', '\nname = "seed"'
+    assert frame in text and name_line in text
+    text = text.replace(name_line, '\nname = "seed-world"', 1)
+    return text.replace(frame, '\nframe = "world"  ', 1)
 
 
 def load_scenario(source: str | Path = "seed") -> Scenario:
-    """Load ``"seed"`` (built in) or a TOML file path, validated.
+    """Load a built-in scenario (``"seed"``, ``"seed-world"``) or a TOML file, validated.
 
     Raises
     ------
     ScenarioError
         The file is missing, not TOML, or a key or value is wrong (the message says which).
     """
-    if str(source) == "seed":
-        text = seed_toml_text()
+    if str(source) in BUILTIN_SCENARIOS:
+        text = seed_toml_text(str(source))
     else:
         path = Path(source)
         if not path.exists() or path.is_dir():
