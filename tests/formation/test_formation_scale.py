@@ -14,15 +14,18 @@ import warnings
 from dataclasses import replace
 from pathlib import Path
 
+import casadi
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 import gpmform
 from gpmform.formation import build_model, build_transformed
-from gpmform.formation.feasibility import gap_blocked
+from gpmform.formation.feasibility import gap_blocked, reachable_scale_min
+from gpmform.ocp.problem import Vars
 from gpmform.planfolder import read_plan
 from gpmform.planning import PlanningError, planning_mesh, precheck
+from gpmform.replan import Replanner
 from gpmform.scenario import ScenarioError, load_scenario, scenario_from_dict
 
 GAP = Path(__file__).parents[1] / "data" / "gap.toml"
@@ -99,7 +102,7 @@ def test_scaled_follower_kinematics_match_finite_differences(model, flight):
     t, x, u, _, _ = flight
     h = t[1] - t[0]
     assert model.scaling
-    for slot in model.slots[1:]:
+    for slot in _slots_with_height(model):
         xi, _, ai = _derived(model, t, x, u, slot)
         turned = np.array([model.slot_world(c, slot) for c in x[:, 8]])
         np.testing.assert_allclose(xi[:, 0:3], x[:, 0:3] + x[:, 12:13] * turned, atol=1e-12)
@@ -110,6 +113,14 @@ def test_scaled_follower_kinematics_match_finite_differences(model, flight):
         # the scale terms are real: s' R r alone is 0.03 x 8 m/s
         unscaled = _unscaled_velocity(x, slot)
         assert np.max(np.abs(xi[:, 3:6] - unscaled)) > 0.1
+        # vertically: v_iz = v_Lz + s' r_z (0.03 x 2.5 m/s for the slot above the line)
+        np.testing.assert_allclose(xi[:, 5], x[:, 5] + x[:, 13] * slot[2], atol=1e-12)
+
+
+def _slots_with_height(model):
+    """The line's follower slots (z = 0) and one above and behind it, so the s' r_z and
+    s'' r_z terms are exercised."""
+    return [*model.slots[1:], np.array([-5.0, 3.0, 2.5])]
 
 
 def _unscaled_velocity(x, slot):
@@ -126,7 +137,7 @@ def test_scaled_follower_flies_its_own_dynamics(model, flight):
     h = t[1] - t[0]
     fmap = model.rhs_fun.map(t.size)
     fr = model.follower_rate_fun.map(t.size)
-    for slot in model.slots[1:]:
+    for slot in _slots_with_height(model):
         xi, ui, ai = _derived(model, t, x, u, slot)
         own = np.asarray(fmap(t[None, :], xi.T, ui.T)).T
         np.testing.assert_allclose(own[:, 3:6], ai, atol=1e-9)
@@ -145,13 +156,80 @@ def test_rigid_formation_has_no_scale_variables():
         assert (len(ph.states), len(ph.controls)) == (nx, nu)
 
 
+def _path_rows(ph, name):
+    """The symbolic rows of path constraint ``name`` at one node of the leader phase."""
+    con = next(c for c in ph.path if c.name == name)
+    x = Vars(casadi.SX.sym("x", len(ph.states)), ph.state_names)
+    u = Vars(casadi.SX.sym("u", len(ph.controls)), ph.control_names)
+    rows = casadi.vertcat(*con.fun(casadi.SX.sym("t"), x, u, None))
+    return casadi.Function("rows", [x.vec, u.vec], [rows]), con
+
+
+def test_stacked_followers_get_vertical_velocity_rows():
+    """v_iz = v_Lz + s' r_iz: with a scale and slots at z = +-3 m the follower_velocity rows
+    gain v_z of the lowest and highest slot, bounded like v_x, v_y; the row values are
+    v_Lz + s' r_z, and the rigid formation has no v_z rows."""
+    slots = [[-6.0, 4.0, 3.0], [-6.0, -4.0, -3.0], [-10.0, 0.0, 1.0]]
+    kw = {"shape": "offsets", "offsets_m": tuple(map(tuple, slots))}
+    x0 = np.array([10.0, 12.0, 5.0, 2.0, 2.0, 0.3, 0.0, 0.0, 0.8, 0.0, 0.0, 0.05,
+                   0.8, -0.03, 0.01])  # fmt: skip
+    counts = {}
+    for s_min in (1.0, 0.5):
+        m = build_model(_load(scale_min=s_min, **kw))
+        ph = build_transformed(m, planning_mesh(m.scenario)).phases[0]
+        fun, con = _path_rows(ph, "follower_velocity")
+        counts[s_min] = fun.size1_out(0)
+        bound = m.scenario.limits.velocity_mps * (1.0 - m.scenario.solver.bound_margin)
+        np.testing.assert_allclose(con.upper, bound)
+        np.testing.assert_allclose(con.lower, -bound)
+    # the hull in (x, y): all three followers (6 rows); the scale adds z = +3 and -3 (in
+    # follower order)
+    assert counts == {1.0: 6, 0.5: 8}
+    u0 = np.zeros(5)
+    u0[0] = m.params.hover_thrust_N
+    vz = np.asarray(fun(x0, u0)).ravel()[-2:]
+    np.testing.assert_allclose(vz, x0[5] + x0[13] * np.array([3.0, -3.0]), atol=1e-12)
+    # the derived follower's v_z against a central difference of its z_i = z_L + s r_z
+    xi = np.asarray(m.follower_fun(0.0, x0, u0, slots[0])[0]).ravel()
+    h = 1e-6
+    xd = np.concatenate((np.asarray(m.rhs_fun(0.0, x0[:12], u0[:4])).ravel(), x0[13:15], [0]))
+    z = [x[2] + x[12] * slots[0][2] for x in (x0 + h * xd, x0 - h * xd)]
+    assert xi[5] == pytest.approx((z[0] - z[1]) / (2 * h), abs=1e-7)
+    assert xi[5] == pytest.approx(x0[5] + x0[13] * 3.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("value", [0, -1, 0.0, 1.5, 2])
+def test_scale_min_out_of_range_gets_one_message_with_the_fix(value):
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict({"formation": {"scale_min": value, "frame": "heading"}})
+    assert str(err.value) == (
+        f"formation.scale_min must be in (0, 1] (got {value}): the fraction of its size the "
+        "formation may contract to; set e.g. 0.5 to let the formation contract to half its "
+        "size, or 1 to keep it rigid"
+    )
+
+
+@pytest.mark.parametrize(
+    ("key", "unit"),
+    [
+        ("max_scale_rate_per_s", "1/s"),
+        ("max_scale_accel_per_s2", "1/s^2"),
+        ("max_scale_jerk_per_s3", "1/s^3"),
+    ],
+)
+def test_scale_bounds_must_be_positive_with_the_fix(key, unit):
+    default = getattr(scenario_from_dict({}).formation, key)
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict({"formation": {key: 0.0}})
+    assert str(err.value) == (
+        f"formation.{key} must be > 0 (got 0.0); set a positive bound, e.g. the default "
+        f"{default:g} [{unit}]"
+    )
+
+
 def test_scale_keys_are_checked():
-    with pytest.raises(ScenarioError, match=r"formation.scale_min must be in \(0, 1\]"):
-        scenario_from_dict({"formation": {"scale_min": 1.5, "frame": "heading"}})
     with pytest.raises(ScenarioError, match="formation.scale_min = 0.5 needs formation.frame"):
         scenario_from_dict({"formation": {"scale_min": 0.5}})
-    with pytest.raises(ScenarioError, match="formation.max_scale_rate_per_s must be > 0"):
-        scenario_from_dict({"formation": {"max_scale_rate_per_s": 0.0}})
 
 
 # ---------------------------------------------------------------------- the gap
@@ -193,6 +271,12 @@ def test_gap_plan_contracts_through_the_gap_and_verifies(gap_plan, tmp_path):
     np.testing.assert_array_equal(back.scale, p.scale)
 
 
+def test_a_scaled_plan_is_not_replanned(gap_plan):
+    with pytest.raises(PlanningError, match=r"^replan: formation.scale_min = 0.4 ") as err:
+        Replanner(gap_plan)
+    assert "\n" not in str(err.value) and "formation.scale_min = 1" in str(err.value)
+
+
 @pytest.mark.slow
 def test_gap_joint_plan_follows_the_scale():
     p = gpmform.plan(_load(), formulation="joint")
@@ -218,6 +302,48 @@ def test_cli_rejects_the_rigid_gap_formation_with_exit_2(tmp_path):
     errors = [line for line in r.stderr.splitlines() if line.startswith("gpmform: error")]
     assert len(errors) == 1 and "formation.scale_min" in errors[0]
     assert "Traceback" not in r.stderr and not (tmp_path / "o").exists()
+
+
+def _check_cli(tmp_path, text):
+    f = tmp_path / "gap.toml"
+    f.write_text(text)
+    r = subprocess.run(
+        [sys.executable, "-m", "gpmform.cli", "scenario", "check", str(f)],
+        capture_output=True,
+        text=True,
+    )
+    return r, [line for line in r.stderr.splitlines() if line.startswith("gpmform: error")]
+
+
+@pytest.mark.parametrize(
+    ("key", "given", "slow"),
+    [("max_scale_rate_per_s", "0.1", "1e-9"), ("max_scale_accel_per_s2", "0.05", "1e-3")],
+)
+def test_gap_check_knows_how_far_the_scale_can_move(tmp_path, key, given, slow):
+    """In T = 34 s the scale moves out and back at most rate T/2 or accel T^2/16: a scale
+    too slow to contract is rejected (exit 2, one line naming the key and its fix), and the
+    value the message suggests passes the check."""
+    base = GAP.read_text()
+    assert f"{key} = {given}\n" in base
+    r, errors = _check_cli(tmp_path, base.replace(f"{key} = {given}", f"{key} = {slow}"))
+    assert r.returncode == 2 and len(errors) == 1, r.stderr
+    assert errors[0].startswith(f"gpmform: error: formation.{key} = ")
+    assert "Traceback" not in r.stderr
+    fix = float(errors[0].split(f"set formation.{key} above ")[1].split()[0])
+    precheck(build_model(_load(**{key: fix})))  # the suggested bound opens the gap
+    with pytest.raises(PlanningError, match=f"^formation.{key}"):
+        precheck(build_model(_load(**{key: 0.9 * fix})))
+
+
+def test_reachable_scale_is_the_out_and_back_excursion():
+    """T = 34 s: rate T/2 and accel T^2/16 against the hand-computed values."""
+    assert reachable_scale_min(build_model(_load())) == (0.4, "formation.scale_min")
+    s, key = reachable_scale_min(build_model(_load(max_scale_rate_per_s=0.01)))
+    assert key == "formation.max_scale_rate_per_s" and s == pytest.approx(1 - 0.17, abs=1e-12)
+    s, key = reachable_scale_min(build_model(_load(max_scale_accel_per_s2=1e-3)))
+    assert key == "formation.max_scale_accel_per_s2"
+    assert s == pytest.approx(1 - 1e-3 * 34**2 / 16, abs=1e-12)
+    assert reachable_scale_min(build_model(_load(scale_min=1.0))) == (1.0, "formation.scale_min")
 
 
 def test_gap_check_claims_only_what_cannot_be_flown():
