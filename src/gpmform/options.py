@@ -97,7 +97,7 @@ _IPOPT_FREE_TIME = _p(
     "ipopt",
     "free-time",
     "a free final time moves the optimum far from the guess (tiny: 60 s to 33.5 s), where "
-    "the first solve's mu-based bound multipliers crawled in tiny steps (727 iterations on "
+    "the first solve's mu-based bound multipliers crawled in tiny steps (599 iterations on "
     "tiny); the constant start with variables pushed little off their bounds took 20 "
     "(benchmarks/free_time.py)",
     _IPOPT_FIRST.options,
