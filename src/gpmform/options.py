@@ -9,6 +9,7 @@ the user's options win, in every stage, including warm re-solves.
 stage               when
 ==================  ===========================================================================
 ``first``           the transformed problem's first mesh, from the obstacle-aware guess
+``free-time``       the same with a free final time (``mission.duration_s = {min, max}``)
 ``refined``         a refined mesh, started from the previous mesh's solution
 ``joint``           the joint problem (and its refined meshes), from the transformed optimum
 ``warm``            a primal-dual warm re-solve of an NLP already solved (the re-planner)
@@ -39,7 +40,7 @@ __all__ = [
     "warm_options",
 ]
 
-STAGES = ("first", "refined", "joint", "warm", "replan-fast", "replan-polish")
+STAGES = ("first", "free-time", "refined", "joint", "warm", "replan-fast", "replan-polish")
 
 #: Wall-clock budget of one SQP solve in the planner [s] (the seed's joint stage takes
 #: about 5 min; benchmarks/seed_scenario.py --solvers sqp)
@@ -91,6 +92,19 @@ _IPOPT_FIRST = _p(
 #: a start from a solution: IPOPT's constant bound-multiplier start (the first solve's
 #: mu-based one made these crawl; benchmarks/seed_repeat.py --from-optimum)
 _FROM_SOLUTION = {"bound_mult_init_method": "constant"}
+
+_IPOPT_FREE_TIME = _p(
+    "ipopt",
+    "free-time",
+    "a free final time moves the optimum far from the guess (tiny: 60 s to 33.5 s), where "
+    "the first solve's mu-based bound multipliers crawled in tiny steps (599 iterations on "
+    "tiny); the constant start with variables pushed little off their bounds took 20 "
+    "(benchmarks/free_time.py)",
+    _IPOPT_FIRST.options,
+    _FROM_SOLUTION,
+    bound_push=1e-6,
+    bound_frac=1e-6,
+)
 
 _IPOPT_REFINED = _p(
     "ipopt",
@@ -190,6 +204,7 @@ PRESETS: Mapping[tuple[str, str], Preset] = MappingProxyType(
         (p.solver, p.stage): p
         for p in (
             _IPOPT_FIRST,
+            _IPOPT_FREE_TIME,
             _IPOPT_REFINED,
             _IPOPT_JOINT,
             _IPOPT_WARM,
