@@ -4,8 +4,9 @@ with ``"heading"`` (warm-started from the heading transformed plan).
 
 Prints each plan's status, J, IPOPT iterations, solve and build time, and the ratios
 heading / world (transformed) and joint / transformed (heading). With ``--repeat N`` the
-two transformed plans are solved N times, alternately, and the ratio uses each one's
-fastest solve (the machine's speed drifts between runs).
+two transformed plans are solved N times, alternately; it prints the ratio of each
+back-to-back pair with their median, and the ratio of each one's fastest solve (the
+machine's speed drifts between runs).
 
     PYTHONPATH=src python benchmarks/formation_frame.py [scenario.toml] [--no-joint] [--repeat N]
 """
@@ -17,6 +18,8 @@ import os
 import sys
 from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
@@ -47,14 +50,23 @@ def main() -> None:
     args = ap.parse_args()
     base = load_scenario(args.scenario)
     best: dict[str, dict] = {}
+    pairs: list[float] = []
     for _ in range(max(args.repeat, 1)):
+        pair = {}
         for frame in ("world", "heading"):
-            s = _row(f"transformed / {frame}", plan(_with_frame(base, frame)))
+            s = pair[frame] = _row(f"transformed / {frame}", plan(_with_frame(base, frame)))
             if frame not in best or s["solve_time_s"] < best[frame]["solve_time_s"]:
                 best[frame] = s
+        pairs.append(pair["heading"]["solve_time_s"] / pair["world"]["solve_time_s"])
     world, heading = best["world"], best["heading"]
+    if len(pairs) > 1:  # back-to-back pairs share the machine's state of the moment
+        print(
+            f"heading / world per pair: {', '.join(f'x{r:.2f}' for r in pairs)}; "
+            f"median x{float(np.median(pairs)):.2f}"
+        )
     print(
-        f"heading / world: solve time x{heading['solve_time_s'] / world['solve_time_s']:.2f}, "
+        f"heading / world (fastest of each): solve time "
+        f"x{heading['solve_time_s'] / world['solve_time_s']:.2f}, "
         f"iterations x{heading['iterations'] / world['iterations']:.2f}, "
         f"J {100 * (heading['objective'] / world['objective'] - 1):+.3f} %"
     )
