@@ -115,3 +115,27 @@ def test_free_duration_plan_verifies_within_its_range():
     T = p.summary["duration_s"]
     assert 40.0 - 1e-9 <= T <= 80.0 + 1e-9
     assert p.t[-1] == pytest.approx(T) and p.scenario.mission.duration_s == pytest.approx(T)
+
+
+def test_yaw_accel_weight_is_per_unit_of_the_objective():
+    """``formation.yaw_accel_weight`` is per unit of the seed's index: doubled with the
+    index's weight 2, and scaled by P_elec / U1^2 at hover for the electrical objective
+    (P_elec at hover from momentum theory: T^1.5 / sqrt(2 rho A) / FM / eta in still air)."""
+    from dataclasses import replace
+
+    from gpmform.formation import build_model
+    from gpmform.formation.cost import yaw_accel_weight
+    from gpmform.scenario import load_scenario
+
+    scn = load_scenario("seed")
+    w = scn.formation.yaw_accel_weight
+    assert yaw_accel_weight(build_model(scn)) == w
+    two = replace(scn, solver=replace(scn.solver, objective={"seed": 2.0}))
+    assert yaw_accel_weight(build_model(two)) == 2.0 * w
+    elec = replace(scn, solver=replace(scn.solver, objective={"electrical": 1.0}))
+    m = build_model(elec)
+    p = m.params
+    t = p.hover_thrust_N
+    ideal = t**1.5 / np.sqrt(2.0 * p.air_density * p.rotor_area_m2)
+    p_elec = ideal / p.figure_of_merit / p.drivetrain_efficiency
+    assert yaw_accel_weight(m) == pytest.approx(w * p_elec / t**2, rel=1e-9)

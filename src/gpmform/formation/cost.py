@@ -19,7 +19,7 @@ from gpmform.vehicle import electrical_power
 
 from .model import FormationModel
 
-__all__ = ["final_time", "vehicle_cost"]
+__all__ = ["final_time", "vehicle_cost", "yaw_accel_weight"]
 
 
 def final_time(scn: Scenario) -> float | ocp.Free:
@@ -51,3 +51,19 @@ def vehicle_cost(model: FormationModel, wind: Any, t: Any, x: Any, u: Any) -> An
         return seed if w_seed == 1.0 else w_seed * seed
     elec = electrical_power(x, u, wind.velocity_world(t, x[0:3]), model.params)
     return w_elec * elec if w_seed == 0.0 else w_seed * seed + w_elec * elec
+
+
+def yaw_accel_weight(model: FormationModel) -> float:
+    """``formation.yaw_accel_weight`` in the units of the objective: the key is per unit of
+    the seed's index, so it is scaled by the objective's running cost at hover over the
+    seed's, (w_s U_h^2 + w_e P_elec,h) / U_h^2 (U_h = m g, still air); the regularisation
+    then weighs the same against the cost whatever the cost measures."""
+    w = model.scenario.formation.yaw_accel_weight
+    weights = model.scenario.solver.objective
+    ratio = weights.get("seed", 0.0)
+    if weights.get("electrical", 0.0) > 0.0:
+        u_h = model.params.hover_thrust_N
+        u = ca.DM([u_h, 0.0, 0.0, 0.0])
+        p_h = float(electrical_power(ca.DM.zeros(12), u, ca.DM.zeros(3), model.params))
+        ratio += weights["electrical"] * p_h / u_h**2
+    return w * ratio

@@ -16,7 +16,7 @@ import numpy as np
 
 from gpmform import ocp
 
-from .cost import vehicle_cost
+from .cost import vehicle_cost, yaw_accel_weight
 from .model import FormationModel
 from .transformed import add_rotor_constraint, add_scale_states, add_vehicle_states
 
@@ -121,7 +121,7 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     ph.add_path_constraint("bank_limit", bank, lower=-a_max, upper=a_max)
     add_rotor_constraint(ph, model, [slice(4 * i, 4 * (i + 1)) for i in range(n)])
     rho = scn.solver.rate_regularization
-    w_yaw = scn.formation.yaw_accel_weight if model.rotating else 0.0
+    w_yaw = yaw_accel_weight(model) if model.rotating else 0.0
 
     def cost(t, x, u, p):
         out = sum(

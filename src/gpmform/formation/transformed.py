@@ -34,7 +34,7 @@ from gpmform.vehicle import (
 )
 from gpmform.wind import ForecastWind
 
-from .cost import final_time, vehicle_cost
+from .cost import final_time, vehicle_cost, yaw_accel_weight
 from .geometry import extreme_slots
 from .model import FormationModel, follower_controls, follower_motion, rhs_in_wind
 
@@ -521,7 +521,7 @@ def add_rotating_follower_constraints(
     rho = scn.solver.rate_regularization
     n_veh = len(slots)
 
-    w_yaw = scn.formation.yaw_accel_weight
+    w_yaw = yaw_accel_weight(model)
 
     def energy(t, x, u, p):
         xdot, fol = motion(t, x, u, p)
