@@ -9,8 +9,8 @@ import pytest
 from gpmform import ocp
 
 
-def _solve(v_max: float) -> ocp.Solution:
-    """x'' = u on [0, 1], rest to rest from 0 to 0.2, min 1/2 ∫u² dt, with v <= v_max.
+def _problem(v_max: float, weight: float = 0.5) -> ocp.Problem:
+    """x'' = u on [0, 1], rest to rest from 0 to 0.2, min weight ∫u² dt, with v <= v_max.
     Without the bound the optimum peaks at v = 0.3 (t = 0.5); v_max = 0.25 makes it active
     on an arc."""
     prob = ocp.Problem("di-speed")
@@ -19,10 +19,14 @@ def _solve(v_max: float) -> ocp.Solution:
     ph.add_state("v", initial=0.0, final=0.0, lower=-10.0, upper=10.0)
     ph.add_control("u", lower=-10.0, upper=10.0)
     ph.set_dynamics(lambda t, x, u, p: [x.v, u.u])
-    ph.set_lagrange(lambda t, x, u, p: 0.5 * u.u**2)
+    ph.set_lagrange(lambda t, x, u, p: weight * u.u**2)
     ph.add_path_constraint("speed", lambda t, x, u, p: x.v, lower=-1.0, upper=v_max, scale=0.5)
     ph.set_mesh(ocp.Mesh.uniform(10, 5))
-    sol = ocp.Transcription(prob, "ipopt", {"tol": 1e-12}).solve()
+    return prob
+
+
+def _solve(v_max: float) -> ocp.Solution:
+    sol = ocp.Transcription(_problem(v_max), "ipopt", {"tol": 1e-12}).solve()
     assert sol.success
     return sol
 
@@ -52,15 +56,7 @@ def test_unknown_path_constraint_is_named():
 def test_multipliers_keep_their_solve_objective_scale_after_another_solve():
     """A second solve of the same transcription (another guess: another automatic
     objective scale) leaves the first solution's multipliers as they were."""
-    prob = ocp.Problem("di-speed")
-    ph = prob.add_phase("main", t0=0.0, tf=1.0)
-    ph.add_state("x", initial=0.0, final=0.2, lower=-10.0, upper=10.0)
-    ph.add_state("v", initial=0.0, final=0.0, lower=-10.0, upper=10.0)
-    ph.add_control("u", lower=-10.0, upper=10.0)
-    ph.set_dynamics(lambda t, x, u, p: [x.v, u.u])
-    ph.set_lagrange(lambda t, x, u, p: 500.0 * u.u**2)  # J(optimum) ~ 300: scale 1/J
-    ph.add_path_constraint("speed", lambda t, x, u, p: x.v, lower=-1.0, upper=0.25, scale=0.5)
-    ph.set_mesh(ocp.Mesh.uniform(10, 5))
+    prob = _problem(0.25, weight=500.0)  # J(optimum) ~ 300: the automatic scale 1/J
     tr = ocp.Transcription(prob, "ipopt", {"tol": 1e-12})
     s1 = tr.solve()
     before = s1.path_constraint("speed")["multiplier"].copy()
