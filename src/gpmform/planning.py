@@ -28,7 +28,12 @@ from gpmform.formation import (
     shortest_path,
     timed_guess,
 )
-from gpmform.formation.feasibility import FeasibilityError, check_feasible, explain_violation
+from gpmform.formation.feasibility import (
+    SHRINK_FORMATION,
+    FeasibilityError,
+    check_feasible,
+    explain_violation,
+)
 from gpmform.options import stage_options
 from gpmform.planfolder import Plan
 from gpmform.scenario import Scenario, load_scenario
@@ -195,7 +200,7 @@ def _check_route(model: FormationModel) -> None:
 
 def _slot_hint(name: str) -> str:
     """For a follower: its slot comes from the formation's size."""
-    return "" if name == "leader" else ", or shrink the formation (formation.rows, spacing_m)"
+    return "" if name == "leader" else SHRINK_FORMATION
 
 
 def _z_cruise(model: FormationModel) -> float:
@@ -213,8 +218,7 @@ def _guess_path(model: FormationModel):
             f"mission: no obstacle-free route for the initial guess ({exc}); move the start or "
             "goal, or lower the peaks"
             + (
-                ", or shrink the formation (formation.spacing_m, formation.rows; each "
-                "keep-out is widened by the formation's radius)"
+                f"{SHRINK_FORMATION} (each keep-out is widened by the formation's radius)"
                 if model.n_vehicles > 1
                 else ""
             )

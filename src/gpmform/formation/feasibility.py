@@ -165,6 +165,10 @@ def hover_in_wind(params: Any, wind: np.ndarray) -> Hover:
     return Hover(u1, tilt, float(np.linalg.norm(drag)), phi, theta)
 
 
+#: the fix a pre-solve message offers when a follower's slot (the formation's size) is the cause
+SHRINK_FORMATION = ", or shrink the formation (formation.spacing_m, formation.rows)"
+
+
 def check_corridor(model: FormationModel) -> None:
     """Room for the formation between terrain + clearance and the ceiling at the start and
     at the goal, with the margin the NLP adds on both sides (``solver.constraint_margin_m``).
@@ -188,8 +192,7 @@ def check_corridor(model: FormationModel) -> None:
                 f"limits.ground_clearance_m + solver.constraint_margin_m (together "
                 f"{ground[i] + lim.ground_clearance_m + margin:.2f} m) and the ceiling - "
                 f"margin ({lim.ceiling_m - margin:.2f} m); raise limits.ceiling_m or lower "
-                "the clearance or the margin"
-                + (", or move the slot (formation.spacing_m, formation.rows)" if i > 0 else "")
+                "the clearance or the margin" + (SHRINK_FORMATION if i > 0 else "")
             )
 
 
