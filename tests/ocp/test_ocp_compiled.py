@@ -52,7 +52,7 @@ def test_library_is_cached_and_not_compiled_again(cache, monkeypatch):
     def no_compiler(*a, **k):
         raise AssertionError("the cached library should have been used")
 
-    monkeypatch.setattr(compiled, "_run", no_compiler)  # the compiler call itself
+    monkeypatch.setattr(compiled, "_run_all", no_compiler)  # the compiler calls themselves
     out, reason = compiled.compile_functions(_node_functions())
     assert reason == "" and out is not None
 

@@ -6,9 +6,14 @@ iteration. CasADi's virtual machine interprets them; compiled C runs the same op
 in the same order (``-ffp-contract=off``: no fused multiply-adds; identical results on the
 seed problem, checked) faster: on the seed about 2.5 times for the function evaluations
 and 4 times for the Lagrangian Hessian.
-:func:`compile_functions` writes all of one transcription's functions into one C file,
-compiles it with the system C compiler (``$CC``, else ``cc``) and loads the library with
-:func:`casadi.external`.
+:func:`compile_functions` writes each of one transcription's functions into its own C file,
+compiles the files in parallel (one compiler process per available core, largest first)
+with the system C compiler (``$CC``, else ``cc``), links them into one library and loads
+it with :func:`casadi.external`. The compiler's time grows faster than linearly with a
+function's size (register allocation in one long basic block), so the few largest
+functions (the per-node Hessians) set the build time: on the heading-frame seed, two
+Hessians of about 37 000 operations each take about 16 s apiece
+(``benchmarks/compile_time.py``).
 
 The library is cached under a name that hashes the C source, the compiler (its path and
 ``--version``), its flags, the platform and the CasADi version, so a problem of the same
@@ -36,16 +41,20 @@ import signal
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["COMPILE_TIMEOUT_S", "FLAGS", "cache_dir", "compile_functions", "compiler"]
+__all__ = ["COMPILE_TIMEOUT_S", "FLAGS", "LINK_FLAGS", "cache_dir", "compile_functions", "compiler"]
 
-#: Compiler flags. -O1: the seed's library builds in about 1 s; -O2 evaluates no faster
-#: within the noise, -O0 measurably slower.
-FLAGS: tuple[str, ...] = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
-#: Longest a compilation may take, seconds (the seed's: about 1 s; 47 followers: 11 s)
+#: Compiler flags of each C file. -Og evaluates as fast as -O1 and compiles about a third
+#: faster; -O0 evaluates 3-4 times slower (benchmarks/compile_time.py).
+FLAGS: tuple[str, ...] = ("-Og", "-ffp-contract=off", "-fPIC")
+#: Flags of the link step that joins the objects into the library.
+LINK_FLAGS: tuple[str, ...] = ("-shared",)
+#: Longest a build may take, seconds, all files together (heading-frame seed: about 20 s
+#: on 2 cores)
 COMPILE_TIMEOUT_S = 120.0
 
 _failed: dict[str, str] = {}  # library path -> why it failed, in this process
@@ -88,23 +97,21 @@ def compile_functions(funs: list[ca.Function]) -> tuple[list[ca.Function] | None
         ca.Function(f"gpm_node{i}", f.sx_in(), f.call(f.sx_in()), f.name_in(), f.name_out())
         for i, f in enumerate(funs)
     ]
-    gen = ca.CodeGenerator("gpm_nodes", {"with_header": False})
-    for f in renamed:
-        gen.add(f)
-    source = gen.dump()
-    parts = [source, *cc, _version(tuple(cc)), *FLAGS, ca.__version__]
+    sources = [_source(f) for f in renamed]
+    weights = [f.n_instructions() for f in renamed]
+    parts = [*sources, *cc, _version(tuple(cc)), *FLAGS, *LINK_FLAGS, ca.__version__]
     parts += [sys.platform, platform.machine()]
     key = hashlib.sha256("\0".join(parts).encode()).hexdigest()[:32]
     where = cache_dir()
     lib = where / f"nodes-{key}.so"
     if str(lib) in _failed:
         return None, _failed[str(lib)]
-    reason = _usable(lib) if lib.exists() else _build(cc, source, where, lib)
+    reason = _usable(lib) if lib.exists() else _build(cc, sources, weights, where, lib)
     if not reason:
         try:
             return _load(renamed, lib), ""
         except RuntimeError:  # a damaged cache entry: rebuild it once
-            reason = _build(cc, source, where, lib, replace=True)
+            reason = _build(cc, sources, weights, where, lib, replace=True)
             if not reason:
                 try:
                     return _load(renamed, lib), ""
@@ -141,16 +148,49 @@ def _version(cc: tuple[str, ...]) -> str:
         return ""
 
 
-def _build(cc: list[str], source: str, where: Path, lib: Path, replace: bool = False) -> str:
-    """Compile ``source`` into ``lib`` (atomically); the reason it failed, or ""."""
+def _source(f: ca.Function) -> str:
+    """The C source of one function (its own file: the files compile in parallel)."""
+    gen = ca.CodeGenerator(f.name(), {"with_header": False})
+    gen.add(f)
+    return gen.dump()
+
+
+def jobs() -> int:
+    """How many compiler processes run at once: the cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def _build(
+    cc: list[str],
+    sources: list[str],
+    weights: list[int],
+    where: Path,
+    lib: Path,
+    replace: bool = False,
+) -> str:
+    """Compile ``sources`` (one object each, in parallel) and link them into ``lib``
+    (atomically); the reason it failed, or ""."""
     try:
         where.mkdir(mode=0o700, parents=True, exist_ok=True)
         if replace:
             lib.unlink(missing_ok=True)
         with tempfile.TemporaryDirectory(dir=where, prefix="build-") as tmp:
-            src, out = Path(tmp) / "nodes.c", Path(tmp) / "nodes.so"
-            src.write_text(source)
-            reason = _run(cc, [*FLAGS, str(src), "-o", str(out), "-lm"])
+            objs, cmds = [], []
+            for i, text in enumerate(sources):
+                src, obj = Path(tmp) / f"node{i}.c", Path(tmp) / f"node{i}.o"
+                src.write_text(text)
+                objs.append(str(obj))
+                cmds.append([*FLAGS, "-c", str(src), "-o", str(obj)])
+            order = sorted(range(len(cmds)), key=lambda i: -weights[i])  # largest first
+            deadline = time.monotonic() + COMPILE_TIMEOUT_S
+            reason = _run_all(cc, [cmds[i] for i in order], deadline)
+            if reason:
+                return reason
+            out = Path(tmp) / "nodes.so"
+            reason = _run_all(cc, [[*LINK_FLAGS, *objs, "-o", str(out), "-lm"]], deadline)
             if reason:
                 return reason
             os.chmod(out, 0o755)
@@ -160,26 +200,46 @@ def _build(cc: list[str], source: str, where: Path, lib: Path, replace: bool = F
     return ""
 
 
-def _run(cc: list[str], args: list[str]) -> str:
-    """Run the compiler in its own process group, killed whole on timeout."""
+def _run_all(cc: list[str], commands: list[list[str]], deadline: float) -> str:
+    """Run the compiler once per command, :func:`jobs` at a time, each in its own process
+    group with its messages in a file; on the first failure, or at ``deadline``
+    (monotonic), every running one is killed whole. The reason it failed, or ""."""
+    pending, running = list(commands), []
     try:
-        proc = subprocess.Popen(
-            [*cc, *args],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            start_new_session=True,
-        )
-    except OSError as exc:
-        return f"{cc[0]} failed to start ({exc.strerror or exc})"
-    try:
-        _, err = proc.communicate(timeout=COMPILE_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)  # the driver and its cc1/as/ld children
-        proc.communicate()
-        return f"{cc[0]} took longer than {COMPILE_TIMEOUT_S:g} s; killed"
-    if proc.returncode != 0:
-        lines = err.strip().splitlines() or ["no message"]
-        first = next((ln for ln in lines if "error" in ln.lower()), lines[0])
-        return f"{cc[0]} failed (exit {proc.returncode}): {first.strip()}"
+        while pending or running:
+            while pending and len(running) < jobs():
+                err = tempfile.TemporaryFile(mode="w+")
+                try:
+                    proc = subprocess.Popen(
+                        [*cc, *pending.pop(0)],
+                        stdout=subprocess.DEVNULL,
+                        stderr=err,
+                        text=True,
+                        start_new_session=True,
+                    )
+                except OSError as exc:
+                    err.close()
+                    return f"{cc[0]} failed to start ({exc.strerror or exc})"
+                running.append((proc, err))
+            for proc, err in list(running):
+                if proc.poll() is None:
+                    continue
+                running.remove((proc, err))
+                err.seek(0)
+                text = err.read()
+                err.close()
+                if proc.returncode != 0:
+                    lines = text.strip().splitlines() or ["no message"]
+                    first = next((ln for ln in lines if "error" in ln.lower()), lines[0])
+                    return f"{cc[0]} failed (exit {proc.returncode}): {first.strip()}"
+            if time.monotonic() > deadline:
+                return f"{cc[0]} took longer than {COMPILE_TIMEOUT_S:g} s; killed"
+            if running:
+                time.sleep(0.02)
+    finally:
+        for proc, err in running:  # the driver and its cc1/as/ld children
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            err.close()
     return ""
