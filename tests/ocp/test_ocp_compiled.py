@@ -252,3 +252,30 @@ def test_heap_padding_leaves_a_users_malloc_tuning_alone(monkeypatch):
     with heap_padding():
         pass
     assert calls == []
+
+
+@needs_cc
+def test_auto_builds_only_what_pays_back_and_loads_what_is_cached(cache, monkeypatch):
+    """With ``calls`` a library not in the cache is built only if PAYBACK_SOLVES solves'
+    savings cover the estimated build; a cached one is loaded whatever the estimate."""
+    funs = _node_functions()
+    build_s, saved_s = compiled.estimate(funs, [1, 1])
+    assert build_s > 0 and saved_s > 0
+    monkeypatch.setattr(compiled, "PAYBACK_SOLVES", 0.5 * build_s / saved_s)
+    out, reason = compiled.compile_functions(funs, calls=[1, 1])
+    assert out is None and "would take about" in reason and "per solve" in reason
+    assert not cache.exists() or not list(cache.glob("nodes-*.so"))  # nothing built
+    compiled.compile_functions(funs)  # built on request (no calls)
+    out, reason = compiled.compile_functions(funs, calls=[1, 1])
+    assert reason == "" and out is not None  # cached: loaded
+
+
+def test_the_build_estimate_schedules_the_largest_files_first(monkeypatch):
+    """Two equal functions on two compiler processes build in the time of one; on one,
+    of both."""
+    funs = _node_functions()[:1] * 2
+    one = compiled.BUILD_S_COEFF * funs[0].n_instructions() ** compiled.BUILD_S_POWER
+    monkeypatch.setattr(compiled, "jobs", lambda: 2)
+    assert compiled.estimate(funs, [1, 1])[0] == pytest.approx(one)
+    monkeypatch.setattr(compiled, "jobs", lambda: 1)
+    assert compiled.estimate(funs, [1, 1])[0] == pytest.approx(2 * one)

@@ -23,6 +23,12 @@ once per machine: in ``$GPMFORM_CACHE_DIR``, else ``$XDG_CACHE_HOME/gpmform``, e
 whole or not at all, and a cached library is loaded only if it belongs to the current
 user and nobody else can write it.
 
+With ``calls`` (the planner's ``compile="auto"``), a library that is not cached yet is
+built only when it pays back: when :func:`estimate`'s build time is at most
+:data:`PAYBACK_SOLVES` solves' worth of the evaluation time it saves. The tiny CI
+scenario's electrical objective took 15 s to compile for a 0.4 s solve (0.9 s
+interpreted); the heading-frame seed's 18 s build saves about 6 s per solve.
+
 Without a compiler, or when compiling fails (it may take at most
 :data:`COMPILE_TIMEOUT_S`), nothing changes but speed: the caller keeps the interpreted
 functions and gets the reason; a failure is remembered for the rest of the process, so it
@@ -46,7 +52,15 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["COMPILE_TIMEOUT_S", "FLAGS", "LINK_FLAGS", "cache_dir", "compile_functions", "compiler"]
+__all__ = [
+    "COMPILE_TIMEOUT_S",
+    "FLAGS",
+    "LINK_FLAGS",
+    "cache_dir",
+    "compile_functions",
+    "compiler",
+    "estimate",
+]
 
 #: Compiler flags of each C file. -Og evaluates as fast as -O1 and compiles about a third
 #: faster; -O0 evaluates 3-4 times slower (benchmarks/compile_time.py).
@@ -56,6 +70,15 @@ LINK_FLAGS: tuple[str, ...] = ("-shared",)
 #: Longest a build may take, seconds, all files together (heading-frame seed: about 20 s
 #: on 2 cores)
 COMPILE_TIMEOUT_S = 120.0
+
+#: The build-or-not estimate of :func:`estimate` (fitted on benchmarks/compile_time.py,
+#: heading-frame seed, 2 cores): interpreted minus compiled time per operation, function
+#: evaluations per solve, compiler seconds ``a * n**b`` for a function of n operations
+#: (16 s for 38239, 2.9 s for 14048), and the solves a library must pay back within.
+SAVED_S_PER_OP = 7.5e-9
+EVALUATIONS_PER_SOLVE = 30
+BUILD_S_COEFF, BUILD_S_POWER = 2.6e-7, 1.7
+PAYBACK_SOLVES = 3
 
 _failed: dict[str, str] = {}  # library path -> why it failed, in this process
 
@@ -80,10 +103,26 @@ def cache_dir() -> Path:
     return Path(home) / ".cache" / "gpmform"
 
 
-def compile_functions(funs: list[ca.Function]) -> tuple[list[ca.Function] | None, str]:
+def estimate(funs: list[ca.Function], calls: list[int]) -> tuple[float, float]:
+    """(build s, evaluation s saved per solve) of compiling ``funs``, each evaluated
+    ``calls[i]`` times per NLP evaluation: the build is the largest-first schedule of
+    the files on :func:`jobs` compiler processes."""
+    ops = [f.n_instructions() for f in funs]
+    saved = EVALUATIONS_PER_SOLVE * SAVED_S_PER_OP * sum(n * c for n, c in zip(ops, calls, strict=True))
+    load = [0.0] * jobs()
+    for n in sorted(ops, reverse=True):
+        load[load.index(min(load))] += BUILD_S_COEFF * n**BUILD_S_POWER
+    return max(load), saved
+
+
+def compile_functions(
+    funs: list[ca.Function], calls: list[int] | None = None
+) -> tuple[list[ca.Function] | None, str]:
     """Compiled equivalents of the SX functions ``funs`` (same inputs and outputs).
 
-    Returns ``(compiled, "")``, or ``(None, reason)`` if they cannot be compiled here.
+    With ``calls`` (evaluations of each function per NLP evaluation), a library not in the
+    cache is built only if it pays back (:data:`PAYBACK_SOLVES`, :func:`estimate`).
+    Returns ``(compiled, "")``, or ``(None, reason)`` if they are not compiled here.
     """
     if not funs:
         return [], ""
@@ -106,6 +145,13 @@ def compile_functions(funs: list[ca.Function]) -> tuple[list[ca.Function] | None
     lib = where / f"nodes-{key}.so"
     if str(lib) in _failed:
         return None, _failed[str(lib)]
+    if not lib.exists() and calls is not None:
+        build_s, saved_s = estimate(renamed, calls)
+        if build_s > PAYBACK_SOLVES * saved_s:
+            return None, (
+                f"compiling would take about {build_s:.0f} s and save about {saved_s:.1f} s "
+                f"per solve (built when {PAYBACK_SOLVES} solves pay it back)"
+            )
     reason = _usable(lib) if lib.exists() else _build(cc, sources, weights, where, lib)
     if not reason:
         try:

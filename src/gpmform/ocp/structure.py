@@ -148,7 +148,7 @@ def structured_derivatives(
     blocks: list[Block],
     *,
     full_hessian: bool = False,
-    compile: bool = False,
+    compile: bool | str = False,
 ) -> tuple[dict[str, ca.Function] | None, str, str]:
     """``(options, "", compiled)``: the derivative Functions as ``nlpsol`` options, or
     ``(None, reason, reason)`` (nothing compiled either).
@@ -159,8 +159,9 @@ def structured_derivatives(
     ``(x, p) -> (f, grad_f_x, g, jac_g_x)`` and the full ``hess_lag``.
 
     With ``compile``, the blocks' functions and their per-node derivatives are compiled
-    to C (:mod:`.compiled`) and every block's ``value`` is replaced by the compiled map;
-    ``compiled`` is then ``""``, else the reason they were not compiled.
+    to C (:mod:`.compiled`; with ``"auto"`` only if the library is cached or pays back)
+    and every block's ``value`` is replaced by the compiled map; ``compiled`` is then
+    ``""``, else the reason they were not compiled.
     """
     blocks = [b for b in blocks if b.n > 0]
     if not blocks:
@@ -175,7 +176,7 @@ def structured_derivatives(
     node = _node_derivatives(blocks)
     compiled_reason = "compilation not requested"
     if compile:
-        node, compiled_reason = _compile_blocks(blocks, node)
+        node, compiled_reason = _compile_blocks(blocks, node, compile == "auto")
     values = [b.value for b in blocks]
 
     def real(expr: Any) -> Any:
@@ -256,13 +257,16 @@ def _node_derivatives(blocks: list[Block]) -> list[tuple[Any, Any, Any, Any]]:
 
 
 def _compile_blocks(
-    blocks: list[Block], node: list[tuple[Any, Any, Any, Any]]
+    blocks: list[Block], node: list[tuple[Any, Any, Any, Any]], auto: bool
 ) -> tuple[list[tuple[Any, Any, Any, Any]], str]:
-    """Compile the blocks' functions and per-node derivatives; on success every block's
-    ``value`` becomes the compiled map (its ``interpreted`` keeps the other). Returns the
-    node derivatives to use and why nothing was compiled ("" when it was)."""
+    """Compile the blocks' functions and per-node derivatives (with ``auto``, only if a
+    library is cached or pays back); on success every block's ``value`` becomes the
+    compiled map (its ``interpreted`` keeps the other). Returns the node derivatives to
+    use and why nothing was compiled ("" when it was)."""
+    calls = [b.n for b in blocks] * 3
     funs_c, reason = compile_functions(
-        [b.fun for b in blocks] + [j for _, j, _, _ in node] + [h for _, _, _, h in node]
+        [b.fun for b in blocks] + [j for _, j, _, _ in node] + [h for _, _, _, h in node],
+        calls if auto else None,
     )
     if funs_c is None:
         return node, reason

@@ -222,9 +222,10 @@ class Transcription:
     compile : bool or "auto"
         Compile the per-node functions and their derivatives to C (:mod:`.compiled`;
         needs structured derivatives and a C compiler, cached per machine). ``"auto"``
-        (default): when the NLP has at least :data:`COMPILE_MIN_VARIABLES` unknowns and
-        the environment variable ``GPMFORM_COMPILE`` is not ``0``; ``compiled_reason``
-        says why not. ``True`` compiles whatever the size.
+        (default): when the NLP has at least :data:`COMPILE_MIN_VARIABLES` unknowns, the
+        environment variable ``GPMFORM_COMPILE`` is not ``0``, and the library is cached
+        or pays back its build within a few solves (:func:`.compiled.estimate`);
+        ``compiled_reason`` says why not. ``True`` compiles whatever the size.
     """
 
     def __init__(
@@ -663,7 +664,9 @@ class Transcription:
                 g_h,
                 self._blocks,
                 full_hessian=self.solver_name in ("sqp", "sqpmethod"),
-                compile=not no_compile,
+                compile=(
+                    False if no_compile else "auto" if self._compile_mode == "auto" else True
+                ),
             )
             if funs is None and self._derivative_mode == "structured":
                 raise ProblemError(
