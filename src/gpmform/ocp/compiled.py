@@ -108,7 +108,8 @@ def estimate(funs: list[ca.Function], calls: list[int]) -> tuple[float, float]:
     ``calls[i]`` times per NLP evaluation: the build is the largest-first schedule of
     the files on :func:`jobs` compiler processes."""
     ops = [f.n_instructions() for f in funs]
-    saved = EVALUATIONS_PER_SOLVE * SAVED_S_PER_OP * sum(n * c for n, c in zip(ops, calls, strict=True))
+    work = sum(n * c for n, c in zip(ops, calls, strict=True))
+    saved = EVALUATIONS_PER_SOLVE * SAVED_S_PER_OP * work
     load = [0.0] * jobs()
     for n in sorted(ops, reverse=True):
         load[load.index(min(load))] += BUILD_S_COEFF * n**BUILD_S_POWER
