@@ -6,7 +6,7 @@ compiles), then for each optimisation level builds the library in an empty cache
 (all cores, and one core) and times one evaluation of every function over all nodes,
 against CasADi's interpreter in the same run.
 
-    PYTHONPATH=src python benchmarks/compile_time.py [scenario] [--levels -O0 -Og -O1]
+    PYTHONPATH=src python benchmarks/compile_time.py [scenario] [--levels O0 Og O1]
 """
 
 from __future__ import annotations
@@ -33,12 +33,15 @@ class _Captured(Exception):
     pass
 
 
-def node_functions(scenario: str) -> list[ca.Function]:
-    """The functions the planner's first transcription of ``scenario`` compiles."""
+def node_functions(scenario: str) -> tuple[list[ca.Function], list[int]]:
+    """The functions the planner's first transcription of ``scenario`` compiles, and how
+    many times each is evaluated per NLP evaluation (its nodes)."""
     got: list[ca.Function] = []
+    calls: list[int] = []
 
-    def capture(funs):
+    def capture(funs, n_calls=None):
         got.extend(funs)
+        calls.extend(n_calls or [])
         raise _Captured
 
     original = structure.compile_functions
@@ -49,7 +52,7 @@ def node_functions(scenario: str) -> list[ca.Function]:
         pass
     finally:
         structure.compile_functions = original
-    return got
+    return got, calls
 
 
 def eval_ms(funs: list[ca.Function], n: int, repeat: int = 5) -> float:
@@ -71,12 +74,15 @@ def eval_ms(funs: list[ca.Function], n: int, repeat: int = 5) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenario", nargs="?", default="seed")
-    ap.add_argument("--levels", nargs="+", default=["-O0", "-Og", "-O1"])
+    ap.add_argument("--levels", nargs="+", default=["O0", "Og", "O1"], help="without the dash")
     ap.add_argument("--nodes", type=int, default=354, help="nodes per evaluation")
     args = ap.parse_args()
-    funs = node_functions(args.scenario)
+    funs, calls = node_functions(args.scenario)
     sizes = sorted((f.n_instructions() for f in funs), reverse=True)
     print(f"{args.scenario}: {len(funs)} functions, largest {sizes[:4]} operations")
+    if calls:
+        build, saved = compiled.estimate(funs, calls)
+        print(f"compiled.estimate: build {build:.1f} s, {saved:.1f} s saved per solve")
     interp = eval_ms(funs, args.nodes)
     print(f"interpreted: evaluation {interp:.1f} ms")
     flags = compiled.FLAGS
@@ -84,7 +90,7 @@ def main() -> None:
     print("| level | cores | build s | evaluation ms | interpreted / compiled |")
     print("|---|---|---|---|---|")
     for level in args.levels:
-        compiled.FLAGS = (level, *flags[1:])
+        compiled.FLAGS = (f"-{level}", *flags[1:])
         for n_jobs in sorted({all_jobs, 1}, reverse=True):
             compiled.jobs = lambda n_jobs=n_jobs: n_jobs
             with tempfile.TemporaryDirectory() as cache:
@@ -94,10 +100,10 @@ def main() -> None:
                 out, reason = compiled.compile_functions(funs)
                 build = time.perf_counter() - t0
                 if out is None:
-                    print(f"| {level} | {n_jobs} | failed: {reason} | | |")
+                    print(f"| -{level} | {n_jobs} | failed: {reason} | | |")
                     continue
                 ms = eval_ms(out, args.nodes)
-            print(f"| {level} | {n_jobs} | {build:.1f} | {ms:.1f} | {interp / ms:.2f} |")
+            print(f"| -{level} | {n_jobs} | {build:.1f} | {ms:.1f} | {interp / ms:.2f} |")
     compiled.FLAGS = flags
 
 

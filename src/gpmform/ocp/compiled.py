@@ -27,7 +27,7 @@ With ``calls`` (the planner's ``compile="auto"``), a library that is not cached 
 built only when it pays back: when :func:`estimate`'s build time is at most
 :data:`PAYBACK_SOLVES` solves' worth of the evaluation time it saves. The tiny CI
 scenario's electrical objective took 15 s to compile for a 0.4 s solve (0.9 s
-interpreted); the heading-frame seed's 18 s build saves about 6 s per solve.
+interpreted); the heading-frame seed's 18 s build saves about 8 s per solve (estimated).
 
 Without a compiler, or when compiling fails (it may take at most
 :data:`COMPILE_TIMEOUT_S`), nothing changes but speed: the caller keeps the interpreted
@@ -63,7 +63,7 @@ __all__ = [
 ]
 
 #: Compiler flags of each C file. -Og evaluates as fast as -O1 and compiles about a third
-#: faster; -O0 evaluates 3-4 times slower (benchmarks/compile_time.py).
+#: faster; -O0 evaluates 2-4 times slower (benchmarks/compile_time.py).
 FLAGS: tuple[str, ...] = ("-Og", "-ffp-contract=off", "-fPIC")
 #: Flags of the link step that joins the objects into the library.
 LINK_FLAGS: tuple[str, ...] = ("-shared",)
