@@ -48,6 +48,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import casadi as ca
@@ -248,45 +249,39 @@ def _build(
 
 
 def _run_all(cc: list[str], commands: list[list[str]], deadline: float) -> str:
-    """Run the compiler once per command, :func:`jobs` at a time, each in its own process
-    group with its messages in a file; on the first failure, or at ``deadline``
-    (monotonic), every running one is killed whole. The reason it failed, or ""."""
-    pending, running = list(commands), []
+    """Run the compiler once per command, :func:`jobs` at a time (in the given order);
+    the first failure's reason, or "". Each run is :func:`_run`, killed at ``deadline``
+    (monotonic); after a failure the commands not started yet are not run."""
+    with ThreadPoolExecutor(max_workers=jobs()) as pool:
+        futures = [pool.submit(_run, cc, args, deadline) for args in commands]
+        for fut in as_completed(futures):
+            if reason := fut.result():
+                for other in futures:
+                    other.cancel()
+                return reason
+    return ""
+
+
+def _run(cc: list[str], args: list[str], deadline: float) -> str:
+    """Run the compiler in its own process group, killed whole at ``deadline``."""
     try:
-        while pending or running:
-            while pending and len(running) < jobs():
-                err = tempfile.TemporaryFile(mode="w+")
-                try:
-                    proc = subprocess.Popen(
-                        [*cc, *pending.pop(0)],
-                        stdout=subprocess.DEVNULL,
-                        stderr=err,
-                        text=True,
-                        start_new_session=True,
-                    )
-                except OSError as exc:
-                    err.close()
-                    return f"{cc[0]} failed to start ({exc.strerror or exc})"
-                running.append((proc, err))
-            for proc, err in list(running):
-                if proc.poll() is None:
-                    continue
-                running.remove((proc, err))
-                err.seek(0)
-                text = err.read()
-                err.close()
-                if proc.returncode != 0:
-                    lines = text.strip().splitlines() or ["no message"]
-                    first = next((ln for ln in lines if "error" in ln.lower()), lines[0])
-                    return f"{cc[0]} failed (exit {proc.returncode}): {first.strip()}"
-            if time.monotonic() > deadline:
-                return f"{cc[0]} took longer than {COMPILE_TIMEOUT_S:g} s; killed"
-            if running:
-                time.sleep(0.02)
-    finally:
-        for proc, err in running:  # the driver and its cc1/as/ld children
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-            err.close()
+        proc = subprocess.Popen(
+            [*cc, *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+    except OSError as exc:
+        return f"{cc[0]} failed to start ({exc.strerror or exc})"
+    try:
+        _, err = proc.communicate(timeout=max(deadline - time.monotonic(), 0.0))
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)  # the driver and its cc1/as/ld children
+        proc.communicate()
+        return f"{cc[0]} took longer than {COMPILE_TIMEOUT_S:g} s; killed"
+    if proc.returncode != 0:
+        lines = err.strip().splitlines() or ["no message"]
+        first = next((ln for ln in lines if "error" in ln.lower()), lines[0])
+        return f"{cc[0]} failed (exit {proc.returncode}): {first.strip()}"
     return ""

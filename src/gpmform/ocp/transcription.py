@@ -664,7 +664,7 @@ class Transcription:
                 g_h,
                 self._blocks,
                 full_hessian=self.solver_name in ("sqp", "sqpmethod"),
-                compile=(False if no_compile else "auto" if self._compile_mode == "auto" else True),
+                compile=False if no_compile else self._compile_mode,  # True or "auto"
             )
             if funs is None and self._derivative_mode == "structured":
                 raise ProblemError(
