@@ -34,6 +34,7 @@ from gpmform.formation.feasibility import (
     check_feasible,
     explain_violation,
 )
+from gpmform.formation.transformed import SCREEN_MARGIN, SCREENABLE, screened_margins
 from gpmform.options import stage_options
 from gpmform.planfolder import Plan
 from gpmform.scenario import Scenario, load_scenario
@@ -263,12 +264,14 @@ def planning_mesh(scn: Scenario) -> ocp.Mesh:
     return ocp.Mesh.with_breaks(0.0, T, [*events, *grade], scn.solver.order, scn.solver.segments)
 
 
-def first_problem(model: FormationModel, guess: tuple | None = None) -> ocp.Problem:
+def first_problem(
+    model: FormationModel, guess: tuple | None = None, screened: tuple[str, ...] = ()
+) -> ocp.Problem:
     """The problem a plan solves first: the transformed formulation on
     :func:`planning_mesh`, started from the obstacle-aware ``guess`` (``(t, x, u)`` of
-    :func:`initial_guess`, computed if not given)."""
+    :func:`initial_guess`, computed if not given), without the ``screened`` follower rows."""
     tg, xg, ug = initial_guess(model) if guess is None else guess
-    prob = build_transformed(model, planning_mesh(model.scenario))
+    prob = build_transformed(model, planning_mesh(model.scenario), screened=screened)
     prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
     return prob
 
@@ -327,7 +330,9 @@ def plan(
     tg, xg, ug = initial_guess(model)
     timings["guess_s"] = time.perf_counter() - t0
     say(f"guess: obstacle-aware path, {model.n_vehicles} vehicles")
-    prob = first_problem(model, (tg, xg, ug))
+    # the heading frame's follower rows far from their bounds are checked, not solved with
+    screened = SCREENABLE if model.rotating else ()
+    prob = first_problem(model, (tg, xg, ug), screened)
     mesh = prob.phases[0].mesh
     name, user = scn.solver.name, scn.solver.options
 
@@ -355,17 +360,25 @@ def plan(
     by_checks = scn.solver.refine_until == "verified"
     last_check: dict[str, Any] = {}  # the latest acceptance test, reused by make_plan
 
-    def verified_as(as_scn: Scenario) -> Callable[[ocp.Solution], bool]:
+    def samples_of(s: ocp.Solution, as_scn: Scenario) -> tuple:
+        return last_check["result"][0] if last_check.get("sol") is s else _sample(model, as_scn, s)
+
+    def verified_as(as_scn: Scenario, held: tuple[str, ...]) -> Callable[[ocp.Solution], bool]:
         def verified(s: ocp.Solution) -> bool:
             samples = _sample(model, as_scn, s)
             checks, details = verify_samples(model, *samples)
             last_check.update(sol=s, result=(samples, checks, details))
-            return all(c.passed for c in checks)
+            # a held-out family near its bound: refining without its rows cannot help
+            return all(c.passed for c in checks) or bool(_near_bounds(model, samples, held))
 
         return verified
 
     def solve_stage(
-        problem: ocp.Problem, opts: dict[str, Any], how: ocp.RefineOptions, as_scn: Scenario
+        problem: ocp.Problem,
+        opts: dict[str, Any],
+        how: ocp.RefineOptions,
+        as_scn: Scenario,
+        held: tuple[str, ...] = (),
     ) -> ocp.Solution:
         s = ocp.solve(
             problem,
@@ -373,7 +386,7 @@ def plan(
             opts,
             refine=how,
             callback=on_mesh,
-            until=verified_as(as_scn) if by_checks else None,
+            until=verified_as(as_scn, held) if by_checks else None,
         )
         say(f"{problem.name}: refinement stopped by {_refinement_stop(s)}")
         return s
@@ -387,11 +400,28 @@ def plan(
     first = stage_options("first", name, user)
     start: dict[str, Any] = {}
     if scn.mission.duration_range_s is not None:
-        prob, model, start, first = _free_time_start(model, prob, name, user, say)
+        prob, model, start, first = _free_time_start(model, prob, name, user, say, screened)
         timings["free_time_start_s"] = start["build_time_s"] + start["solve_time_s"]
-    sol = solve_stage(prob, first, refine, scn.with_solver(formulation="transformed"))
-    timings["transformed_build_s"] = sol.stats["total_build_time_s"]
-    timings["transformed_solve_s"] = sol.stats["total_solve_time_s"]
+    tr_scn = scn.with_solver(formulation="transformed")
+    sol = solve_stage(prob, first, refine, tr_scn, screened)
+    held, restored = screened, []
+    earlier = {"iterations": 0, "solve_time_s": 0.0, "build_time_s": 0.0}
+    while held and sol.success:  # a held-out family near its bound goes back into the NLP
+        near = _near_bounds(model, samples_of(sol, tr_scn), held)
+        if not near:
+            break
+        say(f"{', '.join(near)} within {SCREEN_MARGIN:.0%} of the bounds: solving with them")
+        held = tuple(f for f in held if f not in near)
+        restored += near
+        earlier["iterations"] += sum(r["iterations"] for r in sol.stats["refinement"])
+        earlier["solve_time_s"] += sol.stats["total_solve_time_s"]
+        earlier["build_time_s"] += sol.stats["total_build_time_s"]
+        prob = build_transformed(model, prob.phases[0].mesh, screened=held)
+        prob.phases[0].set_guess(solution=sol.phase())
+        again = stage_options("refined" if name == "ipopt" else "first", name, user)
+        sol = solve_stage(prob, again, refine, tr_scn, held)
+    timings["transformed_build_s"] = sol.stats["total_build_time_s"] + earlier["build_time_s"]
+    timings["transformed_solve_s"] = sol.stats["total_solve_time_s"] + earlier["solve_time_s"]
     if scn.solver.formulation == "joint":
         if scn.mission.duration_range_s is not None:  # the joint stage keeps the chosen time
             t_f = float(sol.phase().tf)
@@ -414,11 +444,31 @@ def plan(
         for key in ("iterations", "solve_time_s", "build_time_s"):
             out.summary[key] += start[key]
         out.summary["free_time_start"] = start
+    if screened and scn.solver.formulation == "transformed":  # and the solves before rows came back
+        for key, value in earlier.items():
+            out.summary[key] += value
+    if screened:
+        out.summary["screened_rows"] = {"held_out": list(held), "restored": restored}
     return out
 
 
+def _near_bounds(model: FormationModel, samples: tuple, held: tuple[str, ...]) -> list[str]:
+    """The held-out follower row families within :data:`SCREEN_MARGIN` of their bounds
+    (or past them) on ``samples`` of :func:`_sample`."""
+    if not held:
+        return []
+    _, states, controls, _, _ = samples
+    margins = screened_margins(model, states, controls)
+    return [f for f in held if margins.get(f, np.inf) < SCREEN_MARGIN]
+
+
 def _free_time_start(
-    model: FormationModel, prob: ocp.Problem, name: str, user: dict[str, Any], say: Progress
+    model: FormationModel,
+    prob: ocp.Problem,
+    name: str,
+    user: dict[str, Any],
+    say: Progress,
+    screened: tuple[str, ...] = (),
 ) -> tuple[ocp.Problem, FormationModel, dict[str, Any], dict[str, Any]]:
     """A free final time's start: one solve on the first mesh from the guess (the
     ``free-time`` preset), then the problem on :func:`planning_mesh` of the duration it
@@ -446,7 +496,7 @@ def _free_time_start(
     scn = model.scenario
     chosen = replace(scn, mission=replace(scn.mission, duration_s=t_f))  # guess and scale
     model = replace(model, scenario=chosen)  # no CasADi rebuilt
-    again = build_transformed(model, planning_mesh(chosen))
+    again = build_transformed(model, planning_mesh(chosen), screened=screened)
     again.phases[0].set_guess(solution=s0.phase())
     after = stage_options("refined" if name == "ipopt" else "first", name, user)
     return again, model, start, after

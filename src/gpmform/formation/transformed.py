@@ -40,6 +40,9 @@ from .model import FormationModel, follower_controls, follower_motion, rhs_in_wi
 
 __all__ = [
     "build_transformed",
+    "SCREENABLE",
+    "SCREEN_MARGIN",
+    "screened_margins",
     "state_scales",
     "control_scales",
     "boundary_conditions",
@@ -89,6 +92,51 @@ def boundary_conditions(model: FormationModel) -> tuple[list, list]:
         final[6:8] = [0.0, 0.0]
         final[9:12] = [0.0, 0.0, 0.0]
     return init, final
+
+
+#: follower row families (``heading`` frame) the planner holds out of the NLP and checks on
+#: the solution instead: a family that is inactive there changes neither the optimum nor
+#: its multipliers. Both stay far from their bounds on every scenario measured (follower
+#: thrust 20-54 % and pitch 37-45 % of the bound's span on the seed, sharp_turn and gap) and
+#: cost about a quarter of the heading seed's solve (benchmarks/formation_frame.py).
+SCREENABLE = ("follower_thrust", "follower_attitude")
+
+#: a held-out family goes back into the NLP (and the NLP is solved again from its
+#: solution) when, on the verification grid, it comes within this fraction of its
+#: bound's span
+SCREEN_MARGIN = 0.05
+
+
+def _follower_thrust_bound(model: FormationModel) -> tuple[float, float]:
+    """(U1_max of the follower rows, the span of Table 2's U1 bounds)."""
+    cb = model.control_bounds[0]
+    span = float(np.ptp(cb))
+    return float(cb[1] - model.scenario.solver.bound_margin * 0.5 * span), span
+
+
+def _follower_attitude_bounds(model: FormationModel) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """(state indices, lower, upper) of the follower attitude rows: pitch, and roll too
+    when Table 2's roll bound is below 90 deg (the derived roll is within +-90 deg)."""
+    sb = _shrink(model.state_bounds, model.scenario.solver.bound_margin)
+    att = [7] if model.scenario.limits.roll_deg >= 90.0 else [6, 7]
+    return att, sb[att, 0], sb[att, 1]
+
+
+def screened_margins(
+    model: FormationModel, states: np.ndarray, controls: np.ndarray
+) -> dict[str, float]:
+    """The least margin of each :data:`SCREENABLE` family on the followers' sampled
+    trajectories (``states`` (V, M, 12), ``controls`` (V, M, 4), vehicle 0 the leader), as
+    a fraction of its bound's span (negative: violated). Empty without followers."""
+    if states.shape[0] < 2:
+        return {}
+    u1_max, span = _follower_thrust_bound(model)
+    att, lo, hi = _follower_attitude_bounds(model)
+    vals = states[1:, :, att]
+    return {
+        "follower_thrust": float(np.min(u1_max - controls[1:, :, 0]) / span),
+        "follower_attitude": float(np.min(np.minimum(vals - lo, hi - vals) / (hi - lo))),
+    }
 
 
 def _shrink(bounds: np.ndarray, frac: float) -> np.ndarray:
@@ -228,9 +276,16 @@ def add_rotor_constraint(
 
 
 def build_transformed(
-    model: FormationModel, mesh: ocp.Mesh, *, replan: bool = False
+    model: FormationModel,
+    mesh: ocp.Mesh,
+    *,
+    replan: bool = False,
+    screened: tuple[str, ...] = (),
 ) -> ocp.Problem:
     """The transformed (leader-only) problem of a formation.
+
+    ``screened``: follower row families of :data:`SCREENABLE` left out of the NLP (the
+    ``heading`` frame; the caller checks them on the solution, :func:`screened_margins`).
 
     With ``replan``, the same problem as a family of re-plans that one built NLP solves
     (:class:`gpmform.replan.Replanner`): the phase clock tau runs over [0, T] and the
@@ -307,7 +362,9 @@ def build_transformed(
         ph.set_dynamics(lambda t, x, u, p: speed(p) * rhs_in(p)(clock(t, p), x.vec, u.vec))
 
     if model.rotating:
-        add_rotating_follower_constraints(ph, model, rhs_in, clock, speed, replan=replan)
+        add_rotating_follower_constraints(
+            ph, model, rhs_in, clock, speed, replan=replan, screened=screened
+        )
         ph.enforce_at_segment_ends(path=("rotor_thrust",))
         ph.set_mesh(mesh)
         return prob
@@ -379,7 +436,14 @@ def _wind_in(model: FormationModel, p, replan: bool):
 
 
 def add_rotating_follower_constraints(
-    ph: ocp.Phase, model: FormationModel, rhs_in, clock, speed, *, replan: bool = False
+    ph: ocp.Phase,
+    model: FormationModel,
+    rhs_in,
+    clock,
+    speed,
+    *,
+    replan: bool = False,
+    screened: tuple[str, ...] = (),
 ) -> None:
     """The ``heading`` frame: every follower constraint written in the leader's variables.
 
@@ -399,8 +463,11 @@ def add_rotating_follower_constraints(
     The cost is the seed's index summed over every vehicle's own controls. A reconfiguring
     formation (``model.scaling``) has every slot scaled by the state s (x[12]); the
     followers' motion then contains s' (x[13]) and s'' (x[14]) (velocity still affine in
-    the slot).
+    the slot). The families named in ``screened`` are left out.
     """
+    unknown = set(screened) - set(SCREENABLE)
+    if unknown:
+        raise ValueError(f"cannot screen {sorted(unknown)}; screenable: {list(SCREENABLE)}")
     scn = model.scenario
     lim = scn.limits
     margin = scn.solver.constraint_margin_m
@@ -478,24 +545,23 @@ def add_rotating_follower_constraints(
             upper=v_max,
             scale=lim.velocity_mps,
         )
-        u1_max = model.control_bounds[0, 1] - frac * 0.5 * np.ptp(model.control_bounds[0])
-        ph.add_path_constraint(
-            "follower_thrust",
-            lambda t, x, u, p: [ui[0] for _, ui, _ in motion(t, x, u, p)[1]],
-            lower=-np.inf,
-            upper=u1_max,
-            scale=float(u1_max),
-        )
-        sb = _shrink(model.state_bounds, frac)
-        att = [7] if lim.roll_deg >= 90.0 else [6, 7]  # the derived roll is within +-90 deg
-        lo = np.tile(sb[att, 0], len(followers))
-        hi = np.tile(sb[att, 1], len(followers))
-        ph.add_path_constraint(
-            "follower_attitude",
-            lambda t, x, u, p: [xi[k] for xi, _, _ in motion(t, x, u, p)[1] for k in att],
-            lower=lo,
-            upper=hi,
-        )
+        if "follower_thrust" not in screened:
+            u1_max, _ = _follower_thrust_bound(model)
+            ph.add_path_constraint(
+                "follower_thrust",
+                lambda t, x, u, p: [ui[0] for _, ui, _ in motion(t, x, u, p)[1]],
+                lower=-np.inf,
+                upper=u1_max,
+                scale=u1_max,
+            )
+        if "follower_attitude" not in screened:
+            att, lo, hi = _follower_attitude_bounds(model)
+            ph.add_path_constraint(
+                "follower_attitude",
+                lambda t, x, u, p: [xi[k] for xi, _, _ in motion(t, x, u, p)[1] for k in att],
+                lower=np.tile(lo, len(followers)),
+                upper=np.tile(hi, len(followers)),
+            )
         add_rotor_constraint(
             ph,
             model,
