@@ -24,13 +24,10 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import gpmform  # noqa: E402
 
 
-def stage_time(p: gpmform.Plan, form: str) -> float:
-    """Solve seconds of the plan's last stage (the joint one without its transformed start)."""
-    t = p.summary["timings"] if "timings" in p.summary else {}
-    total = p.summary["solve_time_s"]
-    if form == "joint" and "transformed_solve_s" in t:
-        return total - t["transformed_solve_s"]
-    return total
+def stage_time(p: gpmform.Plan) -> float:
+    """Solve seconds of the plan's last stage: ``summary["solve_time_s"]`` is the
+    transformed plan's solve, or the joint stage's without its transformed start."""
+    return p.summary["solve_time_s"]
 
 
 def main() -> None:
@@ -51,7 +48,7 @@ def main() -> None:
                 scn = base.with_solver(options={**base.solver.options, "engine": args.engine})
             p = gpmform.plan(scn, formulation=form, solver=solver)
             wall = time.perf_counter() - t0
-            rows[form, solver] = (p.summary, stage_time(p, form), wall)
+            rows[form, solver] = (p.summary, stage_time(p), wall)
             print(f"done {form}/{solver}: {p.summary['status']} in {wall:.1f} s", flush=True)
     print(
         f"\nmachine: {platform.machine()}, {os.cpu_count()} cores, "

@@ -264,12 +264,21 @@ def planning_mesh(scn: Scenario) -> ocp.Mesh:
     return ocp.Mesh.with_breaks(0.0, T, [*events, *grade], scn.solver.order, scn.solver.segments)
 
 
+def planner_screened(model: FormationModel) -> tuple[str, ...]:
+    """The follower row families a plan holds out of its first NLP: :data:`SCREENABLE`
+    in the ``heading`` frame (checked on the solution), none in the ``world`` frame."""
+    return SCREENABLE if model.rotating else ()
+
+
 def first_problem(
-    model: FormationModel, guess: tuple | None = None, screened: tuple[str, ...] = ()
+    model: FormationModel, guess: tuple | None = None, screened: tuple[str, ...] | None = None
 ) -> ocp.Problem:
     """The problem a plan solves first: the transformed formulation on
     :func:`planning_mesh`, started from the obstacle-aware ``guess`` (``(t, x, u)`` of
-    :func:`initial_guess`, computed if not given), without the ``screened`` follower rows."""
+    :func:`initial_guess`, computed if not given), without the ``screened`` follower rows
+    (default: the planner's, :func:`planner_screened`)."""
+    if screened is None:
+        screened = planner_screened(model)
     tg, xg, ug = initial_guess(model) if guess is None else guess
     prob = build_transformed(model, planning_mesh(model.scenario), screened=screened)
     prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
@@ -330,8 +339,7 @@ def plan(
     tg, xg, ug = initial_guess(model)
     timings["guess_s"] = time.perf_counter() - t0
     say(f"guess: obstacle-aware path, {model.n_vehicles} vehicles")
-    # the heading frame's follower rows far from their bounds are checked, not solved with
-    screened = SCREENABLE if model.rotating else ()
+    screened = planner_screened(model)  # checked on the solution, not solved with
     prob = first_problem(model, (tg, xg, ug), screened)
     mesh = prob.phases[0].mesh
     name, user = scn.solver.name, scn.solver.options
@@ -367,9 +375,10 @@ def plan(
         def verified(s: ocp.Solution) -> bool:
             samples = _sample(model, as_scn, s)
             checks, details = verify_samples(model, *samples)
-            last_check.update(sol=s, result=(samples, checks, details))
+            near = _near_bounds(model, samples, held)
+            last_check.update(sol=s, result=(samples, checks, details), near=near)
             # a held-out family near its bound: refining without its rows cannot help
-            return all(c.passed for c in checks) or bool(_near_bounds(model, samples, held))
+            return all(c.passed for c in checks) or bool(near)
 
         return verified
 
@@ -388,7 +397,10 @@ def plan(
             callback=on_mesh,
             until=verified_as(as_scn, held) if by_checks else None,
         )
-        say(f"{problem.name}: refinement stopped by {_refinement_stop(s)}")
+        if last_check.get("sol") is s and last_check["near"]:
+            say(f"{problem.name}: refinement stopped: held-out rows near their bounds")
+        else:
+            say(f"{problem.name}: refinement stopped by {_refinement_stop(s)}")
         return s
 
     if scn.solver.name == "sqp" and scn.solver.formulation == "joint":
@@ -405,21 +417,32 @@ def plan(
     tr_scn = scn.with_solver(formulation="transformed")
     sol = solve_stage(prob, first, refine, tr_scn, screened)
     held, restored = screened, []
-    earlier = {"iterations": 0, "solve_time_s": 0.0, "build_time_s": 0.0}
+    earlier = {"iterations": 0, "solve_time_s": 0.0, "build_time_s": 0.0, "mesh_iterations": 0}
     while held and sol.success:  # a held-out family near its bound goes back into the NLP
-        near = _near_bounds(model, samples_of(sol, tr_scn), held)
+        samples = samples_of(sol, tr_scn)
+        near = _near_bounds(model, samples, held)
         if not near:
             break
         say(f"{', '.join(near)} within {SCREEN_MARGIN:.0%} of the bounds: solving with them")
-        held = tuple(f for f in held if f not in near)
-        restored += near
-        earlier["iterations"] += sum(r["iterations"] for r in sol.stats["refinement"])
+        hist = sol.stats["refinement"]
+        earlier["iterations"] += sum(r["iterations"] for r in hist)
         earlier["solve_time_s"] += sol.stats["total_solve_time_s"]
         earlier["build_time_s"] += sol.stats["total_build_time_s"]
+        earlier["mesh_iterations"] += len(hist)
+        before, held_before = sol, held
+        held = tuple(f for f in held if f not in near)
         prob = build_transformed(model, prob.phases[0].mesh, screened=held)
         prob.phases[0].set_guess(solution=sol.phase())
         again = stage_options("refined" if name == "ipopt" else "first", name, user)
-        sol = solve_stage(prob, again, refine, tr_scn, held)
+        left = replace(refine, max_iterations=max(0, refine.max_iterations - len(hist) + 1))
+        sol = solve_stage(prob, again, left, tr_scn, held)
+        if not sol.success and _keeps(model, samples, held_before):
+            # the plan without those rows is verified and inside every bound: by the
+            # screening argument already a KKT point of the NLP with them
+            say(f"the solve with {', '.join(near)} failed: kept the verified plan without them")
+            sol, held = before, held_before
+            break
+        restored += near
     timings["transformed_build_s"] = sol.stats["total_build_time_s"] + earlier["build_time_s"]
     timings["transformed_solve_s"] = sol.stats["total_solve_time_s"] + earlier["solve_time_s"]
     if scn.solver.formulation == "joint":
@@ -444,10 +467,9 @@ def plan(
         for key in ("iterations", "solve_time_s", "build_time_s"):
             out.summary[key] += start[key]
         out.summary["free_time_start"] = start
-    if screened and scn.solver.formulation == "transformed":  # and the solves before rows came back
+    if screened and scn.solver.formulation == "transformed":  # the solves before rows came back
         for key, value in earlier.items():
             out.summary[key] += value
-    if screened:
         out.summary["screened_rows"] = {"held_out": list(held), "restored": restored}
     return out
 
@@ -460,6 +482,15 @@ def _near_bounds(model: FormationModel, samples: tuple, held: tuple[str, ...]) -
     _, states, controls, _, _ = samples
     margins = screened_margins(model, states, controls)
     return [f for f in held if margins.get(f, np.inf) < SCREEN_MARGIN]
+
+
+def _keeps(model: FormationModel, samples: tuple, held: tuple[str, ...]) -> bool:
+    """Whether a plan solved without ``held`` passes every check with each held-out
+    family inside its bound (margin >= 0) on ``samples``."""
+    _, states, controls, _, _ = samples
+    checks, _ = verify_samples(model, *samples)
+    margins = screened_margins(model, states, controls)
+    return all(c.passed for c in checks) and all(margins.get(f, 0.0) >= 0.0 for f in held)
 
 
 def _free_time_start(

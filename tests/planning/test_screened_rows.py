@@ -19,7 +19,7 @@ from gpmform.formation import build_model, build_transformed
 from gpmform.formation.guess import guess_function
 from gpmform.formation.transformed import SCREENABLE, screened_margins
 from gpmform.options import stage_options
-from gpmform.planning import initial_guess, plan, planning_mesh
+from gpmform.planning import formation_samples, initial_guess, plan, planning_mesh
 from gpmform.scenario import load_scenario
 
 SHARP = Path(__file__).parents[1] / "data" / "sharp_turn.toml"
@@ -34,8 +34,10 @@ def _first_mesh_solution(model, screened):
 
 def test_screened_nlp_has_the_full_nlps_solution():
     """Sharp turn, first mesh: with and without the screened rows, the same optimum (J to
-    1e-7 relative, states to 1e-4 of their scales); the held-out rows are inactive (their
-    margin on the NLP's nodes is large), and the full NLP has more rows."""
+    1e-7 relative; states to 1e-3 of their ranges, IPOPT's tolerance 1e-7 leaves about
+    1e-4 in the weakly determined v_z); the held-out rows are inactive (their margin on
+    the NLP's nodes is large), and the full NLP has more rows. The bounds the check uses
+    are the rows' own."""
     model = build_model(load_scenario(SHARP))
     full = _first_mesh_solution(model, ())
     held = _first_mesh_solution(model, SCREENABLE)
@@ -44,12 +46,29 @@ def test_screened_nlp_has_the_full_nlps_solution():
     np.testing.assert_allclose(held.objective, full.objective, rtol=1e-7)
     xf, xh = full.phase().x_nodes, held.phase().x_nodes
     scale = np.maximum(np.ptp(xf, axis=0), 1e-3)
-    np.testing.assert_array_less(np.abs(xh - xf).max(axis=0) / scale, 1e-4)
+    np.testing.assert_array_less(np.abs(xh - xf).max(axis=0) / scale, 1e-3)
     for name in SCREENABLE:
         rows = full.path_constraint(name)
         span = np.where(np.isfinite(rows["lower"]), rows["upper"] - rows["lower"], rows["upper"])
         slack = np.minimum(rows["value"] - rows["lower"], rows["upper"] - rows["value"])
         assert np.min(slack / span) > 0.1, name
+    # the margins of screened_margins are measured to the rows' bounds: at the nodes they
+    # equal the rows' own slack
+    att = full.path_constraint("follower_attitude")
+    u1 = full.path_constraint("follower_thrust")
+    ps = full.phase()
+    x, u, xd = ps.interpolate(ps.t_nodes, derivative=True)
+    states, controls, _ = formation_samples(
+        model, ps.t_nodes, x, u, xd, ps.control_rate(ps.t_nodes)
+    )
+    m = screened_margins(model, states, controls)
+    span_u1 = float(np.ptp(model.control_bounds[0]))
+    np.testing.assert_allclose(
+        m["follower_thrust"], np.min(u1["upper"] - u1["value"]) / span_u1, rtol=1e-9
+    )
+    lo, hi = att["lower"], att["upper"]
+    rel = np.minimum(att["value"] - lo, hi - att["value"]) / (hi - lo)
+    np.testing.assert_allclose(m["follower_attitude"], np.min(rel), rtol=1e-9)
 
 
 @pytest.fixture(scope="module")
@@ -67,6 +86,10 @@ def test_a_held_out_family_near_its_bound_goes_back_into_the_nlp(tight_pitch_pla
         "restored": ["follower_attitude"],
     }
     assert p.status == "verified", [c.as_dict() for c in p.checks if not c.passed]
+    # the solves before the rows came back count in the summary
+    hist = p.solution.stats["refinement"]
+    assert p.summary["iterations"] > sum(h["iterations"] for h in hist)
+    assert p.summary["mesh_iterations"] > len(hist)
     pitch_max = np.radians(14.0)
     followers = p.states[1:, :, 7]
     assert np.max(np.abs(followers)) <= pitch_max * (1 + 1e-6)

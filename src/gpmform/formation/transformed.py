@@ -97,8 +97,8 @@ def boundary_conditions(model: FormationModel) -> tuple[list, list]:
 #: follower row families (``heading`` frame) the planner holds out of the NLP and checks on
 #: the solution instead: a family that is inactive there changes neither the optimum nor
 #: its multipliers. Both stay far from their bounds on every scenario measured (follower
-#: thrust 20-54 % and pitch 37-45 % of the bound's span on the seed, sharp_turn and gap) and
-#: cost about a quarter of the heading seed's solve (benchmarks/formation_frame.py).
+#: thrust 21-58 % and pitch 37-45 % of the bound's span on the seed, sharp_turn and gap) and
+#: cost 5-37 % of the heading seed's solve, back to back (benchmarks/formation_frame.py).
 SCREENABLE = ("follower_thrust", "follower_attitude")
 
 #: a held-out family goes back into the NLP (and the NLP is solved again from its
