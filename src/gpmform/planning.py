@@ -375,10 +375,10 @@ def plan(
         def verified(s: ocp.Solution) -> bool:
             samples = _sample(model, as_scn, s)
             checks, details = verify_samples(model, *samples)
-            near = _near_bounds(model, samples, held)
-            last_check.update(sol=s, result=(samples, checks, details), near=near)
-            # a held-out family near its bound: refining without its rows cannot help
-            return all(c.passed for c in checks) or bool(near)
+            broken = _near_bounds(model, samples, held, 0.0)
+            last_check.update(sol=s, result=(samples, checks, details), broken=broken)
+            # a held-out family past its bound: refining without its rows cannot help
+            return all(c.passed for c in checks) or bool(broken)
 
         return verified
 
@@ -397,8 +397,8 @@ def plan(
             callback=on_mesh,
             until=verified_as(as_scn, held) if by_checks else None,
         )
-        if last_check.get("sol") is s and last_check["near"]:
-            say(f"{problem.name}: refinement stopped: held-out rows near their bounds")
+        if last_check.get("sol") is s and last_check["broken"]:
+            say(f"{problem.name}: refinement stopped: held-out rows past their bounds")
         else:
             say(f"{problem.name}: refinement stopped by {_refinement_stop(s)}")
         return s
@@ -417,29 +417,28 @@ def plan(
     tr_scn = scn.with_solver(formulation="transformed")
     sol = solve_stage(prob, first, refine, tr_scn, screened)
     held, restored = screened, []
-    earlier = {"iterations": 0, "solve_time_s": 0.0, "build_time_s": 0.0, "mesh_iterations": 0}
+    earlier = _spent(None)
     while held and sol.success:  # a held-out family near its bound goes back into the NLP
         samples = samples_of(sol, tr_scn)
         near = _near_bounds(model, samples, held)
         if not near:
             break
         say(f"{', '.join(near)} within {SCREEN_MARGIN:.0%} of the bounds: solving with them")
-        hist = sol.stats["refinement"]
-        earlier["iterations"] += sum(r["iterations"] for r in hist)
-        earlier["solve_time_s"] += sol.stats["total_solve_time_s"]
-        earlier["build_time_s"] += sol.stats["total_build_time_s"]
-        earlier["mesh_iterations"] += len(hist)
+        meshes_used = len(sol.stats["refinement"])
+        earlier = _add(earlier, _spent(sol))
         before, held_before = sol, held
         held = tuple(f for f in held if f not in near)
         prob = build_transformed(model, prob.phases[0].mesh, screened=held)
         prob.phases[0].set_guess(solution=sol.phase())
         again = stage_options("refined" if name == "ipopt" else "first", name, user)
-        left = replace(refine, max_iterations=max(0, refine.max_iterations - len(hist) + 1))
+        left = replace(refine, max_iterations=max(0, refine.max_iterations - meshes_used + 1))
         sol = solve_stage(prob, again, left, tr_scn, held)
         if not sol.success and _keeps(model, samples, held_before):
             # the plan without those rows is verified and inside every bound: by the
             # screening argument already a KKT point of the NLP with them
             say(f"the solve with {', '.join(near)} failed: kept the verified plan without them")
+            # the kept plan's own solves count as its own; the failed solve counts too
+            earlier = _add(_add(earlier, _spent(sol)), _spent(before), -1)
             sol, held = before, held_before
             break
         restored += near
@@ -474,14 +473,34 @@ def plan(
     return out
 
 
-def _near_bounds(model: FormationModel, samples: tuple, held: tuple[str, ...]) -> list[str]:
-    """The held-out follower row families within :data:`SCREEN_MARGIN` of their bounds
-    (or past them) on ``samples`` of :func:`_sample`."""
+def _near_bounds(
+    model: FormationModel, samples: tuple, held: tuple[str, ...], margin: float = SCREEN_MARGIN
+) -> list[str]:
+    """The held-out follower row families within ``margin`` (a fraction of the bound's
+    span) of their bounds, or past them, on ``samples`` of :func:`_sample`."""
     if not held:
         return []
     _, states, controls, _, _ = samples
     margins = screened_margins(model, states, controls)
-    return [f for f in held if margins.get(f, np.inf) < SCREEN_MARGIN]
+    return [f for f in held if margins.get(f, np.inf) < margin]
+
+
+def _spent(sol: ocp.Solution | None) -> dict[str, float]:
+    """IPOPT iterations, solve and build seconds and meshes of one refined solve (zeros
+    for None)."""
+    if sol is None:
+        return {"iterations": 0, "solve_time_s": 0.0, "build_time_s": 0.0, "mesh_iterations": 0}
+    hist = sol.stats["refinement"]
+    return {
+        "iterations": sum(r["iterations"] for r in hist),
+        "solve_time_s": sol.stats["total_solve_time_s"],
+        "build_time_s": sol.stats["total_build_time_s"],
+        "mesh_iterations": len(hist),
+    }
+
+
+def _add(a: dict[str, float], b: dict[str, float], sign: int = 1) -> dict[str, float]:
+    return {k: a[k] + sign * b[k] for k in a}
 
 
 def _keeps(model: FormationModel, samples: tuple, held: tuple[str, ...]) -> bool:

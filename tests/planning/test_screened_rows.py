@@ -104,3 +104,36 @@ def test_only_screenable_families_can_be_held_out():
     scn = load_scenario(SHARP)
     with pytest.raises(ValueError, match="screenable"):
         build_transformed(build_model(scn), planning_mesh(scn), screened=("follower_velocity",))
+
+
+def test_a_failed_restore_keeps_the_verified_plan_without_the_rows(monkeypatch):
+    """Pitch bound 15.5 deg: the outer follower's 15.0 deg is inside it but within 5 % of
+    the span, so the attitude rows go back in once the plan without them verifies; that
+    solve is made to fail (one IPOPT iteration: the options of the second "refined"
+    stage, the first being the refinement's restarts), and the plan without them,
+    verified and inside every bound, is kept."""
+    import gpmform.planning as planning
+
+    real = planning.stage_options
+    calls = []
+
+    def restore_fails(stage, solver="ipopt", user=None):
+        opts = real(stage, solver, user)
+        calls.append(stage)
+        return {**opts, "max_iter": 1} if calls.count("refined") > 1 else opts
+
+    scn = load_scenario(SHARP)
+    scn = replace(scn, limits=replace(scn.limits, pitch_deg=15.5))
+    monkeypatch.setattr(planning, "stage_options", restore_fails)
+    p = plan(scn)
+    assert calls.count("refined") == 2  # the restore was tried
+    assert p.status == "verified"
+    assert p.summary["screened_rows"] == {
+        "held_out": ["follower_thrust", "follower_attitude"],
+        "restored": [],
+    }
+    m = screened_margins(p.model, p.states, p.controls)
+    assert 0.0 <= m["follower_attitude"] < 0.05
+    # the failed solve's iteration counts too
+    hist = p.solution.stats["refinement"]
+    assert p.summary["iterations"] == sum(h["iterations"] for h in hist) + 1
