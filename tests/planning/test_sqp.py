@@ -56,3 +56,26 @@ def test_a_users_sqp_options_merge_into_the_planners():
     # and CasADi accepts it (before, the planner's nlpsol options were left in: an error)
     tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "sqp", own)
     assert tr.solve().success
+
+
+def test_gpmforms_sqp_damps_the_weakly_determined_formation():
+    """gpmform's own SQP (exact Hessian throughout) on the tiny formation's NLP, 3
+    segments of order 4: near the solution its QPs propose long steps along the
+    attitude's weakly determined directions, and undamped it ran out of 80 iterations at
+    alpha = 1/64 per step. Damped (``damping_first``), it converges; the reference is
+    IPOPT on the same NLP (both at tolerance 1e-7 on a flat objective: 1e-6 relative)."""
+    from dataclasses import replace
+
+    from gpmform.formation import build_model
+    from gpmform.planning import first_problem
+    from gpmform.scenario import load_scenario
+
+    scn = load_scenario(TINY)
+    model = build_model(replace(scn, solver=replace(scn.solver, segments=3, order=4)))
+    ref = ocp.solve(first_problem(model), "ipopt", {})
+    sol = ocp.solve(
+        first_problem(model), "sqp", {"exact_pr": 1e30, "exact_du": 1e30, "max_iter": 60}
+    )
+    assert ref.success and sol.success, sol.status
+    assert sol.stats["damping_max"] >= 1e-4  # the damping acted
+    assert sol.objective == pytest.approx(ref.objective, rel=1e-6)

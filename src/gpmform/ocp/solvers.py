@@ -650,7 +650,14 @@ def read_stats(solver: Any, res: dict[str, Any]) -> dict[str, Any]:
     if getattr(solver, "name", None) in ("sqp", "sqpmethod"):
         out["qpsol"] = solver.used_qpsol
     if getattr(solver, "name", None) == "sqp":
-        for k in ("qp_solves", "qp_failures", "qp_time_s", "soc_accepted", "regularised"):
+        for k in (
+            "qp_solves",
+            "qp_failures",
+            "qp_time_s",
+            "soc_accepted",
+            "regularised",
+            "damping_max",
+        ):
             out[k] = st.get(k)
     return out
 

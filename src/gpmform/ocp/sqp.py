@@ -43,6 +43,13 @@ convention, ``L = f + lam_g' g + lam_x' x``):
 6. *Multipliers* -- ``lam <- lam + alpha (lam_qp - lam)``; the solve starts from the
    multipliers it is given (a previous solution's, or the transcription's least-squares
    fit).
+7. *Damping* -- after a step shorter than ``damping_below`` (alpha), the next QPs' Hessian
+   gets ``delta I`` (``damping_first``, x10 while the steps stay short; each full step
+   divides it by 10, and below 1e-8 it is dropped). Why: near the solution of a problem
+   with weakly determined directions (a formation's attitude, its cost nearly flat there)
+   the exact-Hessian QP proposes long steps along them (|d| 0.34 at a violation of 9e-5
+   on the tiny CI scenario), the filter accepted only alpha = 1/64, and the solve crawled
+   for its 300 iterations; damped, it converges in 37 (tests/planning/test_sqp.py).
 
 Convergence: the scaled rows' violation at most ``tol_pr``, and the dual residual
 ``|grad f + J' lam_g + lam_x|_inf`` and the complementarity at most ``tol_du`` after
@@ -118,6 +125,8 @@ SQP_DEFAULTS: dict[str, Any] = {
     "armijo": 1e-4,
     "soc": True,
     "delta_first": 1e-4,
+    "damping_first": 1e-4,
+    "damping_below": 0.25,
     "clip_margin": 1e-4,
     "exact_pr": 1e-3,
     "exact_du": 1e-2,
@@ -138,6 +147,7 @@ class _Stats:
     soc_accepted: int = 0
     regularised: int = 0
     delta_max_used: float = 0.0
+    damping_max: float = 0.0
     history: list[dict[str, float]] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
@@ -442,6 +452,7 @@ class SQP:
         self._filter: list[tuple[float, float]] = []
         f, g = math.nan, np.full(self.ng, np.nan)
         status = "Maximum_Iterations_Exceeded"
+        damping = 0.0
         for it in range(o["max_iter"] + 1):
             st.iter_count = it
             try:
@@ -478,6 +489,8 @@ class SQP:
                 hes = self._clip(hes, o["clip_margin"])
             else:
                 hes = ca.project(hes, self._h_sp)
+            if damping > 0.0:
+                hes = hes + damping * self._eye
             qp = {
                 "h": hes,
                 "g": ca.DM(grad),
@@ -494,6 +507,7 @@ class SQP:
                 status = failure
                 break
             x, alpha, lq_g, lq_x = step
+            damping = self._damping(damping, alpha)
             lam_g = lam_g + alpha * (lq_g - lam_g)
             lam_x = lam_x + alpha * (lq_x - lam_x)
             if o["print_iteration"]:
@@ -535,6 +549,17 @@ class SQP:
             if delta > o["delta_max"]:
                 # the last QP's own verdict: a QP that did not solve is no line search's fault
                 return None, "Line_Search_Failed" if finite and ok else "QP_Failed"
+
+    def _damping(self, damping: float, alpha: float) -> float:
+        """The next QPs' Hessian damping after a step of length ``alpha`` (point 7)."""
+        o = self.opts
+        if alpha < o["damping_below"]:
+            damping = max(o["damping_first"], 10.0 * damping)
+            self._stats.damping_max = max(self._stats.damping_max, damping)
+            return damping
+        if alpha == 1.0:
+            return damping / 10.0 if damping > 1e-8 else 0.0
+        return damping
 
     def _raise(self, delta: float) -> float:
         return self.opts["delta_first"] if delta == 0.0 else 10.0 * delta
