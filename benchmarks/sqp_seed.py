@@ -36,7 +36,12 @@ def main() -> None:
     forms = ["transformed", "joint"]
     ap.add_argument("--formulations", nargs="+", default=forms, choices=forms)
     ap.add_argument("--solvers", nargs="+", default=["ipopt", "sqp"], choices=["ipopt", "sqp"])
-    ap.add_argument("--engine", choices=["sqpmethod", "gpmform"], default="sqpmethod")
+    ap.add_argument(
+        "--engine",
+        choices=["sqpmethod", "gpmform"],
+        default=None,
+        help="SQP engine (default: the planner's preset)",
+    )
     args = ap.parse_args()
     base = gpmform.load_scenario(args.scenario)
     rows: dict[tuple[str, str], tuple[dict, float, float]] = {}
@@ -44,7 +49,7 @@ def main() -> None:
         for solver in args.solvers:
             t0 = time.perf_counter()
             scn = base
-            if solver == "sqp":
+            if solver == "sqp" and args.engine:
                 scn = base.with_solver(options={**base.solver.options, "engine": args.engine})
             p = gpmform.plan(scn, formulation=form, solver=solver)
             wall = time.perf_counter() - t0

@@ -24,9 +24,11 @@ convention, ``L = f + lam_g' g + lam_x' x``):
    ``lbx - x <= d <= ubx - x``: by default IPOPT as an ``nlpsol`` whose parameters are the
    nonzeros of ``H`` and ``J`` and whose derivatives are given (:class:`_IpoptQP`; it also
    solves the possibly nonconvex QPs near the solution), else a CasADi ``conic``
-   (``qpsol``). IPOPT is given the largest power of two within the time left as its
-   ``max_wall_time``, so that the budget ``max_wall_time_s`` holds inside a QP;
-   ``bound_relax_factor`` 0 (a step leaving the box is clipped back and the rows then
+   (``qpsol``). Once the violation is below ``warm_qp_pr`` the IPOPT QPs start warm
+   (:data:`QP_WARM_IPOPT`: the last multipliers, the end of the barrier path; a warm QP
+   that fails is solved again cold). IPOPT is given the largest power of two within the
+   time left as its ``max_wall_time``, so that the budget ``max_wall_time_s`` holds
+   inside a QP; ``bound_relax_factor`` 0 (a step leaving the box is clipped back and the rows then
    stayed violated at 3e-8 on Bryson-Denham). A QP that fails, or a line search that
    fails, is retried with ``delta I`` added (1e-4, then x10: shorter, better-conditioned
    steps).
@@ -87,6 +89,10 @@ QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
             "ipopt.sb": "yes",
             "ipopt.tol": 1e-10,
             "ipopt.mumps_pivot_order": 0,
+            # the planner's MUMPS settings (options.py, first preset): with IPOPT's
+            # defaults a seed QP iteration took 130 ms, with these 103 ms, about the NLP's
+            "ipopt.mumps_pivtol": 1e-4,
+            "ipopt.mumps_permuting_scaling": 0,
             # no relaxed bounds: a step that leaves the box would be clipped back, and
             # the rows it then misses were stuck at 3e-8 on Bryson-Denham
             "ipopt.bound_relax_factor": 0.0,
@@ -114,6 +120,19 @@ QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
     },
 }
 
+#: IPOPT options of a warm QP (point 3): from the previous QP's multipliers at the end of
+#: the barrier path, every variable and slack pushed little off its bounds (the seed's
+#: last three QPs 7-14 IPOPT iterations, 12-20 started cold; benchmarks/sqp_first_nlp.py)
+QP_WARM_IPOPT: dict[str, Any] = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-8,
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_bound_frac": 1e-9,
+    "ipopt.warm_start_slack_bound_push": 1e-9,
+    "ipopt.warm_start_slack_bound_frac": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+}
+
 #: gpmform's SQP options and their defaults (see the module docstring)
 SQP_DEFAULTS: dict[str, Any] = {
     "qpsol": "nlpsol",
@@ -127,6 +146,7 @@ SQP_DEFAULTS: dict[str, Any] = {
     "delta_first": 1e-4,
     "damping_first": 1e-4,
     "damping_below": 0.25,
+    "warm_qp_pr": 0.0,
     "clip_margin": 1e-4,
     "exact_pr": 1e-3,
     "exact_du": 1e-2,
@@ -272,6 +292,7 @@ class SQP:
         self._a_sp = self._jac_fg.sparsity_out(3)
         self._eye = ca.DM(ca.Sparsity.diag(self.nx), 1.0)
         self._qp_cache: dict[Any, Any] = {}
+        self._warm_qp = False  # this iteration's QPs start warm (QP_WARM_IPOPT)
         self._ipopt_qp: _IpoptQP | None = None
         self._stats = _Stats()
 
@@ -285,19 +306,22 @@ class SQP:
             return fun
 
     # ------------------------------------------------------------------ QP
-    def _qpsol(self, budget_s: float | None) -> Any:
+    def _qpsol(self, budget_s: float | None, warm: bool = False) -> Any:
         """The QP solver. IPOPT's gets ``max_wall_time`` = the largest power of two within
         the time left (one build per power of two: a handful per solve), so that no QP
-        runs past the solve's budget."""
+        runs past the solve's budget; a ``warm`` one also :data:`QP_WARM_IPOPT`."""
         name = self.opts["qpsol"]
         base = self.opts["qpsol_options"]
         base = copy.deepcopy(QPSOL_DEFAULTS.get(name, {}) if base is None else base)
         key: Any = name
-        if name == "nlpsol" and budget_s is not None:
-            level = math.floor(math.log2(max(budget_s, 1e-3)))
-            key = (name, level)
+        if name == "nlpsol":
+            level = None if budget_s is None else math.floor(math.log2(max(budget_s, 1e-3)))
+            key = (name, level, warm)
             inner = dict(base.get("nlpsol_options", {}))
-            inner["ipopt.max_wall_time"] = 2.0**level
+            if level is not None:
+                inner["ipopt.max_wall_time"] = 2.0**level
+            if warm:
+                inner = {**inner, **QP_WARM_IPOPT}
             base["nlpsol_options"] = inner
         if key not in self._qp_cache:
             if name == "nlpsol" and base.get("nlpsol", "ipopt") == "ipopt":
@@ -312,7 +336,7 @@ class SQP:
 
     def _solve_qp(self, qp_args: dict[str, Any], deadline: float | None) -> tuple[Any, ...]:
         left = None if deadline is None else deadline - time.perf_counter()
-        solver = self._qpsol(left)
+        solver = self._qpsol(left, self._warm_qp)
         t = time.perf_counter()
         res = solver(**qp_args)
         self._stats.qp_time_s += time.perf_counter() - t
@@ -491,6 +515,10 @@ class SQP:
                 hes = ca.project(hes, self._h_sp)
             if damping > 0.0:
                 hes = hes + damping * self._eye
+            # near feasibility the QP's solution is near the last one: start IPOPT there
+            # (not a first QP from a solution's multipliers: the seed's refined meshes
+            # then took 20-28 s against 15-16 s)
+            self._warm_qp = it > 0 and pr < o["warm_qp_pr"]
             qp = {
                 "h": hes,
                 "g": ca.DM(grad),
@@ -534,6 +562,9 @@ class SQP:
             d, lq_g, lq_x, ok, finite = self._solve_qp(args, deadline)
             if deadline is not None and time.perf_counter() >= deadline:
                 return None, "Maximum_WallTime_Exceeded"
+            if not ok and self._warm_qp:  # a warm QP that fails is solved again cold
+                self._warm_qp = False
+                continue
             if finite and (ok or np.any(d)):
                 gd = float(np.asarray(qp["g"]).ravel() @ d)
                 found = self._line_search(x, d, p, f, theta, gd, g, jac_sp, args, bounds, deadline)
