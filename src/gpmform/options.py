@@ -241,7 +241,10 @@ def stage_options(
     """The options of one solve: the stage's preset, then ``user`` (the scenario's) over it.
 
     With SQP and a ``qpsol`` of the user's own, the planner's QP settings are left out:
-    the engine's defaults for that QP solver apply, under the user's.
+    the engine's defaults for that QP solver apply, under the user's. With SQP and
+    ``engine = "gpmform"`` the presets (CasADi sqpmethod's) are left out: gpmform's SQP
+    runs with its own defaults (:data:`gpmform.ocp.sqp.SQP_DEFAULTS`), the planner's
+    wall-clock budget and, in the joint stage, least-squares start multipliers.
 
     Parameters
     ----------
@@ -253,6 +256,11 @@ def stage_options(
     """
     user = dict(user or {})
     base = dict(preset(stage, solver).options)
+    if solver == "sqp" and user.get("engine") == "gpmform":  # gpmform's SQP: its defaults
+        base = {"max_wall_time_s": SQP_WALL_TIME_S}
+        if stage == "joint":
+            base["start_multipliers"] = "least-squares"
+        return merged_options(base, user)
     if solver == "sqp" and "qpsol" in user:  # keep only what the stage adds to the first
         first = _SQP_FIRST.options
         own = {k: v for k, v in base.items() if k not in first or first[k] != v}

@@ -79,3 +79,14 @@ def test_gpmforms_sqp_damps_the_weakly_determined_formation():
     assert ref.success and sol.success, sol.status
     assert sol.stats["damping_max"] >= 1e-4  # the damping acted
     assert sol.objective == pytest.approx(ref.objective, rel=1e-6)
+
+
+def test_gpmforms_sqp_takes_its_own_defaults_in_the_planner():
+    """``engine = "gpmform"`` leaves sqpmethod's presets out (they are not its options)."""
+    first = stage_options("first", "sqp", {"engine": "gpmform", "tol_pr": 1e-8})
+    assert first == {"max_wall_time_s": 600.0, "engine": "gpmform", "tol_pr": 1e-8}
+    joint = stage_options("joint", "sqp", {"engine": "gpmform"})
+    assert joint["start_multipliers"] == "least-squares"
+    tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "sqp", first)
+    sol = tr.solve()
+    assert sol.success and sol.stats["qp_solves"] > 0  # gpmform's SQP ran
