@@ -657,6 +657,7 @@ def read_stats(solver: Any, res: dict[str, Any]) -> dict[str, Any]:
             "soc_accepted",
             "regularised",
             "damping_max",
+            "qp_warm_retries",
         ):
             out[k] = st.get(k)
     return out

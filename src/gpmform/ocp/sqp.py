@@ -46,12 +46,15 @@ convention, ``L = f + lam_g' g + lam_x' x``):
    multipliers it is given (a previous solution's, or the transcription's least-squares
    fit).
 7. *Damping* -- after a step shorter than ``damping_below`` (alpha), the next QPs' Hessian
-   gets ``delta I`` (``damping_first``, x10 while the steps stay short; each full step
-   divides it by 10, and below 1e-8 it is dropped). Why: near the solution of a problem
-   with weakly determined directions (a formation's attitude, its cost nearly flat there)
-   the exact-Hessian QP proposes long steps along them (|d| 0.34 at a violation of 9e-5
-   on the tiny CI scenario), the filter accepted only alpha = 1/64, and the solve crawled
-   for its 300 iterations; damped, it converges in 37 (tests/planning/test_sqp.py).
+   gets ``damping I`` (``damping_first``, x10 while the steps stay short, at most
+   ``delta_max``; each full step divides it by 10, below 1e-8 it is dropped, and steps
+   in between leave it; ``damping_first = 0`` turns it off). It adds to the retry's
+   ``delta I`` of point 3. Why: near the solution of a problem with weakly determined
+   directions (a formation's attitude, its cost nearly flat there) the exact-Hessian QP
+   proposes long steps along them (|d| 0.34 at a violation of 9e-5 on the tiny CI
+   scenario's first NLP), the filter accepted only alpha = 1/64, and the solve crawled to
+   its 300 iterations; damped, it converges in 37. On 3 segments of order 4 (the test,
+   tests/planning/test_sqp.py): 23 iterations damped, 147 undamped.
 
 Convergence: the scaled rows' violation at most ``tol_pr``, and the dual residual
 ``|grad f + J' lam_g + lam_x|_inf`` and the complementarity at most ``tol_du`` after
@@ -122,7 +125,8 @@ QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
 
 #: IPOPT options of a warm QP (point 3): from the previous QP's multipliers at the end of
 #: the barrier path, every variable and slack pushed little off its bounds (the seed's
-#: last three QPs 7-14 IPOPT iterations, 12-20 started cold; benchmarks/sqp_first_nlp.py)
+#: last three QPs 7-14 IPOPT iterations, 12-20 started cold; benchmarks/sqp_first_nlp.py).
+#: They take the place of the same keys in ``qpsol_options`` for a warm QP.
 QP_WARM_IPOPT: dict[str, Any] = {
     "ipopt.warm_start_init_point": "yes",
     "ipopt.mu_init": 1e-8,
@@ -168,6 +172,7 @@ class _Stats:
     regularised: int = 0
     delta_max_used: float = 0.0
     damping_max: float = 0.0
+    qp_warm_retries: int = 0
     history: list[dict[str, float]] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
@@ -293,6 +298,8 @@ class SQP:
         self._eye = ca.DM(ca.Sparsity.diag(self.nx), 1.0)
         self._qp_cache: dict[Any, Any] = {}
         self._warm_qp = False  # this iteration's QPs start warm (QP_WARM_IPOPT)
+        inner = (self.opts["qpsol_options"] or QPSOL_DEFAULTS["nlpsol"]).get("nlpsol", "ipopt")
+        self._ipopt_qps = self.opts["qpsol"] == "nlpsol" and inner == "ipopt"
         self._ipopt_qp: _IpoptQP | None = None
         self._stats = _Stats()
 
@@ -518,7 +525,7 @@ class SQP:
             # near feasibility the QP's solution is near the last one: start IPOPT there
             # (not a first QP from a solution's multipliers: the seed's refined meshes
             # then took 20-28 s against 15-16 s)
-            self._warm_qp = it > 0 and pr < o["warm_qp_pr"]
+            self._warm_qp = self._ipopt_qps and it > 0 and pr < o["warm_qp_pr"]
             qp = {
                 "h": hes,
                 "g": ca.DM(grad),
@@ -564,6 +571,8 @@ class SQP:
                 return None, "Maximum_WallTime_Exceeded"
             if not ok and self._warm_qp:  # a warm QP that fails is solved again cold
                 self._warm_qp = False
+                st.qp_failures -= 1
+                st.qp_warm_retries += 1
                 continue
             if finite and (ok or np.any(d)):
                 gd = float(np.asarray(qp["g"]).ravel() @ d)
@@ -585,7 +594,7 @@ class SQP:
         """The next QPs' Hessian damping after a step of length ``alpha`` (point 7)."""
         o = self.opts
         if alpha < o["damping_below"]:
-            damping = max(o["damping_first"], 10.0 * damping)
+            damping = min(max(o["damping_first"], 10.0 * damping), o["delta_max"])
             self._stats.damping_max = max(self._stats.damping_max, damping)
             return damping
         if alpha == 1.0:
@@ -612,8 +621,8 @@ class SQP:
                 # rows' bounds shifted by the linearisation's error at the full step
                 shift = g_t - g - jac_sp @ d
                 soc = {**qp, "lba": qp["lba"] - shift, "uba": qp["uba"] - shift}
-                d_c, lc_g, lc_x, _, finite = self._solve_qp(soc, deadline)
-                if finite:
+                d_c, lc_g, lc_x, ok_c, finite = self._solve_qp(soc, deadline)
+                if finite and ok_c:  # a failed correction QP's step is no correction
                     x_c = np.clip(x + d_c, lbx, ubx)
                     f_c, g_c = self._eval_fg(x_c, p)
                     if self._acceptable(f, theta, gd, 1.0, f_c, g_c, lbg, ubg):
