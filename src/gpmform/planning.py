@@ -506,10 +506,8 @@ def _add(a: dict[str, float], b: dict[str, float], sign: int = 1) -> dict[str, f
 def _keeps(model: FormationModel, samples: tuple, held: tuple[str, ...]) -> bool:
     """Whether a plan solved without ``held`` passes every check with each held-out
     family inside its bound (margin >= 0) on ``samples``."""
-    _, states, controls, _, _ = samples
     checks, _ = verify_samples(model, *samples)
-    margins = screened_margins(model, states, controls)
-    return all(c.passed for c in checks) and all(margins.get(f, 0.0) >= 0.0 for f in held)
+    return all(c.passed for c in checks) and not _near_bounds(model, samples, held, 0.0)
 
 
 def _free_time_start(

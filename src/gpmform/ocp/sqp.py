@@ -28,8 +28,8 @@ convention, ``L = f + lam_g' g + lam_x' x``):
    (:data:`QP_WARM_IPOPT`: the last multipliers, the end of the barrier path; a warm QP
    that fails is solved again cold). IPOPT is given the largest power of two within the
    time left as its ``max_wall_time``, so that the budget ``max_wall_time_s`` holds
-   inside a QP; ``bound_relax_factor`` 0 (a step leaving the box is clipped back and the rows then
-   stayed violated at 3e-8 on Bryson-Denham). A QP that fails, or a line search that
+   inside a QP; ``bound_relax_factor`` 0 (a step leaving the box is clipped back and the
+   rows then stayed violated at 3e-8 on Bryson-Denham). A QP that fails, or a line search that
    fails, is retried with ``delta I`` added (1e-4, then x10: shorter, better-conditioned
    steps).
 4. *Globalisation* -- a backtracking filter line search (Waechter & Biegler 2006, without
@@ -92,8 +92,8 @@ QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
             "ipopt.sb": "yes",
             "ipopt.tol": 1e-10,
             "ipopt.mumps_pivot_order": 0,
-            # the planner's MUMPS settings (options.py, first preset): with IPOPT's
-            # defaults a seed QP iteration took 130 ms, with these 103 ms, about the NLP's
+            # the planner's MUMPS settings (options.py, first preset): a seed QP iteration
+            # 117-122 ms with these, 145 ms with IPOPT's defaults, back to back
             "ipopt.mumps_pivtol": 1e-4,
             "ipopt.mumps_permuting_scaling": 0,
             # no relaxed bounds: a step that leaves the box would be clipped back, and
@@ -125,7 +125,7 @@ QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
 
 #: IPOPT options of a warm QP (point 3): from the previous QP's multipliers at the end of
 #: the barrier path, every variable and slack pushed little off its bounds (the seed's
-#: last three QPs 7-14 IPOPT iterations, 12-20 started cold; benchmarks/sqp_first_nlp.py).
+#: last three QPs 14, 9, 7 IPOPT iterations, 21-23 started cold; benchmarks/sqp_first_nlp.py).
 #: They take the place of the same keys in ``qpsol_options`` for a warm QP.
 QP_WARM_IPOPT: dict[str, Any] = {
     "ipopt.warm_start_init_point": "yes",
@@ -331,7 +331,7 @@ class SQP:
                 inner = {**inner, **QP_WARM_IPOPT}
             base["nlpsol_options"] = inner
         if key not in self._qp_cache:
-            if name == "nlpsol" and base.get("nlpsol", "ipopt") == "ipopt":
+            if self._ipopt_qps:
                 if self._ipopt_qp is None:
                     self._ipopt_qp = _IpoptQP(self._h_sp, self._a_sp)
                 self._qp_cache[key] = self._ipopt_qp.solver(base.get("nlpsol_options", {}))
