@@ -219,22 +219,46 @@ def test_an_unexpected_error_is_one_line_exit_1_and_v_shows_the_traceback(monkey
     assert "Traceback" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("after_s", [0.6, 2.5])
-def test_sigint_during_a_plan_prints_one_line_and_exits_130(after_s, tmp_path):
+def _plan_process(tmp_path, *args):
     env = dict(os.environ, PYTHONPATH=str(Path(cli.__file__).parents[1]))
-    p = subprocess.Popen(
-        [sys.executable, "-m", "gpmform.cli", "plan", "--out", str(tmp_path / "o"), "-q"],
+    return subprocess.Popen(
+        [sys.executable, "-m", "gpmform.cli", "plan", "--out", str(tmp_path / "o"), *args],
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
-    time.sleep(after_s)
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
+
+
+def _assert_interrupted(p, err):
     # 130, or the interpreter itself ends by SIGINT after gpmform's line (CPython does so
     # when the interrupt passed through code run by exec during an import); a shell
     # reports both as 130
     assert p.returncode in (130, -signal.SIGINT), err
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == "gpmform: error: interrupted"
+
+
+def test_sigint_during_the_imports_prints_one_line_and_exits_130(tmp_path):
+    p = _plan_process(tmp_path, "-q")
+    time.sleep(0.6)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    _assert_interrupted(p, err)
     assert err.strip() == "gpmform: error: interrupted"
+
+
+def test_sigint_during_a_solve_prints_one_line_and_exits_130(tmp_path):
+    # the joint stage runs for tens of seconds after its progress line, so the signal lands
+    # inside a solve however fast the machine is
+    p = _plan_process(tmp_path, "--formulation", "joint")
+    lines = []
+    for line in p.stderr:
+        lines.append(line)
+        if "solving joint problem" in line:
+            break
+    p.send_signal(signal.SIGINT)
+    _, rest = p.communicate(timeout=60)
+    _assert_interrupted(p, "".join(lines) + rest)
+    assert rest.strip() == "gpmform: error: interrupted"
