@@ -23,12 +23,14 @@ has the measured table.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
 from gpmform.ocp.solvers import WARM_OPTIONS, merged_options
+from gpmform.ocp.sqp import QPSOL_DEFAULTS
 
 __all__ = [
     "PRESETS",
@@ -159,6 +161,38 @@ _IPOPT_WARM = _p(
 )
 
 # ---------------------------------------------------------------------- SQP
+#: IPOPT per QP in gpmform's SQP: gpmform's QP defaults, the first preset's barrier start,
+#: tolerance 1e-8 (an order below the SQP's: the QP's dual accuracy bounds the NLP's)
+_SQP_OWN_QP = {
+    **QPSOL_DEFAULTS["nlpsol"],
+    "nlpsol_options": {
+        **QPSOL_DEFAULTS["nlpsol"]["nlpsol_options"],
+        "ipopt.tol": 1e-8,
+        "ipopt.mu_init": 3e-6,
+        "ipopt.bound_mult_init_method": "mu-based",
+    },
+}
+
+_SQP_FIRST = _p(
+    "sqp",
+    "first",
+    "gpmform's SQP with the exact Hessian throughout, IPOPT per QP, warm QPs below a "
+    "violation of 0.1 and IPOPT's tolerance (1e-7): the heading seed in 5 SQP iterations, "
+    "x3.5 IPOPT, where CasADi's sqpmethod took x19 (benchmarks/sqp_seed.py); at tolerances "
+    "1e-9/1e-8 the world-frame seed and tiny cycled along their flat attitude directions "
+    "with J settled to 1e-8",
+    {},
+    engine="gpmform",
+    qpsol="nlpsol",
+    qpsol_options=_SQP_OWN_QP,
+    exact_pr=math.inf,
+    exact_du=math.inf,
+    warm_qp_pr=0.1,
+    tol_pr=1e-7,
+    tol_du=1e-7,
+    max_wall_time_s=SQP_WALL_TIME_S,
+)
+
 _SQP_QP_IPOPT = {
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
@@ -167,35 +201,44 @@ _SQP_QP_IPOPT = {
     "print_time": False,
 }
 
-_SQP_FIRST = _p(
-    "sqp",
-    "first",
-    "CasADi's sqpmethod (gpmform's own SQP did not plan tiny or the seed within 600 s; "
-    "benchmarks/sqp_seed.py) with the exact, unconvexified Hessian and IPOPT solving each "
-    "(nonconvex) QP: qpOASES and PIQP did not solve a formation in time, clipping "
-    "converged linearly (benchmarks/sqp_qpsolvers.py)",
-    {},
-    engine="sqpmethod",
-    qpsol="nlpsol",
-    qpsol_options={"nlpsol": "ipopt", "nlpsol_options": _SQP_QP_IPOPT, "error_on_fail": False},
-    convexify_strategy=None,
-    convexify_margin=None,
-    max_iter_eig=None,
-    max_wall_time_s=SQP_WALL_TIME_S,
+#: CasADi's sqpmethod: the exact, unconvexified Hessian and IPOPT solving each (nonconvex)
+#: QP (qpOASES and PIQP did not solve a formation in time, clipping converged linearly;
+#: benchmarks/sqp_qpsolvers.py)
+_SQPMETHOD = MappingProxyType(
+    {
+        "engine": "sqpmethod",
+        "qpsol": "nlpsol",
+        "qpsol_options": {
+            "nlpsol": "ipopt",
+            "nlpsol_options": _SQP_QP_IPOPT,
+            "error_on_fail": False,
+        },
+        "convexify_strategy": None,
+        "convexify_margin": None,
+        "max_iter_eig": None,
+        "max_wall_time_s": SQP_WALL_TIME_S,
+    }
 )
 
 _SQP_JOINT = _p(
     "sqp",
     "joint",
+    "CasADi's sqpmethod (gpmform's SQP took 15 iterations, 320 s, and its exact optimum "
+    "left the 0.1 m formation tolerance between nodes; benchmarks/sqp_seed.py) with "
     "least-squares multipliers from the transformed optimum, the Hessian clipped at 1e-3 "
     "(unclipped steps moved every yaw by up to 14 deg and the line search stalled) and "
     "tol_pr 1e-8 (benchmarks/seed_scenario.py --solvers sqp --formulations joint)",
-    _SQP_FIRST.options,
+    _SQPMETHOD,
     start_multipliers="least-squares",
     convexify_strategy="eigen-clip",
     convexify_margin=1e-3,
     max_iter_eig=5000,
     tol_pr=1e-8,
+)
+
+#: each SQP engine's options outside its own stages: a user's ``engine`` takes these
+_ENGINE_FIRST: Mapping[str, Mapping[str, Any]] = MappingProxyType(
+    {"gpmform": _SQP_FIRST.options, "sqpmethod": _SQPMETHOD}
 )
 
 #: (solver, stage) -> preset
@@ -240,11 +283,10 @@ def stage_options(
 ) -> dict[str, Any]:
     """The options of one solve: the stage's preset, then ``user`` (the scenario's) over it.
 
-    With SQP and a ``qpsol`` of the user's own, the planner's QP settings are left out:
-    the engine's defaults for that QP solver apply, under the user's. With SQP and
-    ``engine = "gpmform"`` the presets (CasADi sqpmethod's) are left out: gpmform's SQP
-    runs with its own defaults (:data:`gpmform.ocp.sqp.SQP_DEFAULTS`), the planner's
-    wall-clock budget and, in the joint stage, least-squares start multipliers.
+    With SQP and an ``engine`` other than the stage's, that engine's first-solve options
+    take the stage's place (gpmform's SQP adds least-squares start multipliers in the joint
+    stage); with a ``qpsol`` of the user's own, the planner's QP settings are left out and
+    the engine's defaults for that QP solver apply, under the user's.
 
     Parameters
     ----------
@@ -256,15 +298,16 @@ def stage_options(
     """
     user = dict(user or {})
     base = dict(preset(stage, solver).options)
-    if solver == "sqp" and user.get("engine") == "gpmform":  # gpmform's SQP: its defaults
-        base = {"max_wall_time_s": SQP_WALL_TIME_S}
-        if stage == "joint":
-            base["start_multipliers"] = "least-squares"
-        return merged_options(base, user)
-    if solver == "sqp" and "qpsol" in user:  # keep only what the stage adds to the first
-        first = _SQP_FIRST.options
-        own = {k: v for k, v in base.items() if k not in first or first[k] != v}
-        base = {"engine": "sqpmethod", "max_wall_time_s": SQP_WALL_TIME_S, **own}
+    if solver == "sqp":
+        engine = user.get("engine", base["engine"])
+        first = _ENGINE_FIRST.get(engine, {})  # an unknown engine: the engine refuses it
+        if engine != base["engine"]:
+            base = dict(first)
+            if engine == "gpmform" and stage == "joint":
+                base["start_multipliers"] = "least-squares"
+        if "qpsol" in user:  # keep only what the stage adds to the engine's first solve
+            own = {k: v for k, v in base.items() if k not in first or first[k] != v}
+            base = {"engine": engine, "max_wall_time_s": SQP_WALL_TIME_S, **own}
     return merged_options(base, user)
 
 

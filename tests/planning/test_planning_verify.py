@@ -59,8 +59,8 @@ def test_refined_meshes_restart_with_constant_bound_multipliers():
 
 
 def test_a_large_bound_margin_keeps_the_rotor_floor_reachable():
-    """The rotor floor is min(5 bound_margin, 5 %) of the hover share: with bound_margin
-    0.3 an uncapped floor (150 % of hover) made the tiny scenario infeasible."""
+    """The rotor floor is min(15 bound_margin, 15 %) of the hover share: with bound_margin
+    0.3 an uncapped floor (450 % of hover) would make the tiny scenario infeasible."""
     d = _tiny_dict()
     d["solver"]["bound_margin"] = 0.3
     p = plan(scenario_from_dict(d))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
@@ -46,15 +47,22 @@ def test_sqp_plans_the_joint_problem(ipopt_plan):
 
 def test_a_users_sqp_options_merge_into_the_planners():
     """Nested QP options merge one level down; a user's own QP solver gets the engine's SQP."""
-    assert stage_options("first", "sqp")["convexify_strategy"] is None  # the exact Hessian
+    first = stage_options("first", "sqp")
+    assert first["engine"] == "gpmform" and first["exact_pr"] == math.inf  # the exact Hessian
     mine = stage_options("first", "sqp", {"qpsol_options": {"error_on_fail": True}})
     assert mine["qpsol_options"]["nlpsol"] == "ipopt"
+    assert mine["qpsol_options"]["nlpsol_options"]["ipopt.tol"] == 1e-8  # merged, not replaced
     assert mine["qpsol_options"]["error_on_fail"] is True
     own = stage_options("first", "sqp", {"qpsol": "piqp"})
-    # the planner's SQP is CasADi's sqpmethod (gpmform's own SQP did not plan tiny in time)
-    assert own == {"engine": "sqpmethod", "qpsol": "piqp", "max_wall_time_s": 600.0}
-    # and CasADi accepts it (before, the planner's nlpsol options were left in: an error)
+    # gpmform's SQP with its own defaults for that QP solver (the IPOPT-QP settings left out)
+    assert own == {"engine": "gpmform", "qpsol": "piqp", "max_wall_time_s": 600.0}
     tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "sqp", own)
+    assert tr.solve().success
+    # CasADi's sqpmethod by name: its own first options, accepted by CasADi (the planner's
+    # gpmform-SQP options left out)
+    casadi = stage_options("first", "sqp", {"engine": "sqpmethod", "qpsol": "piqp"})
+    assert casadi == {"engine": "sqpmethod", "qpsol": "piqp", "max_wall_time_s": 600.0}
+    tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "sqp", casadi)
     assert tr.solve().success
 
 
@@ -81,12 +89,17 @@ def test_gpmforms_sqp_damps_the_weakly_determined_formation():
     assert sol.objective == pytest.approx(ref.objective, rel=1e-6)
 
 
-def test_gpmforms_sqp_takes_its_own_defaults_in_the_planner():
-    """``engine = "gpmform"`` leaves sqpmethod's presets out (they are not its options)."""
-    first = stage_options("first", "sqp", {"engine": "gpmform", "tol_pr": 1e-8})
-    assert first == {"max_wall_time_s": 600.0, "engine": "gpmform", "tol_pr": 1e-8}
+def test_the_planners_sqp_engine_follows_the_users_choice():
+    """The planner's SQP is gpmform's except in the joint stage (CasADi's sqpmethod); a
+    user's ``engine`` replaces the stage's presets by that engine's first-solve options."""
+    assert stage_options("joint", "sqp")["engine"] == "sqpmethod"
     joint = stage_options("joint", "sqp", {"engine": "gpmform"})
-    assert joint["start_multipliers"] == "least-squares"
+    assert joint["start_multipliers"] == "least-squares" and joint["warm_qp_pr"] == 0.1
+    assert "convexify_strategy" not in joint  # sqpmethod's, not gpmform's
+    first = stage_options("first", "sqp", {"engine": "sqpmethod"})
+    assert first["convexify_strategy"] is None and "warm_qp_pr" not in first
+    first = stage_options("first", "sqp", {"tol_pr": 1e-8})
+    assert first["tol_pr"] == 1e-8 and first["engine"] == "gpmform"
     tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "sqp", first)
     sol = tr.solve()
     assert sol.success and sol.stats["qp_solves"] > 0  # gpmform's SQP ran

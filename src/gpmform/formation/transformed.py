@@ -247,12 +247,14 @@ def add_rotor_constraint(
     reachable. Without this constraint a plan can ask for negative rotor speeds squared.
 
     Like the bounds, the NLP asks a little more than the physics: each rotor's thrust is at
-    least min(5 x ``solver.bound_margin``, 5 %) of its hover share (0.06 N on the seed), so the
-    polynomials between nodes stay at or above zero (with a floor of 1 % or none, the
-    seed's rotors "pulled" between nodes where the roll rate leaves its bound).
+    least min(15 x ``solver.bound_margin``, 15 %) of its hover share (0.18 N on the seed), so
+    the polynomials between nodes stay at or above zero at the NLP's exact optimum, not only
+    at a barrier solver's stopping point (at 5 % the seed's exact optimum on its first mesh
+    pulled 0.024 N at t = 0.85 s, where the start's roll relaxes; at 15 % its least rotor
+    thrust is 0.10 N; docs/model.md).
     """
     p = model.params
-    floor = min(5.0 * model.scenario.solver.bound_margin, 0.05) * p.hover_thrust_N / 4
+    floor = min(15.0 * model.scenario.solver.bound_margin, 0.15) * p.hover_thrust_N / 4
 
     def vehicle_controls(t, x, u, prm):  # U1..U4 of each vehicle whose rotors are bounded
         return [u.vec[b] for b in blocks]
