@@ -53,13 +53,8 @@ class PlanningError(ValueError):
 def _refinement_stop(sol: ocp.Solution) -> str:
     """Why the mesh refinement ended: the verification passed, the error estimate met
     ``refine_tol``, the solver failed, or a limit (mesh iterations or nodes) was reached."""
-    if sol.stats.get("accepted"):
-        return "verified"
-    if sol.stats.get("mesh_converged"):
-        return "tolerance"
-    if not sol.success:
-        return "solver failure"
-    return "limit"
+    stop = sol.stats.get("refinement_stop") or ("solver failure" if not sol.success else "limit")
+    return "verified" if stop == "accepted" else stop
 
 
 # ---------------------------------------------------------------------- before solving

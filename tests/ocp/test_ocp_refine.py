@@ -124,3 +124,26 @@ def test_refinement_stops_when_the_acceptance_test_passes():
     full = ocp.solve(bryson_denham(), "ipopt", refine=opts, until=lambda s: False)
     assert full.stats["accepted"] is False
     assert len(full.stats["refinement"]) == 4
+
+
+def test_a_rejected_mesh_within_the_tolerance_is_refined_on():
+    """A mesh whose estimate meets ``tol`` but that ``until`` rejects (the planner's case:
+    a dense-grid residual just over its limit) is refined against a tenth of ``tol``; the
+    reference is the same problem without ``until``, which stops on that mesh."""
+    opts = ocp.RefineOptions(tol=1e-3, max_iterations=3)
+    plain = ocp.solve(bryson_denham(), "ipopt", refine=opts)
+    assert plain.stats["refinement_stop"] == "tolerance"
+    n_plain = len(plain.stats["refinement"])
+    seen: list[int] = []
+
+    def reject_within(sol):  # reject every mesh the plain solve solved, the last included
+        seen.append(sol.stats["nodes"])
+        return len(seen) > n_plain
+
+    sol = ocp.solve(bryson_denham(), "ipopt", refine=opts, until=reject_within)
+    assert len(sol.stats["refinement"]) == n_plain + 1
+    assert sol.stats["refinement_stop"] == "accepted"
+    assert sol.stats["refinement"][-1]["nodes"] > plain.stats["refinement"][-1]["nodes"]
+    never = ocp.solve(bryson_denham(), "ipopt", refine=opts, until=lambda s: False)
+    assert never.stats["refinement_stop"] == "limit"
+    assert len(never.stats["refinement"]) == opts.max_iterations + 1

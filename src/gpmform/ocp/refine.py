@@ -236,13 +236,16 @@ def solve(
     until : callable, optional
         ``until(solution) -> bool``: stop refining as soon as it is true for a successful
         solve (an acceptance test such as a dense-grid verification);
-        ``stats["accepted"]`` records it.
+        ``stats["accepted"]`` records it. A mesh within the tolerance that ``until``
+        rejects is refined on against a tenth of the tolerance (again at each rejection),
+        while mesh iterations and nodes last.
 
     Returns
     -------
     Solution
         ``stats["refinement"]`` lists each mesh iteration; ``stats["mesh_converged"]`` says
-        whether the tolerance was met; ``stats["max_error"]`` is the last estimate. A
+        whether the tolerance was met; ``stats["refinement_stop"]`` why refinement ended
+        ("tolerance", "accepted", "solver failure", or "limit": mesh iterations or nodes); ``stats["max_error"]`` is the last estimate. A
         successful NLP solve on a mesh whose estimate exceeds the tolerance (refinement
         out of iterations or nodes; ``max_iterations=0`` only checks) keeps ``success``
         but its status is ``"<solver status>/Mesh_Tolerance_Not_Met"``, and a
@@ -254,6 +257,8 @@ def solve(
     sol: Solution | None = None
     n_iter = 0 if refine is None else refine.max_iterations
     converged = accepted = False
+    tighten = 1.0  # the tolerance's factor, below 1 once ``until`` rejected a mesh within it
+    stop = "limit"  # why refinement ended: tolerance, accepted, solver failure or limit
     errors: dict[str, np.ndarray] = {}
     t_wall = time.perf_counter()
     try:
@@ -287,23 +292,34 @@ def solve(
                 callback(it, sol, errors)
             if refine is None:
                 break
-            if all(float(np.max(e, initial=0.0)) <= refine.tol_of(n) for n, e in errors.items()):
-                converged = True
+            converged = all(
+                float(np.max(e, initial=0.0)) <= refine.tol_of(n) for n, e in errors.items()
+            )
+            if converged and until is None:
+                stop = "tolerance"
                 break
             if not sol.success:  # refining a failed solve only hides the failure
+                stop = "solver failure"
                 break
             if until is not None and until(sol):
-                accepted = True
+                accepted, stop = True, "accepted"
                 break
             if it == n_iter:  # out of mesh iterations: keep the mesh just solved on
                 break
+            if all(
+                float(np.max(e, initial=0.0)) <= tighten * refine.tol_of(n)
+                for n, e in errors.items()
+            ):
+                # the acceptance test rejects a mesh within the tolerance (a dense-grid
+                # residual just over its limit): refine on against a tenth of it
+                tighten *= 0.1
             # a constraint broken between nodes (a kink where it becomes active) is split;
             # raising the order only moves the overshoot (seed: roll-rate bound at 0.1 s)
             new = {
                 n: refine_mesh(
                     meshes[n],
                     errors[n],
-                    replace(refine, tol=refine.tol_of(n)),
+                    replace(refine, tol=tighten * refine.tol_of(n)),
                     split=parts[n][1] > parts[n][0],
                 )
                 for n in meshes
@@ -322,6 +338,7 @@ def solve(
         refinement=history,
         mesh_converged=converged if refine is not None else None,
         accepted=accepted,
+        refinement_stop=stop if refine is not None else None,
         max_error=history[-1]["max_error"],
         total_build_time_s=total_build,
         total_solve_time_s=total_solve,
