@@ -245,11 +245,12 @@ def solve(
     Solution
         ``stats["refinement"]`` lists each mesh iteration; ``stats["mesh_converged"]`` says
         whether the tolerance was met; ``stats["refinement_stop"]`` why refinement ended
-        ("tolerance", "accepted", "solver failure", or "limit": mesh iterations or nodes); ``stats["max_error"]`` is the last estimate. A
-        successful NLP solve on a mesh whose estimate exceeds the tolerance (refinement
-        out of iterations or nodes; ``max_iterations=0`` only checks) keeps ``success``
-        but its status is ``"<solver status>/Mesh_Tolerance_Not_Met"``, and a
-        :class:`MeshToleranceWarning` names the phases (not when ``until`` accepted it).
+        ("tolerance", "accepted", "solver failure", or "limit": mesh iterations or nodes);
+        ``stats["max_error"]`` is the last estimate. A successful NLP solve on a mesh whose
+        estimate exceeds the tolerance (refinement out of iterations or nodes;
+        ``max_iterations=0`` only checks) keeps ``success`` but its status is ``"<solver
+        status>/Mesh_Tolerance_Not_Met"``, and a :class:`MeshToleranceWarning` names the
+        phases (not when ``until`` accepted it).
     """
     history: list[dict[str, Any]] = []
     total_build = total_solve = 0.0
