@@ -54,7 +54,9 @@ convention, ``L = f + lam_g' g + lam_x' x``):
    proposes long steps along them (|d| 0.34 at a violation of 9e-5 on the tiny CI
    scenario's first NLP), the filter accepted only alpha = 1/64, and the solve crawled to
    its 300 iterations; damped, it converges in 37. On 3 segments of order 4 (the test,
-   tests/planning/test_sqp.py): 23 iterations damped, 147 undamped.
+   tests/planning/test_sqp.py): 23 iterations damped, 147 undamped. ``damping_start``
+   damps from the first QP (a proximal start, for a solve begun at another problem's
+   optimum; full steps then divide it by 10 as above).
 
 Convergence: the scaled rows' violation at most ``tol_pr``, and the dual residual
 ``|grad f + J' lam_g + lam_x|_inf`` and the complementarity at most ``tol_du`` after
@@ -149,6 +151,7 @@ SQP_DEFAULTS: dict[str, Any] = {
     "soc": True,
     "delta_first": 1e-4,
     "damping_first": 1e-4,
+    "damping_start": 0.0,
     "damping_below": 0.25,
     "warm_qp_pr": 0.0,
     "clip_margin": 1e-4,
@@ -275,6 +278,11 @@ class SQP:
                 f"unknown SQP option(s) {sorted(unknown)}; known: {sorted(SQP_DEFAULTS)}"
             )
         self.opts = {**SQP_DEFAULTS, **options}
+        start = self.opts["damping_start"]
+        if not (isinstance(start, (int, float)) and math.isfinite(start) and start >= 0.0):
+            raise ValueError(
+                f"SQP option damping_start must be a finite number >= 0 (got {start!r})"
+            )
         x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
         self.nx, self.ng = x.shape[0], g.shape[0]
         d = derivatives or {}
@@ -483,7 +491,8 @@ class SQP:
         self._filter: list[tuple[float, float]] = []
         f, g = math.nan, np.full(self.ng, np.nan)
         status = "Maximum_Iterations_Exceeded"
-        damping = 0.0
+        damping = float(o["damping_start"])
+        st.damping_max = damping
         for it in range(o["max_iter"] + 1):
             st.iter_count = it
             try:
