@@ -3,9 +3,10 @@ default), back to back in one process.
 
     PYTHONPATH=src python benchmarks/sqp_first_nlp.py [scenario] [--repeat N]
 
-IPOPT runs with the planner's first preset; gpmform's SQP (``gpmform.ocp.sqp``) with the
-exact Hessian throughout, IPOPT per QP at tolerance 1e-8 (a cold QP from the first
-preset's barrier start, ``warm_qp_pr = 0.1`` for warm ones: :data:`QP_WARM_IPOPT`).
+IPOPT and gpmform's SQP (``gpmform.ocp.sqp``) run with the planner's first presets
+(``gpmform.options``; the SQP's: the exact Hessian throughout, IPOPT per QP at tolerance
+1e-8 from the first IPOPT preset's barrier start, warm QPs below a violation of 0.1,
+tolerances 1e-7).
 Prints each pair's iterations, QP solves, solve times and their ratio, and J of both
 against IPOPT at tolerance 1e-10 (the NLP's optimum to about 1e-9), with the median
 ratio. The NLP only: a plan's mesh refinement and verification are not timed here
@@ -15,7 +16,6 @@ ratio. The NLP only: a plan's mesh refinement and verification are not timed her
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 from pathlib import Path
@@ -27,28 +27,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from gpmform import ocp  # noqa: E402
 from gpmform.formation import build_model  # noqa: E402
-from gpmform.ocp.sqp import QPSOL_DEFAULTS  # noqa: E402
 from gpmform.options import stage_options  # noqa: E402
 from gpmform.planning import first_problem  # noqa: E402
 from gpmform.scenario import load_scenario  # noqa: E402
-
-SQP_OPTIONS = {
-    "exact_pr": math.inf,
-    "exact_du": math.inf,
-    "warm_qp_pr": 0.1,
-    "max_wall_time_s": 600.0,
-    "qpsol_options": {
-        "nlpsol": "ipopt",
-        "nlpsol_options": {
-            **QPSOL_DEFAULTS["nlpsol"]["nlpsol_options"],
-            "ipopt.tol": 1e-8,
-            "ipopt.mu_init": 3e-6,
-            "ipopt.bound_mult_init_method": "mu-based",
-        },
-        "error_on_fail": False,
-        "print_time": False,
-    },
-}
 
 
 def main() -> None:
@@ -58,13 +39,14 @@ def main() -> None:
     args = ap.parse_args()
     model = build_model(load_scenario(args.scenario))
     first = stage_options("first", "ipopt", {})
+    sqp = stage_options("first", "sqp", {})
     tight = {**first, "tol": 1e-10, "acceptable_tol": 1e-10, "acceptable_iter": 0}
     ref = ocp.solve(first_problem(model), "ipopt", tight)
     print(f"reference: IPOPT at tol 1e-10, {ref.status}, J {ref.objective:.10f}")
     ratios = []
     for _ in range(max(args.repeat, 1)):
         ip = ocp.solve(first_problem(model), "ipopt", first)
-        sq = ocp.solve(first_problem(model), "sqp", SQP_OPTIONS)
+        sq = ocp.solve(first_problem(model), "sqp", sqp)
         t_ip, t_sq = ip.stats["solve_time_s"], sq.stats["solve_time_s"]
         ratios.append(t_sq / t_ip)
         print(

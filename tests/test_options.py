@@ -63,7 +63,11 @@ def test_the_stages_differ_where_they_should():
 def test_a_users_qp_solver_keeps_only_what_the_joint_stage_adds():
     own = stage_options("joint", "sqp", {"qpsol": "piqp"})
     assert "qpsol_options" not in own and own["qpsol"] == "piqp"
-    assert own["convexify_strategy"] == "eigen-clip" and own["tol_pr"] == 1e-8
+    assert "exact_pr" not in own and "warm_qp_pr" not in own  # the IPOPT-QP settings
+    assert own["damping_start"] > 0.0 and own["start_multipliers"] == "least-squares"
+    casadi = stage_options("joint", "sqp", {"qpsol": "piqp", "engine": "sqpmethod"})
+    assert "qpsol_options" not in casadi
+    assert casadi["convexify_strategy"] == "eigen-clip" and casadi["tol_pr"] == 1e-8
 
 
 def test_every_preset_says_why_and_names_an_existing_benchmark():

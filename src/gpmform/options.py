@@ -178,7 +178,7 @@ _SQP_FIRST = _p(
     "first",
     "gpmform's SQP with the exact Hessian throughout, IPOPT per QP, warm QPs below a "
     "violation of 0.1 and IPOPT's tolerance (1e-7): the heading seed in 5 SQP iterations, "
-    "x3.5 IPOPT, where CasADi's sqpmethod took x19 (benchmarks/sqp_seed.py); at tolerances "
+    "x3.4 IPOPT, where CasADi's sqpmethod took x19 (benchmarks/sqp_seed.py); at tolerances "
     "1e-9/1e-8 the world-frame seed and tiny cycled along their flat attitude directions "
     "with J settled to 1e-8",
     {},
@@ -223,17 +223,28 @@ _SQPMETHOD = MappingProxyType(
 _SQP_JOINT = _p(
     "sqp",
     "joint",
-    "CasADi's sqpmethod (gpmform's SQP took 15 iterations, 320 s, and its exact optimum "
-    "left the 0.1 m formation tolerance between nodes; benchmarks/sqp_seed.py) with "
-    "least-squares multipliers from the transformed optimum, the Hessian clipped at 1e-3 "
-    "(unclipped steps moved every yaw by up to 14 deg and the line search stalled) and "
-    "tol_pr 1e-8 (benchmarks/seed_scenario.py --solvers sqp --formulations joint)",
-    _SQPMETHOD,
+    "gpmform's SQP from the transformed optimum with least-squares multipliers and its "
+    "Hessian damped by 1e-2 from the first QP: undamped, the first step moved the "
+    "followers' nearly free yaws and the violation rose from 8.7e-3 to 0.48 (15 SQP "
+    "iterations), damped it stays below 1e-3 (8); CasADi's sqpmethod aborted on the "
+    "heading seed (benchmarks/sqp_seed.py --scenario seed)",
+    _SQP_FIRST.options,
     start_multipliers="least-squares",
-    convexify_strategy="eigen-clip",
-    convexify_margin=1e-3,
-    max_iter_eig=5000,
-    tol_pr=1e-8,
+    damping_start=1e-2,
+)
+
+#: sqpmethod's joint stage (a user's ``engine = "sqpmethod"``): the Hessian clipped at
+#: 1e-3 (unclipped steps moved every yaw by up to 14 deg and the line search stalled),
+#: tol_pr 1e-8 (benchmarks/seed_scenario.py --solvers sqp --formulations joint)
+_SQPMETHOD_JOINT = MappingProxyType(
+    {
+        **_SQPMETHOD,
+        "start_multipliers": "least-squares",
+        "convexify_strategy": "eigen-clip",
+        "convexify_margin": 1e-3,
+        "max_iter_eig": 5000,
+        "tol_pr": 1e-8,
+    }
 )
 
 #: each SQP engine's options outside its own stages: a user's ``engine`` takes these
@@ -283,10 +294,10 @@ def stage_options(
 ) -> dict[str, Any]:
     """The options of one solve: the stage's preset, then ``user`` (the scenario's) over it.
 
-    With SQP and an ``engine`` other than the stage's, that engine's first-solve options
-    take the stage's place (gpmform's SQP adds least-squares start multipliers in the joint
-    stage); with a ``qpsol`` of the user's own, the planner's QP settings are left out and
-    the engine's defaults for that QP solver apply, under the user's.
+    With SQP and ``engine = "sqpmethod"``, CasADi's sqpmethod runs with its own options
+    (the Hessian clipped in the joint stage); with a ``qpsol`` of the user's own, the
+    planner's QP settings are left out and the engine's defaults for that QP solver
+    apply, under the user's.
 
     Parameters
     ----------
@@ -302,9 +313,7 @@ def stage_options(
         engine = user.get("engine", base["engine"])
         first = _ENGINE_FIRST.get(engine, {})  # an unknown engine: the engine refuses it
         if engine != base["engine"]:
-            base = dict(first)
-            if engine == "gpmform" and stage == "joint":
-                base["start_multipliers"] = "least-squares"
+            base = dict(_SQPMETHOD_JOINT if stage == "joint" else first)
         if "qpsol" in user:  # keep only what the stage adds to the engine's first solve
             own = {k: v for k, v in base.items() if k not in first or first[k] != v}
             base = {"engine": engine, "max_wall_time_s": SQP_WALL_TIME_S, **own}

@@ -400,7 +400,7 @@ def plan(
 
     if scn.solver.name == "sqp" and scn.solver.formulation == "joint":
         say(
-            "note: the joint stage with SQP is slow (the seed: about 5 min, against 7 s "
+            "note: the joint stage with SQP is slow (the seed: about 7 min, against 30 s "
             "with IPOPT; README 'Known limits')"
         )
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")

@@ -90,12 +90,13 @@ def test_gpmforms_sqp_damps_the_weakly_determined_formation():
 
 
 def test_the_planners_sqp_engine_follows_the_users_choice():
-    """The planner's SQP is gpmform's except in the joint stage (CasADi's sqpmethod); a
-    user's ``engine`` replaces the stage's presets by that engine's first-solve options."""
-    assert stage_options("joint", "sqp")["engine"] == "sqpmethod"
-    joint = stage_options("joint", "sqp", {"engine": "gpmform"})
-    assert joint["start_multipliers"] == "least-squares" and joint["warm_qp_pr"] == 0.1
-    assert "convexify_strategy" not in joint  # sqpmethod's, not gpmform's
+    """The planner's SQP is gpmform's in every stage (the joint one damped from its first
+    QP); ``engine = "sqpmethod"`` replaces the presets by sqpmethod's own options."""
+    joint = stage_options("joint", "sqp")
+    assert joint["engine"] == "gpmform" and joint["damping_start"] > 0.0
+    assert joint["start_multipliers"] == "least-squares"
+    casadi = stage_options("joint", "sqp", {"engine": "sqpmethod"})
+    assert casadi["convexify_strategy"] == "eigen-clip" and "damping_start" not in casadi
     first = stage_options("first", "sqp", {"engine": "sqpmethod"})
     assert first["convexify_strategy"] is None and "warm_qp_pr" not in first
     first = stage_options("first", "sqp", {"tol_pr": 1e-8})
