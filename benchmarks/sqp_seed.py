@@ -6,8 +6,8 @@
     python benchmarks/sqp_seed.py --engine sqpmethod    # CasADi's SQP in every stage
 
 For each formulation the seed is planned with ``gpmform.plan(..., solver=...)`` by IPOPT
-and by SQP (the planner's presets: gpmform's SQP, CasADi's sqpmethod in the joint stage;
-``--engine`` picks one for every stage), and by IPOPT at ``--reference-tol`` (1e-8) as
+and by SQP (the planner's presets: gpmform's SQP in every stage, the joint one damped from
+its first QP; ``--engine sqpmethod``: CasADi's SQP), and by IPOPT at ``--reference-tol`` (1e-8) as
 the reference J: the planner's IPOPT stops at 1e-7, where J is still a few 1e-6 above the
 NLP's optimum. The table gives each plan's status, SQP/NLP iterations, the solve time of
 the stage (the transformed plan's solve; the joint stage's solve, after its transformed

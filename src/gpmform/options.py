@@ -44,8 +44,8 @@ __all__ = [
 
 STAGES = ("first", "free-time", "refined", "joint", "warm", "replan-fast", "replan-polish")
 
-#: Wall-clock budget of one SQP solve in the planner [s] (the seed's joint stage takes
-#: about 5 min; benchmarks/seed_scenario.py --solvers sqp)
+#: Wall-clock budget of one SQP solve in the planner [s] (the heading seed's joint stage
+#: with SQP: 8 iterations per mesh, 100-190 s each; benchmarks/sqp_seed.py)
 SQP_WALL_TIME_S = 600.0
 
 
@@ -247,6 +247,21 @@ _SQPMETHOD_JOINT = MappingProxyType(
     }
 )
 
+#: the options of each SQP engine that serve IPOPT as its QP solver (an exact, possibly
+#: indefinite Hessian; warm IPOPT starts): a user's own ``qpsol`` goes without them
+_IPOPT_QP_KEYS: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {
+        "gpmform": ("qpsol", "qpsol_options", "exact_pr", "exact_du", "warm_qp_pr"),
+        "sqpmethod": (
+            "qpsol",
+            "qpsol_options",
+            "convexify_strategy",
+            "convexify_margin",
+            "max_iter_eig",
+        ),
+    }
+)
+
 #: each SQP engine's options outside its own stages: a user's ``engine`` takes these
 _ENGINE_FIRST: Mapping[str, Mapping[str, Any]] = MappingProxyType(
     {"gpmform": _SQP_FIRST.options, "sqpmethod": _SQPMETHOD}
@@ -296,8 +311,9 @@ def stage_options(
 
     With SQP and ``engine = "sqpmethod"``, CasADi's sqpmethod runs with its own options
     (the Hessian clipped in the joint stage); with a ``qpsol`` of the user's own, the
-    planner's QP settings are left out and the engine's defaults for that QP solver
-    apply, under the user's.
+    settings that serve IPOPT as the QP solver (the exact Hessian's policy, warm IPOPT
+    QPs, IPOPT's options) are left out and the engine's defaults for that QP solver apply,
+    under the user's; the tolerances, multipliers and damping stay.
 
     Parameters
     ----------
@@ -314,9 +330,9 @@ def stage_options(
         first = _ENGINE_FIRST.get(engine, {})  # an unknown engine: the engine refuses it
         if engine != base["engine"]:
             base = dict(_SQPMETHOD_JOINT if stage == "joint" else first)
-        if "qpsol" in user:  # keep only what the stage adds to the engine's first solve
-            own = {k: v for k, v in base.items() if k not in first or first[k] != v}
-            base = {"engine": engine, "max_wall_time_s": SQP_WALL_TIME_S, **own}
+        if "qpsol" in user:  # the IPOPT-QP settings out, unless the stage changed them
+            qp_keys = _IPOPT_QP_KEYS.get(engine, ())
+            base = {k: v for k, v in base.items() if not (k in qp_keys and first.get(k) == v)}
     return merged_options(base, user)
 
 

@@ -146,4 +146,17 @@ def test_a_rejected_mesh_within_the_tolerance_is_refined_on():
     assert sol.stats["refinement"][-1]["nodes"] > plain.stats["refinement"][-1]["nodes"]
     never = ocp.solve(bryson_denham(), "ipopt", refine=opts, until=lambda s: False)
     assert never.stats["refinement_stop"] == "limit"
-    assert len(never.stats["refinement"]) == opts.max_iterations + 1
+    nodes = [h["nodes"] for h in never.stats["refinement"]]
+    assert len(nodes) == opts.max_iterations + 1
+    assert all(b > a for a, b in zip(nodes, nodes[1:], strict=False)), nodes  # no mesh twice
+
+
+def test_a_failed_solve_stops_refinement_as_a_failure():
+    """A solve that fails (IPOPT stopped after 2 iterations) ends refinement as a solver
+    failure, with or without an acceptance test, however small its error estimate."""
+    opts = ocp.RefineOptions(tol=1e3, max_iterations=3)
+    for until in (None, lambda s: True):
+        sol = ocp.solve(bryson_denham(), "ipopt", {"max_iter": 2}, refine=opts, until=until)
+        assert not sol.success
+        assert sol.stats["refinement_stop"] == "solver failure"
+        assert len(sol.stats["refinement"]) == 1

@@ -54,8 +54,15 @@ def test_a_users_sqp_options_merge_into_the_planners():
     assert mine["qpsol_options"]["nlpsol_options"]["ipopt.tol"] == 1e-8  # merged, not replaced
     assert mine["qpsol_options"]["error_on_fail"] is True
     own = stage_options("first", "sqp", {"qpsol": "piqp"})
-    # gpmform's SQP with its own defaults for that QP solver (the IPOPT-QP settings left out)
-    assert own == {"engine": "gpmform", "qpsol": "piqp", "max_wall_time_s": 600.0}
+    # gpmform's SQP with its defaults for that QP solver: the IPOPT-QP settings left out,
+    # the planner's tolerances kept
+    assert own == {
+        "engine": "gpmform",
+        "qpsol": "piqp",
+        "tol_pr": 1e-7,
+        "tol_du": 1e-7,
+        "max_wall_time_s": 600.0,
+    }
     tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "sqp", own)
     assert tr.solve().success
     # CasADi's sqpmethod by name: its own first options, accepted by CasADi (the planner's

@@ -249,9 +249,9 @@ def add_rotor_constraint(
     Like the bounds, the NLP asks a little more than the physics: each rotor's thrust is at
     least min(15 x ``solver.bound_margin``, 15 %) of its hover share (0.18 N on the seed), so
     the polynomials between nodes stay at or above zero at the NLP's exact optimum, not only
-    at a barrier solver's stopping point (at 5 % the seed's exact optimum on its first mesh
-    pulled 0.024 N at t = 0.85 s, where the start's roll relaxes; at 15 % its least rotor
-    thrust is 0.10 N; docs/model.md).
+    at a barrier solver's stopping point (with 5 % the seed's exact optimum on its first
+    mesh pulls 0.024 N at t = 0.85 s, where the start's roll relaxes; with 15 % its least
+    rotor thrust is 0.10 N; docs/model.md).
     """
     p = model.params
     floor = min(15.0 * model.scenario.solver.bound_margin, 0.15) * p.hover_thrust_N / 4

@@ -237,8 +237,8 @@ def solve(
         ``until(solution) -> bool``: stop refining as soon as it is true for a successful
         solve (an acceptance test such as a dense-grid verification);
         ``stats["accepted"]`` records it. A mesh within the tolerance that ``until``
-        rejects is refined on against a tenth of the tolerance (again at each rejection),
-        while mesh iterations and nodes last.
+        rejects is refined on against a power of ten below the tolerance that some
+        segment's estimate exceeds, while mesh iterations and nodes last.
 
     Returns
     -------
@@ -296,23 +296,24 @@ def solve(
             converged = all(
                 float(np.max(e, initial=0.0)) <= refine.tol_of(n) for n, e in errors.items()
             )
-            if converged and until is None:
-                stop = "tolerance"
-                break
             if not sol.success:  # refining a failed solve only hides the failure
                 stop = "solver failure"
+                break
+            if converged and until is None:
+                stop = "tolerance"
                 break
             if until is not None and until(sol):
                 accepted, stop = True, "accepted"
                 break
             if it == n_iter:  # out of mesh iterations: keep the mesh just solved on
                 break
-            if all(
+            while tighten > 1e-6 and all(
                 float(np.max(e, initial=0.0)) <= tighten * refine.tol_of(n)
                 for n, e in errors.items()
             ):
                 # the acceptance test rejects a mesh within the tolerance (a dense-grid
-                # residual just over its limit): refine on against a tenth of it
+                # residual just over its limit): refine on against a tolerance some
+                # segment's estimate exceeds, a power of ten below the user's
                 tighten *= 0.1
             # a constraint broken between nodes (a kink where it becomes active) is split;
             # raising the order only moves the overshoot (seed: roll-rate bound at 0.1 s)
@@ -326,6 +327,8 @@ def solve(
                 for n in meshes
             }
             if sum(m.n_nodes for m in new.values()) > refine.max_nodes:
+                break
+            if all(new[n] == meshes[n] for n in meshes):  # nothing left to refine
                 break
             meshes = new
     finally:

@@ -47,16 +47,16 @@ convention, ``L = f + lam_g' g + lam_x' x``):
    fit).
 7. *Damping* -- after a step shorter than ``damping_below`` (alpha), the next QPs' Hessian
    gets ``damping I`` (``damping_first``, x10 while the steps stay short, at most
-   ``delta_max``; each full step divides it by 10, below 1e-8 it is dropped, and steps
-   in between leave it; ``damping_first = 0`` turns it off). It adds to the retry's
-   ``delta I`` of point 3. Why: near the solution of a problem with weakly determined
-   directions (a formation's attitude, its cost nearly flat there) the exact-Hessian QP
-   proposes long steps along them (|d| 0.34 at a violation of 9e-5 on the tiny CI
-   scenario's first NLP), the filter accepted only alpha = 1/64, and the solve crawled to
-   its 300 iterations; damped, it converges in 37. On 3 segments of order 4 (the test,
-   tests/planning/test_sqp.py): 23 iterations damped, 147 undamped. ``damping_start``
-   damps from the first QP (a proximal start, for a solve begun at another problem's
-   optimum; full steps then divide it by 10 as above).
+   ``delta_max``; each full step divides it by 10, below 1e-8 it is dropped, and steps in
+   between leave it; ``damping_first = 0`` turns off the damping after short steps). It
+   adds to the retry's ``delta I`` of point 3. Why: near the solution of a problem with
+   weakly determined directions (a formation's attitude, its cost nearly flat there) the
+   exact-Hessian QP proposes long steps along them (|d| 0.34 at a violation of 9e-5 on the
+   tiny CI scenario's first NLP), the filter accepted only alpha = 1/64, and the solve
+   crawled to its 300 iterations; damped, it converges in 37. On 3 segments of order 4
+   (the test, tests/planning/test_sqp.py): 23 iterations damped, 147 undamped.
+   ``damping_start`` damps from the first QP (a proximal start, for a solve begun at
+   another problem's optimum; full steps then divide it by 10 as above).
 
 Convergence: the scaled rows' violation at most ``tol_pr``, and the dual residual
 ``|grad f + J' lam_g + lam_x|_inf`` and the complementarity at most ``tol_du`` after
@@ -279,7 +279,8 @@ class SQP:
             )
         self.opts = {**SQP_DEFAULTS, **options}
         start = self.opts["damping_start"]
-        if not (isinstance(start, (int, float)) and math.isfinite(start) and start >= 0.0):
+        number = isinstance(start, (int, float)) and not isinstance(start, bool)
+        if not (number and math.isfinite(start) and start >= 0.0):
             raise ValueError(
                 f"SQP option damping_start must be a finite number >= 0 (got {start!r})"
             )

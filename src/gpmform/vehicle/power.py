@@ -43,7 +43,8 @@ __all__ = [
 #: root, from which the iteration decreases monotonically): residual below 1e-15 over
 #: |V_perp|/v_h <= 3, V_par/v_h <= 3 (tests/vehicle/test_power.py).
 NEWTON_ITERATIONS = 10
-#: Smoothing of |T| and of w^2 near zero [N]: relative effect below 1e-10 at 0.06 N.
+#: Smoothing of |T| and of w^2 near zero [N]: relative effect below 3e-9 at the NLP's 0.18 N
+#: rotor floor (eps^2 / (2 T^2) on |T|, x1.5 on T^1.5).
 POWER_THRUST_SMOOTH_N = 1e-5
 
 
