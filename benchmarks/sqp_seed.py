@@ -27,12 +27,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import gpmform  # noqa: E402
 
 
-def stage_time(p: gpmform.Plan) -> float:
-    """Solve seconds of the plan's last stage: ``summary["solve_time_s"]`` is the
-    transformed plan's solve, or the joint stage's without its transformed start."""
-    return p.summary["solve_time_s"]
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="seed-world")
@@ -67,7 +61,9 @@ def main() -> None:
                 scn = base.with_solver(options={**base.solver.options, "tol": args.reference_tol})
             p = gpmform.plan(scn, formulation=form, solver=solver)
             wall = time.perf_counter() - t0
-            rows[form, name] = (p.summary, stage_time(p), wall)
+            # summary["solve_time_s"]: the transformed plan's solve, or the joint stage's
+            # without its transformed start
+            rows[form, name] = (p.summary, p.summary["solve_time_s"], wall)
             print(f"done {form}/{name}: {p.summary['status']} in {wall:.1f} s", flush=True)
     print(
         f"\nmachine: {platform.machine()}, {os.cpu_count()} cores, "

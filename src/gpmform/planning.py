@@ -53,7 +53,7 @@ class PlanningError(ValueError):
 def _refinement_stop(sol: ocp.Solution) -> str:
     """Why the mesh refinement ended: the verification passed, the error estimate met
     ``refine_tol``, the solver failed, or a limit (mesh iterations or nodes) was reached."""
-    stop = sol.stats.get("refinement_stop") or ("solver failure" if not sol.success else "limit")
+    stop = sol.stats["refinement_stop"]
     return "verified" if stop == "accepted" else stop
 
 
@@ -363,8 +363,12 @@ def plan(
     by_checks = scn.solver.refine_until == "verified"
     last_check: dict[str, Any] = {}  # the latest acceptance test, reused by make_plan
 
-    def samples_of(s: ocp.Solution, as_scn: Scenario) -> tuple:
-        return last_check["result"][0] if last_check.get("sol") is s else _sample(model, as_scn, s)
+    def checks_of(s: ocp.Solution, as_scn: Scenario) -> tuple:
+        """(samples, checks) of ``s``: the acceptance test's, or sampled and checked now."""
+        if last_check.get("sol") is s:
+            return last_check["result"][:2]
+        samples = _sample(model, as_scn, s)
+        return samples, verify_samples(model, *samples)[0]
 
     def verified_as(as_scn: Scenario, held: tuple[str, ...]) -> Callable[[ocp.Solution], bool]:
         def verified(s: ocp.Solution) -> bool:
@@ -414,7 +418,7 @@ def plan(
     held, restored = screened, []
     earlier = _spent(None)
     while held and sol.success:  # a held-out family near its bound goes back into the NLP
-        samples = samples_of(sol, tr_scn)
+        samples, checks = checks_of(sol, tr_scn)
         near = _near_bounds(model, samples, held)
         if not near:
             break
@@ -428,7 +432,7 @@ def plan(
         again = stage_options("refined" if name == "ipopt" else "first", name, user)
         left = replace(refine, max_iterations=max(0, refine.max_iterations - meshes_used + 1))
         sol = solve_stage(prob, again, left, tr_scn, held)
-        if not sol.success and _keeps(model, samples, held_before):
+        if not sol.success and _keeps(model, samples, checks, held_before):
             # the plan without those rows is verified and inside every bound: by the
             # screening argument already a KKT point of the NLP with them
             say(f"the solve with {', '.join(near)} failed: kept the verified plan without them")
@@ -498,10 +502,11 @@ def _add(a: dict[str, float], b: dict[str, float], sign: int = 1) -> dict[str, f
     return {k: a[k] + sign * b[k] for k in a}
 
 
-def _keeps(model: FormationModel, samples: tuple, held: tuple[str, ...]) -> bool:
-    """Whether a plan solved without ``held`` passes every check with each held-out
+def _keeps(
+    model: FormationModel, samples: tuple, checks: list[Check], held: tuple[str, ...]
+) -> bool:
+    """Whether a plan solved without ``held`` passes its ``checks`` with each held-out
     family inside its bound (margin >= 0) on ``samples``."""
-    checks, _ = verify_samples(model, *samples)
     return all(c.passed for c in checks) and not _near_bounds(model, samples, held, 0.0)
 
 

@@ -208,6 +208,13 @@ def refine_mesh(
     return Mesh(tuple(fr), tuple(orders))
 
 
+def _within(errors: dict[str, np.ndarray], refine: RefineOptions, factor: float) -> bool:
+    """Whether every phase's error estimate is at most ``factor`` times its tolerance."""
+    return all(
+        float(np.max(e, initial=0.0)) <= factor * refine.tol_of(n) for n, e in errors.items()
+    )
+
+
 def solve(
     problem: Problem,
     solver: str = "ipopt",
@@ -293,9 +300,7 @@ def solve(
                 callback(it, sol, errors)
             if refine is None:
                 break
-            converged = all(
-                float(np.max(e, initial=0.0)) <= refine.tol_of(n) for n, e in errors.items()
-            )
+            converged = _within(errors, refine, 1.0)
             if not sol.success:  # refining a failed solve only hides the failure
                 stop = "solver failure"
                 break
@@ -307,10 +312,7 @@ def solve(
                 break
             if it == n_iter:  # out of mesh iterations: keep the mesh just solved on
                 break
-            while tighten > 1e-6 and all(
-                float(np.max(e, initial=0.0)) <= tighten * refine.tol_of(n)
-                for n, e in errors.items()
-            ):
+            while tighten > 1e-6 and _within(errors, refine, tighten):
                 # the acceptance test rejects a mesh within the tolerance (a dense-grid
                 # residual just over its limit): refine on against a tolerance some
                 # segment's estimate exceeds, a power of ten below the user's
