@@ -53,7 +53,9 @@ class PlanningError(ValueError):
 def _refinement_stop(sol: ocp.Solution) -> str:
     """Why the mesh refinement ended: the verification passed, the error estimate met
     ``refine_tol``, the solver failed, or a limit (mesh iterations or nodes) was reached."""
-    stop = sol.stats["refinement_stop"]
+    stop = sol.stats.get("refinement_stop")  # None: solved without refinement (re-plans)
+    if stop is None:
+        stop = "limit" if sol.success else "solver failure"
     return "verified" if stop == "accepted" else stop
 
 
