@@ -1,6 +1,7 @@
 """Scale study: solve time and memory against the number of followers and the mesh size.
 
     python benchmarks/scaling.py [--followers 5 11 23 47] [--joint-followers 5 11]
+                                 [--frame heading|world]
                                  [--nodes 50 100 200 400 800] [--global-nodes 25 50 100]
 
 Each case runs in a fresh Python process (``--case``), so its peak resident memory
@@ -10,7 +11,8 @@ Each case runs in a fresh Python process (``--case``), so its peak resident memo
   (5, 11, 23, 47 followers), spacing 2 m so that every size fits the same gaps between the
   peaks; the whole ``gpmform.plan`` (guess, mesh refinement, verification) for the
   transformed formulation, and for the joint one where asked (its NLP has 12 states and
-  4 controls per vehicle and a separation row per pair of vehicles per node).
+  4 controls per vehicle and a separation row per pair of vehicles per node), with the
+  formation in ``--frame`` (the seed's ``heading`` by default, or ``world``).
 * nodes: one NLP solve of the transformed seed problem from the obstacle-aware guess on
   a fixed multi-interval mesh (order 6 segments, the planner's grading at both ends and
   boundaries at the wind's corners) of about N nodes; and, for contrast, on one global
@@ -40,7 +42,7 @@ ROWS = {5: (1, 2, 3), 11: (1, 2, 3, 4, 2), 23: (1, 2, 3, 4, 5, 6, 3),
         47: (1, 2, 3, 4, 5, 6, 7, 8, 9, 3)}  # fmt: skip
 
 
-def case_followers(n_followers: int, formulation: str) -> dict:
+def case_followers(n_followers: int, formulation: str, frame: str) -> dict:
     import tomllib
 
     import gpmform
@@ -49,6 +51,7 @@ def case_followers(n_followers: int, formulation: str) -> dict:
 
     d = tomllib.loads(seed_toml_text())
     d["formation"]["rows"] = list(ROWS[n_followers])
+    d["formation"]["frame"] = frame
     d["formation"]["spacing_m"] = 2.0
     d["formation"]["min_separation_m"] = 1.5  # below the 2 m slots (precheck demands it)
     scn = scenario_from_dict(d)
@@ -107,9 +110,12 @@ def case_nodes(n_nodes: int, kind: str) -> dict:
     }
 
 
-def run_case(args: list[str]) -> dict:
+def run_case(args: list[str], frame: str) -> dict:
     out = subprocess.run(
-        [sys.executable, __file__, "--case", *args], capture_output=True, text=True, check=False
+        [sys.executable, __file__, "--frame", frame, "--case", *args],
+        capture_output=True,
+        text=True,
+        check=False,
     )
     if out.returncode != 0:
         return {"status": "error: " + (out.stderr.strip().splitlines() or ["?"])[-1]}
@@ -117,12 +123,12 @@ def run_case(args: list[str]) -> dict:
     return json.loads(line)
 
 
-def table(cases: list[list[str]], row, columns: int) -> list[tuple[list[str], dict]]:
+def table(cases: list[list[str]], row, columns: int, frame: str) -> list[tuple[list[str], dict]]:
     """Run each case, print its table row (``row(case, result)``) or its error; return
     the (case, result) pairs that ran."""
     done = []
     for case in cases:
-        r = run_case(case)
+        r = run_case(case, frame)
         if "iterations" not in r:
             print(f"| {case[2]} | {case[1]} | {r['status']} |" + " |" * (columns - 3), flush=True)
             continue
@@ -141,12 +147,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--case", nargs="+")
     ap.add_argument("--followers", type=int, nargs="*", default=[5, 11, 23, 47])
     ap.add_argument("--joint-followers", type=int, nargs="*", default=[5, 11])
+    ap.add_argument("--frame", choices=("heading", "world"), default="heading")
     ap.add_argument("--nodes", type=int, nargs="*", default=[50, 100, 200, 400, 800])
     ap.add_argument("--global-nodes", type=int, nargs="*", default=[25, 50, 100])
     args = ap.parse_args(argv)
     if args.case:
         kind, size, form = args.case[0], int(args.case[1]), args.case[2]
-        res = case_followers(size, form) if kind == "followers" else case_nodes(size, form)
+        if kind == "followers":
+            res = case_followers(size, form, args.frame)
+        else:
+            res = case_nodes(size, form)
         res["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
         print(json.dumps(res))
         return 0
@@ -162,11 +172,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {columns} |")
         print("|---" * (columns.count("|") + 1) + "|")
         return {
-            label: table([[kind, str(n), label] for n in sizes], row, 10) for label, sizes in groups
+            label: table([[kind, str(n), label] for n in sizes], row, 10, args.frame)
+            for label, sizes in groups
         }
 
     done = section(
-        "Followers (whole `gpmform.plan`, spacing 2 m)",
+        f"Followers (whole `gpmform.plan`, spacing 2 m, frame {args.frame})",
         "formulation | followers | status | NLP vars x cons | iterations | build s | "
         "solve s | solve s / iteration | peak RSS MB | J",
         (("transformed", args.followers), ("joint", args.joint_followers)),
