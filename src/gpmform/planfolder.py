@@ -461,18 +461,27 @@ def writing(out: str | Path) -> Iterator[Path]:
     PlanFolderError
         Another process holds the lock, or ``out`` is not a place for a plan folder.
     """
+    created = _missing_parents(Path(out))
     out = check_out_dir(out)
-    key = out.resolve()
+    try:
+        key = out.resolve()
+    except (OSError, RuntimeError) as exc:  # a symlink loop
+        raise PlanFolderError(
+            f"--out {str(out)!r} cannot be resolved ({exc}); choose another --out"
+        ) from None
     if key in _HELD:
         yield out
         return
     lock = out.parent / f".{out.name}.lock"
+    new_lock = not lock.exists()
     fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+    wrote = False
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
             if exc.errno in (errno.EWOULDBLOCK, errno.EACCES):
+                new_lock = False  # the other writer's
                 raise PlanFolderError(
                     f"another gpmform process is writing {str(out)!r}; wait for it or "
                     "choose another --out"
@@ -482,10 +491,27 @@ def writing(out: str | Path) -> Iterator[Path]:
         _HELD[key] = fd
         try:
             yield out
+            wrote = True
         finally:
             del _HELD[key]
     finally:
+        if not wrote:  # nothing was written: take back the lock file and folders made for it
+            if new_lock:
+                lock.unlink(missing_ok=True)
+            for d in created if not out.exists() else ():
+                with contextlib.suppress(OSError):
+                    d.rmdir()  # only while empty
         os.close(fd)
+
+
+def _missing_parents(out: Path) -> list[Path]:
+    """The ancestors of ``out`` that do not exist yet, innermost first."""
+    missing = []
+    for d in out.absolute().parents:
+        if d.exists():
+            break
+        missing.append(d)
+    return missing
 
 
 def _leftovers(out: Path, kind: str) -> list[Path]:
@@ -538,6 +564,12 @@ def read_plan(path: str | Path) -> Plan:
             f"1 and {FORMAT_VERSION}; re-run `gpmform plan` or update gpmform"
         )
     data = _read_npz(d / "plan.npz")
+    solved = summary.get("status") in ("verified", "unverified")
+    if solved and not all(np.all(np.isfinite(data[k])) for k in ("states", "controls")):
+        raise PlanFolderError(
+            f"{d / 'plan.npz'}: states or controls are not finite, which a solved plan's "
+            "never are; re-run `gpmform plan`"
+        )
     scn = _read_scenario(d, version)
     formulation = str(data["formulation"])
     scn = scn.with_solver(formulation=formulation, name=str(summary.get("solver", scn.solver.name)))
@@ -558,10 +590,7 @@ def read_plan(path: str | Path) -> Plan:
     else:  # format 1: a translating formation, measured against the stored offsets
         p = states[:, :, 0:3]
         form = p[0][None] - p - offsets[:, None, :]
-    checks = [
-        Check(c["name"], _num(c["value"]), _num(c["limit"]), c["sense"], c["unit"])
-        for c in summary.get("verification", {}).get("checks", [])
-    ]
+    checks = _checks(summary, d / "summary.json")
     omega = data.get("rotor_speeds")
     if omega is None:
         omega = np.full(data["controls"].shape, np.nan)
@@ -578,7 +607,7 @@ def read_plan(path: str | Path) -> Plan:
         formation_error=form,
         checks=checks,
         summary=summary,
-        phase=_phase(data),
+        phase=_phase(data, d / "plan.npz"),
         details={"formation_error": form},
         path=d,
         scale=_scale(data, d),
@@ -602,6 +631,27 @@ def _num(v: Any) -> float:
     return float("nan") if v is None else float(v)
 
 
+def _checks(summary: dict[str, Any], f: Path) -> list[Check]:
+    """The verification checks of a summary, each with its name, value, limit, sense and
+    unit; anything else is a damaged summary."""
+    try:
+        verification = summary.get("verification", {})
+        items = verification.get("checks", [])
+        if not isinstance(items, list):
+            raise TypeError
+        return [
+            Check(
+                str(c["name"]), _num(c["value"]), _num(c["limit"]), str(c["sense"]), str(c["unit"])
+            )
+            for c in items
+        ]
+    except (AttributeError, KeyError, TypeError, ValueError):
+        raise PlanFolderError(
+            f"{f}: the verification checks are damaged (each needs name, value, limit, sense "
+            "and unit); re-run `gpmform plan`"
+        ) from None
+
+
 def _read_summary(f: Path) -> dict[str, Any]:
     if not f.is_file():
         raise PlanFolderError(
@@ -610,13 +660,34 @@ def _read_summary(f: Path) -> dict[str, Any]:
         )
     try:
         data = json.loads(f.read_text(encoding="utf-8"))
+    except RecursionError:
+        raise PlanFolderError(
+            f"{f} is nested too deeply to be a plan summary; re-run `gpmform plan`"
+        ) from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise PlanFolderError(
             f"{f} is not complete JSON ({exc}); re-run `gpmform plan ... --out {f.parent}`"
         ) from None
     if not isinstance(data, dict) or "status" not in data:
         raise PlanFolderError(f"{f} is not a plan summary; re-run `gpmform plan`")
+    for key, kind in _SUMMARY_KINDS.items():
+        if key in data and not isinstance(data[key], kind):
+            raise PlanFolderError(
+                f"{f}: {key!r} is a {type(data[key]).__name__}, not a "
+                f"{'table' if kind is dict else 'list'}; re-run `gpmform plan`"
+            )
     return data
+
+
+#: the summary's entries its readers take as tables or lists
+_SUMMARY_KINDS: dict[str, type] = {
+    "verification": dict,
+    "energy": dict,
+    "objective_weights": dict,
+    "vehicles": list,
+    "per_vehicle": list,
+    "energy_by_vehicle": list,
+}
 
 
 def _read_npz(f: Path) -> dict[str, np.ndarray]:
@@ -632,9 +703,24 @@ def _read_npz(f: Path) -> dict[str, np.ndarray]:
     missing = [k for k in ("t", "states", "controls", "offsets", "formulation") if k not in data]
     if missing:
         raise PlanFolderError(f"{f} lacks {', '.join(missing)}; re-run `gpmform plan`")
-    v, m = data["states"].shape[0], data["t"].shape[0]
-    if data["states"].shape != (v, m, 12) or data["controls"].shape != (v, m, 4):
-        raise PlanFolderError(f"{f}: states or controls of the wrong shape; re-run `gpmform plan`")
+
+    def damaged(what: str) -> PlanFolderError:
+        return PlanFolderError(f"{f}: {what}; re-run `gpmform plan`")
+
+    for k in ("t", "states", "controls", "offsets"):
+        if data[k].dtype.kind not in "fiu":
+            raise damaged(f"{k} holds {data[k].dtype} values, not real numbers")
+        data[k] = data[k].astype(float)
+    t = data["t"]
+    # every reader differences the time grid: two samples at least, finite, increasing
+    if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise damaged("t is not a strictly increasing grid of two or more finite times")
+    states, controls = data["states"], data["controls"]
+    v, m = (states.shape[0], t.shape[0]) if states.ndim == 3 else (0, t.shape[0])
+    if v < 1 or states.shape != (v, m, 12) or controls.shape != (v, m, 4):
+        raise damaged("states or controls of the wrong shape")
+    if "formation_error" in data and data["formation_error"].shape != (v, m, 3):
+        raise damaged(f"formation_error of shape {data['formation_error'].shape}, not {(v, m, 3)}")
     return data
 
 
@@ -650,9 +736,19 @@ def _read_scenario(d: Path, version: int) -> Scenario:
     raise PlanFolderError(f"{toml_f} not found; re-run `gpmform plan ... --out {d}`")
 
 
-def _phase(data: dict[str, np.ndarray]) -> PhaseSolution | None:
+def _phase(data: dict[str, np.ndarray], f: Path) -> PhaseSolution | None:
+    """The stored collocation solution of the leader's phase, or None (an older folder)."""
     if "mesh_fractions" not in data:
         return None
+    try:
+        return _phase_solution(data)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PlanFolderError(
+            f"{f}: the stored collocation solution is damaged ({exc}); re-run `gpmform plan`"
+        ) from None
+
+
+def _phase_solution(data: dict[str, np.ndarray]) -> PhaseSolution:
     mesh = Mesh(tuple(data["mesh_fractions"].tolist()), tuple(data["mesh_orders"].tolist()))
     t0, tf = data["phase_t0_tf"].tolist()
     return PhaseSolution(

@@ -145,6 +145,8 @@ def read_montecarlo(path: str | Path) -> tuple[dict[str, Any] | None, list[str]]
         return None, []
     try:
         raw = json.loads(f.read_text(encoding="utf-8"))
+    except RecursionError:
+        return None, [f"{f.name} is nested too deeply to be read; Monte Carlo results left out"]
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         return None, [f"{f.name} could not be read ({exc}); Monte Carlo results left out"]
     if not isinstance(raw, dict):
