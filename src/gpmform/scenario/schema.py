@@ -185,6 +185,15 @@ class Formation:
     max_scale_accel_per_s2: float = 0.02
     max_scale_jerk_per_s3: float = 0.02
 
+    @property
+    def vehicle_count(self) -> int:
+        """The vehicles this formation flies, leader included (by its shape)."""
+        if self.shape == "triangle":
+            return sum(self.rows)
+        if self.shape == "offsets":
+            return len(self.offsets_m) + 1
+        return self.n_vehicles
+
     @classmethod
     def parse(cls, d: dict[str, Any]) -> Formation:
         _known("formation", d, cls)
@@ -194,7 +203,7 @@ class Formation:
         if "frame" in d:
             kw["frame"] = _choice("formation.frame", d["frame"], ("world", "heading"))
         if "n_vehicles" in d:
-            kw["n_vehicles"] = _int("formation.n_vehicles", d["n_vehicles"])
+            kw["n_vehicles"] = _int("formation.n_vehicles", d["n_vehicles"], hi=lim.MAX_VEHICLES)
         if "offsets_m" in d:
             kw["offsets_m"] = _slot_list(d["offsets_m"])
             if kw.get("shape", "triangle") != "offsets":
@@ -292,6 +301,11 @@ def _slot_list(v: Any) -> tuple[tuple[float, float, float], ...]:
     fix = "give one [dx, dy, dz] per follower in the formation frame (x forward, y left, z up)"
     if not isinstance(v, list) or not v:
         raise ScenarioError(f"formation.offsets_m must be a non-empty list of [dx, dy, dz]; {fix}")
+    if len(v) + 1 > lim.MAX_VEHICLES:
+        raise ScenarioError(
+            f"formation.offsets_m has {len(v)} slots, {len(v) + 1} vehicles with the leader, "
+            f"above the limit of {lim.MAX_VEHICLES} (docs/scenario.md, Limits); use fewer slots"
+        )
     out = tuple(_vec(f"formation.offsets_m[{i}]", r, 3, fix) for i, r in enumerate(v))
     for i, r in enumerate(out):
         if not any(r):
@@ -598,7 +612,7 @@ def _check_counts(
             f"terrain.peaks has {len(peaks)} entries, above the limit of {lim.MAX_PEAKS} "
             "(docs/scenario.md, Limits); merge neighbouring peaks"
         )
-    n_vehicles = sum(formation.rows)
+    n_vehicles = formation.vehicle_count
     samples = n_vehicles * (mission.duration_s * verification.samples_per_second + 1)
     if samples > lim.MAX_VEHICLE_SAMPLES:
         raise ScenarioError(
@@ -606,7 +620,7 @@ def _check_counts(
             f"{mission.duration_s:g} s x {verification.samples_per_second:g} per second = "
             f"{samples:.3g} dense-grid samples, above the limit of "
             f"{lim.MAX_VEHICLE_SAMPLES:.3g}; lower the sampling rate, mission.duration_s or "
-            "formation.rows"
+            "the number of vehicles"
         )
 
 
@@ -663,6 +677,10 @@ def load_scenario(source: str | Path = "seed") -> Scenario:
                 "(see `gpmform scenario show seed`)"
             )
         try:
+            if not path.is_file():  # a FIFO or a device would block or never end
+                raise lim.LimitError(
+                    f"scenario file {str(path)!r} is not a regular file; give a TOML file"
+                )
             size = path.stat().st_size
             if size > lim.MAX_FILE_BYTES:  # refused unread
                 raise lim.LimitError(
