@@ -76,6 +76,13 @@ def test_the_keepout_search_without_negligible_peaks_gives_the_same_cylinders(mo
         ("sqpmethod", {"max_iter": -1}, "max_iter", ">= 0"),
         ("sqp", {"max_iter": -1}, "max_iter", ">= 0"),
         ("sqp", {"start_multipliers": "x"}, "start_multipliers", "least-squares"),
+        ("ipopt", {"max_iter": 10**18}, "max_iter", "beyond IPOPT's integer range"),
+        ("ipopt", {"tol": float("nan")}, "tol", "not NaN"),
+        ("ipopt", {"max_iter": True}, "max_iter", "'yes'/'no'"),
+        ("sqp", {"qpsol_options": 5}, "qpsol_options", "must be a table"),
+        ("sqp", {"qpsol_options": {"nlpsol_options": 5}}, "qpsol_options.nlpsol_options", "table"),
+        ("sqp", {"qpsol_options": {"bogus": 1}}, "qpsol_options.bogus", "nlpsol_options"),
+        ("sqp", {"qpsol": 5}, "qpsol", "CasADi QP solver"),
     ],
 )
 def test_solver_options_are_checked_by_the_solver(name, options, key, reason):
@@ -87,3 +94,5 @@ def test_solver_options_are_checked_by_the_solver(name, options, key, reason):
 def test_good_solver_options_pass():
     check_options("ipopt", {"max_iter": 50, "tol": 1e-8, "mu_strategy": "monotone"})
     check_options("sqp", {"max_iter": 10, "start_multipliers": "zero", "max_wall_time_s": 5})
+    check_options("sqp", {"qpsol_options": {"nlpsol_options": {"ipopt.tol": 1e-9}}})
+    check_options("sqp", {"qpsol": "osqp", "qpsol_options": {"osqp": {"verbose": False}}})

@@ -486,12 +486,24 @@ def check_options(name: str, options: dict[str, Any], base: dict[str, Any] | Non
             for key, value in options.items():
                 if key in _SQP_OWN:
                     _check_own_sqp_option(key, value)
+                elif key in ("qpsol", "qpsol_options"):
+                    _check_qp_option(key, value)
                 elif key not in SQP_DEFAULTS:
                     raise OptionError(
                         key, f"is not an option of gpmform's SQP ({', '.join(SQP_DEFAULTS)})"
                     )
                 else:
                     _check_number(key, value, SQP_DEFAULTS[key])
+            qp_opts = options.get("qpsol_options")
+            if {**base, **options}.get("qpsol", "nlpsol") == "nlpsol" and qp_opts:
+                unknown = sorted(set(qp_opts) - set(_NLPSOL_QP_KEYS))
+                if unknown:
+                    raise OptionError(
+                        f"qpsol_options.{unknown[0]}",
+                        "is not an option of IPOPT as the QP solver "
+                        f"({', '.join(_NLPSOL_QP_KEYS)}; IPOPT's own go in nlpsol_options "
+                        "as 'ipopt.NAME')",
+                    )
             return
         name = "sqpmethod"
     for key, value in options.items():
@@ -500,9 +512,49 @@ def check_options(name: str, options: dict[str, Any], base: dict[str, Any] | Non
             continue
         if name == "ipopt" and key in _SQP_OWN:
             raise OptionError(key, "is an option of the SQP solver; remove it for IPOPT")
+        if name == "ipopt":
+            _check_ipopt_value(key, value)
         reason = _refusal(name, {key: value}, base)
         if reason:
             raise OptionError(key, reason)
+
+
+#: IPOPT's integer options are C ints: CasADi wraps a larger value round
+_C_INT_MAX = 2**31 - 1
+
+#: the keys of ``qpsol_options`` for IPOPT as gpmform's QP solver (``qpsol = "nlpsol"``)
+_NLPSOL_QP_KEYS = ("nlpsol", "nlpsol_options", "error_on_fail", "print_time")
+
+
+def _check_ipopt_value(key: str, value: Any) -> None:
+    """What IPOPT's own check lets through: a bool (CasADi passes it as 0/1), NaN, an
+    integer beyond a C int."""
+    if isinstance(value, bool):
+        raise OptionError(key, f"IPOPT takes numbers or strings such as 'yes'/'no' (got {value!r})")
+    if isinstance(value, float) and math.isnan(value):
+        raise OptionError(key, "must be a number, not NaN")
+    if isinstance(value, int) and abs(value) > _C_INT_MAX:
+        raise OptionError(key, f"{value} is beyond IPOPT's integer range (at most {_C_INT_MAX})")
+
+
+def _check_qp_option(key: str, value: Any) -> None:
+    """gpmform's SQP: ``qpsol`` a CasADi conic plugin's name, ``qpsol_options`` a table
+    (for ``nlpsol``, IPOPT as the QP solver: the keys gpmform passes on)."""
+    if key == "qpsol":
+        if not isinstance(value, str) or not value:
+            raise OptionError(
+                key, f"must be the name of a CasADi QP solver such as 'nlpsol' (got {value!r})"
+            )
+        return
+    if value is None:
+        return
+    if not isinstance(value, dict):
+        raise OptionError(key, f"must be a table of the QP solver's options (got {value!r})")
+    inner = value.get("nlpsol_options")
+    if inner is not None and not isinstance(inner, dict):
+        raise OptionError(
+            f"{key}.nlpsol_options", f"must be a table of IPOPT options (got {inner!r})"
+        )
 
 
 def _check_number(key: str, value: Any, default: Any) -> None:
