@@ -15,6 +15,7 @@ from __future__ import annotations
 import copy
 import itertools
 import json
+import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -25,6 +26,8 @@ import tomli_w
 
 from gpmform._files import write_text
 from gpmform._json import finite_or_null
+from gpmform.formation import build_model
+from gpmform.planning import PlanningError, precheck
 from gpmform.scenario import ScenarioError, scenario_from_dict
 
 from .cluster import dask_client, map_tasks
@@ -38,6 +41,10 @@ class SweepError(ValueError):
     """A malformed ``--vary`` or a variant that is not a valid scenario."""
 
 
+#: variants of one sweep at most (each is a whole plan; checked before any is built)
+MAX_VARIANTS = 1000
+
+
 def parse_vary(spec: str) -> tuple[str, list[Any]]:
     """``"a.b.c=2:8:7"`` -> ("a.b.c", [2.0, 3.0, ..., 8.0]); ``"a.b=1,2,3"`` -> list."""
     if "=" not in spec:
@@ -46,6 +53,7 @@ def parse_vary(spec: str) -> tuple[str, list[Any]]:
     key = key.strip()
     if not key or any(not part for part in key.split(".")):
         raise SweepError(f"--vary {spec!r}: the key must be a dotted path like wind.gust.v_max_mps")
+    n = 0
     try:
         if ":" in rhs:
             parts = rhs.split(":")
@@ -54,15 +62,20 @@ def parse_vary(spec: str) -> tuple[str, list[Any]]:
             a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
             if n < 1:
                 raise ValueError
-            values: list[Any] = [float(v) for v in np.linspace(a, b, n)]
         else:
-            values = [_scalar(v) for v in rhs.split(",") if v.strip()]
+            values: list[Any] = [_scalar(v) for v in rhs.split(",") if v.strip()]
             if not values:
                 raise ValueError
     except ValueError:
         raise SweepError(
             f"--vary {spec!r}: give START:STOP:COUNT (numbers, COUNT >= 1) or V1,V2,..."
         ) from None
+    if n > MAX_VARIANTS:
+        raise SweepError(
+            f"--vary {spec!r}: COUNT {n} is above the limit of {MAX_VARIANTS} plans per sweep"
+        )
+    if n:
+        values = [float(v) for v in np.linspace(a, b, n)]
     return key, values
 
 
@@ -87,8 +100,15 @@ def _set(d: dict[str, Any], key: str, value: Any) -> None:
             raise SweepError(f"--vary {key}: {'.'.join(parts[: i + 1])} is not a table")
         node = nxt
     old = node.get(parts[-1])
-    if isinstance(old, int) and not isinstance(old, bool) and float(value).is_integer():
-        value = int(value)
+    if isinstance(old, int) and not isinstance(old, bool):
+        try:
+            whole = float(value).is_integer()
+        except (TypeError, ValueError):
+            raise SweepError(
+                f"--vary {key}: {value!r} is not a number ({key} is {old} in the scenario)"
+            ) from None
+        if whole:
+            value = int(value)
     node[parts[-1]] = value
 
 
@@ -119,6 +139,12 @@ def variant_sources(
         A variant is not a valid scenario (the message names the key and value).
     """
     keys = [k for k, _ in vary]
+    count = math.prod(len(v) for _, v in vary)
+    if count > MAX_VARIANTS:
+        raise SweepError(
+            f"--vary: {count} variants, above the limit of {MAX_VARIANTS} plans per sweep; "
+            "sweep fewer values"
+        )
     combos = [dict(zip(keys, c, strict=True)) for c in itertools.product(*(v for _, v in vary))]
     if free := free_duration_range(vary):
         combos.append({DURATION_KEY: {"min": free[0], "max": free[1]}})
@@ -128,8 +154,9 @@ def variant_sources(
         for k, v in over.items():
             _set(d, k, v)
         try:
-            scenario_from_dict(d)
-        except ScenarioError as exc:
+            # what `gpmform plan` refuses before solving, refused before any task is sent
+            precheck(build_model(scenario_from_dict(d)))
+        except (ScenarioError, PlanningError) as exc:
             raise SweepError(f"--vary {over}: {exc}") from None
         out.append((over, d))
     return out
@@ -185,14 +212,16 @@ def sweep(
     objective, shaft and electrical Wh, verification extremes and (with ``runs``) the Monte Carlo
     share within tolerance; failed variants carry their error.
     """
+    out = Path(out)
+    if (out / "summary.json").exists():
+        raise SweepError(f"--out {str(out)!r} is a plan folder; give a new or sweep folder")
     variants = variant_sources(source, vary)
     settings = settings or MonteCarloSettings()
     items = [(i, o, d, int(runs), int(seed), settings) for i, (o, d) in enumerate(variants)]
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     with dask_client(scheduler, workers, processes=processes, client=client) as c:
         outcomes = map_tasks(c, plan_variant, items, key_prefix="variant", on_done=progress)
+    out.mkdir(parents=True, exist_ok=True)  # after the tasks: a failed start leaves nothing
     rows = []
     for (i, over, d, *_), o in zip(items, outcomes, strict=True):
         row: dict[str, Any] = {"variant": i, "overrides": over, "dir": f"variant-{i:03d}"}
