@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "current_umask", "write_text"]
+__all__ = ["atomic_path", "current_umask", "swap_in", "write_text"]
 
 
 @contextlib.contextmanager
@@ -44,3 +45,26 @@ def current_umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
+
+
+def swap_in(stage: Path, path: Path) -> None:
+    """Move the complete folder ``stage`` to ``path``; a folder already there goes last.
+
+    The earlier folder is first renamed aside (``.NAME.old-*`` beside it, which a reader
+    puts back if a killed writer leaves it), so ``path`` never holds half of either.
+    """
+    if not path.exists():
+        os.rename(stage, path)
+        return
+    old = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.old-"))
+    os.rmdir(old)
+    os.rename(path, old)
+    try:
+        os.rename(stage, path)
+    except BaseException:
+        os.rename(old, path)
+        raise
+    if old.is_symlink():  # a path that linked to the earlier folder: drop the link only
+        old.unlink()
+    else:
+        shutil.rmtree(old, ignore_errors=True)

@@ -11,6 +11,7 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import NoReturn
 
 EXIT_OK, EXIT_UNVERIFIED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -41,8 +42,26 @@ def _epilog(*examples: str) -> str:
     return f"example{'s' if len(examples) > 1 else ''}:\n{lines}\n\n{_EXIT_CODES}"
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line and exit 2, like every other
+    bad input (its subparsers are of this class too)."""
+
+    def error(self, message: str) -> NoReturn:
+        text = " ".join(str(message).split())
+        print(f"{self.prog}: error: {text}; see {self.prog} --help", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+# The limits the --help texts state, copied from gpmform.report.animate, gpmform.export.qgc
+# and gpmform.sim.flight_wind (which enforce them) so that building the parser imports
+# nothing heavy; tests/test_hostile_cli_limits.py checks that the copies agree.
+FPS_RANGE, DPI_RANGE, MAX_FRAMES, MAX_PIXELS = (0.1, 60.0), (10, 300), 3000, 1.2e9
+SPACING_RANGE_M, MAX_WAYPOINTS = (0.1, 100_000.0), 100_000
+MAX_TURBULENCE_W20_MPS = 30.0
+
+
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    ap = _Parser(
         prog="gpmform",
         description="Energy-optimal leader-follower quadrotor formation planning with the "
         "Gauss pseudospectral method.",
@@ -115,15 +134,26 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("dir", help="a plan folder (the --out of `gpmform plan`)")
     a.add_argument("--out", default="flight.gif", help="a .gif or .mp4 file (default: %(default)s)")
     a.add_argument(
-        "--fps", type=float, default=12.0, help="frames per second (default: %(default)s)"
+        "--fps",
+        type=float,
+        default=12.0,
+        help=f"frames per second, in [{FPS_RANGE[0]:g}, {FPS_RANGE[1]:g}] (default: %(default)s)",
     )
     a.add_argument(
         "--duration",
         type=float,
         default=10.0,
-        help="length of the video in seconds, whatever the flight time (default: %(default)s)",
+        help="length of the video in seconds, whatever the flight time; --fps x --duration "
+        f"is at most {MAX_FRAMES} frames (default: %(default)s)",
     )
-    a.add_argument("--dpi", type=int, default=80, help="resolution (default: %(default)s)")
+    a.add_argument(
+        "--dpi",
+        type=int,
+        default=80,
+        help=f"resolution, in [{DPI_RANGE[0]}, {DPI_RANGE[1]}] dots per inch of the 11 x 5.5 "
+        f"inch frame; all frames together at most {MAX_PIXELS:.3g} pixels (default: "
+        "%(default)s)",
+    )
     _verbosity(a)
 
     s = sub.add_parser(
@@ -212,7 +242,9 @@ def _parser() -> argparse.ArgumentParser:
         type=float,
         default=20.0,
         metavar="M",
-        help="qgc waypoint spacing along the path (default: %(default)s m)",
+        help=f"qgc waypoint spacing along the path, in [{SPACING_RANGE_M[0]:g}, "
+        f"{SPACING_RANGE_M[1]:g}] m and at most {MAX_WAYPOINTS} waypoints per path "
+        "(default: %(default)s m)",
     )
     ex.add_argument(
         "--tolerance",
@@ -257,7 +289,8 @@ def _flight_options(p: argparse.ArgumentParser, default_runs: int) -> None:
         type=float,
         default=0.0,
         metavar="W20",
-        help="add Dryden turbulence with this W20 [m/s] (light 7.7; default 0: none)",
+        help="add Dryden turbulence with this W20 [m/s], in [0, "
+        f"{MAX_TURBULENCE_W20_MPS:g}] (light 7.7, severe 23.1; default 0: none)",
     )
     p.add_argument(
         "--scheduler", metavar="ADDRESS", help="a running Dask scheduler (default: local cluster)"
@@ -542,6 +575,7 @@ def _progress_bar(args: argparse.Namespace, what: str):
 
 def _flight_settings(args: argparse.Namespace):
     from gpmform.sim import MonteCarloSettings, WindPerturbation
+    from gpmform.sim.flight_wind import MAX_TURBULENCE_W20_MPS
 
     if args.runs < 0 or (args.command == "simulate" and args.runs < 1):
         raise ValueError(f"--runs must be >= {1 if args.command == 'simulate' else 0}")
@@ -551,6 +585,11 @@ def _flight_settings(args: argparse.Namespace):
         raise ValueError("--workers must be >= 1")
     if args.scheduler and args.workers:
         raise ValueError("--workers sizes the local cluster; leave it out with --scheduler")
+    if not 0 <= args.turbulence <= MAX_TURBULENCE_W20_MPS:  # NaN fails too
+        raise ValueError(
+            f"--turbulence must be in [0, {MAX_TURBULENCE_W20_MPS:g}] m/s (got "
+            f"{args.turbulence!r}); the W20 of light turbulence is 7.7, of severe 23.1"
+        )
     simulator = getattr(args, "simulator", "builtin")
     if simulator == "rotorpy":
         from gpmform.sim.rotorpy_sim import RotorPyError, require_rotorpy

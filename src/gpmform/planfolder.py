@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from gpmform._files import atomic_path, current_umask, write_text
+from gpmform._files import atomic_path, current_umask, swap_in, write_text
 from gpmform._json import finite_or_null
 from gpmform.ocp import Mesh, PhaseSolution
 from gpmform.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
@@ -351,7 +351,7 @@ class Plan:
                 files = self._write_data(stage)
                 for p in pending:
                     files.extend(p.result() if hasattr(p, "result") else p)
-                _swap_in(stage, out)
+                swap_in(stage, out)
             except BaseException:
                 for p in pending:  # let running jobs end before their folder goes
                     if hasattr(p, "result"):
@@ -527,18 +527,6 @@ def _clean_leftovers(out: Path) -> None:
         os.rename(olds.pop(), out)
     for old in olds:
         shutil.rmtree(old, ignore_errors=True)
-
-
-def _swap_in(stage: Path, out: Path) -> None:
-    """Move the complete folder ``stage`` to ``out``; a previous plan there goes last."""
-    if not out.exists():
-        os.rename(stage, out)
-        return
-    old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
-    os.rmdir(old)
-    os.rename(out, old)
-    os.rename(stage, out)
-    shutil.rmtree(old, ignore_errors=True)
 
 
 # ---------------------------------------------------------------------- reading

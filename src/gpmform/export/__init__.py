@@ -61,7 +61,9 @@ def export(
     format : {"csv", "parquet", "crazyswarm", "rosbag2", "qgc"}
     out : str or Path
         A file (csv, parquet) or a folder (crazyswarm, qgc: one file per vehicle; rosbag2:
-        the bag folder). A folder holding an earlier export of the same format is replaced.
+        the bag folder). A folder holding an earlier export of the same format is replaced,
+        and a file is overwritten, only once the new export is complete: a failed export
+        leaves the earlier one as it was.
     rate_hz : float, optional
         Sample rate of csv, parquet and rosbag2; default the plan's own sample rate.
     origin : str or (lat, lon, alt), optional
@@ -69,7 +71,8 @@ def export(
     frame : {"enu", "ned"}
         Axes of csv and parquet.
     spacing_m : float
-        Waypoint spacing along the path (qgc).
+        Waypoint spacing along the path (qgc), in :data:`~gpmform.export.qgc.SPACING_RANGE_M`
+        and at most :data:`~gpmform.export.qgc.MAX_WAYPOINTS` waypoints per path.
     tolerance_m : float
         Position tolerance of the polynomial fit (crazyswarm).
 

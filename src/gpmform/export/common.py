@@ -2,12 +2,28 @@
 
 from __future__ import annotations
 
+import contextlib
+import glob
+import os
 import shutil
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ExportError", "ExportResult", "fresh_folder", "needs"]
+import numpy as np
+
+from gpmform._files import current_umask, swap_in
+
+__all__ = [
+    "ExportError",
+    "ExportResult",
+    "check_finite",
+    "check_folder_out",
+    "needs",
+    "staged_folder",
+]
 
 
 class ExportError(ValueError):
@@ -47,19 +63,56 @@ def needs(module: str, extra: str, what: str):
         ) from None
 
 
-def fresh_folder(path: Path, marker: str) -> Path:
-    """``path`` as an empty folder: created, or emptied if it holds only an earlier export
-    (recognised by the file pattern ``marker``); any other content is refused."""
+def check_folder_out(path: Path, marker: str) -> Path:
+    """``path`` if it may take a folder export: absent, or a folder that holds nothing or
+    only an earlier export (files matching ``marker``); anything else is refused."""
     path = Path(path)
+    _restore_moved_aside(path)
     if path.exists() and not path.is_dir():
         raise ExportError(f"--out {str(path)!r} exists and is not a folder; choose another")
-    if path.is_dir() and any(path.iterdir()):
+    if path.is_dir():
         others = [p for p in path.iterdir() if not p.match(marker)]
         if others:
             raise ExportError(
                 f"--out {str(path)!r} holds other files than an earlier export "
                 f"({others[0].name}); choose an empty or new folder"
             )
-        shutil.rmtree(path)
-    path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+@contextlib.contextmanager
+def staged_folder(path: Path, *, create: bool = True) -> Iterator[Path]:
+    """A folder beside ``path`` to write the export into; it replaces ``path`` when the
+    block ends.
+
+    An export replaces the earlier one whole or not at all: on any error the staged folder
+    is removed and ``path`` is left as it was. With ``create=False`` the staged path, named
+    like ``path``, does not exist yet (for writers that make their folder themselves).
+    """
+    path = Path(path)
+    _restore_moved_aside(path)
+    stage = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.staging-"))
+    try:
+        os.chmod(stage, 0o777 & ~current_umask())  # mkdtemp makes 0700
+        target = stage if create else stage / path.name
+        yield target
+        swap_in(target, path)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _restore_moved_aside(path: Path) -> None:
+    """Put back an earlier export that a killed writer had moved aside for its swap."""
+    olds = sorted(path.parent.glob(f".{glob.escape(path.name)}.old-*"))
+    if olds and not path.exists():
+        os.rename(olds[-1], path)
+
+
+def check_finite(plan, what: str, *arrays: np.ndarray) -> None:
+    """Refuse to write an export whose numbers are not all finite (a damaged plan)."""
+    if all(np.all(np.isfinite(a)) for a in arrays):
+        return
+    where = Path(plan.path) / "plan.npz" if getattr(plan, "path", None) else "the plan"
+    raise ExportError(
+        f"{where}: the {what} to export are not finite; re-run `gpmform plan` and export again"
+    )

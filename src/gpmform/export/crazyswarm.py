@@ -23,7 +23,7 @@ import numpy as np
 
 from gpmform._files import write_text
 
-from .common import ExportError, ExportResult, fresh_folder
+from .common import ExportError, ExportResult, check_finite, check_folder_out, staged_folder
 from .curves import PlanCurves
 
 __all__ = ["FitResult", "fit_vehicle", "header", "write_crazyswarm"]
@@ -127,19 +127,26 @@ def fit_vehicle(curves: PlanCurves, vehicle: int, tol_m: float) -> FitResult:
 def write_crazyswarm(plan, out: Path, *, tolerance_m: float = DEFAULT_TOLERANCE_M) -> ExportResult:
     if not (np.isfinite(tolerance_m) and tolerance_m > 0):
         raise ExportError(f"--tolerance must be a positive length in metres (got {tolerance_m!r})")
-    folder = fresh_folder(out, "*.csv")
+    out = check_folder_out(out, "*.csv")
     curves = PlanCurves(plan)
-    files, metrics = [], {}
+    texts, metrics = {}, {}
     for i, name in enumerate(plan.vehicle_names):
         fit = fit_vehicle(curves, i, tolerance_m)
         rows = fit.rows()
-        text = header() + "\n" + "\n".join(",".join(f"{v:.17g}" for v in r) for r in rows) + "\n"
-        files.append(write_text(folder / f"{name}.csv", text))
+        dev = (fit.max_position_deviation_m, fit.max_yaw_deviation_rad)
+        check_finite(plan, f"polynomial pieces of {name}", rows, np.array(dev))
+        texts[name] = (
+            header() + "\n" + "\n".join(",".join(f"{v:.17g}" for v in r) for r in rows) + "\n"
+        )
         metrics[name] = {
             "pieces": fit.n_pieces,
             "max_position_deviation_m": fit.max_position_deviation_m,
             "max_yaw_deviation_rad": fit.max_yaw_deviation_rad,
         }
+    with staged_folder(out) as stage:
+        for name, text in texts.items():
+            write_text(stage / f"{name}.csv", text)
+    files = [out / f"{name}.csv" for name in texts]
     worst = max(v["max_position_deviation_m"] for v in metrics.values())
     most = max(v["pieces"] for v in metrics.values())
     notes = [

@@ -25,13 +25,25 @@ import numpy as np
 
 from gpmform._files import write_text
 
-from .common import ExportError, ExportResult, fresh_folder
+from .common import ExportError, ExportResult, check_finite, check_folder_out, staged_folder
 from .curves import PlanCurves
 from .frames import enu_to_geodetic, yaw_enu_to_ned
 
-__all__ = ["DEFAULT_SPACING_M", "mission", "parse_origin", "waypoint_times", "write_qgc"]
+__all__ = [
+    "DEFAULT_SPACING_M",
+    "MAX_WAYPOINTS",
+    "SPACING_RANGE_M",
+    "mission",
+    "parse_origin",
+    "waypoint_times",
+    "write_qgc",
+]
 
 DEFAULT_SPACING_M = 20.0
+#: Accepted ``--spacing`` [m]: below 0.1 m the waypoints are the grid's own samples anyway.
+SPACING_RANGE_M = (0.1, 100_000.0)
+#: Most waypoints per mission, a bound on the work and on the mission's size.
+MAX_WAYPOINTS = 100_000
 #: A DO_CHANGE_SPEED is issued when the coming leg's speed differs by more than this [m/s].
 SPEED_STEP_MPS = 0.05
 MAV_CMD_NAV_WAYPOINT = 16
@@ -70,8 +82,20 @@ def parse_origin(text: str | None) -> tuple[float, float, float]:
 
 def waypoint_times(t: np.ndarray, p: np.ndarray, spacing_m: float) -> np.ndarray:
     """Indices into ``t`` where the path ``p`` (N, 3) has gone another ``spacing_m`` along
-    its length; the first and last samples included."""
+    its length; the first and last samples included.
+
+    Raises
+    ------
+    ExportError
+        The path is longer than :data:`MAX_WAYPOINTS` spacings.
+    """
     s = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))))
+    if s[-1] / spacing_m > MAX_WAYPOINTS:
+        raise ExportError(
+            f"--spacing {spacing_m:g} m gives {s[-1] / spacing_m:.3g} waypoints on a "
+            f"{s[-1]:.6g} m path, above the limit of {MAX_WAYPOINTS}; use --spacing "
+            f"{s[-1] / MAX_WAYPOINTS:.3g} or more"
+        )
     marks = np.arange(spacing_m, s[-1], spacing_m)
     idx = np.searchsorted(s, marks)
     return np.unique(np.concatenate(([0], idx, [t.size - 1])))
@@ -159,21 +183,31 @@ def mission(t, p, yaw, idx, origin) -> tuple[dict, dict]:
 
 def write_qgc(plan, out: Path, *, origin, spacing_m: float = DEFAULT_SPACING_M) -> ExportResult:
     origin = parse_origin(origin)
-    if not (np.isfinite(spacing_m) and spacing_m > 0):
-        raise ExportError(f"--spacing must be a positive length in metres (got {spacing_m!r})")
-    folder = fresh_folder(out, "*.plan")
+    lo, hi = SPACING_RANGE_M
+    try:
+        ok = lo <= float(spacing_m) <= hi  # NaN fails too
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ExportError(f"--spacing must be in [{lo:g}, {hi:g}] m (got {spacing_m!r})")
+    spacing_m = float(spacing_m)
+    out = check_folder_out(out, "*.plan")
     curves = PlanCurves(plan)
     # the path on a grid fine enough for its length and its legs' deviation
     t = curves.grid(2.0 / (plan.t[1] - plan.t[0]))
     s = curves(t)
-    files, metrics = [], {}
+    check_finite(plan, "positions and headings", s.position, s.yaw)
+    docs, metrics = {}, {}
     for i, name in enumerate(plan.vehicle_names):
         p = s.position[i]
         idx = waypoint_times(t, p, spacing_m)
         doc, info = mission(t, p, s.yaw[i], idx, origin)
         info["max_leg_deviation_m"] = _leg_deviation(p, idx)
-        files.append(write_text(folder / f"{name}.plan", json.dumps(doc, indent=2) + "\n"))
-        metrics[name] = info
+        docs[name], metrics[name] = doc, info
+    with staged_folder(out) as stage:
+        for name, doc in docs.items():
+            write_text(stage / f"{name}.plan", json.dumps(doc, indent=2) + "\n")
+    files = [out / f"{name}.plan" for name in docs]
     worst = max(m["max_leg_deviation_m"] for m in metrics.values())
     notes = [
         f"geodetic (WGS-84) from the tangent plane at origin {origin[0]:.7f}, "

@@ -17,12 +17,11 @@ angular acceleration its derivative on the output grid. Message definitions: ROS
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import numpy as np
 
-from .common import ExportError, ExportResult, needs
+from .common import ExportError, ExportResult, check_finite, needs, staged_folder
 from .curves import PlanCurves
 from .frames import body_rates, quaternions
 
@@ -96,14 +95,18 @@ def write_rosbag2(plan, out: Path, *, rate_hz: float) -> ExportResult:
             raise ExportError(
                 f"--out {str(out)!r} exists and is not a rosbag2 folder; choose a new path"
             )
-        shutil.rmtree(out)
     ts = get_typestore(Stores.ROS2_HUMBLE)
     curves = PlanCurves(plan)
     t = curves.grid(rate_hz)
     s = curves(t)
+    check_finite(plan, "poses, velocities and accelerations", s.states, s.rates)
     stamp_ns = int(round(float(t[0]) * 1e9))
     topics = []
-    with Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as bag:
+    # the Writer makes the bag folder itself and names its .mcap file after it
+    with (
+        staged_folder(out, create=False) as stage,
+        Writer(stage, version=9, storage_plugin=StoragePlugin.MCAP) as bag,
+    ):
         for i, name in enumerate(plan.vehicle_names):
             path, traj = _messages(ts, name, t, s, i)
             for topic, msg in ((f"/{name}/path", path), (f"/{name}/trajectory", traj)):

@@ -16,7 +16,7 @@ import numpy as np
 
 from gpmform._files import atomic_path, write_text
 
-from .common import ExportError, ExportResult, needs
+from .common import ExportError, ExportResult, check_finite, needs
 from .curves import PlanCurves
 from .frames import enu_to_ned, yaw_enu_to_ned
 
@@ -40,6 +40,7 @@ def setpoint_table(plan, rate_hz: float, frame: str = "enu") -> tuple[list[str],
     n_v = plan.n_vehicles
     tt = np.broadcast_to(t, (n_v, t.size))[..., None]
     block = np.concatenate((tt, p, v, a, yaw[..., None], yr[..., None], s.thrust[..., None]), 2)
+    check_finite(plan, "setpoints", block)
     names = [n for n in plan.vehicle_names for _ in range(t.size)]
     return names, block.reshape(-1, len(COLUMNS))
 

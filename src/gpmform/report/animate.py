@@ -6,7 +6,9 @@ altitude and the wind speed over time, with a moving time cursor.
 
 GIF is written by Pillow (no system tool needed); MP4 is piped to the ``ffmpeg`` program.
 Frames are spaced evenly over the flight: ``fps * duration_s`` of them, so the wall-clock
-cost does not grow with the flight time.
+cost does not grow with the flight time. The cost is bounded: ``dpi`` in :data:`DPI_RANGE`,
+``fps`` in :data:`FPS_RANGE`, at most :data:`MAX_FRAMES` frames and :data:`MAX_PIXELS`
+pixels in all (a GIF holds every frame in memory until it is written).
 """
 
 from __future__ import annotations
@@ -23,7 +25,25 @@ from matplotlib.patches import Circle
 
 from gpmform.planfolder import Plan, read_plan
 
-__all__ = ["AnimationError", "write_animation"]
+__all__ = [
+    "DPI_RANGE",
+    "FPS_RANGE",
+    "MAX_FRAMES",
+    "MAX_PIXELS",
+    "AnimationError",
+    "write_animation",
+]
+
+#: Accepted resolutions [dots per inch] of the 11 x 5.5 inch figure.
+DPI_RANGE = (10, 300)
+#: Accepted frame rates [1/s]: at 0.1 a GIF frame shows for 10 s (the format stops at
+#: 655 s), and more than 60 frames per second is more than a screen shows.
+FPS_RANGE = (0.1, 60.0)
+#: Most frames of one animation (about a minute of rendering per 1000 at the default dpi).
+MAX_FRAMES = 3000
+#: Most pixels of all frames together (a GIF holds them in memory, 2 bytes each).
+MAX_PIXELS = 1.2e9
+FIGSIZE_IN = (11.0, 5.5)
 
 
 class AnimationError(ValueError):
@@ -48,18 +68,20 @@ def write_animation(
     out : str or Path
         Target file; the suffix picks the format.
     fps : float
-        Frames per second of the video, > 0.
+        Frames per second of the video, in :data:`FPS_RANGE`; ``fps * duration_s`` at most
+        :data:`MAX_FRAMES`.
     duration_s : float
         Length of the video [s], > 0; the flight is played at ``T / duration_s`` x speed.
     dpi : int
-        Resolution (the figure is 11 x 5.5 inches).
+        Resolution (the figure is 11 x 5.5 inches), in :data:`DPI_RANGE`.
     progress : callable, optional
         ``progress(frame, n_frames)`` after each frame.
 
     Raises
     ------
     AnimationError
-        Unknown suffix, bad fps/duration, or MP4 without ffmpeg.
+        Unknown suffix, fps, duration or dpi out of range, too many frames or pixels, or
+        MP4 without ffmpeg.
     PlanFolderError
         The plan folder is incomplete.
     """
@@ -67,10 +89,7 @@ def write_animation(
     suffix = out.suffix.lower()
     if suffix not in (".gif", ".mp4"):
         raise AnimationError(f"--out {str(out)!r}: the file must end in .gif or .mp4")
-    if not (fps > 0 and math.isfinite(fps)):
-        raise AnimationError(f"--fps must be > 0 (got {fps!r})")
-    if not (duration_s > 0 and math.isfinite(duration_s)):
-        raise AnimationError(f"--duration must be > 0 seconds (got {duration_s!r})")
+    n_frames = _frame_count(fps, duration_s, dpi)
     ffmpeg = shutil.which("ffmpeg")
     if suffix == ".mp4" and ffmpeg is None:
         raise AnimationError(
@@ -78,7 +97,6 @@ def write_animation(
             "(e.g. apt-get install ffmpeg) or write a GIF: --out flight.gif"
         )
     pd = plan_dir if isinstance(plan_dir, Plan) else read_plan(plan_dir)
-    n_frames = max(2, int(round(fps * duration_s)))
     idx = np.unique(np.linspace(0, pd.t.size - 1, n_frames).round().astype(int))
     fig, update, moving = _scene(pd)
     fig.set_dpi(dpi)
@@ -114,6 +132,41 @@ def write_animation(
         if tmp.exists():
             tmp.unlink()
     return out
+
+
+def _real(value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan  # fails every range check
+
+
+def _frame_count(fps, duration_s, dpi) -> int:
+    """The number of frames, once fps, duration and dpi are within their limits."""
+    f, d, r = _real(fps), _real(duration_s), _real(dpi)
+    lo, hi = FPS_RANGE
+    if not lo <= f <= hi:
+        raise AnimationError(
+            f"--fps must be > 0 and within [{lo:g}, {hi:g}] frames per second (got {fps!r})"
+        )
+    if not 0 < d < math.inf:
+        raise AnimationError(f"--duration must be > 0 seconds and finite (got {duration_s!r})")
+    lo, hi = DPI_RANGE
+    if not lo <= r <= hi:
+        raise AnimationError(f"--dpi must be in [{lo}, {hi}] dots per inch (got {dpi!r})")
+    if f * d > MAX_FRAMES:
+        raise AnimationError(
+            f"--fps {f:g} x --duration {d:g} s = {f * d:.4g} frames, above the limit of "
+            f"{MAX_FRAMES}; lower --fps or --duration"
+        )
+    n = max(2, int(round(f * d)))
+    w, h = (round(x * r) for x in FIGSIZE_IN)
+    if n * w * h > MAX_PIXELS:
+        raise AnimationError(
+            f"--dpi {r:g} gives {n} frames of {w}x{h} pixels, above the limit of "
+            f"{MAX_PIXELS:.3g} pixels in all; lower --dpi, --fps or --duration"
+        )
+    return n
 
 
 def _write_gif(path: Path, frames, fps: float) -> None:
@@ -154,7 +207,7 @@ def _write_mp4(path: Path, frames, fps: float, width: int, height: int, ffmpeg: 
 
 
 def _scene(pd: Plan) -> tuple[Figure, Callable[[int], None], list]:
-    fig = Figure(figsize=(11, 5.5), layout="constrained")
+    fig = Figure(figsize=FIGSIZE_IN, layout="constrained")
     gs = fig.add_gridspec(2, 2, width_ratios=(1.6, 1.0))
     ax = fig.add_subplot(gs[:, 0])
     ax_z = fig.add_subplot(gs[0, 1])

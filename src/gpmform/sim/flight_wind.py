@@ -32,7 +32,18 @@ import numpy as np
 from gpmform.scenario import Scenario
 from gpmform.wind import DrydenTurbulence, WindField, wind_from_dict
 
-__all__ = ["ShiftedWind", "SuperposedWind", "WindPerturbation", "flight_wind", "track_delays_s"]
+__all__ = [
+    "MAX_TURBULENCE_W20_MPS",
+    "ShiftedWind",
+    "SuperposedWind",
+    "WindPerturbation",
+    "flight_wind",
+    "track_delays_s",
+]
+
+#: Largest Dryden W20 [m/s] accepted, a physical bound: MIL-F-8785C's severe turbulence
+#: is 23.1 m/s (45 kt).
+MAX_TURBULENCE_W20_MPS = 30.0
 
 
 @dataclass(frozen=True)
@@ -50,7 +61,8 @@ class WindPerturbation:
     gust_azimuth_deg : float
         Half-width [deg] of the uniform turn of the gust direction, >= 0.
     turbulence_w20_mps : float
-        Dryden W20 [m/s] (light 7.7, moderate 15.4); 0 leaves turbulence out.
+        Dryden W20 [m/s] (light 7.7, moderate 15.4, severe 23.1), in [0,
+        :data:`MAX_TURBULENCE_W20_MPS`]; 0 leaves turbulence out.
     taylor_delay : bool
         Followers meet the random wind and the turbulence later than the leader.
     """
@@ -69,6 +81,11 @@ class WindPerturbation:
                 raise ValueError(
                     f"WindPerturbation.{name} must be a finite number >= 0 (got {v!r})"
                 )
+        if self.turbulence_w20_mps > MAX_TURBULENCE_W20_MPS:
+            raise ValueError(
+                f"WindPerturbation.turbulence_w20_mps must be at most "
+                f"{MAX_TURBULENCE_W20_MPS:g} m/s (got {self.turbulence_w20_mps!r})"
+            )
         if not (0 <= self.gust_scale < 1):
             raise ValueError(
                 f"WindPerturbation.gust_scale must be in [0, 1) (got {self.gust_scale!r})"

@@ -251,10 +251,43 @@ def _dist(values: np.ndarray) -> dict[str, float]:
     }
 
 
+def non_finite_reason(rec: dict[str, Any]) -> str | None:
+    """Why a flown run's numbers cannot be counted, or None if they can.
+
+    A run is flown only if its trajectory and every metric are finite (an obstacle
+    clearance of +inf, with no keep-out to clear, excepted): a diverged or NaN flight is
+    a failure, never a statistic.
+    """
+    if rec.get("finite") is False:
+        return "the closed-loop flight diverged: its states are not finite"
+    bad = []
+    for k in METRICS:
+        v = float(rec.get(k, np.nan))
+        if not (np.isfinite(v) or (k == "min_obstacle_clearance_m" and v == np.inf)):
+            bad.append(f"{k} = {v}")
+    series = rec.get("_series")
+    if series is not None and not np.all(np.isfinite(np.asarray(series, dtype=float))):
+        bad.append("the formation error over time")
+    return f"the flight's numbers are not finite: {', '.join(bad)}" if bad else None
+
+
+def _judged(rec: dict[str, Any]) -> dict[str, Any]:
+    """``rec``, or a failed copy of it if its numbers are not finite."""
+    if rec.get("status") != "ok":
+        return rec
+    why = non_finite_reason(rec)
+    return rec if why is None else {**rec, "status": "failed", "error": why}
+
+
 def summarise_runs(
     plan: Plan, records: list[dict[str, Any]], *, seed: int, settings: MonteCarloSettings
 ) -> dict[str, Any]:
-    """Distributions, constraint shares, envelopes and per-run records (JSON-ready)."""
+    """Distributions, constraint shares, envelopes and per-run records (JSON-ready).
+
+    A record with ``status`` ``"ok"`` whose numbers are not finite counts as failed
+    (:func:`non_finite_reason`).
+    """
+    records = [_judged(r) for r in records]
     ok = [r for r in records if r.get("status") == "ok"]
     failed = [r for r in records if r.get("status") != "ok"]
     dists = {k: _dist(np.array([r[k] for r in ok], dtype=float)) for k in METRICS}
