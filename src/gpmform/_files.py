@@ -50,8 +50,8 @@ def current_umask() -> int:
 def swap_in(stage: Path, path: Path) -> None:
     """Move the complete folder ``stage`` to ``path``; a folder already there goes last.
 
-    The earlier folder is first renamed aside (``.NAME.old-*`` beside it, which a reader
-    puts back if a killed writer leaves it), so ``path`` never holds half of either.
+    The earlier folder is first renamed aside (``.NAME.old-*`` beside it, which the next
+    writer puts back if a killed one leaves it), so ``path`` never holds half of either.
     """
     if not path.exists():
         os.rename(stage, path)

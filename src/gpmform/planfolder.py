@@ -29,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import glob
 import json
 import os
 import shutil
@@ -473,14 +474,17 @@ def writing(out: str | Path) -> Iterator[Path]:
         yield out
         return
     lock = out.parent / f".{out.name}.lock"
-    new_lock = not lock.exists()
-    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+    fd, new_lock = _open_lock(lock)
     wrote = False
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            # a refused writer removes a lock file it made: the one locked must still be
+            # the one at the path, or a third writer could lock a new file beside it
+            if os.fstat(fd).st_ino != os.stat(lock).st_ino:
+                raise BlockingIOError(errno.EWOULDBLOCK, "lock file replaced")
         except OSError as exc:
-            if exc.errno in (errno.EWOULDBLOCK, errno.EACCES):
+            if exc.errno in (errno.EWOULDBLOCK, errno.EACCES, errno.ENOENT):
                 new_lock = False  # the other writer's
                 raise PlanFolderError(
                     f"another gpmform process is writing {str(out)!r}; wait for it or "
@@ -504,6 +508,14 @@ def writing(out: str | Path) -> Iterator[Path]:
         os.close(fd)
 
 
+def _open_lock(lock: Path) -> tuple[int, bool]:
+    """The lock file's descriptor, and whether this call created the file."""
+    try:
+        return os.open(lock, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o666), True
+    except FileExistsError:
+        return os.open(lock, os.O_RDWR), False
+
+
 def _missing_parents(out: Path) -> list[Path]:
     """The ancestors of ``out`` that do not exist yet, innermost first."""
     missing = []
@@ -515,7 +527,7 @@ def _missing_parents(out: Path) -> list[Path]:
 
 
 def _leftovers(out: Path, kind: str) -> list[Path]:
-    return sorted(out.parent.glob(f".{out.name}.{kind}-*"))
+    return sorted(out.parent.glob(f".{glob.escape(out.name)}.{kind}-*"))
 
 
 def _clean_leftovers(out: Path) -> None:
@@ -707,8 +719,15 @@ def _read_npz(f: Path) -> dict[str, np.ndarray]:
     v, m = (states.shape[0], t.shape[0]) if states.ndim == 3 else (0, t.shape[0])
     if v < 1 or states.shape != (v, m, 12) or controls.shape != (v, m, 4):
         raise damaged("states or controls of the wrong shape")
-    if "formation_error" in data and data["formation_error"].shape != (v, m, 3):
-        raise damaged(f"formation_error of shape {data['formation_error'].shape}, not {(v, m, 3)}")
+    for k, shape in (("formation_error", (v, m, 3)), ("rotor_speeds", (v, m, 4))):
+        if k not in data:
+            continue
+        if data[k].dtype.kind not in "fiu":
+            raise damaged(f"{k} holds {data[k].dtype} values, not real numbers")
+        if data[k].shape != shape:
+            raise damaged(f"{k} of shape {data[k].shape}, not {shape}")
+    if "scale" in data and data["scale"].dtype.kind not in "fiu":
+        raise damaged(f"scale holds {data['scale'].dtype} values, not real numbers")
     return data
 
 

@@ -117,6 +117,14 @@ DAMAGE = {
         _npz(lambda z: z.update(formation_error=np.zeros((2, 2)))),
         "formation_error of shape",
     ),
+    "rotor speeds shape": (
+        _npz(lambda z: z.update(rotor_speeds=np.zeros((2, 2)))),
+        "rotor_speeds of shape",
+    ),
+    "formation error strings": (
+        _npz(lambda z: z.update(formation_error=z["formation_error"].astype(str))),
+        "formation_error holds",
+    ),
     "collocation mesh": (
         _npz(lambda z: z.update(mesh_fractions=np.array([0.5, 0.2]), mesh_orders=np.array([0]))),
         "collocation solution is damaged",
@@ -135,3 +143,37 @@ def test_damaged_contents_are_refused_with_one_error(folder, tmp_path, name):
     damage(d)
     with pytest.raises(PlanFolderError, match=message):
         read_plan(d)
+
+
+def test_a_failed_plan_with_nan_states_still_reads(folder, tmp_path):
+    """A failed solve's folder keeps what it has (NaN where the iterate had none): it is
+    readable, for its report, and only a solved plan's arrays must be finite."""
+    d = _copy(folder, tmp_path / "failed")
+    _summary(lambda s: s.update(status="failed"))(d)
+    _npz(lambda z: z.update(states=np.full_like(z["states"], np.nan)))(d)
+    assert read_plan(d).status == "failed"
+
+
+def test_a_one_vehicle_plan_reads(tmp_path):
+    scn = load_scenario(TINY)
+    t = np.linspace(0.0, 4.0, 41)
+    states = np.zeros((3, t.size, 12))
+    states[:, :, 2] = 5.0
+    p = Plan.from_trajectory(scn, t, states, np.full((3, t.size, 4), 0.1))
+    p.summary.update(status="unverified", objective=1.0, solver="ipopt")
+    p.write(tmp_path / "plan")
+    d = tmp_path / "plan"
+
+    def one(z):
+        for k in (
+            "states",
+            "controls",
+            "offsets",
+            "vehicle_names",
+            "rotor_speeds",
+            "formation_error",
+        ):
+            z[k] = z[k][:1]
+
+    _npz(one)(d)
+    assert read_plan(d).states.shape[0] == 1

@@ -77,6 +77,7 @@ def test_the_keepout_search_without_negligible_peaks_gives_the_same_cylinders(mo
         ("sqp", {"max_iter": -1}, "max_iter", ">= 0"),
         ("sqp", {"start_multipliers": "x"}, "start_multipliers", "least-squares"),
         ("ipopt", {"max_iter": 10**18}, "max_iter", "beyond IPOPT's integer range"),
+        ("ipopt", {"max_iter": 4294967301.0}, "max_iter", "beyond IPOPT's integer range"),
         ("ipopt", {"tol": float("nan")}, "tol", "not NaN"),
         ("ipopt", {"max_iter": True}, "max_iter", "'yes'/'no'"),
         ("sqp", {"qpsol_options": 5}, "qpsol_options", "must be a table"),
@@ -95,4 +96,6 @@ def test_good_solver_options_pass():
     check_options("ipopt", {"max_iter": 50, "tol": 1e-8, "mu_strategy": "monotone"})
     check_options("sqp", {"max_iter": 10, "start_multipliers": "zero", "max_wall_time_s": 5})
     check_options("sqp", {"qpsol_options": {"nlpsol_options": {"ipopt.tol": 1e-9}}})
+    # real-valued IPOPT options take numbers beyond a C int
+    check_options("ipopt", {"max_cpu_time": 3_000_000_000, "nlp_upper_bound_inf": 10**18})
     check_options("sqp", {"qpsol": "osqp", "qpsol_options": {"osqp": {"verbose": False}}})

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 from pathlib import Path
 
 import pytest
@@ -51,5 +52,15 @@ def test_the_dense_grid_limit_counts_the_shapes_vehicles(tmp_path):
 def test_a_fifo_is_refused_unread(tmp_path):
     fifo = tmp_path / "s.toml"
     os.mkfifo(fifo)
-    with pytest.raises(ScenarioError, match="not a regular file"):
-        load_scenario(fifo)  # would block on open() if it were read
+
+    def blocked(*_):
+        raise TimeoutError("load_scenario blocked on the FIFO")
+
+    old = signal.signal(signal.SIGALRM, blocked)
+    signal.alarm(10)  # reading it would block on open(): fail instead of hanging
+    try:
+        with pytest.raises(ScenarioError, match="not a regular file"):
+            load_scenario(fifo)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)

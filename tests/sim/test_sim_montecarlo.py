@@ -146,3 +146,18 @@ def test_a_worker_does_not_repeat_the_rotor_data_warning(tiny_dir):
         seen.clear()
         pickle.loads(blob)
     assert not [w for w in seen if issubclass(w.category, RotorDataWarning)]
+
+
+def test_a_variant_the_pre_solve_checks_refuse_is_an_error_row(tmp_path, client):
+    """A duration too short to reach the goal is refused before solving, as `gpmform plan`
+    refuses it; the other variant still plans and the sweep goes on."""
+    from gpmform.scenario import load_scenario
+    from gpmform.sim import sweep
+
+    src = load_scenario(TINY).source
+    r = sweep(src, [parse_vary("mission.duration_s=2,60")], tmp_path, client=client)
+    rows = [v for v in r["variants"] if not v.get("free_duration")]
+    assert rows[0]["status"] == "error" and "refused before solving" in rows[0]["error"]
+    assert "mission.duration_s" in rows[0]["error"] or "reach" in rows[0]["error"]
+    assert rows[1]["status"] == "verified"
+    assert (tmp_path / "variant-000" / "scenario.toml").is_file()

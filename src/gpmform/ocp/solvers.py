@@ -513,7 +513,7 @@ def check_options(name: str, options: dict[str, Any], base: dict[str, Any] | Non
         if name == "ipopt" and key in _SQP_OWN:
             raise OptionError(key, "is an option of the SQP solver; remove it for IPOPT")
         if name == "ipopt":
-            _check_ipopt_value(key, value)
+            _check_ipopt_value(key, value, base)
         reason = _refusal(name, {key: value}, base)
         if reason:
             raise OptionError(key, reason)
@@ -526,15 +526,19 @@ _C_INT_MAX = 2**31 - 1
 _NLPSOL_QP_KEYS = ("nlpsol", "nlpsol_options", "error_on_fail", "print_time")
 
 
-def _check_ipopt_value(key: str, value: Any) -> None:
-    """What IPOPT's own check lets through: a bool (CasADi passes it as 0/1), NaN, an
-    integer beyond a C int."""
+def _check_ipopt_value(key: str, value: Any, base: dict[str, Any]) -> None:
+    """What IPOPT's own check lets through: a bool (CasADi passes it as 0/1), NaN, a whole
+    number beyond a C int for an integer option (CasADi wraps it round: 4294967301 -> 5)."""
     if isinstance(value, bool):
         raise OptionError(key, f"IPOPT takes numbers or strings such as 'yes'/'no' (got {value!r})")
     if isinstance(value, float) and math.isnan(value):
         raise OptionError(key, "must be a number, not NaN")
-    if isinstance(value, int) and abs(value) > _C_INT_MAX:
-        raise OptionError(key, f"{value} is beyond IPOPT's integer range (at most {_C_INT_MAX})")
+    whole = isinstance(value, int) or (isinstance(value, float) and value.is_integer())
+    # an integer option wraps 2**31 to a negative value its range refuses; a real one takes it
+    if whole and abs(value) > _C_INT_MAX and _refusal("ipopt", {key: 2**31}, base):
+        raise OptionError(
+            key, f"{value:.0f} is beyond IPOPT's integer range (at most {_C_INT_MAX})"
+        )
 
 
 def _check_qp_option(key: str, value: Any) -> None:

@@ -16,6 +16,7 @@ import copy
 import itertools
 import json
 import math
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -154,12 +155,32 @@ def variant_sources(
         for k, v in over.items():
             _set(d, k, v)
         try:
-            # what `gpmform plan` refuses before solving, refused before any task is sent
-            precheck(build_model(scenario_from_dict(d)))
-        except (ScenarioError, PlanningError) as exc:
+            scenario_from_dict(d)
+        except ScenarioError as exc:
             raise SweepError(f"--vary {over}: {exc}") from None
         out.append((over, d))
     return out
+
+
+def _refusal(d: dict[str, Any]) -> str:
+    """Why `gpmform plan` would refuse this variant before solving ("" if it would not)."""
+    try:
+        precheck(build_model(scenario_from_dict(d)))
+    except PlanningError as exc:
+        return str(exc)
+    return ""
+
+
+def _check_out(out: Path) -> None:
+    """``out`` can take the sweep: not a file or a plan folder, under a writable folder
+    (checked before any task, so that no solve is lost to it)."""
+    if out.exists() and not out.is_dir():
+        raise SweepError(f"--out {str(out)!r} exists and is not a folder; choose another")
+    if (out / "summary.json").exists():
+        raise SweepError(f"--out {str(out)!r} is a plan folder; give a new or sweep folder")
+    parent = next((p for p in (out, *out.absolute().parents) if p.exists()), Path("/"))
+    if not (parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)):
+        raise SweepError(f"--out {str(out)!r}: {str(parent)!r} is not writable; choose another")
 
 
 def plan_variant(_shared: Any, item: tuple[int, dict, dict, int, int, MonteCarloSettings]) -> dict:
@@ -210,20 +231,33 @@ def sweep(
 
     Returns the content of ``sweep.json``: one row per variant with its overrides, status,
     objective, shaft and electrical Wh, verification extremes and (with ``runs``) the Monte Carlo
-    share within tolerance; failed variants carry their error.
+    share within tolerance; failed variants carry their error. A variant the planner's
+    pre-solve checks refuse is not sent and its row carries the reason; a sweep all of
+    whose variants are refused is refused whole (:class:`SweepError`).
     """
     out = Path(out)
-    if (out / "summary.json").exists():
-        raise SweepError(f"--out {str(out)!r} is a plan folder; give a new or sweep folder")
+    _check_out(out)
     variants = variant_sources(source, vary)
+    refusals = [_refusal(d) for _, d in variants]
+    if all(refusals):
+        raise SweepError(f"--vary {variants[0][0]}: {refusals[0]}")
     settings = settings or MonteCarloSettings()
-    items = [(i, o, d, int(runs), int(seed), settings) for i, (o, d) in enumerate(variants)]
+    items = [
+        (i, o, d, int(runs), int(seed), settings)
+        for i, (o, d) in enumerate(variants)
+        if not refusals[i]
+    ]
     t0 = time.perf_counter()
     with dask_client(scheduler, workers, processes=processes, client=client) as c:
-        outcomes = map_tasks(c, plan_variant, items, key_prefix="variant", on_done=progress)
+        sent = map_tasks(c, plan_variant, items, key_prefix="variant", on_done=progress)
     out.mkdir(parents=True, exist_ok=True)  # after the tasks: a failed start leaves nothing
+    done = iter(sent)
+    outcomes = [
+        {"ok": False, "error": f"refused before solving: {why}"} if why else next(done)
+        for why in refusals
+    ]
     rows = []
-    for (i, over, d, *_), o in zip(items, outcomes, strict=True):
+    for i, ((over, d), o) in enumerate(zip(variants, outcomes, strict=True)):
         row: dict[str, Any] = {"variant": i, "overrides": over, "dir": f"variant-{i:03d}"}
         vdir = out / row["dir"]
         if not o["ok"]:
