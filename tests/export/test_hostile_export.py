@@ -177,3 +177,19 @@ def test_a_damaged_plan_is_exit_2_and_keeps_the_earlier_export(
     _one_error_line(capsys, "plan.npz")
     assert (_snapshot(out) if out.is_dir() else out.read_bytes()) == before
     _no_leftovers(tmp_path)
+
+
+def test_a_failed_plan_is_not_exported(tiny_plan, tmp_path, capsys):
+    """A failed solve's folder keeps its last iterate for the report, but no exporter hands
+    it to a flight stack."""
+    import json
+
+    d = tmp_path / "failed"
+    shutil.copytree(tiny_plan.path, d)
+    s = json.loads((d / "summary.json").read_text())
+    s.update(status="failed", solver_status="Maximum_Iterations_Exceeded")
+    (d / "summary.json").write_text(json.dumps(s))
+    out = tmp_path / "x.csv"
+    assert main(["export", str(d), "--format", "csv", "--out", str(out), "-q"]) == 2
+    _one_error_line(capsys, "the solve failed", "Maximum_Iterations_Exceeded")
+    assert not out.exists()

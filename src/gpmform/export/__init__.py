@@ -87,6 +87,12 @@ def export(
     """
     if format not in FORMATS:
         raise ExportError(f"--format {format!r} is not one of {', '.join(FORMATS)}")
+    if plan.status == "failed":  # a failed solve's last iterate is no trajectory to fly
+        where = getattr(plan, "path", None) or "the plan"
+        raise ExportError(
+            f"{where}: the solve failed ({plan.summary.get('solver_status', 'no status')}), "
+            "so there is no trajectory to export; fix the scenario and re-run `gpmform plan`"
+        )
     out = Path(out)
     if not out.parent.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
