@@ -15,17 +15,22 @@ from gpmform.scenario import load_scenario
 TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 
 
-@pytest.fixture(scope="module")
-def folder(tmp_path_factory) -> Path:
+def _hover_plan() -> Plan:
+    """A hand-made plan (no solve): the tiny formation hovering at 5 m for 4 s."""
     scn = load_scenario(TINY)
     t = np.linspace(0.0, 4.0, 41)
     states = np.zeros((3, t.size, 12))
     states[:, :, 2] = 5.0
     p = Plan.from_trajectory(scn, t, states, np.full((3, t.size, 4), 0.1))
     p.summary.update(status="unverified", objective=1.0, solver="ipopt")
+    return p
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("damaged") / "plan"
-    p.write(out)
-    assert read_plan(out).t.size == t.size  # the undamaged folder reads
+    _hover_plan().write(out)
+    assert read_plan(out).t.size == 41  # the undamaged folder reads
     return out
 
 
@@ -154,15 +159,8 @@ def test_a_failed_plan_with_nan_states_still_reads(folder, tmp_path):
     assert read_plan(d).status == "failed"
 
 
-def test_a_one_vehicle_plan_reads(tmp_path):
-    scn = load_scenario(TINY)
-    t = np.linspace(0.0, 4.0, 41)
-    states = np.zeros((3, t.size, 12))
-    states[:, :, 2] = 5.0
-    p = Plan.from_trajectory(scn, t, states, np.full((3, t.size, 4), 0.1))
-    p.summary.update(status="unverified", objective=1.0, solver="ipopt")
-    p.write(tmp_path / "plan")
-    d = tmp_path / "plan"
+def test_a_one_vehicle_plan_reads(folder, tmp_path):
+    d = _copy(folder, tmp_path / "one")
 
     def one(z):
         for k in (
