@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "current_umask", "swap_in", "write_text"]
+__all__ = ["atomic_path", "current_umask", "leftovers", "put_back", "swap_in", "write_text"]
 
 
 @contextlib.contextmanager
@@ -68,3 +69,17 @@ def swap_in(stage: Path, path: Path) -> None:
         old.unlink()
     else:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def leftovers(path: Path, kind: str) -> list[Path]:
+    """The ``.NAME.KIND-*`` folders beside ``path`` (``staging``, ``old``), oldest first."""
+    return sorted(path.parent.glob(f".{glob.escape(path.name)}.{kind}-*"))
+
+
+def put_back(path: Path) -> list[Path]:
+    """Put back the folder a killed :func:`swap_in` had moved aside (the newest), if
+    ``path`` is missing; return the others still aside."""
+    olds = leftovers(path, "old")
+    if olds and not path.exists():
+        os.rename(olds.pop(), path)
+    return olds

@@ -29,7 +29,6 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
-import glob
 import json
 import os
 import shutil
@@ -44,7 +43,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from gpmform._files import atomic_path, current_umask, swap_in, write_text
+from gpmform._files import atomic_path, current_umask, leftovers, put_back, swap_in, write_text
 from gpmform._json import finite_or_null
 from gpmform.ocp import Mesh, PhaseSolution
 from gpmform.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
@@ -526,18 +525,11 @@ def _missing_parents(out: Path) -> list[Path]:
     return missing
 
 
-def _leftovers(out: Path, kind: str) -> list[Path]:
-    return sorted(out.parent.glob(f".{glob.escape(out.name)}.{kind}-*"))
-
-
 def _clean_leftovers(out: Path) -> None:
     """Remove what an interrupted writer left; put back a previous plan it had moved aside."""
-    for stage in _leftovers(out, "staging"):
+    for stage in leftovers(out, "staging"):
         shutil.rmtree(stage, ignore_errors=True)
-    olds = _leftovers(out, "old")
-    if olds and not out.exists():
-        os.rename(olds.pop(), out)
-    for old in olds:
+    for old in put_back(out):
         shutil.rmtree(old, ignore_errors=True)
 
 
@@ -716,7 +708,7 @@ def _read_npz(f: Path) -> dict[str, np.ndarray]:
     if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
         raise damaged("t is not a strictly increasing grid of two or more finite times")
     states, controls = data["states"], data["controls"]
-    v, m = (states.shape[0], t.shape[0]) if states.ndim == 3 else (0, t.shape[0])
+    m, v = t.size, states.shape[0] if states.ndim == 3 else 0
     if v < 1 or states.shape != (v, m, 12) or controls.shape != (v, m, 4):
         raise damaged("states or controls of the wrong shape")
     for k, shape in (("formation_error", (v, m, 3)), ("rotor_speeds", (v, m, 4))):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import glob
 import os
 import shutil
 import tempfile
@@ -14,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from gpmform._files import current_umask, swap_in
+from gpmform._files import current_umask, put_back, swap_in
 
 __all__ = [
     "ExportError",
@@ -67,7 +66,7 @@ def check_folder_out(path: Path, marker: str) -> Path:
     """``path`` if it may take a folder export: absent, or a folder that holds nothing or
     only an earlier export (files matching ``marker``); anything else is refused."""
     path = Path(path)
-    _restore_moved_aside(path)
+    put_back(path)  # an earlier export a killed writer had moved aside
     if path.exists() and not path.is_dir():
         raise ExportError(f"--out {str(path)!r} exists and is not a folder; choose another")
     if path.is_dir():
@@ -90,7 +89,7 @@ def staged_folder(path: Path, *, create: bool = True) -> Iterator[Path]:
     like ``path``, does not exist yet (for writers that make their folder themselves).
     """
     path = Path(path)
-    _restore_moved_aside(path)
+    put_back(path)  # an earlier export a killed writer had moved aside
     stage = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.staging-"))
     try:
         os.chmod(stage, 0o777 & ~current_umask())  # mkdtemp makes 0700
@@ -99,13 +98,6 @@ def staged_folder(path: Path, *, create: bool = True) -> Iterator[Path]:
         swap_in(target, path)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-
-
-def _restore_moved_aside(path: Path) -> None:
-    """Put back an earlier export that a killed writer had moved aside for its swap."""
-    olds = sorted(path.parent.glob(f".{glob.escape(path.name)}.old-*"))
-    if olds and not path.exists():
-        os.rename(olds[-1], path)
 
 
 def check_finite(plan, what: str, *arrays: np.ndarray) -> None:

@@ -487,23 +487,13 @@ def check_options(name: str, options: dict[str, Any], base: dict[str, Any] | Non
                 if key in _SQP_OWN:
                     _check_own_sqp_option(key, value)
                 elif key in ("qpsol", "qpsol_options"):
-                    _check_qp_option(key, value)
+                    _check_qp_option(key, value, {**base, **options}.get("qpsol", "nlpsol"))
                 elif key not in SQP_DEFAULTS:
                     raise OptionError(
                         key, f"is not an option of gpmform's SQP ({', '.join(SQP_DEFAULTS)})"
                     )
                 else:
                     _check_number(key, value, SQP_DEFAULTS[key])
-            qp_opts = options.get("qpsol_options")
-            if {**base, **options}.get("qpsol", "nlpsol") == "nlpsol" and qp_opts:
-                unknown = sorted(set(qp_opts) - set(_NLPSOL_QP_KEYS))
-                if unknown:
-                    raise OptionError(
-                        f"qpsol_options.{unknown[0]}",
-                        "is not an option of IPOPT as the QP solver "
-                        f"({', '.join(_NLPSOL_QP_KEYS)}; IPOPT's own go in nlpsol_options "
-                        "as 'ipopt.NAME')",
-                    )
             return
         name = "sqpmethod"
     for key, value in options.items():
@@ -541,9 +531,9 @@ def _check_ipopt_value(key: str, value: Any, base: dict[str, Any]) -> None:
         )
 
 
-def _check_qp_option(key: str, value: Any) -> None:
+def _check_qp_option(key: str, value: Any, qpsol: str) -> None:
     """gpmform's SQP: ``qpsol`` a CasADi conic plugin's name, ``qpsol_options`` a table
-    (for ``nlpsol``, IPOPT as the QP solver: the keys gpmform passes on)."""
+    (for ``qpsol = "nlpsol"``, IPOPT as the QP solver: the keys gpmform passes on)."""
     if key == "qpsol":
         if not isinstance(value, str) or not value:
             raise OptionError(
@@ -558,6 +548,13 @@ def _check_qp_option(key: str, value: Any) -> None:
     if inner is not None and not isinstance(inner, dict):
         raise OptionError(
             f"{key}.nlpsol_options", f"must be a table of IPOPT options (got {inner!r})"
+        )
+    unknown = sorted(set(value) - set(_NLPSOL_QP_KEYS)) if qpsol == "nlpsol" else []
+    if unknown:
+        raise OptionError(
+            f"{key}.{unknown[0]}",
+            f"is not an option of IPOPT as the QP solver ({', '.join(_NLPSOL_QP_KEYS)}; "
+            "IPOPT's own go in nlpsol_options as 'ipopt.NAME')",
         )
 
 
