@@ -9,7 +9,6 @@ import contextlib
 import numpy as np
 import pytest
 
-from gpmform import cli
 from gpmform.cli import main
 
 
@@ -183,21 +182,3 @@ def test_help_states_the_limits(capsys):
         out = " ".join(capsys.readouterr().out.split())
         for t in texts:
             assert t in out, (cmd, t)
-
-
-def test_the_help_texts_limits_are_the_enforced_ones():
-    import importlib
-
-    # by module name: gpmform.sim's attribute flight_wind is the function of that name
-    qgc, animate, flight_wind = map(
-        importlib.import_module,
-        ("gpmform.export.qgc", "gpmform.report.animate", "gpmform.sim.flight_wind"),
-    )
-
-    assert cli.FPS_RANGE == animate.FPS_RANGE
-    assert cli.DPI_RANGE == animate.DPI_RANGE
-    assert cli.MAX_FRAMES == animate.MAX_FRAMES
-    assert cli.MAX_PIXELS == animate.MAX_PIXELS
-    assert cli.SPACING_RANGE_M == qgc.SPACING_RANGE_M
-    assert cli.MAX_WAYPOINTS == qgc.MAX_WAYPOINTS
-    assert cli.MAX_TURBULENCE_W20_MPS == flight_wind.MAX_TURBULENCE_W20_MPS

@@ -13,6 +13,16 @@ import time
 from pathlib import Path
 from typing import NoReturn
 
+from gpmform._limits import (
+    DPI_RANGE,
+    FPS_RANGE,
+    MAX_FRAMES,
+    MAX_PIXELS,
+    MAX_TURBULENCE_W20_MPS,
+    MAX_WAYPOINTS,
+    SPACING_RANGE_M,
+)
+
 EXIT_OK, EXIT_UNVERIFIED, EXIT_BAD_INPUT = 0, 1, 2
 
 _EXIT_CODES = """\
@@ -50,14 +60,6 @@ class _Parser(argparse.ArgumentParser):
         text = " ".join(str(message).split())
         print(f"{self.prog}: error: {text}; see {self.prog} --help", file=sys.stderr)
         raise SystemExit(EXIT_BAD_INPUT)
-
-
-# The limits the --help texts state, copied from gpmform.report.animate, gpmform.export.qgc
-# and gpmform.sim.flight_wind (which enforce them) so that building the parser imports
-# nothing heavy; tests/test_hostile_cli_limits.py checks that the copies agree.
-FPS_RANGE, DPI_RANGE, MAX_FRAMES, MAX_PIXELS = (0.1, 60.0), (10, 300), 3000, 1.2e9
-SPACING_RANGE_M, MAX_WAYPOINTS = (0.1, 100_000.0), 100_000
-MAX_TURBULENCE_W20_MPS = 30.0
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -575,7 +577,6 @@ def _progress_bar(args: argparse.Namespace, what: str):
 
 def _flight_settings(args: argparse.Namespace):
     from gpmform.sim import MonteCarloSettings, WindPerturbation
-    from gpmform.sim.flight_wind import MAX_TURBULENCE_W20_MPS
 
     if args.runs < 0 or (args.command == "simulate" and args.runs < 1):
         raise ValueError(f"--runs must be >= {1 if args.command == 'simulate' else 0}")

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from gpmform._files import write_text
+from gpmform._limits import MAX_WAYPOINTS, SPACING_RANGE_M
 
 from .common import ExportError, ExportResult, check_finite, check_folder_out, staged_folder
 from .curves import PlanCurves
@@ -40,10 +41,6 @@ __all__ = [
 ]
 
 DEFAULT_SPACING_M = 20.0
-#: Accepted ``--spacing`` [m]: below 0.1 m the waypoints are the grid's own samples anyway.
-SPACING_RANGE_M = (0.1, 100_000.0)
-#: Most waypoints per mission, a bound on the work and on the mission's size.
-MAX_WAYPOINTS = 100_000
 #: A DO_CHANGE_SPEED is issued when the coming leg's speed differs by more than this [m/s].
 SPEED_STEP_MPS = 0.05
 MAV_CMD_NAV_WAYPOINT = 16

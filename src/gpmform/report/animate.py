@@ -23,6 +23,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from gpmform._limits import DPI_RANGE, FPS_RANGE, MAX_FRAMES, MAX_PIXELS
 from gpmform.planfolder import Plan, read_plan
 
 __all__ = [
@@ -34,15 +35,6 @@ __all__ = [
     "write_animation",
 ]
 
-#: Accepted resolutions [dots per inch] of the 11 x 5.5 inch figure.
-DPI_RANGE = (10, 300)
-#: Accepted frame rates [1/s]: at 0.1 a GIF frame shows for 10 s (the format stops at
-#: 655 s), and more than 60 frames per second is more than a screen shows.
-FPS_RANGE = (0.1, 60.0)
-#: Most frames of one animation (about a minute of rendering per 1000 at the default dpi).
-MAX_FRAMES = 3000
-#: Most pixels of all frames together (a GIF holds them in memory, 2 bytes each).
-MAX_PIXELS = 1.2e9
 FIGSIZE_IN = (11.0, 5.5)
 
 

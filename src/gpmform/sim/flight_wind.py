@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from gpmform._limits import MAX_TURBULENCE_W20_MPS
 from gpmform.scenario import Scenario
 from gpmform.wind import DrydenTurbulence, WindField, wind_from_dict
 
@@ -40,10 +41,6 @@ __all__ = [
     "flight_wind",
     "track_delays_s",
 ]
-
-#: Largest Dryden W20 [m/s] accepted, a physical bound: MIL-F-8785C's severe turbulence
-#: is 23.1 m/s (45 kt).
-MAX_TURBULENCE_W20_MPS = 30.0
 
 
 @dataclass(frozen=True)
