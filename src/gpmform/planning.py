@@ -122,7 +122,7 @@ def precheck(model: FormationModel) -> None:
                 f"formation.min_separation_m = {scn.formation.min_separation_m} m; widen the "
                 "spacing or lower min_separation_m"
             )
-    psi0 = math.radians(scn.mission.start_attitude_deg[2])
+    psi0 = model.start_yaw
     for what, p in (("start", scn.mission.start_m), ("goal", scn.mission.goal_m)):
         if what == "goal" and model.rotating:  # the final yaw is free: one clear heading
             lo, hi = model.state_bounds[8]
@@ -236,7 +236,7 @@ def initial_guess(model: FormationModel) -> tuple[np.ndarray, np.ndarray, np.nda
         _z_cruise(model),
         model.params.mass_kg,
         model.params.gravity,
-        track_yaw=math.radians(scn.mission.start_attitude_deg[2]) if model.rotating else None,
+        track_yaw=model.start_yaw if model.rotating else None,
     )
     if model.scaling:
         xg = np.column_stack((xg, np.ones(tg.size), np.zeros((tg.size, 2))))

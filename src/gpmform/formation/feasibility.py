@@ -58,22 +58,16 @@ def check_start_state(model: FormationModel) -> None:
                 f"limits.velocity_mps = {lim.velocity_mps:g} m/s (per axis); lower the start "
                 "velocity or raise the limit"
             )
-    for i, ((what, key), deg) in enumerate(zip(_ANGLES, m.start_attitude_deg, strict=True)):
-        bound = getattr(lim, key)
-        if i == 2 and model.rotating:  # the yaw bound is read about the reference heading
-            lo, hi = np.degrees(model.state_bounds[8])
-            if not lo - 1e-9 <= deg <= hi + 1e-9:
-                raise FeasibilityError(
-                    f"mission.start_attitude_deg[2] (yaw) = {deg:g} deg is outside "
-                    f"[{lo:g}, {hi:g}] deg, limits.yaw_deg = {bound:g} deg about the formation's "
-                    'reference heading (formation.frame = "heading"); turn the start yaw '
-                    "toward the heading or raise limits.yaw_deg"
-                )
-            continue
-        if abs(deg) > bound:
+    # the yaw as the model reads it (wrapped, "track" resolved; formation.model.yaw_band)
+    attitude = (*m.start_attitude_deg[:2], math.degrees(model.start_yaw))
+    for i, ((what, key), deg) in enumerate(zip(_ANGLES, attitude, strict=True)):
+        lo, hi = np.degrees(model.state_bounds[6 + i])
+        if not lo - 1e-9 <= deg <= hi + 1e-9:
             raise FeasibilityError(
-                f"mission.start_attitude_deg[{i}] ({what}) = {deg:g} deg is outside "
-                f"limits.{key} = {bound:g} deg; lower the start {what} or raise limits.{key}"
+                f"mission.start_attitude_deg[{i}] ({what}) = {m.start_attitude_deg[i]} deg is "
+                f"outside limits.{key} = {getattr(lim, key):g} deg; lower the start {what} or "
+                f"raise limits.{key}"
+                + (' (or set the start yaw to "track")' if i == 2 else "")
             )
     for i, rate in enumerate(m.start_rates_degps):
         if abs(math.radians(rate)) > lim.rate_radps:

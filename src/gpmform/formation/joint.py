@@ -157,8 +157,7 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
 
 def _start_offset(model: FormationModel, i: int) -> np.ndarray:
     """``p_L - p_i`` at the start: the slot turned by the start yaw."""
-    psi0 = float(np.radians(model.scenario.mission.start_attitude_deg[2]))
-    return -np.asarray(model.slot_world(psi0, model.slots[i]), dtype=float)
+    return -np.asarray(model.slot_world(model.start_yaw, model.slots[i]), dtype=float)
 
 
 def _add_heading_rows(ph: ocp.Phase, model: FormationModel, xs) -> None:

@@ -21,7 +21,14 @@ from gpmform.world import KeepOut, Terrain
 
 from .geometry import formation_slots, slots_to_offsets, vehicle_names
 
-__all__ = ["FormationModel", "build_model", "follower_motion", "reference_heading_deg"]
+__all__ = [
+    "FormationModel",
+    "build_model",
+    "follower_motion",
+    "reference_heading_deg",
+    "wrap_angle",
+    "yaw_band",
+]
 
 
 @dataclass(frozen=True)
@@ -45,6 +52,7 @@ class FormationModel:
     heading_ref: float = 0.0  # reference heading chi_ref [rad] (start -> goal for "track")
     follower_fun: ca.Function | None = None  # heading frame: see follower_motion
     follower_rate_fun: ca.Function | None = None  # (t, x, u, x', u', slot) -> x_i'
+    start_yaw: float = 0.0  # the leader's start yaw [rad], within state_bounds[8] (yaw_band)
 
     @property
     def rotating(self) -> bool:
@@ -292,18 +300,50 @@ def _wind_depends_on(field: HybridWind) -> tuple[bool, bool]:
 
 
 def reference_heading_deg(scn: Scenario) -> float:
-    """chi_ref: ``formation.heading_deg``, or the start -> goal bearing for "track" [deg]."""
+    """chi_ref: ``formation.heading_deg``, or the start -> goal bearing for "track" [deg],
+    in [-180, 180]."""
     fm = scn.formation
     if fm.heading_deg == "track":
         d = np.subtract(scn.mission.goal_m, scn.mission.start_m)
         return math.degrees(math.atan2(d[1], d[0]))
-    return float(fm.heading_deg)
+    return math.degrees(wrap_angle(math.radians(float(fm.heading_deg))))
+
+
+def wrap_angle(a: float) -> float:
+    """``a`` moved by whole turns into [-pi, pi] [rad]: the one place angles are wrapped
+    (the yaw state itself is continuous and is never wrapped)."""
+    return math.remainder(float(a), 2.0 * math.pi)
+
+
+def yaw_band(scn: Scenario, heading_rad: float) -> tuple[float, float, float]:
+    """(lower, upper, start yaw) of the leader's yaw [rad].
+
+    ``world`` frame: Table 2's bound is absolute, ``|psi| <= limits.yaw_deg``, and the
+    start yaw is ``mission.start_attitude_deg[2]`` wrapped into [-180, 180] deg ("track":
+    the reference heading, clipped to the bound). ``heading`` frame: the bound is read
+    about the reference heading chi_ref, and the start yaw is taken within half a turn of
+    it ("track": chi_ref itself); a start yaw outside ``chi_ref +- yaw_deg`` widens the
+    band to it, so the formation may first turn toward its heading (as the start state is
+    never clipped by a bound, transformed.add_vehicle_states).
+    """
+    half = math.radians(scn.limits.yaw_deg)
+    given = scn.mission.start_attitude_deg[2]
+    if scn.formation.frame != "heading":
+        psi0 = heading_rad if given == "track" else wrap_angle(math.radians(float(given)))
+        if given == "track":
+            psi0 = min(max(psi0, -half), half)
+        return -half, half, psi0
+    psi0 = heading_rad
+    if given != "track":
+        psi0 += wrap_angle(math.radians(float(given)) - heading_rad)
+    return min(heading_rad - half, psi0), max(heading_rad + half, psi0), psi0
 
 
 def build_model(scn: Scenario) -> FormationModel:
     """Derive the :class:`FormationModel` of a scenario."""
     fm = scn.formation
     heading = reference_heading_deg(scn)
+    yaw_lo, yaw_hi, start_yaw = yaw_band(scn, math.radians(heading))
     slots = formation_slots(
         fm.shape,
         spacing_m=fm.spacing_m,
@@ -336,10 +376,9 @@ def build_model(scn: Scenario) -> FormationModel:
         ["u_follower"],
     )
     sb = scn.limits.state_bounds()
+    sb[8] = (yaw_lo, yaw_hi)
     follower_fun = follower_rate_fun = None
     if rotating:
-        # Table 2's yaw bound is read relative to the reference heading (docs/model.md)
-        sb[8] += math.radians(heading)
         slot = ca.SX.sym("slot", 3)
         # a reconfiguring formation: the leader's phase vector carries s, s', s'' (states)
         # and s''' (control); follower_fun and follower_rate_fun take the whole vector
@@ -384,4 +423,5 @@ def build_model(scn: Scenario) -> FormationModel:
         heading_ref=math.radians(heading),
         follower_fun=follower_fun,
         follower_rate_fun=follower_rate_fun,
+        start_yaw=start_yaw,
     )

@@ -54,23 +54,9 @@ __all__ = [
 def state_scales(model: FormationModel) -> np.ndarray:
     m = model.scenario.mission
     span = max(np.max(np.abs(m.start_m[:2])), np.max(np.abs(m.goal_m[:2])), 1.0)
-    sb = model.state_bounds
-    return np.array(
-        [
-            span,
-            span,
-            model.scenario.limits.ceiling_m,
-            sb[3, 1],
-            sb[4, 1],
-            sb[5, 1],
-            sb[6, 1],
-            sb[7, 1],
-            sb[8, 1],
-            sb[9, 1],
-            sb[10, 1],
-            sb[11, 1],
-        ]
-    )
+    # the larger bound's magnitude: a yaw band about a heading may lie wholly below zero
+    bounds = np.max(np.abs(model.state_bounds[3:]), axis=1)
+    return np.array([span, span, model.scenario.limits.ceiling_m, *bounds])
 
 
 def control_scales(model: FormationModel) -> np.ndarray:
@@ -83,7 +69,8 @@ def boundary_conditions(model: FormationModel) -> tuple[list, list]:
     init = [
         *m.start_m,
         *m.start_velocity_mps,
-        *np.radians(m.start_attitude_deg),
+        *np.radians(m.start_attitude_deg[:2]),
+        model.start_yaw,
         *np.radians(m.start_rates_degps),
     ]
     final: list = [*m.goal_m] + [None] * 9

@@ -104,8 +104,10 @@ class Mission:
 
     duration_s: float = 350.0
     start_m: tuple[float, float, float] = (20.0, 20.0, 2.0)
-    start_velocity_mps: tuple[float, float, float] = (2.0, 0.0, 0.0)
-    start_attitude_deg: tuple[float, float, float] = (60.0, 0.0, 0.0)
+    start_velocity_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: (roll, pitch, yaw); the yaw may be "track": the formation's reference heading
+    #: (``gpmform.formation.FormationModel.start_yaw`` resolves it)
+    start_attitude_deg: tuple[float, float, float | str] = (0.0, 0.0, "track")
     start_rates_degps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     goal_m: tuple[float, float, float] = (1200.0, 1200.0, 2.0)
     goal_hover: bool = True
@@ -132,20 +134,28 @@ class Mission:
                     f"mission.duration_s = {kw['duration_s']:.6g} s is above the limit of "
                     f"{lim.MAX_DURATION_S:g} s (docs/scenario.md, Limits)"
                 )
-        for k in (
-            "start_m",
-            "start_velocity_mps",
-            "start_attitude_deg",
-            "start_rates_degps",
-            "goal_m",
-        ):
+        for k in ("start_m", "start_velocity_mps", "start_rates_degps", "goal_m"):
             if k in d:
                 kw[k] = _vec(f"mission.{k}", d[k], 3)
+        if "start_attitude_deg" in d:
+            kw["start_attitude_deg"] = _attitude(d["start_attitude_deg"])
         if "goal_hover" in d:
             if not isinstance(d["goal_hover"], bool):
                 raise ScenarioError("mission.goal_hover must be true or false")
             kw["goal_hover"] = d["goal_hover"]
         return cls(**kw)
+
+
+def _attitude(v: Any) -> tuple[float, float, float | str]:
+    """(roll, pitch, yaw) [deg]; the yaw a number or "track"."""
+    path, fix = "mission.start_attitude_deg", 'the yaw may also be "track"'
+    if isinstance(v, list | tuple) and len(v) == 3 and isinstance(v[2], str):
+        if v[2] != "track":
+            raise ScenarioError(
+                f'{path}[2] must be a number of degrees or "track" (got {shown(v[2])})'
+            )
+        return (_num(f"{path}[0]", v[0], fix=fix), _num(f"{path}[1]", v[1], fix=fix), "track")
+    return _vec(path, v, 3, fix)
 
 
 def _duration_range(d: dict[str, Any]) -> tuple[float, float]:
