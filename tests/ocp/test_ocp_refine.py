@@ -107,6 +107,8 @@ def test_max_nodes_stops_refinement():
     sol = ocp.solve(bryson_denham(), refine=ocp.RefineOptions(tol=1e-12, max_nodes=30))
     assert sol.stats["mesh_converged"] is False
     assert sol.stats["nodes"] <= 30
+    assert sol.stats["refinement_stop"] == "limit"
+    assert sol.stats["refinement_limit"] == "max_nodes"
 
 
 def test_refinement_stops_when_the_acceptance_test_passes():
@@ -146,6 +148,7 @@ def test_a_rejected_mesh_within_the_tolerance_is_refined_on():
     assert sol.stats["refinement"][-1]["nodes"] > plain.stats["refinement"][-1]["nodes"]
     never = ocp.solve(bryson_denham(), "ipopt", refine=opts, until=lambda s: False)
     assert never.stats["refinement_stop"] == "limit"
+    assert never.stats["refinement_limit"] == "max_iterations"
     nodes = [h["nodes"] for h in never.stats["refinement"]]
     assert len(nodes) == opts.max_iterations + 1
     assert all(b > a for a, b in zip(nodes, nodes[1:], strict=False)), nodes  # no mesh twice
@@ -160,3 +163,99 @@ def test_a_failed_solve_stops_refinement_as_a_failure():
         assert not sol.success
         assert sol.stats["refinement_stop"] == "solver failure"
         assert len(sol.stats["refinement"]) == 1
+
+
+class _Clock:
+    """``time`` for :mod:`gpmform.ocp.refine` whose ``perf_counter`` stands still at
+    ``now`` once a test's callback sets it: the deadline passes (or nearly) between two
+    meshes, whatever the machine's speed."""
+
+    def __init__(self):
+        import time
+
+        self._time = time
+        self.now: float | None = None
+
+    def perf_counter(self) -> float:
+        return self._time.perf_counter() if self.now is None else self.now
+
+
+def test_no_mesh_starts_after_the_deadline(monkeypatch):
+    """The deadline passes after the first mesh: refinement stops there with that mesh's
+    solution ("deadline"); the reference is the same solve without a deadline, which
+    refines on."""
+    import time
+
+    from gpmform.ocp import refine as refine_module
+
+    opts = ocp.RefineOptions(tol=1e-12, max_iterations=2)
+    free = ocp.solve(bryson_denham(), "ipopt", refine=opts)
+    assert len(free.stats["refinement"]) == 3 and free.stats["deadline_reached"] is False
+    clock = _Clock()
+    monkeypatch.setattr(refine_module, "time", clock)
+    deadline = time.perf_counter() + 60
+
+    def jump(it, sol, errors):
+        clock.now = deadline + 1.0  # the deadline is past from here on
+
+    with pytest.warns(ocp.MeshToleranceWarning):
+        sol = ocp.solve(bryson_denham(), "ipopt", refine=opts, callback=jump, deadline=deadline)
+    assert sol.success and sol.stats["refinement_stop"] == "deadline"
+    assert sol.stats["deadline_reached"] is True and sol.stats["refinement_limit"] is None
+    assert len(sol.stats["refinement"]) == 1
+    assert sol.stats["nodes"] == free.stats["refinement"][0]["nodes"]
+
+
+def test_a_refined_mesh_cut_by_the_deadline_returns_the_previous_mesh(monkeypatch):
+    """The second mesh starts with (almost) no time left: IPOPT's max_wall_time is the time
+    left, its solve stops at once, and the first mesh's solution is returned, on its
+    mesh; the cut solve is in the history."""
+    import time
+
+    from gpmform.ocp import refine as refine_module
+
+    clock = _Clock()
+    monkeypatch.setattr(refine_module, "time", clock)
+    deadline = time.perf_counter() + 60
+
+    def almost(it, sol, errors):  # 1e-9 s left when the next mesh starts
+        clock.now = deadline - 1e-9
+
+    prob = bryson_denham()
+    opts = ocp.RefineOptions(tol=1e-12, max_iterations=2)
+    with pytest.warns(ocp.MeshToleranceWarning):
+        sol = ocp.solve(prob, "ipopt", refine=opts, callback=almost, deadline=deadline)
+    hist = sol.stats["refinement"]
+    assert [h["status"] for h in hist] == ["Solve_Succeeded", "Maximum_WallTime_Exceeded"]
+    assert sol.success and sol.stats["refinement_stop"] == "deadline"
+    assert sol.stats["nodes"] == hist[0]["nodes"] < hist[1]["nodes"]
+    assert prob.phases[0].mesh.n_nodes == hist[0]["nodes"]  # the mesh of the returned solution
+
+
+def test_a_first_mesh_past_the_deadline_is_its_labelled_last_iterate():
+    """A deadline already past: the first mesh is still solved, stopped at once, so that
+    there is a point to return; it is a failure, stopped by the deadline."""
+    import time
+
+    sol = ocp.solve(
+        bryson_denham(), "ipopt", refine=ocp.RefineOptions(), deadline=time.perf_counter() - 1
+    )
+    assert not sol.success and sol.status == "Maximum_WallTime_Exceeded"
+    assert sol.stats["refinement_stop"] == "deadline" and sol.stats["deadline_reached"] is True
+    assert len(sol.stats["refinement"]) == 1
+
+
+def test_a_deadline_caps_each_solvers_own_wall_clock_option():
+    """The time left caps IPOPT's max_wall_time and the SQPs' max_wall_time_s; a shorter
+    limit of the caller's own stays (and is then the binding one)."""
+    from gpmform.ocp.solvers import capped_wall_time
+
+    assert capped_wall_time("ipopt", {}, 5.0) == ({"max_wall_time": 5.0}, True)
+    assert capped_wall_time("ipopt", {"max_wall_time": 2.0}, 5.0) == ({"max_wall_time": 2.0}, False)
+    assert capped_wall_time("ipopt", {"max_wall_time": 9.0}, 5.0) == ({"max_wall_time": 5.0}, True)
+    # gpmform's SQP: its default budget (120 s) under a longer deadline, none with None
+    assert capped_wall_time("sqp", {}, 1e4) == ({}, False)
+    assert capped_wall_time("sqp", {"max_wall_time_s": None}, 7.0)[0]["max_wall_time_s"] == 7.0
+    opts, capped = capped_wall_time("sqp", {"engine": "sqpmethod"}, 7.0)
+    assert capped and opts["max_wall_time_s"] == 7.0
+    assert capped_wall_time("ipopt", {}, -3.0)[0]["max_wall_time"] > 0  # IPOPT needs > 0

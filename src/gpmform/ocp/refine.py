@@ -42,6 +42,7 @@ from .mesh import Mesh
 from .nodes import integration_matrix, lg_nodes
 from .problem import Problem
 from .solution import Solution
+from .solvers import WALL_TIME_STATUS, capped_wall_time
 from .transcription import Transcription
 
 __all__ = [
@@ -225,6 +226,7 @@ def solve(
     expand: bool = True,
     callback: Callable[[int, Solution, dict[str, np.ndarray]], None] | None = None,
     until: Callable[[Solution], bool] | None = None,
+    deadline: float | None = None,
 ) -> Solution:
     """Transcribe and solve ``problem``; with ``refine``, iterate the hp mesh refinement.
 
@@ -246,58 +248,85 @@ def solve(
         ``stats["accepted"]`` records it. A mesh within the tolerance that ``until``
         rejects is refined on against a power of ten below the tolerance that some
         segment's estimate exceeds, while mesh iterations and nodes last.
+    deadline : float, optional
+        A :func:`time.perf_counter` instant (a caller's budget over several solves): each
+        solve's wall-clock option is capped to the time left
+        (:func:`~gpmform.ocp.solvers.capped_wall_time`; a shorter one in ``options``
+        stays), and no mesh starts after it. The first mesh is always solved (at once
+        stopped if no time is left), so that there is a point to return. A refined mesh's
+        solve that the deadline cuts short is not returned: the previous mesh's solution
+        is (the phases keep its mesh).
 
     Returns
     -------
     Solution
-        ``stats["refinement"]`` lists each mesh iteration; ``stats["mesh_converged"]`` says
-        whether the tolerance was met; ``stats["refinement_stop"]`` why refinement ended
-        ("tolerance", "accepted", "solver failure", or "limit": mesh iterations or nodes);
-        ``stats["max_error"]`` is the last estimate. A successful NLP solve on a mesh whose
-        estimate exceeds the tolerance (refinement out of iterations or nodes;
-        ``max_iterations=0`` only checks) keeps ``success`` but its status is ``"<solver
-        status>/Mesh_Tolerance_Not_Met"``, and a :class:`MeshToleranceWarning` names the
-        phases (not when ``until`` accepted it).
+        ``stats["refinement"]`` lists each mesh iteration (a solve cut by ``deadline``
+        too); ``stats["mesh_converged"]`` says whether the tolerance was met;
+        ``stats["refinement_stop"]`` why refinement ended ("tolerance", "accepted",
+        "solver failure", "deadline", or "limit") and ``stats["refinement_limit"]``
+        which limit ("max_iterations", "max_nodes", or "unchanged": no segment left to
+        refine; else None); ``stats["deadline_reached"]`` whether ``deadline`` ended a
+        solve or the refinement (also without ``refine``); ``stats["max_error"]`` is the
+        estimate of the returned solution. A successful NLP solve on a mesh whose
+        estimate exceeds the tolerance (refinement stopped by a limit or the deadline;
+        ``max_iterations=0`` only checks) keeps ``success`` but its status is
+        ``"<solver status>/Mesh_Tolerance_Not_Met"``, and a :class:`MeshToleranceWarning`
+        names the phases (not when ``until`` accepted it).
     """
     history: list[dict[str, Any]] = []
     total_build = total_solve = 0.0
     meshes = {ph.name: ph.mesh for ph in problem.phases}
+    kept = dict(meshes)  # the meshes of ``sol``, the solution returned
     sol: Solution | None = None
     n_iter = 0 if refine is None else refine.max_iterations
-    converged = accepted = False
+    converged = accepted = reached = False
     tighten = 1.0  # the tolerance's factor, below 1 once ``until`` rejected a mesh within it
-    stop = "limit"  # why refinement ended: tolerance, accepted, solver failure or limit
+    stop = "limit"  # why refinement ended: tolerance, accepted, solver failure, deadline, limit
+    limit: str | None = None  # which limit: max_iterations, max_nodes, unchanged
     errors: dict[str, np.ndarray] = {}
     t_wall = time.perf_counter()
     try:
         for it in range(n_iter + 1):
+            left = None if deadline is None else deadline - time.perf_counter()
+            if sol is not None and left is not None and left <= 0.0:
+                stop, reached = "deadline", True  # no new mesh after the deadline
+                break
             for ph in problem.phases:
                 ph.mesh = meshes[ph.name]
             opts = dict(options or {})
             if sol is not None and solver == "ipopt" and refine is not None:
                 restart = refine.restart_options
                 opts.update(RESTART_OPTIONS if restart is None else restart)
+            capped = False
+            if left is not None:
+                opts, capped = capped_wall_time(solver, opts, left)
             tr = Transcription(problem, solver, opts, expand=expand)
-            sol = tr.solve(guess=guess if sol is None else sol)
-            total_build += sol.stats["build_time_s"]
-            total_solve += sol.stats["solve_time_s"]
-            parts = _error_parts(sol)
-            errors = _combined(parts)
-            max_err = max((float(np.max(e)) for e in errors.values()), default=0.0)
+            new = tr.solve(guess=guess if sol is None else sol)
+            total_build += new.stats["build_time_s"]
+            total_solve += new.stats["solve_time_s"]
+            parts = _error_parts(new)
+            errs = _combined(parts)
+            max_err = max((float(np.max(e)) for e in errs.values()), default=0.0)
             history.append(
                 {
                     "iteration": it,
-                    "nodes": sol.stats["nodes"],
+                    "nodes": new.stats["nodes"],
                     "segments": sum(m.n_segments for m in meshes.values()),
                     "max_error": max_err,
-                    "status": sol.status,
-                    "iterations": sol.stats["iterations"],
-                    "objective": sol.objective,
-                    "solve_time_s": sol.stats["solve_time_s"],
+                    "status": new.status,
+                    "iterations": new.stats["iterations"],
+                    "objective": new.objective,
+                    "solve_time_s": new.stats["solve_time_s"],
                 }
             )
             if callback is not None:
-                callback(it, sol, errors)
+                callback(it, new, errs)
+            if capped and new.status == WALL_TIME_STATUS:  # the deadline cut this solve
+                stop, reached = "deadline", True
+                if sol is None:  # the first mesh: its last iterate is all there is
+                    sol, errors, kept = new, errs, dict(meshes)
+                break
+            sol, errors, kept = new, errs, dict(meshes)
             if refine is None:
                 break
             converged = _within(errors, refine, 1.0)
@@ -311,6 +340,7 @@ def solve(
                 accepted, stop = True, "accepted"
                 break
             if it == n_iter:  # out of mesh iterations: keep the mesh just solved on
+                limit = "max_iterations"
                 break
             while tighten > 1e-6 and _within(errors, refine, tighten):
                 # the acceptance test rejects a mesh within the tolerance (a dense-grid
@@ -319,7 +349,7 @@ def solve(
                 tighten *= 0.1
             # a constraint broken between nodes (a kink where it becomes active) is split;
             # raising the order only moves the overshoot (seed: roll-rate bound at 0.1 s)
-            new = {
+            finer = {
                 n: refine_mesh(
                     meshes[n],
                     errors[n],
@@ -328,24 +358,29 @@ def solve(
                 )
                 for n in meshes
             }
-            if sum(m.n_nodes for m in new.values()) > refine.max_nodes:
+            if sum(m.n_nodes for m in finer.values()) > refine.max_nodes:
+                limit = "max_nodes"
                 break
-            if all(new[n] == meshes[n] for n in meshes):  # nothing left to refine
+            if all(finer[n] == meshes[n] for n in meshes):  # nothing left to refine
+                limit = "unchanged"
                 break
-            meshes = new
+            meshes = finer
     finally:
-        # leave each phase's mesh as the last one solved on
+        # leave each phase's mesh as the one of the solution returned
         for ph in problem.phases:
-            ph.mesh = meshes[ph.name]
+            ph.mesh = kept[ph.name]
     assert sol is not None
     if refine is not None and sol.success and not converged and not accepted:
         _flag_mesh_error(sol, errors, refine)
+    stopped = stop if refine is not None else None
     sol.stats.update(
         refinement=history,
         mesh_converged=converged if refine is not None else None,
         accepted=accepted,
-        refinement_stop=stop if refine is not None else None,
-        max_error=history[-1]["max_error"],
+        refinement_stop=stopped,
+        refinement_limit=limit if stopped == "limit" else None,
+        deadline_reached=reached,
+        max_error=max((float(np.max(e)) for e in errors.values()), default=0.0),
         total_build_time_s=total_build,
         total_solve_time_s=total_solve,
         wall_time_s=time.perf_counter() - t_wall,
@@ -366,7 +401,8 @@ def _flag_mesh_error(sol: Solution, errors: dict[str, np.ndarray], refine: Refin
     what = ", ".join(f"{n} {e:.1e} > {refine.tol_of(n):.1e}" for n, e in over.items())
     warnings.warn(
         f"the NLP converged, but the mesh error estimate exceeds the tolerance ({what}); "
-        "refine further (RefineOptions.max_iterations, max_nodes) or loosen the tolerance",
+        "refine further (RefineOptions.max_iterations, max_nodes, a later deadline) or "
+        "loosen the tolerance",
         MeshToleranceWarning,
         stacklevel=3,
     )

@@ -76,6 +76,8 @@ from .sqp import SQP, SQP_DEFAULTS
 __all__ = [
     "SolverError",
     "OptionError",
+    "WALL_TIME_STATUS",
+    "capped_wall_time",
     "check_options",
     "make_solver",
     "merged_options",
@@ -165,6 +167,49 @@ START_MULTIPLIERS = ("auto", "least-squares", "zero")
 
 #: Wall-clock budget of one SQP solve, seconds (gpmform option ``max_wall_time_s``).
 SQP_MAX_WALL_TIME_S = 120.0
+
+#: The status of a solve its wall-clock option stopped (IPOPT's, and both SQPs')
+WALL_TIME_STATUS = "Maximum_WallTime_Exceeded"
+
+#: Each solver's wall-clock option: IPOPT's own ``max_wall_time``, gpmform's
+#: ``max_wall_time_s`` for both SQPs (sqpmethod has none of its own)
+_WALL_TIME_OPTION = {
+    "ipopt": "max_wall_time",
+    "sqp": "max_wall_time_s",
+    "sqpmethod": "max_wall_time_s",
+}
+
+#: The least wall time a capped solve is given [s]: IPOPT refuses ``max_wall_time <= 0``,
+#: and a solve stopped at once still returns its start as the last iterate
+_LEAST_WALL_S = 1e-6
+
+
+def capped_wall_time(
+    name: str, options: dict[str, Any], left_s: float
+) -> tuple[dict[str, Any], bool]:
+    """``options`` of solver ``name`` with its wall-clock option at most ``left_s`` seconds
+    (a caller's deadline), and whether ``left_s`` is the binding limit.
+
+    The options' own limit wins where it is shorter (IPOPT's default: none; gpmform's
+    SQP's :data:`~gpmform.ocp.sqp.SQP_DEFAULTS`, sqpmethod's :data:`SQP_MAX_WALL_TIME_S`;
+    ``None``: none). Why: a deadline over several solves must hold inside each one, while a
+    caller's tighter per-solve limit stays its own.
+    """
+    key = _WALL_TIME_OPTION.get(name)
+    if key is None:
+        raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
+    if name == "ipopt":
+        default = math.inf
+    elif name == "sqp" and options.get("engine", "gpmform") == "gpmform":
+        default = SQP_DEFAULTS[key]
+    else:
+        default = SQP_MAX_WALL_TIME_S
+    own = options.get(key, default)
+    own = math.inf if own is None else float(own)
+    cap = max(float(left_s), _LEAST_WALL_S)
+    if own <= cap:
+        return dict(options), False
+    return {**options, key: cap}, True
 
 
 class _WallClock(ca.Callback):
