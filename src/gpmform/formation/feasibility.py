@@ -66,8 +66,7 @@ def check_start_state(model: FormationModel) -> None:
             raise FeasibilityError(
                 f"mission.start_attitude_deg[{i}] ({what}) = {m.start_attitude_deg[i]} deg is "
                 f"outside limits.{key} = {getattr(lim, key):g} deg; lower the start {what} or "
-                f"raise limits.{key}"
-                + (' (or set the start yaw to "track")' if i == 2 else "")
+                f"raise limits.{key}" + (' (or set the start yaw to "track")' if i == 2 else "")
             )
     for i, rate in enumerate(m.start_rates_degps):
         if abs(math.radians(rate)) > lim.rate_radps:
@@ -459,11 +458,32 @@ _FAMILIES = {
     "obstacle_clearance": "keep-out clearance (terrain.peaks, limits.safety_distance_m)",
     "terrain_clearance": "terrain clearance (limits.ground_clearance_m, terrain)",
     "rotor_thrust": "rotor thrust >= 0 (limits.u1_N, limits.u2_Nm..u4_Nm, vehicle)",
+    "follower_rotor_thrust": (
+        "a follower's rotor thrust >= 0 (limits.u1_N, limits.u2_Nm..u4_Nm, formation.spacing_m)"
+    ),
+    "follower_thrust": "a follower's thrust (limits.u1_N, formation.spacing_m)",
+    "follower_attitude": (
+        "a follower's attitude (limits.roll_deg, limits.pitch_deg, formation.spacing_m)"
+    ),
+    "follower_velocity": "a follower's velocity (limits.velocity_mps, formation.spacing_m)",
     "bank_limit": "follower bank limit (formation.max_bank_deg)",
     "formation_error": "formation keeping (formation.tolerance_m)",
     "separation_sq": "vehicle separation (formation.min_separation_m)",
+    "track_alignment": (
+        "the leader's sideslip (formation.max_sideslip_mps, formation.align_after_s)"
+    ),
+    "formation_yaw_accel": "the formation's yaw acceleration (formation.max_yaw_accel_radps2)",
+    "segment ends": "the control and rotor limits at segment ends (limits.u1_N, u2_Nm..u4_Nm)",
     "start_state": "start state (mission.start_*)",
+    "final_slots": "each follower's slot at the goal (verification.max_terminal_error_m)",
 }
+
+#: what a state's dynamics row needs, in scenario keys: the controls, attitude and rates
+#: that move it, within the flight time
+_DYNAMICS = (
+    "the vehicles cannot follow the path within limits.u1_N, u2_Nm..u4_Nm, roll_deg, "
+    "pitch_deg, rate_radps and velocity_mps in mission.duration_s"
+)
 
 
 def explain_violation(violations: list[dict]) -> str:
@@ -476,11 +496,8 @@ def explain_violation(violations: list[dict]) -> str:
     if worst is None:
         return ""
     if worst["kind"] == "dynamics":
-        what = (
-            f"the dynamics of state {worst['name']!r} (the vehicles cannot follow the path "
-            "within limits.u1_N, u2_Nm..u4_Nm, the attitude and rate limits)"
-        )
-    elif worst["kind"] == "path":
+        what = f"the dynamics of state {worst['name']!r} ({_DYNAMICS})"
+    elif worst["kind"] in ("path", "event"):
         what = _FAMILIES.get(worst["name"], f"constraint {worst['name']!r}")
     else:
         what = f"{worst['kind']} {worst['name']!r}"
