@@ -111,3 +111,33 @@ def test_the_planners_sqp_engine_follows_the_users_choice():
     tr = ocp.Transcription(examples.bryson_denham(nodes=5, segments=3), "sqp", first)
     sol = tr.solve()
     assert sol.success and sol.stats["qp_solves"] > 0  # gpmform's SQP ran
+
+
+def test_the_sqp_reports_each_iteration_on_its_logger(caplog):
+    """gpmform's SQP says one line per iteration on ``gpmform.ocp.sqp`` (INFO): the
+    iteration, the NLP objective, the violation, the dual residual, the step and the
+    time, so that a long solve shows progress (``gpmform plan -v``); tiny on 3 segments of
+    order 4, the planner's first-solve options."""
+    import logging
+    import re
+    from dataclasses import replace
+
+    from gpmform.formation import build_model
+    from gpmform.planning import first_problem
+    from gpmform.scenario import load_scenario
+
+    scn = load_scenario(TINY)
+    model = build_model(replace(scn, solver=replace(scn.solver, segments=3, order=4)))
+    with caplog.at_level(logging.INFO, logger="gpmform.ocp.sqp"):
+        sol = ocp.solve(first_problem(model), "sqp", stage_options("first", "sqp"))
+    assert sol.success and sol.stats["iterations"] > 3
+    lines = [r.getMessage() for r in caplog.records if r.name == "gpmform.ocp.sqp"]
+    line = re.compile(
+        r"sqp (\d+): NLP objective (\S+), violation (\S+), dual (\S+), step (-|\S+), ([0-9.]+) s"
+    )
+    found = [line.fullmatch(ln) for ln in lines]
+    assert all(found), lines
+    assert [int(m.group(1)) for m in found] == list(range(sol.stats["iterations"] + 1))
+    times = [float(m.group(6)) for m in found]
+    assert times == sorted(times) and found[0].group(5) == "-"
+    assert float(found[-1].group(3)) <= stage_options("first", "sqp")["tol_pr"]  # converged

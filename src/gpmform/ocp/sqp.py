@@ -72,6 +72,7 @@ iterate, which :class:`~gpmform.ocp.solution.Solution` labels as such.
 from __future__ import annotations
 
 import copy
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -84,6 +85,12 @@ from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import eigsh
 
 __all__ = ["SQP", "SQP_DEFAULTS", "QPSOL_DEFAULTS"]
+
+#: one INFO line per iteration (objective, violation, dual residual, step, time); the
+#: line search's and the QPs' details at DEBUG (INFO with ``print_iteration``). Why:
+#: a large problem's SQP runs for minutes, and an application (``gpmform plan -v``)
+#: shows or hides these lines by the logger's level
+_log = logging.getLogger(__name__)
 
 #: QP solver options by ``conic`` plugin: IPOPT (through ``nlpsol``) and the others
 QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -159,7 +166,7 @@ SQP_DEFAULTS: dict[str, Any] = {
     "exact_du": 1e-2,
     "delta_max": 1e10,
     "max_wall_time_s": 120.0,
-    "print_iteration": False,
+    "print_iteration": False,  # the details too, at INFO (see _log)
 }
 
 
@@ -494,6 +501,7 @@ class SQP:
         status = "Maximum_Iterations_Exceeded"
         damping = float(o["damping_start"])
         st.damping_max = damping
+        t_start, alpha = time.perf_counter(), math.nan
         for it in range(o["max_iter"] + 1):
             st.iter_count = it
             try:
@@ -512,8 +520,15 @@ class SQP:
                 self._theta_max = 1e4 * max(1.0, theta)
                 self._theta_min = 1e-4 * max(1.0, theta)
             st.history.append({"f": f, "pr": pr, "du": du, "co": co})
-            if o["print_iteration"]:
-                print(f"sqp {it:4d} f={f:.10e} pr={pr:.2e} du={du:.2e} co={co:.2e}")
+            _log.info(
+                "sqp %d: NLP objective %.10g, violation %.2e, dual %.2e, step %s, %.2f s",
+                it,
+                f,
+                pr,
+                du,
+                "-" if it == 0 else f"{alpha:.3g}",
+                time.perf_counter() - t_start,
+            )
             if pr <= o["tol_pr"] and du <= o["tol_du"] and co <= o["tol_du"]:
                 status = "Solve_Succeeded"
                 break
@@ -555,8 +570,7 @@ class SQP:
             damping = self._damping(damping, alpha)
             lam_g = lam_g + alpha * (lq_g - lam_g)
             lam_x = lam_x + alpha * (lq_x - lam_x)
-            if o["print_iteration"]:
-                print(f"     alpha={alpha:.3e}")
+            self._detail("sqp %d: complementarity %.2e, damping %.1e", it, co, damping)
         st.return_status = status
         st.success = status == "Solve_Succeeded"
         return {
@@ -593,12 +607,16 @@ class SQP:
                         st.delta_max_used = max(st.delta_max_used, delta)
                     x_new, alpha, mult = found
                     return (x_new, alpha, *(mult or (lq_g, lq_x))), ""
-            elif o["print_iteration"]:
-                print(f"     QP failed (finite={finite}): regularise")
+            else:
+                self._detail("sqp: the QP failed (finite step: %s): regularise", finite)
             delta = self._raise(delta)
             if delta > o["delta_max"]:
                 # the last QP's own verdict: a QP that did not solve is no line search's fault
                 return None, "Line_Search_Failed" if finite and ok else "QP_Failed"
+
+    def _detail(self, msg: str, *args: Any) -> None:
+        """A line search's or QP's detail line: INFO with ``print_iteration``, else DEBUG."""
+        _log.log(logging.INFO if self.opts["print_iteration"] else logging.DEBUG, msg, *args)
 
     def _damping(self, damping: float, alpha: float) -> float:
         """The next QPs' Hessian damping after a step of length ``alpha`` (point 7)."""
