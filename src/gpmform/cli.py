@@ -8,8 +8,12 @@ input (scenario, arguments, files); 130 interrupted (Ctrl-C).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import logging
 import sys
+import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import NoReturn
 
@@ -429,12 +433,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from gpmform.report import plan_outputs
     from gpmform.scenario import ScenarioError, load_scenario
 
-    t0 = time.perf_counter()
-
-    def progress(msg: str) -> None:
-        if not args.quiet and (args.verbose or not msg.startswith("check ")):
-            print(f"[{time.perf_counter() - t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
-
+    progress = _Progress(quiet=args.quiet, verbose=args.verbose)
     out = Path(args.out)
     try:
         with writing(out):  # held from before the solve: a second writer stops at once
@@ -443,7 +442,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                 f"scenario {scn.name!r} ({args.scenario}): {len(scn.keepouts)} keep-out "
                 f"cylinders, {scn.mission.duration_s:g} s"
             )
-            result = plan(scn, formulation=args.formulation, solver=args.solver, progress=progress)
+            with progress.listening():
+                result = plan(
+                    scn, formulation=args.formulation, solver=args.solver, progress=progress
+                )
             progress(f"writing {out}/")
             result.write(
                 out,
@@ -470,12 +472,83 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         )
         if s.get("failure"):
             print(f"  solver {s['solver_status']}: {s['failure']}")
+        if s.get("stop_note"):
+            print(f"  {s['stop_note']}")
         for c in result.checks:
             mark = "ok  " if c.passed else "FAIL"
             print(f"  [{mark}] {c.name}: {c.value:.4g} {c.sense} {c.limit:g} {c.unit}")
         if not args.no_report:
             print(f"open {out / 'report.html'} in a browser to look at the plan")
     return EXIT_OK if s["status"] == "verified" else EXIT_UNVERIFIED
+
+
+#: seconds without a progress line after which `plan` says it is still solving
+HEARTBEAT_S = 10.0
+#: progress lines shown only with -v: the verification's checks, the SQP's iterations
+_DETAIL = ("check ", "sqp")
+
+
+class _Progress(logging.Handler):
+    """The progress lines of `gpmform plan` on stderr, timed from the start: the
+    planner's (as its ``progress`` callback) and, while :meth:`listening`, the engine's
+    log records (``gpmform.ocp``: the SQP's iterations). Detail lines (:data:`_DETAIL`)
+    are printed only with -v; and while listening, a line every ``interval`` seconds
+    without another one says the solve goes on (with the latest detail). Why: a long
+    solve printed nothing for minutes and looked like a hang."""
+
+    def __init__(self, quiet: bool, verbose: bool, interval: float = HEARTBEAT_S):
+        super().__init__(logging.INFO)
+        self.quiet, self.verbose, self.interval = quiet, verbose, interval
+        self.t0 = time.perf_counter()
+        self._printed = self.t0  # when the last line was printed
+        self._hidden = ""  # the latest detail line not printed
+        self._guard = threading.Lock()
+
+    def __call__(self, msg: str) -> None:
+        if self.quiet:
+            return
+        with self._guard:
+            if self.verbose or not msg.startswith(_DETAIL):
+                self._print(msg)
+            else:
+                self._hidden = msg
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self(record.getMessage())
+
+    def _print(self, msg: str) -> None:
+        print(f"[{time.perf_counter() - self.t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
+        self._printed, self._hidden = time.perf_counter(), ""
+
+    def _beat(self, stop: threading.Event) -> None:
+        while not stop.wait(min(1.0, self.interval / 4)):
+            with self._guard:
+                silent = time.perf_counter() - self._printed
+                if silent >= self.interval:
+                    latest = f"; latest: {self._hidden}" if self._hidden else ""
+                    self._print(f"still solving, {silent:.0f} s since the last line{latest}")
+
+    @contextlib.contextmanager
+    def listening(self) -> Iterator[None]:
+        """The engine's log records shown and the heartbeat running, for the block."""
+        logger = logging.getLogger("gpmform.ocp")
+        saved = logger.level, logger.propagate
+        logger.setLevel(logging.INFO)
+        logger.propagate = False  # the command's own lines, not a root handler's
+        logger.addHandler(self)
+        stop = threading.Event()
+        beat = threading.Thread(target=self._beat, args=(stop,), daemon=True)
+        if not self.quiet:
+            beat.start()
+        try:
+            yield
+        finally:
+            stop.set()
+            if beat.is_alive():
+                beat.join()
+            logger.removeHandler(self)
+            logger.setLevel(saved[0])
+            logger.propagate = saved[1]
 
 
 def _cmd_report(args: argparse.Namespace) -> int:

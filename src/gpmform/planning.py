@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -50,13 +51,100 @@ class PlanningError(ValueError):
     """The scenario cannot be planned as given (found before solving); says why and the fix."""
 
 
+#: the planner's words for the engine's ``refinement_stop`` (summary.json
+#: ``refinement_stopped_by``) and, for "limit", its ``refinement_limit``
+_STOPS = {
+    "accepted": "verified",
+    "tolerance": "tolerance",
+    "solver failure": "solver failure",
+    "deadline": "wall-clock budget",
+}
+_LIMITS = {
+    "max_iterations": "mesh iterations",
+    "max_nodes": "node limit",
+    "unchanged": "nothing to refine",
+}
+
+
 def _refinement_stop(sol: ocp.Solution) -> str:
-    """Why the mesh refinement ended: the verification passed, the error estimate met
-    ``refine_tol``, the solver failed, or a limit (mesh iterations or nodes) was reached."""
-    stop = sol.stats.get("refinement_stop")  # None: solved without refinement (re-plans)
+    """Why the mesh refinement ended, in the planner's words: the verification passed,
+    the error estimate met ``refine_tol``, the solver failed, ``solver.max_wall_s`` ran
+    out, or a limit (mesh iterations, nodes, nothing left to refine) was reached; "not
+    refined" for a solve without refinement (re-plans)."""
+    stop = sol.stats.get("refinement_stop")
     if stop is None:
-        stop = "limit" if sol.success else "solver failure"
-    return "verified" if stop == "accepted" else stop
+        return "not refined" if sol.success else "solver failure"
+    if stop == "limit":
+        return _LIMITS[sol.stats["refinement_limit"]]
+    return _STOPS[stop]
+
+
+def _stop_note(
+    scn: Scenario,
+    sol: ocp.Solution,
+    verified: bool,
+    out_of_time: bool,
+    incomplete: tuple[str, ...] = (),
+) -> str:
+    """One line: what stopped the plan short of verified and the scenario key that
+    changes it ("" where no key does: an infeasible NLP's cause is its most violated
+    constraint, summary ``failure``). Why: the engine reports its limits by their Python
+    names (``RefineOptions.max_iterations``), which a scenario's author cannot set."""
+    sv = scn.solver
+    if out_of_time:
+        where = f" before the {' and '.join(incomplete)} stage finished" if incomplete else ""
+        return (
+            f"the plan's wall-clock budget solver.max_wall_s = {sv.max_wall_s:g} s ran out"
+            f"{where}; raise solver.max_wall_s or leave it out"
+        )
+    if verified:
+        return ""
+    status = sol.status.split("/")[0]
+    if not sol.success:
+        key, unit = _SOLVER_LIMITS.get((sv.name, status), ("", ""))
+        if not key:
+            return ""
+        defaults = ocp.default_options(sv.name) | stage_options("first", sv.name)
+        value = sv.options.get(key, defaults.get(key))
+        shown = "" if value is None else f" = {value:g}{unit}"
+        return f"the solver stopped at its limit solver.options.{key}{shown}; raise it"
+    stop, limit = sol.stats.get("refinement_stop"), sol.stats.get("refinement_limit")
+    error = float(sol.stats.get("max_error", 0.0))
+    over = error > sv.refine_tol
+    estimate = f"the error estimate {error:.1e} is above solver.refine_tol = {sv.refine_tol:g}"
+    if stop == "limit" and limit == "max_iterations":
+        why = estimate if over else "the plan fails its checks"
+        return (
+            f"refinement stopped at solver.max_mesh_iterations = {sv.max_mesh_iterations} "
+            f"with {why}; raise solver.max_mesh_iterations"
+            + (" or solver.refine_tol" if over else "")
+        )
+    if stop == "limit" and limit == "max_nodes":
+        return (
+            f"refinement stopped: the next mesh would exceed {_MAX_NODES} nodes, with "
+            f"{estimate if over else 'the plan failing its checks'}; raise solver.refine_tol, "
+            f"or start from fewer nodes (solver.segments x solver.order = "
+            f"{sv.segments * sv.order})"
+        )
+    if stop == "tolerance":
+        return (
+            f"the mesh meets solver.refine_tol = {sv.refine_tol:g} but the plan fails its "
+            'checks; lower solver.refine_tol or set solver.refine_until = "verified"'
+        )
+    return ""
+
+
+#: the engine's node limit of a refined mesh, which the planner keeps
+_MAX_NODES = ocp.RefineOptions.max_nodes
+
+#: (solver, status) -> the ``solver.options`` key whose limit stopped the solve, and its unit
+_SOLVER_LIMITS = {
+    ("ipopt", "Maximum_Iterations_Exceeded"): ("max_iter", ""),
+    ("ipopt", "Maximum_WallTime_Exceeded"): ("max_wall_time", " s"),
+    ("ipopt", "Maximum_CpuTime_Exceeded"): ("max_cpu_time", " s"),
+    ("sqp", "Maximum_Iterations_Exceeded"): ("max_iter", ""),
+    ("sqp", "Maximum_WallTime_Exceeded"): ("max_wall_time_s", " s"),
+}
 
 
 # ---------------------------------------------------------------------- before solving
@@ -179,11 +267,24 @@ def _slot_problem(model: FormationModel, what: str, p: Any, chi: float) -> str |
 
 
 def _check_route(model: FormationModel) -> None:
+    """The goal within reach in the longest flight time at the speed limit: along each
+    axis (|vx|, |vy|, |vz| <= limits.velocity_mps each: the diagonal's sqrt(2) does not
+    help a flight along one axis), and along the shortest path around the obstacles at
+    the horizontal diagonal's speed; and the battery's reserve."""
     scn = model.scenario
     lim = scn.limits
+    t_lo, t_hi = scn.mission.duration_range_s or (scn.mission.duration_s,) * 2
+    delta = np.abs(np.subtract(scn.mission.goal_m, scn.mission.start_m))
+    axis = int(np.argmax(delta))
+    if delta[axis] > lim.velocity_mps * t_hi:
+        raise PlanningError(
+            f"mission.duration_s: the goal is {delta[axis]:.0f} m from the start along "
+            f"{'xyz'[axis]}, which needs at least {delta[axis] / lim.velocity_mps:.1f} s at "
+            f"limits.velocity_mps = {lim.velocity_mps:g} m/s (a limit per axis); lengthen the "
+            "flight time or raise limits.velocity_mps"
+        )
     path = _guess_path(model)
     v_max = lim.velocity_mps * math.sqrt(2.0)  # per-axis bounds: the horizontal diagonal
-    t_lo, t_hi = scn.mission.duration_range_s or (scn.mission.duration_s,) * 2
     need = path.length_m / t_hi
     if need > v_max:
         raise PlanningError(
@@ -330,6 +431,8 @@ def plan(
         )
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
+    budget = scn.solver.max_wall_s  # the whole plan's, from here: every stage and mesh
+    deadline = None if budget is None else t_all + budget
     model = build_model(scn)
     precheck(model)
     t0 = time.perf_counter()
@@ -390,14 +493,18 @@ def plan(
         as_scn: Scenario,
         held: tuple[str, ...] = (),
     ) -> ocp.Solution:
-        s = ocp.solve(
-            problem,
-            scn.solver.name,
-            opts,
-            refine=how,
-            callback=on_mesh,
-            until=verified_as(as_scn, held) if by_checks else None,
-        )
+        with warnings.catch_warnings():
+            # the engine's words (RefineOptions); the plan's stop_note names scenario keys
+            warnings.simplefilter("ignore", ocp.MeshToleranceWarning)
+            s = ocp.solve(
+                problem,
+                scn.solver.name,
+                opts,
+                refine=how,
+                callback=on_mesh,
+                until=verified_as(as_scn, held) if by_checks else None,
+                deadline=deadline,
+            )
         if last_check.get("sol") is s and last_check["broken"]:
             say(f"{problem.name}: refinement stopped: held-out rows past their bounds")
         else:
@@ -412,11 +519,18 @@ def plan(
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
     first = stage_options("first", name, user)
     start: dict[str, Any] = {}
-    if scn.mission.duration_range_s is not None:
-        prob, model, start, first = _free_time_start(model, prob, name, user, say, screened)
-        timings["free_time_start_s"] = start["build_time_s"] + start["solve_time_s"]
     tr_scn = scn.with_solver(formulation="transformed")
-    sol = solve_stage(prob, first, refine, tr_scn, screened)
+    sol: ocp.Solution | None = None
+    if scn.mission.duration_range_s is not None:
+        prob, model, start, first, s0 = _free_time_start(
+            model, prob, name, user, say, screened, deadline
+        )
+        timings["free_time_start_s"] = start["build_time_s"] + start["solve_time_s"]
+        if not s0.success:  # the same solve again from the guess would fail the same way
+            say("free final time: its start failed; the plan stops there")
+            sol, start = s0, {}  # its counts are the plan's own
+    if sol is None:
+        sol = solve_stage(prob, first, refine, tr_scn, screened)
     held, restored = screened, []
     earlier = _spent(None)
     while held and sol.success:  # a held-out family near its bound goes back into the NLP
@@ -445,29 +559,52 @@ def plan(
         restored += near
     timings["transformed_build_s"] = sol.stats["total_build_time_s"] + earlier["build_time_s"]
     timings["transformed_solve_s"] = sol.stats["total_solve_time_s"] + earlier["solve_time_s"]
+    out_scn, incomplete, out_of_time = scn, (), False
     if scn.solver.formulation == "joint":
-        if scn.mission.duration_range_s is not None:  # the joint stage keeps the chosen time
-            t_f = float(sol.phase().tf)
-            fixed = replace(scn.mission, duration_s=t_f, duration_range_s=None)
-            model = replace(model, scenario=replace(scn, mission=fixed))  # no CasADi rebuilt
-        jprob = build_joint(model, prob.phases[0].mesh)
-        jprob.phases[0].set_guess(function=joint_guess_from_transformed(model, sol.phase()))
-        say(f"solving joint problem ({len(model.names)} vehicles), warm-started")
-        jopts = stage_options("joint", name, user)
-        jrefine = replace(refine, restart_options=refined("joint"))
+        # a failed transformed stage is no start for the joint one (its last iterate is
+        # not a plan); an unverified one is: a solved NLP, feasible at its nodes
+        if not sol.success:
+            say(f"transformed stage failed ({sol.status}): the joint stage does not start")
+            incomplete = ("joint",)
+        elif deadline is not None and time.perf_counter() >= deadline:
+            say("the wall-clock budget is spent: the joint stage does not start")
+            incomplete, out_of_time = ("joint",), True
+        else:
+            jmodel = model
+            if scn.mission.duration_range_s is not None:  # the joint keeps the chosen time
+                t_f = float(sol.phase().tf)
+                fixed = replace(scn.mission, duration_s=t_f, duration_range_s=None)
+                jmodel = replace(model, scenario=replace(scn, mission=fixed))  # no rebuild
+            jprob = build_joint(jmodel, prob.phases[0].mesh)
+            jprob.phases[0].set_guess(function=joint_guess_from_transformed(jmodel, sol.phase()))
+            say(f"solving joint problem ({len(jmodel.names)} vehicles), warm-started")
+            jopts = stage_options("joint", name, user)
+            jrefine = replace(refine, restart_options=refined("joint"))
 
-        # on the transformed plan's mesh the joint optimum (which uses the formation
-        # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
-        # (benchmarks/seed_scenario.py --formulations joint)
-        sol = solve_stage(jprob, jopts, jrefine, scn)
+            # on the transformed plan's mesh the joint optimum (which uses the formation
+            # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
+            # (benchmarks/seed_scenario.py --formulations joint)
+            jsol = solve_stage(jprob, jopts, jrefine, scn)
+            if not jsol.success and jsol.stats["deadline_reached"]:
+                # the budget ended the joint's first mesh: the transformed plan is the
+                # last solved mesh, and the budget never discards one
+                say("the wall-clock budget ended the joint stage: the transformed plan stays")
+                incomplete, out_of_time = ("joint",), True
+                timings["joint_solve_s"] = jsol.stats["total_solve_time_s"]
+            else:
+                sol, model = jsol, jmodel
+        if incomplete:  # the plan is the transformed stage's, labelled so
+            out_scn = tr_scn
     timings["total_s"] = time.perf_counter() - t_all
     checked = last_check["result"] if last_check.get("sol") is sol else None
-    out = make_plan(model, scn, sol, timings, say, checked)
+    out = make_plan(
+        model, out_scn, sol, timings, say, checked, incomplete=incomplete, out_of_time=out_of_time
+    )
     if start:  # the free final time's first solve counts too
         for key in ("iterations", "solve_time_s", "build_time_s"):
             out.summary[key] += start[key]
         out.summary["free_time_start"] = start
-    if screened and scn.solver.formulation == "transformed":  # the solves before rows came back
+    if screened and out.formulation == "transformed":  # the solves before rows came back
         for key, value in earlier.items():
             out.summary[key] += value
         out.summary["screened_rows"] = {"held_out": list(held), "restored": restored}
@@ -519,20 +656,22 @@ def _free_time_start(
     user: dict[str, Any],
     say: Progress,
     screened: tuple[str, ...] = (),
-) -> tuple[ocp.Problem, FormationModel, dict[str, Any], dict[str, Any]]:
+    deadline: float | None = None,
+) -> tuple[ocp.Problem, FormationModel, dict[str, Any], dict[str, Any], ocp.Solution]:
     """A free final time's start: one solve on the first mesh from the guess (the
-    ``free-time`` preset), then the problem on :func:`planning_mesh` of the duration it
-    chose, started from that solution (the wind's corners and the end grading are mesh
-    boundaries at their times again; benchmarks/free_time.py). Where the first solve
-    fails, the problem as given.
+    ``free-time`` preset, within the plan's ``deadline``), then the problem on
+    :func:`planning_mesh` of the duration it chose, started from that solution (the wind's
+    corners and the end grading are mesh boundaries at their times again;
+    benchmarks/free_time.py).
 
     Returns
     -------
-    problem, model, start, options
+    problem, model, start, options, solution
         The problem to solve next and its model, the start's duration, iterations, build
-        and solve times, and the options of the solve that follows.
+        and solve times, the options of the solve that follows, and the start's solution
+        (a failed one ends the plan: the same solve again would fail the same way).
     """
-    s0 = ocp.solve(prob, name, stage_options("free-time", name, user))
+    s0 = ocp.solve(prob, name, stage_options("free-time", name, user), deadline=deadline)
     t_f = float(s0.phase().tf)
     start = {
         "duration_s": t_f,
@@ -542,14 +681,14 @@ def _free_time_start(
     }
     say(f"free final time: {t_f:.1f} s after {start['iterations']} iterations ({s0.status})")
     if not s0.success:
-        return prob, model, start, stage_options("free-time", name, user)
+        return prob, model, start, stage_options("free-time", name, user), s0
     scn = model.scenario
     chosen = replace(scn, mission=replace(scn.mission, duration_s=t_f))  # guess and scale
     model = replace(model, scenario=chosen)  # no CasADi rebuilt
     again = build_transformed(model, planning_mesh(chosen), screened=screened)
     again.phases[0].set_guess(solution=s0.phase())
     after = stage_options("refined" if name == "ipopt" else "first", name, user)
-    return again, model, start, after
+    return again, model, start, after, s0
 
 
 def _sample(
@@ -666,9 +805,18 @@ def make_plan(
     timings: dict[str, float],
     say: Progress,
     checked: tuple[Any, list[Check], dict[str, Any]] | None = None,
+    *,
+    incomplete: tuple[str, ...] = (),
+    out_of_time: bool = False,
 ) -> Plan:
     """The verified (or not) :class:`Plan` of ``sol``; ``checked``: its samples and
-    verification when the refinement's acceptance test already ran them."""
+    verification when the refinement's acceptance test already ran them.
+
+    ``incomplete``: the stages asked for that did not run or finish (the joint stage after
+    a failed transformed stage, or out of time); such a plan is at best unverified, since
+    it is not the plan asked for. ``out_of_time``: ``solver.max_wall_s`` ended the plan
+    (besides a solve the engine reports stopped by it).
+    """
     if checked is None:
         samples = _sample(model, scn, sol)
         checked = (samples, *verify_samples(model, *samples))
@@ -695,12 +843,20 @@ def make_plan(
         j_seed = j_dense = energy = float("nan")
         energy_by_vehicle = j_by_vehicle = np.full(model.n_vehicles, np.nan)
         energy_table = _without_values(energy_table)
-    verified = solved and all(c.passed for c in checks)
+    verified = solved and all(c.passed for c in checks) and not incomplete
     status = "verified" if verified else ("unverified" if solved else "failed")
     hist = sol.stats.get("refinement", [])
     why = "" if solved else explain_violation(sol.violations())
     if why:
         say(f"{sol.status}: {why}")
+    if incomplete and not solved:
+        stages = " and ".join(incomplete)
+        why = (
+            f"the {scn.solver.formulation} stage failed ({sol.status}), so the {stages} stage "
+            f"did not start{'; ' + why if why else ''}"
+        )
+    out_of_time = out_of_time or bool(sol.stats.get("deadline_reached"))
+    note = _stop_note(scn, sol, verified, out_of_time, incomplete)
     summary = {
         "status": status,
         "scenario": scn.name,
@@ -724,7 +880,7 @@ def make_plan(
         "nlp_constraints": int(sol.stats["n_constraints"]),
         "mesh_iterations": len(hist),
         "mesh_error_estimate": float(sol.stats.get("max_error", float("nan"))),
-        "refinement_stopped_by": _refinement_stop(sol),
+        "refinement_stopped_by": "wall-clock budget" if out_of_time else _refinement_stop(sol),
         "vehicles": model.names,
         "formation_frame": model.frame,
         "formation_shape": scn.formation.shape,
@@ -750,6 +906,10 @@ def make_plan(
     }
     if why:
         summary["failure"] = why
+    if note:
+        summary["stop_note"] = note
+    if incomplete:
+        summary["incomplete_stages"] = list(incomplete)
     for c in checks:
         say(
             f"check {c.name}: {c.value:.4g} {c.sense} {c.limit:g} {c.unit} "

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -88,3 +89,86 @@ def test_plan_tiny_end_to_end(tmp_path):
     assert (out / "scenario.toml").read_text() == TINY.read_text()
     assert (out / "report.html").is_file()
     assert not list(out.glob("*.png"))  # --no-figures
+
+
+def _tiny_with(tmp_path: Path, **solver) -> Path:
+    """tests/data/tiny.toml with some [solver] keys replaced or added."""
+    import tomllib
+
+    import tomli_w
+
+    d = tomllib.loads(TINY.read_text())
+    d["solver"].update(solver)
+    f = tmp_path / "tiny-variant.toml"
+    f.write_bytes(tomli_w.dumps(d).encode())
+    return f
+
+
+def test_an_unverified_plan_names_the_scenario_key_to_change(tmp_path):
+    """An order-3 tiny plan without refinement is unverified (exit 1): what stopped it is
+    said with the scenario key (solver.max_mesh_iterations), not the engine's Python name
+    (RefineOptions.max_iterations, which its warning named)."""
+    f = _tiny_with(tmp_path, order=3, segments=16, max_mesh_iterations=0)
+    r = run("plan", str(f), "--out", str(tmp_path / "o"), "--no-figures", "--no-report")
+    assert r.returncode == 1, r.stderr
+    assert "unverified" in r.stdout
+    assert "refinement stopped at solver.max_mesh_iterations = 0" in r.stdout
+    assert "RefineOptions" not in r.stdout + r.stderr
+
+
+def test_the_wall_clock_budget_is_one_line_naming_the_key(tmp_path):
+    """A budget far below the first mesh's solve (390 nodes): exit 1, the plan failed,
+    and one line names solver.max_wall_s and its value."""
+    f = _tiny_with(tmp_path, segments=60, max_wall_s=0.01)
+    out = tmp_path / "o"
+    r = run("plan", str(f), "--out", str(out), "--no-figures", "--no-report")
+    assert r.returncode == 1, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed"
+    assert summary["refinement_stopped_by"] == "wall-clock budget"
+    named = [ln for ln in r.stdout.splitlines() if "solver.max_wall_s" in ln]
+    assert named == [
+        "  the plan's wall-clock budget solver.max_wall_s = 0.01 s ran out; raise "
+        "solver.max_wall_s or leave it out"
+    ]
+
+
+def test_sqp_iterations_are_shown_with_verbose(tmp_path):
+    """`plan -v` shows the SQP's line per iteration (the engine's log records); the
+    default output does not (they only feed the heartbeat)."""
+    f = _tiny_with(tmp_path, order=4, segments=3, max_mesh_iterations=0)
+    r = run("plan", str(f), "--out", str(tmp_path / "o"), "--solver", "sqp", "--no-figures",
+            "--no-report", "-v")  # fmt: skip
+    iterations = [ln for ln in r.stderr.splitlines() if "] sqp " in ln]
+    assert iterations and "sqp 0: NLP objective" in iterations[0], r.stderr
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert len(iterations) == summary["iterations"] + 1
+
+
+def test_a_long_solve_prints_a_heartbeat(capsys):
+    """While the plan runs, a line every interval without another one says the solve
+    goes on, with the latest hidden detail (an SQP iteration without -v); the engine's
+    records reach the lines only while listening, and the logger is left as it was."""
+    import logging
+
+    from gpmform.cli import _Progress
+
+    logger = logging.getLogger("gpmform.ocp.sqp")
+    progress = _Progress(quiet=False, verbose=False, interval=0.2)
+    with progress.listening():
+        progress("solving transformed problem with sqp (92 nodes)")
+        logger.info("sqp %d: NLP objective %.3g", 7, 1.0)
+        time.sleep(0.7)
+    logger.info("sqp 8: not shown, nor remembered")
+    err = capsys.readouterr().err.splitlines()
+    assert "solving transformed problem" in err[0]
+    beats = [ln for ln in err if "still solving" in ln]
+    assert beats and all(ln.endswith("s since the last line") for ln in beats[1:]), err
+    assert beats[0].endswith("s since the last line; latest: sqp 7: NLP objective 1"), err
+    assert not any("sqp 8" in ln for ln in err)
+    assert logging.getLogger("gpmform.ocp").propagate is True
+    quiet = _Progress(quiet=True, verbose=False, interval=0.05)
+    with quiet.listening():
+        quiet("nothing")
+        time.sleep(0.2)
+    assert capsys.readouterr().err == ""

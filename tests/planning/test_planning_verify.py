@@ -36,7 +36,7 @@ def test_refinement_stops_at_the_first_verified_mesh(tiny_plan):
     fine = plan(tiny_plan.scenario.with_solver(refine_until="tolerance")).summary
     assert fine["status"] == "verified"
     assert fine["mesh_iterations"] > 1
-    expected = "tolerance" if fine["mesh_error_estimate"] <= refine_tol else "limit"
+    expected = "tolerance" if fine["mesh_error_estimate"] <= refine_tol else "mesh iterations"
     assert fine["refinement_stopped_by"] == expected
     assert fine["nodes"] > s["nodes"]
     assert s["objective"] == pytest.approx(fine["objective"], rel=1e-4)

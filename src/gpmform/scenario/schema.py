@@ -401,6 +401,8 @@ class SolverSettings:
     bound_margin: float = 0.01
     options: dict[str, Any] = field(default_factory=dict)
     objective: dict[str, float] = field(default_factory=lambda: {"seed": 1.0})
+    #: the whole plan's wall-clock budget [s] over every stage and mesh; None: unlimited
+    max_wall_s: float | None = None
 
     @classmethod
     def parse(cls, d: dict[str, Any]) -> SolverSettings:
@@ -453,6 +455,13 @@ class SolverSettings:
             kw["options"] = dict(_table("solver.options", d["options"]))
         if "objective" in d:
             kw["objective"] = _objective(d["objective"])
+        if "max_wall_s" in d:
+            kw["max_wall_s"] = _num(
+                "solver.max_wall_s",
+                d["max_wall_s"],
+                ">0",
+                "set the plan's wall-clock budget in seconds, or leave the key out for no limit",
+            )
         return cls(**kw)
 
 
