@@ -25,6 +25,7 @@ import time
 import tomllib
 import warnings
 from pathlib import Path
+from types import SimpleNamespace
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -50,10 +51,11 @@ def _without_start(before: bool) -> None:
     first solve's preset on the guess duration's mesh; ``before`` also with CasADi's AD."""
     import gpmform.planning as planning
 
-    def no_start(model, prob, name, user, say):
+    def no_start(model, prob, name, user, say, *rest):
         start = {"duration_s": float("nan"), "iterations": 0, "build_time_s": 0.0,
                  "solve_time_s": 0.0}  # fmt: skip
-        return prob, model, start, planning.stage_options("first", name, user)
+        solved = SimpleNamespace(success=True)  # no start solve, so none that failed
+        return prob, model, start, planning.stage_options("first", name, user), solved
 
     planning._free_time_start = no_start
     if before:

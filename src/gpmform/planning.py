@@ -65,6 +65,18 @@ _LIMITS = {
     "unchanged": "nothing to refine",
 }
 
+#: the engine's node limit of a refined mesh, which the planner keeps
+_MAX_NODES = ocp.RefineOptions.max_nodes
+
+#: (solver, status) -> the ``solver.options`` key whose limit stopped the solve, and its unit
+_SOLVER_LIMITS = {
+    ("ipopt", "Maximum_Iterations_Exceeded"): ("max_iter", ""),
+    ("ipopt", "Maximum_WallTime_Exceeded"): ("max_wall_time", " s"),
+    ("ipopt", "Maximum_CpuTime_Exceeded"): ("max_cpu_time", " s"),
+    ("sqp", "Maximum_Iterations_Exceeded"): ("max_iter", ""),
+    ("sqp", "Maximum_WallTime_Exceeded"): ("max_wall_time_s", " s"),
+}
+
 
 def _refinement_stop(sol: ocp.Solution) -> str:
     """Why the mesh refinement ended, in the planner's words: the verification passed,
@@ -86,10 +98,11 @@ def _stop_note(
     out_of_time: bool,
     incomplete: tuple[str, ...] = (),
 ) -> str:
-    """One line: what stopped the plan short of verified and the scenario key that
-    changes it ("" where no key does: an infeasible NLP's cause is its most violated
-    constraint, summary ``failure``). Why: the engine reports its limits by their Python
-    names (``RefineOptions.max_iterations``), which a scenario's author cannot set."""
+    """One line: what stopped the plan short of verified (or the budget, its refinement)
+    and the scenario key that changes it ("" where no key does: an infeasible NLP's cause
+    is its most violated constraint, summary ``failure``). Why: the engine reports its
+    limits by their Python names (``RefineOptions.max_iterations``), which a scenario's
+    author cannot set."""
     sv = scn.solver
     if out_of_time:
         where = f" before the {' and '.join(incomplete)} stage finished" if incomplete else ""
@@ -106,7 +119,8 @@ def _stop_note(
             return ""
         defaults = ocp.default_options(sv.name) | stage_options("first", sv.name)
         value = sv.options.get(key, defaults.get(key))
-        shown = "" if value is None else f" = {value:g}{unit}"
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        shown = f" = {value:g}{unit}" if number else ""
         return f"the solver stopped at its limit solver.options.{key}{shown}; raise it"
     stop, limit = sol.stats.get("refinement_stop"), sol.stats.get("refinement_limit")
     error = float(sol.stats.get("max_error", 0.0))
@@ -132,19 +146,6 @@ def _stop_note(
             'checks; lower solver.refine_tol or set solver.refine_until = "verified"'
         )
     return ""
-
-
-#: the engine's node limit of a refined mesh, which the planner keeps
-_MAX_NODES = ocp.RefineOptions.max_nodes
-
-#: (solver, status) -> the ``solver.options`` key whose limit stopped the solve, and its unit
-_SOLVER_LIMITS = {
-    ("ipopt", "Maximum_Iterations_Exceeded"): ("max_iter", ""),
-    ("ipopt", "Maximum_WallTime_Exceeded"): ("max_wall_time", " s"),
-    ("ipopt", "Maximum_CpuTime_Exceeded"): ("max_cpu_time", " s"),
-    ("sqp", "Maximum_Iterations_Exceeded"): ("max_iter", ""),
-    ("sqp", "Maximum_WallTime_Exceeded"): ("max_wall_time_s", " s"),
-}
 
 
 # ---------------------------------------------------------------------- before solving
