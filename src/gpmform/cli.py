@@ -474,6 +474,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             print(f"  solver {s['solver_status']}: {s['failure']}")
         if s.get("stop_note"):
             print(f"  {s['stop_note']}")
+        if s.get("guess_note"):
+            print(f"  {s['guess_note']}")
         for c in result.checks:
             mark = "ok  " if c.passed else "FAIL"
             print(f"  [{mark}] {c.name}: {c.value:.4g} {c.sense} {c.limit:g} {c.unit}")

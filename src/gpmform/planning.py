@@ -21,6 +21,7 @@ from gpmform.energy import battery_check, battery_shortfall, energy_summary, pow
 from gpmform.formation import (
     Disk,
     FormationModel,
+    GuessPath,
     build_joint,
     build_model,
     build_transformed,
@@ -35,7 +36,13 @@ from gpmform.formation.feasibility import (
     check_feasible,
     explain_violation,
 )
-from gpmform.formation.transformed import SCREEN_MARGIN, SCREENABLE, screened_margins
+from gpmform.formation.transformed import (
+    SCREEN_MARGIN,
+    SCREENABLE,
+    compact_keys,
+    release,
+    screened_margins,
+)
 from gpmform.options import stage_options
 from gpmform.planfolder import Plan
 from gpmform.scenario import Scenario, load_scenario
@@ -149,8 +156,12 @@ def _stop_note(
 
 
 # ---------------------------------------------------------------------- before solving
-def _guess_disks(model: FormationModel, z_cruise: float) -> list[Disk]:
-    """One enclosing disk per obstacle for the leader's guess path (see formation.guess)."""
+def _guess_disks(
+    model: FormationModel, z_cruise: float, *, leader_only: bool = False
+) -> list[Disk]:
+    """One enclosing disk per obstacle for the leader's guess path (see formation.guess):
+    widened by the formation's radius about its centre, or (``leader_only``) for the
+    leader alone."""
     scn = model.scenario
     lim = scn.limits
     off = model.offsets[:, :2]
@@ -160,6 +171,8 @@ def _guess_disks(model: FormationModel, z_cruise: float) -> list[Disk]:
     if model.scaling:  # a contracting formation may pass gaps its full size cannot
         spread *= scn.formation.scale_min
         pad = 0.0
+    if leader_only:
+        centre_off, spread, pad = np.zeros(2), 0.0, 0.0
     floor = z_cruise - lim.ground_clearance_m - scn.terrain.base.bound_m
     disks = []
     for idx, pk in enumerate(scn.terrain.peaks):
@@ -284,7 +297,7 @@ def _check_route(model: FormationModel) -> None:
             f"limits.velocity_mps = {lim.velocity_mps:g} m/s (a limit per axis); lengthen the "
             "flight time or raise limits.velocity_mps"
         )
-    path = _guess_path(model)
+    path, _ = _guess_path(model, leader_only=True)  # the shortest: refuse only what it cannot
     v_max = lim.velocity_mps * math.sqrt(2.0)  # per-axis bounds: the horizontal diagonal
     need = path.length_m / t_hi
     if need > v_max:
@@ -308,28 +321,61 @@ def _z_cruise(model: FormationModel) -> float:
     return max(lim.ceiling_m - 1.5, min(model.scenario.mission.start_m[2], lim.ceiling_m))
 
 
-def _guess_path(model: FormationModel):
+#: a formation's guess route longer than the leader's own by more than this fraction is
+#: said to route around a gap (the plan follows its guess's side of every obstacle)
+DETOUR_NOTE = 0.02
+
+
+def _guess_path(model: FormationModel, *, leader_only: bool = False) -> tuple[GuessPath, str]:
+    """The leader's guess route and a note for the user ("" if none).
+
+    Around the keep-outs widened by the formation's radius (``_guess_disks``); where those
+    leave no route (their widening is conservative: a disk about the formation's centre),
+    around the leader's own keep-outs (the guess never refuses a mission the formation
+    can fly; none can where the leader alone cannot pass). ``leader_only``: the leader's
+    route (the precheck's shortest path)."""
     scn = model.scenario
-    disks = _guess_disks(model, _z_cruise(model))
-    try:
-        return shortest_path(np.asarray(scn.mission.start_m), np.asarray(scn.mission.goal_m), disks)
-    except ValueError as exc:
-        raise PlanningError(
-            f"mission: no obstacle-free route for the initial guess ({exc}); move the start or "
-            "goal, or lower the peaks"
-            + (
-                f"{SHRINK_FORMATION} (each keep-out is widened by the formation's radius)"
-                if model.n_vehicles > 1
-                else ""
+    start, goal = np.asarray(scn.mission.start_m), np.asarray(scn.mission.goal_m)
+    z = _z_cruise(model)
+    tries = [("leader", _guess_disks(model, z, leader_only=True))]
+    if not leader_only and model.n_vehicles > 1:
+        tries.insert(0, ("formation", _guess_disks(model, z)))
+    why = ""
+    for kind, disks in tries:
+        try:
+            path = shortest_path(start, goal, disks)
+        except ValueError as exc:
+            why = why or str(exc)
+            continue
+        note = ""
+        if kind == "leader" and why:
+            note = (
+                f"guess: the keep-outs widened by the formation's radius leave no route ({why}); "
+                "the guess follows the leader's own route"
             )
-        ) from None
+        elif kind == "formation" and not model.scaling:
+            own = _guess_path(model, leader_only=True)[0]
+            if path.length_m > (1.0 + DETOUR_NOTE) * own.length_m:
+                note = (
+                    f"guess: routed around the keep-outs at the formation's full size, "
+                    f"{path.length_m:.0f} m against {own.length_m:.0f} m for the leader alone: "
+                    "it avoids gaps narrower than the formation, and the plan keeps its side of "
+                    "every obstacle; set formation.scale_min < 1 (heading frame) to let the "
+                    "formation contract through them"
+                )
+        return path, note
+    raise PlanningError(  # the leader alone cannot pass: nor can the formation
+        f"mission: no obstacle-free route for the leader ({why}); move mission.start_m or "
+        "goal_m, or lower the peaks"
+    )
 
 
 def initial_guess(model: FormationModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The obstacle-aware guess of the leader: (t (m,), x (m, 12), u (m, 4)); a
-    reconfiguring formation's adds s = 1, s' = s'' = 0 (x (m, 15)) and s''' = 0 (u (m, 5))."""
+    """The obstacle-aware guess of the transformed phase: (t (m,), x (m, nx), u (m, nu)),
+    the leader's states and controls laid out as ``model.layout`` has them (the heading
+    frame's chained U1, U4 and their rates, a reconfiguring formation's scale at 1)."""
     scn = model.scenario
-    path = _guess_path(model)
+    path, _ = _guess_path(model)
     tg, xg, ug = timed_guess(
         path,
         scn.mission.duration_s,
@@ -340,9 +386,7 @@ def initial_guess(model: FormationModel) -> tuple[np.ndarray, np.ndarray, np.nda
         model.params.gravity,
         track_yaw=model.start_yaw if model.rotating else None,
     )
-    if model.scaling:
-        xg = np.column_stack((xg, np.ones(tg.size), np.zeros((tg.size, 2))))
-        ug = np.column_stack((ug, np.zeros(tg.size)))
+    xg, ug = model.layout.from_leader(xg, ug, tg)
     return tg, xg, ug
 
 
@@ -438,8 +482,11 @@ def plan(
     precheck(model)
     t0 = time.perf_counter()
     tg, xg, ug = initial_guess(model)
+    _, guess_note = _guess_path(model)
     timings["guess_s"] = time.perf_counter() - t0
     say(f"guess: obstacle-aware path, {model.n_vehicles} vehicles")
+    if guess_note:
+        say(guess_note)
     screened = planner_screened(model)  # checked on the solution, not solved with
     prob = first_problem(model, (tg, xg, ug), screened)
     mesh = prob.phases[0].mesh
@@ -543,7 +590,7 @@ def plan(
         meshes_used = len(sol.stats["refinement"])
         earlier = _add(earlier, _spent(sol))
         before, held_before = sol, held
-        held = tuple(f for f in held if f not in near)
+        held = release(model, held, near)
         prob = build_transformed(model, prob.phases[0].mesh, screened=held)
         prob.phases[0].set_guess(solution=sol.phase())
         again = stage_options("refined" if name == "ipopt" else "first", name, user)
@@ -605,23 +652,29 @@ def plan(
         for key in ("iterations", "solve_time_s", "build_time_s"):
             out.summary[key] += start[key]
         out.summary["free_time_start"] = start
+    if guess_note:
+        out.summary["guess_note"] = guess_note
     if screened and out.formulation == "transformed":  # the solves before rows came back
         for key, value in earlier.items():
             out.summary[key] += value
-        out.summary["screened_rows"] = {"held_out": list(held), "restored": restored}
+        out.summary["screened_rows"] = {
+            "held_out": compact_keys(model, held),
+            "restored": compact_keys(model, restored),
+        }
     return out
 
 
 def _near_bounds(
     model: FormationModel, samples: tuple, held: tuple[str, ...], margin: float = SCREEN_MARGIN
 ) -> list[str]:
-    """The held-out follower row families within ``margin`` (a fraction of the bound's
-    span) of their bounds, or past them, on ``samples`` of :func:`_sample`."""
+    """The held-out follower rows (``family:follower`` keys, ``screen_key``) within
+    ``margin`` (a fraction of the bound's span) of their bounds, or past them, on
+    ``samples`` of :func:`_sample`: only the followers that need them go back."""
     if not held:
         return []
     _, states, controls, _, _ = samples
-    margins = screened_margins(model, states, controls)
-    return [f for f in held if margins.get(f, np.inf) < margin]
+    margins = screened_margins(model, states, controls, per_follower=True)
+    return [k for k, v in margins.items() if v < margin and (k in held or k.split(":")[0] in held)]
 
 
 def _spent(sol: ocp.Solution | None) -> dict[str, float]:
@@ -714,7 +767,7 @@ def _sample(
         ud = ps.control_rate(t) if model.rotating else None
         states, controls, rates = formation_samples(model, t, x, u, xd, ud)
         if model.scaling:
-            scale = x[:, 12]
+            scale = x[:, model.layout.scale_index]
     return t, states, controls, rates, scale
 
 
@@ -733,8 +786,8 @@ def formation_samples(
     of the leader's samples (the functions the optimiser used), and its rates are the exact
     time derivative of that derived trajectory along the leader's polynomials (``ud``, the
     leader's du/dt, is then needed): the verification flies every follower in its own
-    dynamics with them. A reconfiguring formation's leader samples carry s, s', s''
-    (x[:, 12:15]) and s''' (u[:, 4]) after the leader's own columns.
+    dynamics with them. ``x``, ``u`` are the transformed phase's samples, laid out as
+    ``model.layout`` has them (the heading frame's chained controls, the scale).
     """
     n_v = model.n_vehicles
     if model.rotating:
@@ -743,7 +796,8 @@ def formation_samples(
         states = np.empty((n_v, t.size, 12))
         controls = np.empty((n_v, t.size, 4))
         rates = np.empty((n_v, t.size, 12))
-        states[0], controls[0], rates[0] = x[:, 0:12], u[:, 0:4], xd[:, 0:12]
+        lay = model.layout
+        states[0], controls[0], rates[0] = lay.state(x), lay.controls(x, u), xd[:, 0:12]
         ff = model.follower_fun.map(t.size)
         fr = model.follower_rate_fun.map(t.size)
         for i in range(1, n_v):
@@ -771,7 +825,7 @@ def _seed_objective(model: FormationModel, scn: Scenario, sol: ocp.Solution) -> 
     if scn.solver.formulation == "joint":  # every vehicle's U1..U4 (not the scale's s'')
         return float(w @ np.sum(u[:, 0 : 4 * model.n_vehicles] ** 2, axis=1))
     if model.rotating:
-        total = w @ np.sum(u[:, 0:4] ** 2, axis=1)
+        total = w @ np.sum(model.layout.controls(ps.x_nodes, u) ** 2, axis=1)
         ff = model.follower_fun.map(ps.t_nodes.size)
         for r in model.slots[1:]:
             ui = np.asarray(ff(ps.t_nodes[None, :], ps.x_nodes.T, u.T, r)[1]).T

@@ -131,7 +131,7 @@ class Replanner:
             raise PlanningError("replan: wind_bias needs 3 finite values (m/s, world axes)")
         local = t_now - self._last_start
         if start_state is None:
-            x_now = self._last_phase.interpolate(np.array([local]))[0][0]
+            x_now = self._last_phase.interpolate(np.array([local]))[0][0][0:12]
         else:
             x_now = np.asarray(start_state, dtype=float).reshape(-1)
             if x_now.size != 12 or not np.all(np.isfinite(x_now)):

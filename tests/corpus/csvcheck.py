@@ -543,11 +543,17 @@ def _check(
         # whatever it passes passes here.)
         dpsi = _wrap(data[i, :, _COL["psi"]] - yaw_ref)
         y_lim = math.radians(float(lim["yaw_deg"]))
+        lo, hi = -y_lim, y_lim
+        given = mission["start_attitude_deg"][2]
+        if fm["frame"] == "heading" and isinstance(given, int | float):
+            # a start yaw outside the band widens it to the start (docs/scenario.md)
+            d0 = _wrap(math.radians(float(given)) - chi_ref)
+            lo, hi = min(lo, d0), max(hi, d0)
         about = f" about chi_ref = {_g(math.degrees(chi_ref))} deg" if yaw_ref else ""
         rep.worst(
             "yaw",
             name,
-            np.abs(dpsi) - y_lim - b,
+            np.maximum(dpsi - hi, lo - dpsi) - b,
             lambda k, dpsi=dpsi, about=about: (
                 f"|psi{' - chi_ref' if about else ''}| = "
                 f"{_g(math.degrees(abs(dpsi[k])))} deg{about} > limits.yaw_deg = "
@@ -810,6 +816,11 @@ def _check_start(rep: _Report, lead: np.ndarray, mission: Mapping[str, Any], b: 
         )
 
 
+#: a derived follower's roll and pitch rate at the goal [rad/s] (docs/scenario.md,
+#: mission.goal_hover)
+FOLLOWER_RATE_TOL = 0.01
+
+
 def _check_goal(
     rep: _Report,
     names: list[str],
@@ -842,18 +853,21 @@ def _check_goal(
     if not mission["goal_hover"]:
         return
     # goal_hover: at rest, level, zero rates (yaw free) -- the leader's state; the
-    # followers' velocity and rates (a heading-frame follower's roll and pitch are derived
-    # from its own wind, docs/model.md section 5, so they need not be exactly level)
+    # followers' velocity and yaw rate. A heading-frame follower's roll and pitch and their
+    # rates are derived from its own wind (docs/model.md, "Exact followers"): level and
+    # still up to that wind's tilt and its change at the last instant, FOLLOWER_RATE_TOL
+    derived = fm["frame"] == "heading"
     for i, name in enumerate(names):
         cols = ["vx", "vy", "vz", "phi_dot", "theta_dot", "psi_dot"]
         if i == 0:
             cols += ["phi", "theta"]
         for c in cols:
             v = data[i, -1, _COL[c]]
-            if abs(v) > b:
+            tol = FOLLOWER_RATE_TOL if (derived and i > 0 and c in ("phi_dot", "theta_dot")) else b
+            if abs(v) > tol:
                 rep.add(
                     f"goal: {name}: {c} = {_g(v)} at the end; mission.goal_hover asks for 0 "
-                    f"(tol {_g(b)})"
+                    f"(tol {_g(tol)})"
                 )
 
 

@@ -166,8 +166,13 @@ def _gap(rng, start, goal, f, ceiling):
     for sgn in (-1.0, 1.0):
         c = mid + sgn * half * across
         out.append(
-            {"x_m": _round(c[0]), "y_m": _round(c[1]), "height_m": height,
-             "sigma_x_m": sigma, "sigma_y_m": sigma}  # fmt: skip
+            {
+                "x_m": _round(c[0]),
+                "y_m": _round(c[1]),
+                "height_m": height,
+                "sigma_x_m": sigma,
+                "sigma_y_m": sigma,
+            }  # fmt: skip
         )
     return out
 

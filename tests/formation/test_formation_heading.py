@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
+from _flight import assert_flies_its_own_dynamics, derived, phase_flight
 
 from gpmform.formation import build_model
 from gpmform.formation.geometry import formation_slots, slots_to_offsets, triangle_offsets
@@ -22,50 +22,12 @@ def model():
     return build_model(replace(scn, formation=replace(scn.formation, frame="heading")))
 
 
-def _controls(t: float, hover: float) -> np.ndarray:
-    """Smooth leader controls: a slow yaw swing, small roll and pitch moments."""
-    return np.array(
-        [
-            hover * (1.0 + 0.02 * math.sin(0.7 * t)),
-            2e-4 * math.sin(1.3 * t),
-            -2e-4 * math.cos(0.9 * t),
-            3e-3 * math.sin(0.5 * t),
-        ]
-    )
-
-
-def _controls_rate(t: float, hover: float) -> np.ndarray:
-    return np.array(
-        [
-            hover * 0.02 * 0.7 * math.cos(0.7 * t),
-            2e-4 * 1.3 * math.cos(1.3 * t),
-            2e-4 * 0.9 * math.sin(0.9 * t),
-            3e-3 * 0.5 * math.cos(0.5 * t),
-        ]
-    )
-
-
 @pytest.fixture(scope="module")
 def flight(model):
-    """A leader flight integrated by SciPy (RK45, rtol 1e-11) from the model's dynamics."""
-    hover = model.params.hover_thrust_N
+    """A phase flight integrated by SciPy (DOP853, rtol 1e-11): the leader, its chained
+    thrust and yaw moment (tests/formation/_flight.py)."""
     x0 = np.array([100.0, 120.0, 5.0, 3.0, 3.0, 0.0, 0.0, 0.0, 0.8, 0.0, 0.0, 0.05])
-
-    def f(t, x):
-        return np.asarray(model.rhs_fun(t, x, _controls(t, hover))).ravel()
-
-    t = np.linspace(10.0, 16.0, 601)
-    sol = solve_ivp(f, (t[0], t[-1]), x0, t_eval=t, rtol=1e-11, atol=1e-11, method="DOP853")
-    u = np.array([_controls(tk, hover) for tk in t])
-    ud = np.array([_controls_rate(tk, hover) for tk in t])
-    xd = np.array([f(tk, xk) for tk, xk in zip(t, sol.y.T, strict=True)])
-    return t, sol.y.T, u, xd, ud
-
-
-def _derived(model, t, x, u, slot):
-    ff = model.follower_fun.map(t.size)
-    xi, ui, ai = ff(t[None, :], x.T, u.T, slot)
-    return np.asarray(xi).T, np.asarray(ui).T, np.asarray(ai).T
+    return phase_flight(model, x0)
 
 
 def test_follower_kinematics_match_finite_differences(model, flight):
@@ -77,7 +39,7 @@ def test_follower_kinematics_match_finite_differences(model, flight):
     t, x, u, _, _ = flight
     h = t[1] - t[0]
     for slot in model.slots[1:]:
-        xi, _, ai = _derived(model, t, x, u, slot)
+        xi, _, ai = derived(model, t, x, u, slot)
         p_expected = x[:, 0:3] + np.array([model.slot_world(c, slot) for c in x[:, 8]])
         np.testing.assert_allclose(xi[:, 0:3], p_expected, atol=1e-12)
         v_fd = (xi[2:, 0:3] - xi[:-2, 0:3]) / (2 * h)
@@ -89,30 +51,29 @@ def test_follower_kinematics_match_finite_differences(model, flight):
 
 
 def test_follower_flies_its_own_dynamics(model, flight):
-    """The derived state and controls, put into the vehicle model the joint formulation
-    gives each follower, produce the derived acceleration (to 1e-9) and the leader's
-    angular accelerations (the stated approximation keeps the leader's rates)."""
+    """Exact followers: the derived state and controls in the vehicle model the joint
+    formulation gives each follower reproduce central differences of the derived state in
+    all 12 rows (attitude rates and angular accelerations too), and those differ from the
+    leader's, so the check is not the leader's own."""
     t, x, u, _, _ = flight
-    fmap = model.rhs_fun.map(t.size)
-    lead = np.asarray(fmap(t[None, :], x.T, u.T)).T
+    lead_u = model.layout.controls(x, u)
+    lead = np.asarray(model.rhs_fun.map(t.size)(t[None, :], x[:, :12].T, lead_u.T)).T
     for slot in model.slots[1:]:
-        xi, ui, ai = _derived(model, t, x, u, slot)
-        own = np.asarray(fmap(t[None, :], xi.T, ui.T)).T
-        np.testing.assert_allclose(own[:, 3:6], ai, atol=1e-9)
-        np.testing.assert_allclose(own[:, 9:12], lead[:, 9:12], atol=1e-9)
+        xi, ui, own = assert_flies_its_own_dynamics(model, t, x, u, slot)
         np.testing.assert_allclose(xi[:, 8], x[:, 8], atol=0)  # yaw = chi
         assert np.all(ui[:, 0] > 0)
+        assert np.max(np.abs(xi[:, 9:11] - x[:, 9:11])) > 1e-3
+        assert np.max(np.abs(own[:, 9:11] - lead[:, 9:11])) > 1e-3
 
 
 def test_follower_rate_is_the_time_derivative(model, flight):
     """follower_rate_fun (the verification's dx_i/dt) against central differences of the
-    derived state; the attitude rows differ from the rates the model assigns by exactly
-    the neglected d/dt of the roll/pitch difference to the leader."""
+    derived state (step 0.01 s, error below 1e-4)."""
     t, x, u, xd, ud = flight
     h = t[1] - t[0]
     fr = model.follower_rate_fun.map(t.size)
     for slot in model.slots[1:]:
-        xi, _, _ = _derived(model, t, x, u, slot)
+        xi, _, _ = derived(model, t, x, u, slot)
         rate = np.asarray(fr(t[None, :], x.T, u.T, xd.T, ud.T, slot)).T
         fd = (xi[2:] - xi[:-2]) / (2 * h)
         np.testing.assert_allclose(fd, rate[1:-1], atol=1e-4)

@@ -17,7 +17,7 @@ from pathlib import Path
 import casadi
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
+from _flight import assert_flies_its_own_dynamics, derived, phase_flight
 
 import gpmform
 from gpmform.formation import build_model, build_transformed
@@ -43,56 +43,12 @@ def model():
     return build_model(_load())
 
 
-def _jerk(t: float) -> float:
-    return 0.01 * math.cos(0.8 * t)
-
-
 @pytest.fixture(scope="module")
 def flight(model):
-    """A leader flight with a breathing formation: its 12 states under smooth controls and
-    s, s', s'' under a smooth s''' (DOP853, tolerance 1e-11)."""
-    hover = model.params.hover_thrust_N
-
-    def controls(t):
-        return np.array(
-            [
-                hover * (1.0 + 0.02 * math.sin(0.7 * t)),
-                2e-4 * math.sin(1.3 * t),
-                -2e-4 * math.cos(0.9 * t),
-                3e-3 * math.sin(0.5 * t),
-                _jerk(t),
-            ]
-        )
-
-    def rates(t):
-        return np.array(
-            [
-                hover * 0.02 * 0.7 * math.cos(0.7 * t),
-                2e-4 * 1.3 * math.cos(1.3 * t),
-                2e-4 * 0.9 * math.sin(0.9 * t),
-                3e-3 * 0.5 * math.cos(0.5 * t),
-                -0.008 * math.sin(0.8 * t),
-            ]
-        )
-
-    def f(t, x):
-        u = controls(t)
-        lead = np.asarray(model.rhs_fun(t, x[0:12], u[0:4])).ravel()
-        return np.concatenate((lead, [x[13], x[14], u[4]]))
-
-    x0 = np.array([10.0, 12.0, 5.0, 2.0, 2.0, 0.0, 0.0, 0.0, 0.8, 0.0, 0.0, 0.05,
-                   0.8, -0.03, 0.01])  # fmt: skip
-    t = np.linspace(10.0, 16.0, 601)
-    sol = solve_ivp(f, (t[0], t[-1]), x0, t_eval=t, rtol=1e-11, atol=1e-11, method="DOP853")
-    u = np.array([controls(tk) for tk in t])
-    ud = np.array([rates(tk) for tk in t])
-    xd = np.array([f(tk, xk) for tk, xk in zip(t, sol.y.T, strict=True)])
-    return t, sol.y.T, u, xd, ud
-
-
-def _derived(model, t, x, u, slot):
-    xi, ui, ai = model.follower_fun.map(t.size)(t[None, :], x.T, u.T, slot)
-    return np.asarray(xi).T, np.asarray(ui).T, np.asarray(ai).T
+    """A phase flight with a breathing formation: the leader, its chained thrust and yaw
+    moment, and the scale chain s .. s''' under a smooth snap (tests/formation/_flight.py)."""
+    x0 = np.array([10.0, 12.0, 5.0, 2.0, 2.0, 0.0, 0.0, 0.0, 0.8, 0.0, 0.0, 0.05])
+    return phase_flight(model, x0, scale0=(0.8, -0.03, 0.01, 0.01 * math.cos(8.0)))
 
 
 def test_scaled_follower_kinematics_match_finite_differences(model, flight):
@@ -103,9 +59,9 @@ def test_scaled_follower_kinematics_match_finite_differences(model, flight):
     h = t[1] - t[0]
     assert model.scaling
     for slot in _slots_with_height(model):
-        xi, _, ai = _derived(model, t, x, u, slot)
+        xi, _, ai = derived(model, t, x, u, slot)
         turned = np.array([model.slot_world(c, slot) for c in x[:, 8]])
-        np.testing.assert_allclose(xi[:, 0:3], x[:, 0:3] + x[:, 12:13] * turned, atol=1e-12)
+        np.testing.assert_allclose(xi[:, 0:3], x[:, 0:3] + x[:, 16:17] * turned, atol=1e-12)
         v_fd = (xi[2:, 0:3] - xi[:-2, 0:3]) / (2 * h)
         np.testing.assert_allclose(v_fd, xi[1:-1, 3:6], atol=1e-4)
         a_fd = (xi[2:, 3:6] - xi[:-2, 3:6]) / (2 * h)
@@ -114,7 +70,7 @@ def test_scaled_follower_kinematics_match_finite_differences(model, flight):
         unscaled = _unscaled_velocity(x, slot)
         assert np.max(np.abs(xi[:, 3:6] - unscaled)) > 0.1
         # vertically: v_iz = v_Lz + s' r_z (0.03 x 2.5 m/s for the slot above the line)
-        np.testing.assert_allclose(xi[:, 5], x[:, 5] + x[:, 13] * slot[2], atol=1e-12)
+        np.testing.assert_allclose(xi[:, 5], x[:, 5] + x[:, 17] * slot[2], atol=1e-12)
 
 
 def _slots_with_height(model):
@@ -131,27 +87,25 @@ def _unscaled_velocity(x, slot):
 
 
 def test_scaled_follower_flies_its_own_dynamics(model, flight):
-    """The derived state and controls in the follower's own vehicle model give the derived
-    acceleration (to 1e-9); the follower rate function is the time derivative."""
+    """The derived state and controls in the follower's own vehicle model reproduce
+    central differences of the derived state in all 12 rows (step 0.01 s, 1e-4); the
+    follower rate function is the time derivative."""
     t, x, u, xd, ud = flight
     h = t[1] - t[0]
-    fmap = model.rhs_fun.map(t.size)
     fr = model.follower_rate_fun.map(t.size)
     for slot in _slots_with_height(model):
-        xi, ui, ai = _derived(model, t, x, u, slot)
-        own = np.asarray(fmap(t[None, :], xi.T, ui.T)).T
-        np.testing.assert_allclose(own[:, 3:6], ai, atol=1e-9)
+        xi, _, _ = assert_flies_its_own_dynamics(model, t, x, u, slot)
         rate = np.asarray(fr(t[None, :], x.T, u.T, xd.T, ud.T, slot)).T
         fd = (xi[2:] - xi[:-2]) / (2 * h)
         np.testing.assert_allclose(fd, rate[1:-1], atol=1e-4)
 
 
 def test_rigid_formation_has_no_scale_variables():
-    """scale_min = 1 leaves the NLP as it was: 12 states and 4 controls; < 1 adds s, s', s''
-    and s'''."""
+    """scale_min = 1: the heading frame's 16 states (the leader's 12, U1, U4 and their
+    rates) and 4 controls; below 1 the scale's chain (4 states) and its snap."""
     rigid = build_model(_load(scale_min=1.0))
     scaled = build_model(_load())
-    for m, nx, nu in ((rigid, 12, 4), (scaled, 15, 5)):
+    for m, nx, nu in ((rigid, 16, 4), (scaled, 20, 5)):
         ph = build_transformed(m, planning_mesh(m.scenario)).phases[0]
         assert (len(ph.states), len(ph.controls)) == (nx, nu)
 
@@ -172,7 +126,7 @@ def test_stacked_followers_get_vertical_velocity_rows():
     slots = [[-6.0, 4.0, 3.0], [-6.0, -4.0, -3.0], [-10.0, 0.0, 1.0]]
     kw = {"shape": "offsets", "offsets_m": tuple(map(tuple, slots))}
     x0 = np.array([10.0, 12.0, 5.0, 2.0, 2.0, 0.3, 0.0, 0.0, 0.8, 0.0, 0.0, 0.05,
-                   0.8, -0.03, 0.01])  # fmt: skip
+                   0.0, 0.0, 0.0, 0.0, 0.8, -0.03, 0.01, 0.0])  # fmt: skip
     counts = {}
     for s_min in (1.0, 0.5):
         m = build_model(_load(scale_min=s_min, **kw))
@@ -185,17 +139,19 @@ def test_stacked_followers_get_vertical_velocity_rows():
     # the hull in (x, y): all three followers (6 rows); the scale adds z = +3 and -3 (in
     # follower order)
     assert counts == {1.0: 6, 0.5: 8}
+    x0[12] = m.params.hover_thrust_N
     u0 = np.zeros(5)
-    u0[0] = m.params.hover_thrust_N
     vz = np.asarray(fun(x0, u0)).ravel()[-2:]
-    np.testing.assert_allclose(vz, x0[5] + x0[13] * np.array([3.0, -3.0]), atol=1e-12)
+    np.testing.assert_allclose(vz, x0[5] + x0[17] * np.array([3.0, -3.0]), atol=1e-12)
     # the derived follower's v_z against a central difference of its z_i = z_L + s r_z
     xi = np.asarray(m.follower_fun(0.0, x0, u0, slots[0])[0]).ravel()
     h = 1e-6
-    xd = np.concatenate((np.asarray(m.rhs_fun(0.0, x0[:12], u0[:4])).ravel(), x0[13:15], [0]))
-    z = [x[2] + x[12] * slots[0][2] for x in (x0 + h * xd, x0 - h * xd)]
+    lay = m.layout
+    xd = np.concatenate((np.asarray(m.rhs_fun(0.0, x0[:12], lay.controls(x0, u0))).ravel(),
+                         lay.extra_rhs(x0, u0)))  # fmt: skip
+    z = [x[2] + x[16] * slots[0][2] for x in (x0 + h * xd, x0 - h * xd)]
     assert xi[5] == pytest.approx((z[0] - z[1]) / (2 * h), abs=1e-7)
-    assert xi[5] == pytest.approx(x0[5] + x0[13] * 3.0, abs=1e-12)
+    assert xi[5] == pytest.approx(x0[5] + x0[17] * 3.0, abs=1e-12)
 
 
 @pytest.mark.parametrize("value", [0, -1, 0.0, 1.5, 2])

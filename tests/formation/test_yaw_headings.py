@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from gpmform.formation import build_model
-from gpmform.formation.model import wrap_angle, yaw_band
+from gpmform.formation.model import wrap_angle
 from gpmform.formation.transformed import state_scales
 from gpmform.planning import plan, precheck
 from gpmform.scenario import scenario_from_dict
@@ -148,9 +148,7 @@ def test_turned_missions_plan_to_the_same_energy(east, deg):
     assert abs(p.states[0, -1, 8] - p.model.heading_ref) < math.radians(30)
 
 
-@pytest.mark.parametrize(
-    ("frame", "formulation"), [("world", "transformed"), ("heading", "joint")]
-)
+@pytest.mark.parametrize(("frame", "formulation"), [("world", "transformed"), ("heading", "joint")])
 def test_negative_headings_plan_in_both_frames_and_formulations(east, frame, formulation):
     d = turned(BASE, -135.0, frame=frame)
     d["solver"]["formulation"] = formulation

@@ -82,7 +82,7 @@ def tight_pitch_plan():
 def test_a_held_out_family_near_its_bound_goes_back_into_the_nlp(tight_pitch_plan):
     p = tight_pitch_plan
     assert p.summary["screened_rows"] == {
-        "held_out": ["follower_thrust"],
+        "held_out": ["follower_thrust", "follower_rates"],
         "restored": ["follower_attitude"],
     }
     assert p.status == "verified", [c.as_dict() for c in p.checks if not c.passed]
@@ -129,7 +129,7 @@ def test_a_failed_restore_keeps_the_verified_plan_without_the_rows(monkeypatch):
     assert calls.count("refined") == 2  # the restore was tried
     assert p.status == "verified"
     assert p.summary["screened_rows"] == {
-        "held_out": ["follower_thrust", "follower_attitude"],
+        "held_out": ["follower_thrust", "follower_attitude", "follower_rates"],
         "restored": [],
     }
     m = screened_margins(p.model, p.states, p.controls)

@@ -25,9 +25,9 @@ def turn_plan():
     p = plan(SHARP)
     assert p.status == "verified", [c.as_dict() for c in p.checks if not c.passed]
     assert p.summary["formation_frame"] == "heading"
-    # the follower thrust and attitude rows stay out: far from their bounds here
+    # the follower thrust, attitude and rate rows stay out: far from their bounds here
     assert p.summary["screened_rows"] == {
-        "held_out": ["follower_thrust", "follower_attitude"],
+        "held_out": ["follower_thrust", "follower_attitude", "follower_rates"],
         "restored": [],
     }
     return p

@@ -186,14 +186,17 @@ def joint_guess_from_transformed(model: FormationModel, leader) -> tuple:
     def f(t: np.ndarray):
         x_l, u_l = leader.interpolate(np.clip(t, leader.t0, leader.tf))
         if model.rotating:  # every follower as the transformed plan derived it
+            lay = model.layout
             ff = model.follower_fun.map(t.size)
-            xs, us = [x_l[:, 0:12]], [u_l[:, 0:4]]
+            xs, us = [lay.state(x_l)], [lay.controls(x_l, u_l)]
             for r in model.slots[1:]:
                 xi, ui, _ = ff(t[None, :], x_l.T, u_l.T, r)
                 xs.append(np.asarray(xi).T)
                 us.append(np.asarray(ui).T)
-            xs.append(x_l[:, 12:])  # s, s', s'' (nothing without scaling)
-            us.append(u_l[:, 4:])
+            if model.scaling:  # the joint's s, s', s'' (states) and s''' (control)
+                k = lay.scale_index
+                xs.append(x_l[:, k : k + 3])
+                us.append(x_l[:, k + 3 : k + 4])
             return np.hstack(xs), np.hstack(us)
         xs, us = [], []
         fu = model.follower_u_fun.map(t.size)

@@ -20,6 +20,7 @@ from gpmform.wind import HybridWind
 from gpmform.world import KeepOut, Terrain
 
 from .geometry import formation_slots, slots_to_offsets, vehicle_names
+from .leader import LeaderLayout
 
 __all__ = [
     "FormationModel",
@@ -53,6 +54,7 @@ class FormationModel:
     follower_fun: ca.Function | None = None  # heading frame: see follower_motion
     follower_rate_fun: ca.Function | None = None  # (t, x, u, x', u', slot) -> x_i'
     start_yaw: float = 0.0  # the leader's start yaw [rad], within state_bounds[8] (yaw_band)
+    layout: LeaderLayout = LeaderLayout()  # the transformed phase's vectors
 
     @property
     def rotating(self) -> bool:
@@ -204,32 +206,42 @@ def follower_motion(
     u: Any,
     r: Any,
     *,
+    layout: LeaderLayout,
     uniform: bool = False,
-    xdot: Any = None,
-    scale: tuple[Any, Any, Any] | None = None,
+    mission_t: Any = None,
+    speed: Any = 1.0,
+    exact_moments: bool = True,
 ):
-    """The follower in slot ``r`` of a formation turning with the leader (x, u): CasADi.
+    """The follower in slot ``r`` of a formation turning with the leader: CasADi, exact.
 
-    With chi = psi_L, R = R_z(chi) and the leader's acceleration a_L and yaw acceleration
-    chi'' from its dynamics (in its wind), the follower flies
+    ``x``, ``u`` are the transformed phase's vectors (:class:`LeaderLayout`, chained):
+    the leader's 12 states x_L, its thrust U1 and yaw moment U4 with their first
+    derivatives (states) and second derivatives (controls), and a reconfiguring
+    formation's scale chain. They and ``t`` must be purely symbolic: the follower's
+    attitude rates and angular accelerations are their exact time derivatives along the
+    phase dynamics. With chi = psi_L, R = R_z(chi) and the leader's acceleration a_L and
+    yaw acceleration chi'' from its dynamics, the follower flies
 
-    * p_i = p_L + R r,  v_i = v_L + chi' e_z x R r,
-      a_i = a_L + chi'' e_z x R r - chi'^2 (R r)_horizontal;
-      with the formation scale ``scale = (s, s', s'')`` (reconfiguration):
-      p_i = p_L + s R r,  v_i = v_L + s' R r + s chi' e_z x R r,
-      a_i = a_L + s'' R r + 2 s' chi' e_z x R r + s chi'' e_z x R r - s chi'^2 (R r)_h;
+    * p_i = p_L + s R r,  v_i = v_L + s' R r + s chi' e_z x R r,
+      a_i = a_L + s'' R r + (2 s' chi' + s chi'') e_z x R r - s chi'^2 (R r)_horizontal
+      (s = 1 for a rigid formation);
     * its thrust axis n_i along T_i = m (a_i + g e_z) - f_drag(v_i - w_i) (w_i: the wind at
       p_i), yaw chi, so roll and pitch follow from n_i' = R^T n_i = (c_phi s_theta, -s_phi,
       c_theta c_phi);
     * U1_i from U1 + F_w(U1, w_ax) = |T_i| (momentum theory's sqrt form solved in closed
       form, then one Newton step on the model's smooth form);
-    * Euler rates: the leader's (the approximation: d/dt of the roll and pitch differences
-      to the leader is neglected; the verification measures it as the follower's attitude
-      residual), so the moments are the leader's corrected by the difference of the wind
-      moments: U3_i = U3_L + M_x,L - M_x,i, U2_i = U2_L + M_y,L - M_y,i, U4_i = U4_L.
+    * its Euler rates (phi_i', theta_i', chi') and accelerations (phi_i'', theta_i'',
+      chi''): d/dt and d^2/dt^2 of that attitude along the leader's motion. The attitude
+      depends on x_L, U1, U4 and s, s', s'', so its rates need U1', U4', s''' (states) and
+      its accelerations U1'', U4'', s'''' (controls) and the leader's angular
+      accelerations (its U2, U3 at the node). Exact but for the gyroscopic term
+      (I_xx - I_yy) phi' theta' / I_zz of chi'' (zero when I_xx = I_yy, as in Table 1),
+      whose rate of change through U2', U3' is left out;
+    * the moments that give those accelerations in the follower's own model and wind
+      (its rotational rows are affine in U2..U4: one exact correction of the leader's).
 
-    ``uniform``: the wind is the same at every position (the leader's is used); ``xdot``:
-    the leader's state derivative, if already built.
+    ``mission_t``: the mission time the wind is evaluated at (default ``t``; a re-plan's
+    clock), ``speed``: d(mission time)/dt.
 
     Returns
     -------
@@ -239,54 +251,67 @@ def follower_motion(
         The follower's acceleration (world axes) [m/s^2].
     """
     p = params
-    w_lead = wind.velocity_world(t, x[0:3])
-    if xdot is None:
-        xdot = veh.rhs(x, u, w_lead, p)
-    psi, dpsi, ddpsi = x[8], x[11], xdot[11]
+    tt = t if mission_t is None else mission_t
+    xl, ul = layout.state(x), layout.controls(x, u)
+    w_lead = wind.velocity_world(tt, xl[0:3])
+    f_phase = layout.phase_rhs(lambda tq, xq, uq: veh.rhs(xq, uq, w_lead, p), tt, x, u)
+    xdot = f_phase[0:12]
+    psi, dpsi, ddpsi = xl[8], xl[11], xdot[11]
     c, s = ca.cos(psi), ca.sin(psi)
     rw = ca.vertcat(c * r[0] - s * r[1], s * r[0] + c * r[1], r[2])
     perp = ca.vertcat(-rw[1], rw[0], 0.0)  # e_z x R r
-    if scale is None:
-        pos = x[0:3] + rw
-        vel = x[3:6] + dpsi * perp
-        acc = xdot[3:6] + ddpsi * perp - dpsi**2 * ca.vertcat(rw[0], rw[1], 0.0)
-    else:  # d/dt (s R r) = s' R r + s chi' e_z x R r
-        k, dk, ddk = scale
-        pos = x[0:3] + k * rw
-        vel = x[3:6] + dk * rw + k * dpsi * perp
-        acc = (
-            xdot[3:6]
-            + ddk * rw
-            + (2.0 * dk * dpsi + k * ddpsi) * perp
-            - k * dpsi**2 * ca.vertcat(rw[0], rw[1], 0.0)
-        )
-    w = w_lead if uniform else wind.velocity_world(t, pos)
-    probe = ca.vertcat(pos, vel, x[6:12])  # drag is independent of the attitude
-    drag = ca.vertcat(*veh.aero_forces(probe, u, w, p)["drag_world"])
+    k, dk, ddk = layout.scale(x, u)[0:3] if layout.scaling else (1.0, 0.0, 0.0)
+    pos = xl[0:3] + k * rw
+    vel = xl[3:6] + dk * rw + k * dpsi * perp
+    acc = (
+        xdot[3:6]
+        + ddk * rw
+        + (2.0 * dk * dpsi + k * ddpsi) * perp
+        - k * dpsi**2 * ca.vertcat(rw[0], rw[1], 0.0)
+    )
+    w = w_lead if uniform else wind.velocity_world(tt, pos)
+    probe = ca.vertcat(pos, vel, xl[6:12])  # drag is independent of the attitude
+    drag = ca.vertcat(*veh.aero_forces(probe, ul, w, p)["drag_world"])
     force = p.mass_kg * (acc + ca.vertcat(0.0, 0.0, p.gravity)) - drag
     mag = ca.sqrt(ca.sumsqr(force))
     n = force / mag
     nb_x = c * n[0] + s * n[1]
     nb_y = -s * n[0] + c * n[1]
-    phi = ca.atan2(-nb_y, ca.sqrt(nb_x**2 + n[2] ** 2))
-    theta = ca.atan2(nb_x, n[2])
+    att = ca.vertcat(ca.atan2(-nb_y, ca.sqrt(nb_x**2 + n[2] ** 2)), ca.atan2(nb_x, n[2]))
+
+    def ddt(e):  # d/dt along the phase dynamics, the controls held
+        return ca.jtimes(e, t, ca.DM.ones(1)) / speed + ca.jtimes(e, x, f_phase)
+
+    datt = ddt(att)
     w_ax = -ca.dot(vel - w, n)
-    k = math.sqrt(2.0 * p.air_density * p.rotor_area_m2)
-    root = 0.5 * (-k * w_ax + ca.sqrt(k**2 * w_ax**2 + 4.0 * mag))
+    kk = math.sqrt(2.0 * p.air_density * p.rotor_area_m2)
+    root = 0.5 * (-kk * w_ax + ca.sqrt(kk**2 * w_ax**2 + 4.0 * mag))
     u1 = root**2
 
     def residual(v):  # U1 + F_w(U1) - |T| with the model's smooth induced velocity
-        return v + k * w_ax * v / ca.sqrt(ca.sqrt(v * v + p.thrust_smooth_N**2)) - mag
+        return v + kk * w_ax * v / ca.sqrt(ca.sqrt(v * v + p.thrust_smooth_N**2)) - mag
 
     g0 = residual(u1)
     v1 = ca.SX.sym("v1") if isinstance(u1, ca.SX) else ca.MX.sym("v1")
     dg = ca.substitute(ca.jacobian(residual(v1), v1), v1, u1)
     u1 = u1 - g0 / dg
-    xi = ca.vertcat(pos, vel, phi, theta, psi, x[9:12])
-    m_lead = veh.aero_forces(x, u, w_lead, p)["wind_moment_body"]
-    ui_probe = ca.vertcat(u1, u[1:4])
-    m_fol = veh.aero_forces(xi, ui_probe, w, p)["wind_moment_body"]
-    ui = ca.vertcat(u1, u[1] + m_lead[1] - m_fol[1], u[2] + m_lead[0] - m_fol[0], u[3])
+    xi = ca.vertcat(pos, vel, att, psi, datt, dpsi)
+    # the follower's angular acceleration: exact, or (the NLP's rows, whose Hessian the
+    # exact one would multiply) the leader's, with the leader's rates in the moment terms
+    # (docs/model.md, "Exact followers")
+    if exact_moments:
+        ddatt = ddt(datt)
+        own = veh.rhs(xi, ca.vertcat(u1, ul[1:4]), w, p)  # with the leader's moments
+    else:
+        ddatt = xdot[9:11]
+        probe_i = ca.vertcat(pos, vel, att, psi, xl[9:12])
+        own = veh.rhs(probe_i, ca.vertcat(u1, ul[1:4]), w, p)
+    ui = ca.vertcat(
+        u1,
+        ul[1] + p.iyy * (ddatt[1] - own[10]),
+        ul[2] + p.ixx * (ddatt[0] - own[9]),
+        ul[3] + p.izz * (ddpsi - own[11]),
+    )
     return xi, ui, acc
 
 
@@ -378,15 +403,15 @@ def build_model(scn: Scenario) -> FormationModel:
     sb = scn.limits.state_bounds()
     sb[8] = (yaw_lo, yaw_hi)
     follower_fun = follower_rate_fun = None
+    layout = LeaderLayout(chained=rotating, scaling=scaling)
     if rotating:
         slot = ca.SX.sym("slot", 3)
-        # a reconfiguring formation: the leader's phase vector carries s, s', s'' (states)
-        # and s''' (control); follower_fun and follower_rate_fun take the whole vector
-        x, u = (ca.SX.sym("x", 15), ca.SX.sym("u", 5)) if scaling else (x, u)
+        # the transformed phase's vectors (formation.leader): follower_fun and
+        # follower_rate_fun take them whole
+        x, u = ca.SX.sym("x", layout.nx), ca.SX.sym("u", layout.nu)
         xi, ui, ai = follower_motion(
-            scn.wind, params, t, x[0:12], u[0:4], slot, uniform=uniform,
-            scale=(x[12], x[13], x[14]) if scaling else None,
-        )  # fmt: skip
+            scn.wind, params, t, x, u, slot, layout=layout, uniform=uniform
+        )
         follower_fun = ca.Function(
             "follower_motion",
             [t, x, u, slot],
@@ -424,4 +449,5 @@ def build_model(scn: Scenario) -> FormationModel:
         follower_fun=follower_fun,
         follower_rate_fun=follower_rate_fun,
         start_yaw=start_yaw,
+        layout=layout,
     )

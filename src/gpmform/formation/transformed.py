@@ -42,6 +42,10 @@ __all__ = [
     "build_transformed",
     "SCREENABLE",
     "SCREEN_MARGIN",
+    "compact_keys",
+    "held_followers",
+    "release",
+    "screen_key",
     "screened_margins",
     "state_scales",
     "control_scales",
@@ -83,10 +87,12 @@ def boundary_conditions(model: FormationModel) -> tuple[list, list]:
 
 #: follower row families (``heading`` frame) the planner holds out of the NLP and checks on
 #: the solution instead: a family that is inactive there changes neither the optimum nor
-#: its multipliers. Both stay far from their bounds on every scenario measured (follower
-#: thrust 21-58 % and pitch 37-45 % of the bound's span on the seed, sharp_turn and gap) and
-#: cost 5-37 % of the heading seed's solve, back to back (benchmarks/formation_frame.py).
-SCREENABLE = ("follower_thrust", "follower_attitude")
+#: its multipliers. Thrust and attitude stay far from their bounds on every scenario
+#: measured (follower thrust 21-58 % and pitch 37-45 % of the bound's span on the seed,
+#: sharp_turn and gap) and cost 5-37 % of the heading seed's solve, back to back
+#: (benchmarks/formation_frame.py); the followers' roll and pitch rates differ from the
+#: leader's (bounded) ones by the formation's turn and scale rates only.
+SCREENABLE = ("follower_thrust", "follower_attitude", "follower_rates")
 
 #: a held-out family goes back into the NLP (and the NLP is solved again from its
 #: solution) when, on the verification grid, it comes within this fraction of its
@@ -110,20 +116,85 @@ def _follower_attitude_bounds(model: FormationModel) -> tuple[list[int], np.ndar
 
 
 def screened_margins(
-    model: FormationModel, states: np.ndarray, controls: np.ndarray
+    model: FormationModel, states: np.ndarray, controls: np.ndarray, *, per_follower: bool = False
 ) -> dict[str, float]:
     """The least margin of each :data:`SCREENABLE` family on the followers' sampled
     trajectories (``states`` (V, M, 12), ``controls`` (V, M, 4), vehicle 0 the leader), as
-    a fraction of its bound's span (negative: violated). Empty without followers."""
+    a fraction of its bound's span (negative: violated). Empty without followers. With
+    ``per_follower``, keyed ``"family:name"`` for every follower (``screen_key``)."""
     if states.shape[0] < 2:
         return {}
     u1_max, span = _follower_thrust_bound(model)
     att, lo, hi = _follower_attitude_bounds(model)
-    vals = states[1:, :, att]
-    return {
-        "follower_thrust": float(np.min(u1_max - controls[1:, :, 0]) / span),
-        "follower_attitude": float(np.min(np.minimum(vals - lo, hi - vals) / (hi - lo))),
+    rlo, rhi = _follower_rate_bounds(model)
+
+    def least(vals, lo, hi):  # per follower
+        return np.min(np.minimum(vals - lo, hi - vals) / (hi - lo), axis=(1, 2))
+
+    per = {
+        "follower_thrust": np.min(u1_max - controls[1:, :, 0], axis=1) / span,
+        "follower_attitude": least(states[1:, :, att], lo, hi),
+        "follower_rates": least(states[1:, :, 9:11], rlo, rhi),
     }
+    if not per_follower:
+        return {f: float(np.min(v)) for f, v in per.items()}
+    return {
+        screen_key(f, name): float(v[i])
+        for f, v in per.items()
+        for i, name in enumerate(model.names[1:])
+    }
+
+
+def screen_key(family: str, follower: str) -> str:
+    """The key that holds one follower's rows of a :data:`SCREENABLE` family out of the
+    NLP (``screened`` may hold a family, all its followers, or such keys)."""
+    return f"{family}:{follower}"
+
+
+def held_followers(model: FormationModel, screened: tuple[str, ...], family: str) -> list[int]:
+    """Indices (into the followers, 0 = the first) whose ``family`` rows are in the NLP."""
+    if family in screened:
+        return []
+    names = model.names[1:]
+    return [i for i, n in enumerate(names) if screen_key(family, n) not in screened]
+
+
+def compact_keys(model: FormationModel, keys: Any) -> list[str]:
+    """``keys`` of :func:`screen_key` with a family whose every follower is listed named
+    once by the family (the summary's ``screened_rows``)."""
+    keys = list(dict.fromkeys(keys))
+    out: list[str] = []
+    for k in keys:
+        fam = k.split(":")[0]
+        every = [screen_key(fam, n) for n in model.names[1:]]
+        if k in SCREENABLE or not all(e in keys for e in every):
+            out.append(k)
+        elif fam not in out:
+            out.append(fam)
+    return out
+
+
+def release(model: FormationModel, held: tuple[str, ...], near: list[str]) -> tuple[str, ...]:
+    """``held`` without the ``near`` per-follower keys (a held family becomes its other
+    followers' keys)."""
+    out: list[str] = []
+    for h in held:
+        if h in SCREENABLE:
+            keys = [screen_key(h, n) for n in model.names[1:]]
+            if any(k in near for k in keys):
+                out += [k for k in keys if k not in near]
+            else:
+                out.append(h)
+        elif h not in near:
+            out.append(h)
+    return tuple(out)
+
+
+def _follower_rate_bounds(model: FormationModel) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) of the follower roll- and pitch-rate rows (the yaw rate is the
+    leader's)."""
+    sb = _shrink(model.state_bounds, model.scenario.solver.bound_margin)
+    return sb[9:11, 0], sb[9:11, 1]
 
 
 def _shrink(bounds: np.ndarray, frac: float) -> np.ndarray:
@@ -145,8 +216,10 @@ def add_vehicle_states(
     *,
     free_start: bool = False,
     free_goal: bool = False,
+    controls: bool = True,
 ) -> None:
-    """The 12 states and 4 controls of one vehicle (shifted by -offset) on a phase.
+    """The 12 states and 4 controls of one vehicle (shifted by -offset) on a phase
+    (``controls=False``: the states only; :func:`add_chained_controls` adds the rest).
 
     The NLP bounds are the scenario's shrunk by ``solver.bound_margin`` (a fraction, 1 %
     by default): the bounds hold at the nodes, and the margin keeps the polynomials
@@ -179,6 +252,8 @@ def add_vehicle_states(
             unit=STATE_UNITS[j],
             scale=float(sx[j]),
         )
+    if not controls:
+        return
     for j, name in enumerate(CONTROL_NAMES):
         ph.add_control(
             f"{prefix}{name}",
@@ -189,24 +264,69 @@ def add_vehicle_states(
         )
 
 
-def add_scale_states(ph: ocp.Phase, model: FormationModel) -> None:
-    """The formation scale of a reconfiguring formation: states s, s', s'', control s'''.
+#: the time in which a chained control (the leader's U1, U4 in the heading frame) may
+#: sweep its whole range: its rate is bounded by range / CHAIN_TIME_S, its second
+#: derivative by range / CHAIN_TIME_S^2 (a motor's response, about 50 ms; the followers'
+#: rate and rotor rows are what binds in practice)
+CHAIN_TIME_S = 0.05
+#: weight of the chained controls' second derivatives in the NLP cost [s^4] (U4'' in
+#: U1's units): smooth thrust and yaw moment, so the followers' moments stay near the
+#: leader's
+CHAIN_WEIGHT = 1e-3
 
-    s in [scale_min, 1] multiplies every slot; s', s'' and s''' are bounded by
-    ``formation.max_scale_rate_per_s``, ``max_scale_accel_per_s2`` and
-    ``max_scale_jerk_per_s3``. The followers' accelerations contain s'' (a state, so they
-    are functions of the NLP's variables), and their attitude, derived from that
-    acceleration, moves away from the leader's at a rate of order |r| s''' / g: the
-    verification measures it, the jerk bound keeps it small. The formation starts and
+
+def add_chained_controls(ph: ocp.Phase, model: FormationModel, *, free_start: bool = False) -> None:
+    """The ``heading`` frame's leader controls (``formation.leader.LeaderLayout``): U1
+    and U4 as states with their rates (bounded by range / :data:`CHAIN_TIME_S`); U2, U3
+    and the second derivatives of U1, U4 as controls. U1 and U4 are free at both ends;
+    their rates are 0 where the leader's attitude rates are fixed at 0 (a start at rest,
+    ``mission.goal_hover``), so that the followers' rates are 0 there too (``free_start``:
+    a re-plan's start is its current state)."""
+    m = model.scenario.mission
+    cb = _shrink(model.control_bounds, model.scenario.solver.bound_margin)
+    span = np.ptp(model.control_bounds, axis=1)
+    rest_start = not free_start and not any(m.start_rates_degps)
+    for j in (0, 3):
+        ph.add_state(CONTROL_NAMES[j], lower=float(cb[j, 0]), upper=float(cb[j, 1]),
+                     unit=CONTROL_UNITS[j], scale=float(np.max(np.abs(cb[j]))))  # fmt: skip
+    for j in (0, 3):
+        hi = float(span[j] / CHAIN_TIME_S)
+        ph.add_state(f"d{CONTROL_NAMES[j]}", lower=-hi, upper=hi,
+                     initial=0.0 if rest_start else None,
+                     final=0.0 if m.goal_hover else None,
+                     unit=f"{CONTROL_UNITS[j]}/s", scale=float(span[j]))  # fmt: skip
+    for j in (1, 2):
+        ph.add_control(CONTROL_NAMES[j], lower=float(cb[j, 0]), upper=float(cb[j, 1]),
+                       unit=CONTROL_UNITS[j], scale=float(np.max(np.abs(cb[j]))))  # fmt: skip
+    for j in (0, 3):
+        hi = float(span[j] / CHAIN_TIME_S**2)
+        ph.add_control(f"dd{CONTROL_NAMES[j]}", lower=-hi, upper=hi,
+                       unit=f"{CONTROL_UNITS[j]}/s^2", scale=float(span[j]))  # fmt: skip
+
+
+def add_scale_states(ph: ocp.Phase, model: FormationModel, *, snap: bool = False) -> None:
+    """The formation scale of a reconfiguring formation: states s, s', s'' and the
+    control s''' (the joint formulation), or with ``snap`` s''' a state too and s''''
+    the control (the transformed one: its followers' angular accelerations contain
+    s''''; ``formation.model.follower_motion``).
+
+    s in [scale_min, 1] multiplies every slot; s', s'', s''' and s'''' are bounded by
+    ``formation.max_scale_rate_per_s``, ``max_scale_accel_per_s2``,
+    ``max_scale_jerk_per_s3`` and ``max_scale_snap_per_s4``. The formation starts and
     arrives at full size, at rest in s.
     """
     fm = model.scenario.formation
     ph.add_state("s", lower=fm.scale_min, upper=1.0, initial=1.0, final=1.0, scale=1.0)
     rate, acc = fm.max_scale_rate_per_s, fm.max_scale_accel_per_s2
-    jerk = fm.max_scale_jerk_per_s3
+    jerk, snap_max = fm.max_scale_jerk_per_s3, fm.max_scale_snap_per_s4
     ph.add_state("ds", lower=-rate, upper=rate, initial=0.0, final=0.0, unit="1/s", scale=rate)
     ph.add_state("dds", lower=-acc, upper=acc, initial=0.0, final=0.0, unit="1/s^2", scale=acc)
-    ph.add_control("ddds", lower=-jerk, upper=jerk, unit="1/s^3", scale=jerk)
+    if not snap:
+        ph.add_control("ddds", lower=-jerk, upper=jerk, unit="1/s^3", scale=jerk)
+        return
+    ph.add_state("ddds", lower=-jerk, upper=jerk, initial=0.0, final=0.0, unit="1/s^3",
+                 scale=jerk)  # fmt: skip
+    ph.add_control("dddds", lower=-snap_max, upper=snap_max, unit="1/s^4", scale=snap_max)
 
 
 def ceiling_offset(model: FormationModel) -> float:
@@ -299,10 +419,13 @@ def build_transformed(
     )
     # ceiling at every follower: z_L - z_Li <= h_max
     add_vehicle_states(
-        ph, model, "", np.zeros(3), lim.ceiling_m + ceiling_offset(model), free_start=replan
-    )
+        ph, model, "", np.zeros(3), lim.ceiling_m + ceiling_offset(model), free_start=replan,
+        controls=not model.rotating,
+    )  # fmt: skip
+    if model.rotating:  # the phase vectors of formation.leader.LeaderLayout
+        add_chained_controls(ph, model, free_start=replan)
     if model.scaling:
-        add_scale_states(ph, model)
+        add_scale_states(ph, model, snap=True)
     if replan:
         init, _ = boundary_conditions(model)
         prob.add_constant("t_shift", 0.0)
@@ -322,7 +445,7 @@ def build_transformed(
 
         ph.add_event_constraint(
             "start_state",
-            lambda s, e, p: s.x.vec - p["x_start"],
+            lambda s, e, p: s.x.vec[0:12] - p["x_start"],
             lower=0.0,
             upper=0.0,
             scale=state_scales(model),
@@ -338,17 +461,10 @@ def build_transformed(
         def speed(p):
             return 1.0
 
-    if model.scaling:  # the leader's 12 states, then s, s', s'' (rates s', s'', s''')
-        ph.set_dynamics(
-            lambda t, x, u, p: (
-                speed(p)
-                * ca.vertcat(
-                    rhs_in(p)(clock(t, p), x.vec[0:12], u.vec[0:4]), x.vec[13:15], u.vec[4]
-                )
-            )
-        )
-    else:
-        ph.set_dynamics(lambda t, x, u, p: speed(p) * rhs_in(p)(clock(t, p), x.vec, u.vec))
+    layout = model.layout
+    ph.set_dynamics(
+        lambda t, x, u, p: speed(p) * layout.phase_rhs(rhs_in(p), clock(t, p), x.vec, u.vec)
+    )
 
     if model.rotating:
         add_rotating_follower_constraints(
@@ -405,11 +521,6 @@ def build_transformed(
     return prob
 
 
-def _scale_of(model: FormationModel, x) -> tuple | None:
-    """(s, s', s'') of a reconfiguring formation's leader phase (states), else None."""
-    return (x.vec[12], x.vec[13], x.vec[14]) if model.scaling else None
-
-
 def _vertical_extremes(model: FormationModel) -> list[int]:
     """Followers (0-based) whose v_z needs a row: v_iz = v_Lz + s' r_iz is affine in r_iz,
     so with a scale and some r_z != 0 the followers with the smallest and largest r_z bound
@@ -454,7 +565,7 @@ def add_rotating_follower_constraints(
     followers' motion then contains s' (x[13]) and s'' (x[14]) (velocity still affine in
     the slot). The families named in ``screened`` are left out.
     """
-    unknown = set(screened) - set(SCREENABLE)
+    unknown = {k for k in screened if k.split(":")[0] not in SCREENABLE}
     if unknown:
         raise ValueError(f"cannot screen {sorted(unknown)}; screenable: {list(SCREENABLE)}")
     scn = model.scenario
@@ -462,31 +573,37 @@ def add_rotating_follower_constraints(
     margin = scn.solver.constraint_margin_m
     frac = scn.solver.bound_margin
     slots = model.slots
+    layout = model.layout
     followers = [ca.DM(r) for r in slots[1:]]
     memo: dict[int, tuple] = {}
 
     def mission_time(t, p):  # a re-plan's clock starts at t_shift
         return p["t_shift"] + clock(t, p) if replan else clock(t, p)
 
+    def leader(x, u):  # the leader's 12 states and U1..U4
+        return layout.state(x.vec), layout.controls(x.vec, u.vec)
+
     def motion(t, x, u, p):
         """(leader xdot, [(x_i, u_i, a_i) per follower]) once per symbolic node."""
         key = id(x.vec)
         if key not in memo:
             tt = clock(t, p)
-            xl, ul = x.vec[0:12], u.vec[0:4]
+            xl, ul = leader(x, u)
             xdot = rhs_in(p)(tt, xl, ul)
             wind = _wind_in(model, p, replan)
             fol = [
                 follower_motion(
                     wind,
                     model.params,
-                    tt,
-                    xl,
-                    ul,
+                    t,
+                    x.vec,
+                    u.vec,
                     r,
+                    layout=layout,
                     uniform=model.uniform_wind,
-                    xdot=xdot,
-                    scale=_scale_of(model, x),
+                    mission_t=tt,
+                    speed=speed(p),
+                    exact_moments=False,
                 )
                 for r in followers
             ]
@@ -495,7 +612,7 @@ def add_rotating_follower_constraints(
 
     def positions(x):
         chi = x.vec[8]
-        k = x.vec[12] if model.scaling else 1.0
+        k = x.vec[layout.scale_index] if model.scaling else 1.0
         return [[x.vec[j] + k * w for j, w in enumerate(model.slot_world(chi, r))] for r in slots]
 
     if model.keepouts:
@@ -534,22 +651,40 @@ def add_rotating_follower_constraints(
             upper=v_max,
             scale=lim.velocity_mps,
         )
-        if "follower_thrust" not in screened:
+        # the screenable families: only the followers not held out (screen_key)
+        kept = {f: held_followers(model, screened, f) for f in SCREENABLE}
+        if kept["follower_thrust"]:
             u1_max, _ = _follower_thrust_bound(model)
             ph.add_path_constraint(
                 "follower_thrust",
-                lambda t, x, u, p: [ui[0] for _, ui, _ in motion(t, x, u, p)[1]],
+                lambda t, x, u, p: [
+                    motion(t, x, u, p)[1][i][1][0] for i in kept["follower_thrust"]
+                ],
                 lower=-np.inf,
                 upper=u1_max,
                 scale=u1_max,
             )
-        if "follower_attitude" not in screened:
+        if kept["follower_attitude"]:
             att, lo, hi = _follower_attitude_bounds(model)
             ph.add_path_constraint(
                 "follower_attitude",
-                lambda t, x, u, p: [xi[k] for xi, _, _ in motion(t, x, u, p)[1] for k in att],
-                lower=np.tile(lo, len(followers)),
-                upper=np.tile(hi, len(followers)),
+                lambda t, x, u, p: [
+                    motion(t, x, u, p)[1][i][0][k] for i in kept["follower_attitude"] for k in att
+                ],
+                lower=np.tile(lo, len(kept["follower_attitude"])),
+                upper=np.tile(hi, len(kept["follower_attitude"])),
+            )
+        rlo, rhi = _follower_rate_bounds(model)
+        for i in kept["follower_rates"]:
+            # exact rates (d/dt of the derived attitude): the largest rows, each follower's
+            # in its own node function (ocp.Phase.add_path_constraint, group)
+            ph.add_path_constraint(
+                "follower_rates",
+                lambda t, x, u, p, i=i: [motion(t, x, u, p)[1][i][0][k] for k in (9, 10)],
+                lower=rlo,
+                upper=rhi,
+                scale=lim.rate_radps,
+                group=f"follower_rates:{model.names[i + 1]}",
             )
         add_rotor_constraint(
             ph,
@@ -572,7 +707,7 @@ def add_rotating_follower_constraints(
         upper=yaw_acc,
         scale=yaw_acc,
     )
-    add_rotor_constraint(ph, model, [slice(0, 4)])
+    add_rotor_constraint(ph, model, [], controls=lambda t, x, u, p: [layout.controls(x.vec, u.vec)])
     rho = scn.solver.rate_regularization
     n_veh = len(slots)
 
@@ -581,12 +716,16 @@ def add_rotating_follower_constraints(
     def energy(t, x, u, p):
         xdot, fol = motion(t, x, u, p)
         wind, tt = _wind_in(model, p, replan), clock(t, p)
-        total = vehicle_cost(model, wind, tt, x.vec[0:12], u.vec[0:4])
+        total = vehicle_cost(model, wind, tt, *leader(x, u))
         for xi, ui, _ in fol:
             total += vehicle_cost(model, wind, tt, xi, ui)
         reg = rho * n_veh * ca.sumsqr(x.vec[9:12]) if rho > 0 else 0.0
-        if w_yaw > 0:  # the followers' attitude rates it causes are not NLP variables
+        if w_yaw > 0:  # a smooth formation yaw acceleration
             reg = reg + w_yaw * xdot[11] ** 2
+        _, _, dd1, dd4 = layout.chain_rates(x.vec, u.vec)
+        reg = reg + w_chain * n_veh * (dd1**2 + (u4_to_u1 * dd4) ** 2)
         return speed(p) * (total + reg)
 
+    w_chain = CHAIN_WEIGHT
+    u4_to_u1 = model.params.hover_thrust_N / float(np.max(np.abs(model.control_bounds[3])))
     ph.set_lagrange(energy)

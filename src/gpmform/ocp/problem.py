@@ -162,6 +162,7 @@ class _Constraint:
     lower: np.ndarray
     upper: np.ndarray
     scale: np.ndarray | None
+    group: str = ""
 
 
 @dataclass
@@ -315,11 +316,18 @@ class Phase:
         lower: Any = None,
         upper: Any = None,
         scale: Any = None,
+        group: str = "",
     ) -> Phase:
-        """``lower <= fun(t, x, u, p) <= upper`` at every collocation node."""
+        """``lower <= fun(t, x, u, p) <= upper`` at every collocation node.
+
+        ``group``: the path constraints of one group are one node function (and one
+        compiled file, with its derivatives); "" is the phase's main group. A large,
+        separate row family in its own group keeps each function's Hessian, and its
+        compile time (superlinear in its size), small.
+        """
         lo, hi = _as_bounds(lower, upper, f"path constraint {name!r}")
         sc = None if scale is None else np.atleast_1d(np.asarray(scale, dtype=float))
-        self.path.append(_Constraint(name, fun, lo, hi, sc))
+        self.path.append(_Constraint(name, fun, lo, hi, sc, str(group)))
         return self
 
     def add_event_constraint(

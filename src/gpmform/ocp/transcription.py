@@ -459,7 +459,7 @@ class Transcription:
         exprs, lo, hi, sc = _path_expressions(ph, s)
         cexpr = ca.vertcat(*exprs)
         c_fun = s.node_function(f"c_{ph.name}", cexpr / ca.DM(sc))
-        C = self._at_nodes(c_fun, lay, s)
+        C = self._grouped_path(ph, exprs, sc, lay, s)
         lay.c_fun = c_fun
         lay.n_path = cexpr.shape[0]
         lay.path_names = tuple(
@@ -486,6 +486,32 @@ class Transcription:
         idx = np.concatenate([np.arange(rows_of[i], rows_of[i + 1]) for i in keep]).astype(int)
         c_end = s.node_function(f"c_end_{ph.name}", (cexpr / ca.DM(sc))[idx.tolist()])
         lay.end_c = (c_end, (lo / sc)[idx], (hi / sc)[idx], sc[idx])
+
+    def _grouped_path(
+        self, ph: Phase, exprs: list[Any], sc: np.ndarray, lay: PhaseLayout, s: _PhaseSymbols
+    ) -> Any:
+        """The scaled path rows at every node (rows in the constraints' order), one mapped
+        node function per constraint group (``Phase.add_path_constraint``)."""
+        rows_of = np.cumsum([0] + [e.shape[0] for e in exprs])
+        groups: dict[str, list[int]] = {}
+        for i, con in enumerate(ph.path):
+            groups.setdefault(con.group, []).append(i)
+        if len(groups) == 1:
+            return self._at_nodes(
+                s.node_function(f"c_{ph.name}", ca.vertcat(*exprs) / ca.DM(sc)), lay, s
+            )
+        where: dict[int, Any] = {}
+        for g, (name, members) in enumerate(groups.items()):
+            idx = np.concatenate([np.arange(rows_of[i], rows_of[i + 1]) for i in members])
+            expr = ca.vertcat(*(exprs[i] for i in members)) / ca.DM(sc[idx])
+            tag = f"c_{ph.name}" + (f"_g{g}" if name else "")
+            block = self._at_nodes(s.node_function(tag, expr), lay, s)
+            start = 0
+            for i in members:
+                n = exprs[i].shape[0]
+                where[i] = block[start : start + n, :]
+                start += n
+        return ca.vertcat(*(where[i] for i in range(len(exprs))))
 
     def _segment_end_rows(self, lay: PhaseLayout, s: _PhaseSymbols, rows: Rows) -> None:
         """Path constraints at both ends of every segment, and the control bounds there (see

@@ -194,6 +194,7 @@ class Formation:
     max_scale_rate_per_s: float = 0.05
     max_scale_accel_per_s2: float = 0.02
     max_scale_jerk_per_s3: float = 0.02
+    max_scale_snap_per_s4: float = 0.05
 
     @property
     def vehicle_count(self) -> int:
@@ -279,12 +280,13 @@ _SCALE_BOUNDS = {
     "max_scale_rate_per_s": "1/s",
     "max_scale_accel_per_s2": "1/s^2",
     "max_scale_jerk_per_s3": "1/s^3",
+    "max_scale_snap_per_s4": "1/s^4",
 }
 
 
 def _scale_keys(d: dict[str, Any]) -> dict[str, float]:
     """formation.scale_min in (0, 1] and the positive bounds on the scale's rate,
-    acceleration and jerk."""
+    acceleration, jerk and snap."""
     kw: dict[str, float] = {}
     if "scale_min" in d:
         fix = "set e.g. 0.5 to let the formation contract to half its size, or 1 to keep it rigid"

@@ -74,13 +74,21 @@ class PropagationReport:
 def phase_rhs(model: Any, formulation: str) -> Rhs:
     """The dynamics of a formation phase as ``rhs(t, x, u) -> xdot`` (NumPy).
 
-    ``"transformed"``: the leader's 12 states, ``model.rhs_fun``. ``"joint"``: 12 states and
-    4 controls per vehicle, the same function for every block. This is the planner's own
-    CasADi function, so the check and the optimiser share one model.
+    ``"transformed"``: the phase as ``model.layout`` has it (the leader's 12 states and
+    ``model.rhs_fun``, then the heading frame's chained controls and a reconfiguring
+    formation's scale chain). ``"joint"``: 12 states and 4 controls per vehicle, the same
+    function for every block. This is the planner's own CasADi function, so the check and
+    the optimiser share one model.
     """
     f = model.rhs_fun
     if formulation == "transformed":
-        return lambda t, x, u: np.asarray(f(t, x, u)).ravel()
+        lay = model.layout
+
+        def rhs_t(t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+            lead = np.asarray(f(t, lay.state(x), lay.controls(x, u))).ravel()
+            return np.concatenate([lead, np.asarray(lay.extra_rhs(x, u), dtype=float)])
+
+        return rhs_t
     if formulation == "joint":
         n_v = model.n_vehicles
         fm = f.map(n_v)
