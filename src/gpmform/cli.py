@@ -83,8 +83,8 @@ def _parser() -> argparse.ArgumentParser:
         "plan",
         help="plan a formation flight and verify it",
         description="Solve a scenario, verify the plan on a dense time grid and write "
-        "summary.json, trajectory.csv, scenario.toml, the PNG figures and report.html into "
-        "--out.",
+        "summary.json, plan.npz (every array, what report, simulate and export read), "
+        "trajectory.csv, scenario.toml, the PNG figures and report.html into --out.",
         epilog=_epilog(
             "gpmform plan seed --out out/seed --formulation transformed --solver ipopt",
             "gpmform plan my.toml --out runs/mine --no-figures --quiet",
@@ -113,8 +113,8 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "report",
         help="write the interactive report.html of a plan folder",
-        description="Read summary.json, trajectory.csv and scenario.toml from a folder written "
-        "by `gpmform plan` and write one self-contained HTML page (opens offline): a 3D view "
+        description="Read a folder written by `gpmform plan` (its plan.npz, summary.json "
+        "and scenario.toml) and write one self-contained HTML page (opens offline): a 3D view "
         "with a time slider, the wind, the leader's controls and attitude, the formation "
         "errors, the verification table, and Monte Carlo envelopes if montecarlo.json is "
         "there. See docs/report.md.",

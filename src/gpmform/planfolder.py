@@ -18,7 +18,8 @@ A plan folder (``format_version`` 2) holds:
 ==================  =========================================================================
 
 :meth:`Plan.write` builds the whole folder beside its target and swaps it into place at
-the end, holding a lock file (``.NAME.lock`` beside the folder) so that a second writer of
+the end, holding a lock file (``.NAME.lock`` beside the folder, removed when the write
+ends) so that a second writer of
 the same folder stops at once; the previous plan stays intact until the new one is
 complete, and what an interrupted writer left behind is cleaned by the next one.
 Folders of format 1 (the same files with ``scenario.json``, no ``format_version``) load.
@@ -47,6 +48,7 @@ from gpmform._files import atomic_path, current_umask, leftovers, put_back, swap
 from gpmform._json import finite_or_null
 from gpmform.ocp import Mesh, PhaseSolution
 from gpmform.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
+from gpmform.scenario.heading import state_bounds
 from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES, RotorDataWarning
 from gpmform.verify import Check
 
@@ -253,7 +255,9 @@ class Plan:
 
     @property
     def state_bounds(self) -> np.ndarray:
-        return self.scenario.limits.state_bounds()
+        """Table 2's bounds, the yaw row the leader's band (about the reference heading in
+        the ``heading`` frame)."""
+        return state_bounds(self.scenario)
 
     @property
     def wind_world(self) -> np.ndarray:
@@ -492,15 +496,20 @@ def writing(out: str | Path) -> Iterator[Path]:
             raise
         _clean_leftovers(out)
         _HELD[key] = fd
+        new_lock = True  # held: the lock file goes when the write ends, as it was made
         try:
             yield out
             wrote = True
         finally:
             del _HELD[key]
     finally:
-        if not wrote:  # nothing was written: take back the lock file and folders made for it
-            if new_lock:
-                lock.unlink(missing_ok=True)
+        # the lock file is removed while still locked (a writer that opened it meanwhile
+        # finds another file, or none, at the path and stops: the inode check above)
+        if new_lock:
+            with contextlib.suppress(OSError):
+                if os.fstat(fd).st_ino == os.stat(lock).st_ino:
+                    lock.unlink()
+        if not wrote:  # nothing was written: take back the folders made for it
             for d in created if not out.exists() else ():
                 with contextlib.suppress(OSError):
                     d.rmdir()  # only while empty

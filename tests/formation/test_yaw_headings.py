@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ from gpmform.formation import build_model
 from gpmform.formation.model import wrap_angle
 from gpmform.formation.transformed import state_scales
 from gpmform.planning import plan, precheck
-from gpmform.scenario import scenario_from_dict
+from gpmform.scenario import load_scenario, scenario_from_dict
 
 #: a short heading-frame mission east, a peak beside the route, a cross wind
 BASE = {
@@ -159,3 +160,19 @@ def test_negative_headings_plan_in_both_frames_and_formulations(east, frame, for
     # measured 9e-7 apart); the joint optimum lies below the transformed one, within its
     # formation tolerance's worth (measured 3e-5)
     assert math.isclose(p.summary["objective"], ref.summary["objective"], rel_tol=1e-4)
+
+
+def test_the_scenario_state_bounds_carry_the_yaw_band():
+    """gpmform.scenario.heading.state_bounds, what plan folders and the report's Fig. 4
+    draw: the seed's heading-frame band 45 +- 60 deg, and the world frame's absolute one;
+    the other rows are Table 2's."""
+    from gpmform.scenario.heading import state_bounds
+
+    scn = load_scenario("seed")
+    sb = state_bounds(scn)
+    np.testing.assert_allclose(np.degrees(sb[8]), [-15.0, 105.0], atol=1e-9)
+    np.testing.assert_array_equal(
+        np.delete(sb, 8, axis=0), np.delete(scn.limits.state_bounds(), 8, axis=0)
+    )
+    world = replace(scn, formation=replace(scn.formation, frame="world"))
+    np.testing.assert_allclose(np.degrees(state_bounds(world)[8]), [-60.0, 60.0], atol=1e-9)

@@ -72,7 +72,8 @@ def test_a_rewrite_replaces_the_folder_whole(tmp_path):
     _plan(6.0).write(out)
     assert read_plan(out).summary["objective"] == 6.0
     assert not (out / "montecarlo.json").exists()
-    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "out") == [".out.lock"]
+    # nothing beside the folder: no staging leftovers, and the lock file went with the write
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "out") == []
 
 
 def test_a_folder_of_other_things_is_not_replaced(tmp_path):
@@ -126,7 +127,7 @@ def test_a_writer_killed_midway_leaves_the_old_plan_and_is_cleaned_up(tmp_path):
     assert any(p.name.startswith(".out.staging-") for p in tmp_path.iterdir())
     _plan(6.0).write(out)  # the next writer cleans what the killed one left
     assert read_plan(out).summary["objective"] == 6.0
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".out.lock", "out"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
 def test_an_old_plan_moved_aside_by_a_killed_writer_is_put_back(tmp_path):

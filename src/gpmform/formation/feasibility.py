@@ -47,6 +47,11 @@ def check_feasible(model: FormationModel, solver_base: dict | None = None) -> No
     check_solver_options(model, solver_base)
 
 
+def _deg(v: object) -> str:
+    """A start angle as the scenario gave it: a number as %g, "track" quoted."""
+    return f"{v:g}" if isinstance(v, int | float) else f"{v!r}"
+
+
 def check_start_state(model: FormationModel) -> None:
     """The start velocity, attitude and rates within the Table-2 limits (the NLP fixes the
     start state, so a start outside its bounds has no solution)."""
@@ -64,8 +69,8 @@ def check_start_state(model: FormationModel) -> None:
         lo, hi = np.degrees(model.state_bounds[6 + i])
         if not lo - 1e-9 <= deg <= hi + 1e-9:
             raise FeasibilityError(
-                f"mission.start_attitude_deg[{i}] ({what}) = {m.start_attitude_deg[i]} deg is "
-                f"outside limits.{key} = {getattr(lim, key):g} deg; lower the start {what} or "
+                f"mission.start_attitude_deg[{i}] ({what}) = {_deg(m.start_attitude_deg[i])} "
+                f"deg is outside limits.{key} = {getattr(lim, key):g} deg; lower the start {what} or "
                 f"raise limits.{key}" + (' (or set the start yaw to "track")' if i == 2 else "")
             )
     for i, rate in enumerate(m.start_rates_degps):

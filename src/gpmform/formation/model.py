@@ -16,6 +16,7 @@ import numpy as np
 
 from gpmform import vehicle as veh
 from gpmform.scenario import Scenario
+from gpmform.scenario.heading import reference_heading_deg, state_bounds, wrap_angle, yaw_band
 from gpmform.wind import HybridWind
 from gpmform.world import KeepOut, Terrain
 
@@ -324,51 +325,11 @@ def _wind_depends_on(field: HybridWind) -> tuple[bool, bool]:
     return bool(cols & {0, 1}), 2 in cols
 
 
-def reference_heading_deg(scn: Scenario) -> float:
-    """chi_ref: ``formation.heading_deg``, or the start -> goal bearing for "track" [deg],
-    in [-180, 180]."""
-    fm = scn.formation
-    if fm.heading_deg == "track":
-        d = np.subtract(scn.mission.goal_m, scn.mission.start_m)
-        return math.degrees(math.atan2(d[1], d[0]))
-    return math.degrees(wrap_angle(math.radians(float(fm.heading_deg))))
-
-
-def wrap_angle(a: float) -> float:
-    """``a`` moved by whole turns into [-pi, pi] [rad]: the one place angles are wrapped
-    (the yaw state itself is continuous and is never wrapped)."""
-    return math.remainder(float(a), 2.0 * math.pi)
-
-
-def yaw_band(scn: Scenario, heading_rad: float) -> tuple[float, float, float]:
-    """(lower, upper, start yaw) of the leader's yaw [rad].
-
-    ``world`` frame: Table 2's bound is absolute, ``|psi| <= limits.yaw_deg``, and the
-    start yaw is ``mission.start_attitude_deg[2]`` wrapped into [-180, 180] deg ("track":
-    the reference heading, clipped to the bound). ``heading`` frame: the bound is read
-    about the reference heading chi_ref, and the start yaw is taken within half a turn of
-    it ("track": chi_ref itself); a start yaw outside ``chi_ref +- yaw_deg`` widens the
-    band to it, so the formation may first turn toward its heading (as the start state is
-    never clipped by a bound, transformed.add_vehicle_states).
-    """
-    half = math.radians(scn.limits.yaw_deg)
-    given = scn.mission.start_attitude_deg[2]
-    if scn.formation.frame != "heading":
-        psi0 = heading_rad if given == "track" else wrap_angle(math.radians(float(given)))
-        if given == "track":
-            psi0 = min(max(psi0, -half), half)
-        return -half, half, psi0
-    psi0 = heading_rad
-    if given != "track":
-        psi0 += wrap_angle(math.radians(float(given)) - heading_rad)
-    return min(heading_rad - half, psi0), max(heading_rad + half, psi0), psi0
-
-
 def build_model(scn: Scenario) -> FormationModel:
     """Derive the :class:`FormationModel` of a scenario."""
     fm = scn.formation
     heading = reference_heading_deg(scn)
-    yaw_lo, yaw_hi, start_yaw = yaw_band(scn, math.radians(heading))
+    _, _, start_yaw = yaw_band(scn, math.radians(heading))
     slots = formation_slots(
         fm.shape,
         spacing_m=fm.spacing_m,
@@ -400,8 +361,7 @@ def build_model(scn: Scenario) -> FormationModel:
         ["t", "x_leader", "u_leader", "offset"],
         ["u_follower"],
     )
-    sb = scn.limits.state_bounds()
-    sb[8] = (yaw_lo, yaw_hi)
+    sb = state_bounds(scn)
     follower_fun = follower_rate_fun = None
     layout = LeaderLayout(chained=rotating, scaling=scaling)
     if rotating:

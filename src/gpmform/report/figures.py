@@ -273,6 +273,8 @@ def fig_attitude(plan: Any) -> Figure:
         lo, hi = d.attitude_bounds_deg[j]
         _bounded_panel(ax, y, lo, hi, "deg", fmt=".4g")
         _style(ax, _ANGLE_LABELS[j])
+        if j == 2 and d.formation_frame == "heading":  # the band turns with the track
+            _note(ax, f"yaw bounds {lo:.4g}..{hi:.4g} deg: about the reference heading")
     extra = [Line2D([], [], color=_HEADING_COLOR, linewidth=1.1,
                     label="ground-track heading atan2(v_y, v_x)")]  # fmt: skip
     _leader_legend(fig, f"{d.names[d.lead]} attitude", extra)
