@@ -70,8 +70,9 @@ def check_start_state(model: FormationModel) -> None:
         if not lo - 1e-9 <= deg <= hi + 1e-9:
             raise FeasibilityError(
                 f"mission.start_attitude_deg[{i}] ({what}) = {_deg(m.start_attitude_deg[i])} "
-                f"deg is outside limits.{key} = {getattr(lim, key):g} deg; lower the start {what} or "
-                f"raise limits.{key}" + (' (or set the start yaw to "track")' if i == 2 else "")
+                f"deg is outside limits.{key} = {getattr(lim, key):g} deg; lower the start "
+                f"{what} or raise limits.{key}"
+                + (' (or set the start yaw to "track")' if i == 2 else "")
             )
     for i, rate in enumerate(m.start_rates_degps):
         if abs(math.radians(rate)) > lim.rate_radps:
