@@ -725,14 +725,28 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             f"{result['share_formation_error_within_tolerance']:.0%} of runs; every "
             f"constraint kept: {result['share_keeping_all_constraints']:.0%}"
         )
+        _print_broken(result)
         for k in ("max_formation_error_m", "max_tracking_error_m", "min_obstacle_clearance_m",
-                  "min_terrain_clearance_m", "energy_J"):  # fmt: skip
+                  "min_terrain_clearance_m", "shaft_Wh", "electrical_Wh"):  # fmt: skip
             v = d[k]
             print(f"  {k}: mean {v['mean']:.4g}, p95 {v['p95']:.4g}, max {v['max']:.4g}")
         for f in result["failures"]:
             print(f"  run {f['run']} (seed {f['seed']}) failed: {f['error']}")
         _print_per_vehicle(result.get("per_vehicle", {}))
     return EXIT_OK if result["failed"] == 0 else EXIT_UNVERIFIED
+
+
+def _print_broken(result: dict) -> None:
+    """Each constraint family and bound that some runs break: the share that keeps it and
+    its worst excess past the limit over the runs (p95, max)."""
+    shares = {**result["share_keeping"], **result.get("share_keeping_bound", {})}
+    excess = result.get("worst_excess", {})
+    for name, kept in shares.items():
+        if name == "state_bounds" or not kept < 1.0:  # the bounds are listed one by one
+            continue
+        e = excess.get(name, {})
+        p95, top = e.get("p95", float("nan")), e.get("max", float("nan"))
+        print(f"    {name}: kept in {kept:.0%} of runs; worst excess p95 {p95:.3g}, max {top:.3g}")
 
 
 def _print_per_vehicle(per: dict) -> None:

@@ -147,3 +147,35 @@ def test_planning_wind_reproduces_seed_plan(tiny_plan):
     m = fly(p).metrics()
     assert m["max_formation_error_m"] <= 0.01
     assert m["max_tracking_error_m"] <= 0.01
+
+
+def test_every_bound_is_judged_by_name_with_its_worst_excess(tiny_written):
+    """A flight's per-bound record against the same numbers taken from its states with
+    NumPy: a horizontal speed bound set to half the flown maximum is the one bound broken,
+    by exactly max |v_x| - v/2 - the allowed violation."""
+    p, _ = tiny_written
+    f = fly(p)
+    vx = np.abs(f.states[..., 3]).max()
+    sb = np.array(f.limits["state_bounds"])
+    sb[3] = (-0.5 * vx, 0.5 * vx)
+    f.limits["state_bounds"] = sb.tolist()
+    m = f.metrics()
+    allowed = f.limits["max_bound_violation"]
+    assert m["excess"]["state.vx"] == pytest.approx(vx - 0.5 * vx - allowed, abs=1e-12)
+    broken = [k for k, kept in m["keeps_bound"].items() if not kept]
+    assert broken == ["state.vx"]
+    assert not m["keeps"]["state_bounds"] and not m["keeps_all"]
+    assert {"formation", "obstacles", "terrain", "ceiling", "separation"} <= set(m["keeps"])
+    assert set(m["keeps_bound"]) >= {"state.phi", "state.phi_dot", "control.U1", "control.U4"}
+
+
+def test_flown_energy_and_separation_in_the_plans_units(tiny_written):
+    """Flown in the planning wind the closed loop tracks the plan within 1 cm, so its
+    energy in the plan's power model is the plan's summary's to 0.5 %, and its closest
+    pair the plan's to 2 cm."""
+    p, _ = tiny_written
+    m = fly(p).metrics()
+    e = p.summary["energy"]
+    assert m["shaft_Wh"] == pytest.approx(e["shaft_Wh"], rel=5e-3)
+    assert m["electrical_Wh"] == pytest.approx(e["electrical_Wh"], rel=5e-3)
+    assert m["min_separation_m"] == pytest.approx(p.summary["min_separation_m"], abs=0.02)

@@ -67,6 +67,14 @@ def test_monte_carlo_on_local_cluster_is_deterministic(tiny_dir, client):
     assert {p.name for p in out} >= {"montecarlo.json", "montecarlo_formation_envelope.png"}
     data = json.loads((tiny_dir / "montecarlo.json").read_text())
     assert 0.0 <= data["share_keeping_all_constraints"] <= 1.0
+    # per bound and per family: the shares are the runs' own flags, the excess their own
+    runs = a["per_run"]
+    for b, share in a["share_keeping_bound"].items():
+        assert share == pytest.approx(np.mean([r["keeps_bound"][b] for r in runs]))
+    worst = a["worst_excess"]
+    assert set(worst) >= {"separation", "state.vx", "control.U1", "formation"}
+    assert worst["state.vx"]["max"] == pytest.approx(max(r["excess"]["state.vx"] for r in runs))
+    assert data["distribution"]["electrical_Wh"]["mean"] > data["distribution"]["shaft_Wh"]["mean"]
 
 
 def _flaky(payload, task):

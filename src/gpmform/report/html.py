@@ -32,7 +32,8 @@ anything unreadable is named in a note instead of failing the report)::
       "summary": {"...": 0.0},                 # "summary" object
       "distribution": {                        # a table: metric x statistic over the runs
         "max_formation_error_m": {"mean": 0.02, "p95": 0.05, "max": 0.08}
-      }
+      },
+      "worst_excess": {"state.vx": {...}}      # rows of that table, "worst excess: ..."
     }
 
 Ignored: ``per_run``, ``settings``, ``failures``. ``null`` entries of a series are gaps.
@@ -173,7 +174,7 @@ def read_montecarlo(path: str | Path) -> tuple[dict[str, Any] | None, list[str]]
         if env:
             envelopes[key[: -len("_envelope")]] = env
     scalars: dict[str, float] = {}
-    skip = {"t", "per_run", "settings", "failures", "distribution", "summary"}
+    skip = {"t", "per_run", "settings", "failures", "distribution", "worst_excess", "summary"}
     for prefix, src in (("", raw), ("", raw.get("summary"))):
         if not isinstance(src, dict):
             continue
@@ -187,12 +188,14 @@ def read_montecarlo(path: str | Path) -> tuple[dict[str, Any] | None, list[str]]
             elif _is_number(val):
                 scalars[f"{prefix}{key}"] = float(val)
     dist: dict[str, dict[str, float]] = {}
-    if isinstance(raw.get("distribution"), dict):
-        for metric, stats in raw["distribution"].items():
+    for table, label in (("distribution", "{}"), ("worst_excess", "worst excess: {}")):
+        if not isinstance(raw.get(table), dict):
+            continue
+        for metric, stats in raw[table].items():
             if isinstance(stats, dict):
                 row = {str(k): float(v) for k, v in stats.items() if _is_number(v)}
                 if row:
-                    dist[str(metric)] = row
+                    dist[label.format(metric)] = row
     if not envelopes and not scalars and not dist:
         notes.append(f"{f.name} holds no *_envelope series and no numbers; nothing to show")
         return None, notes

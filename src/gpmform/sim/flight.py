@@ -22,7 +22,7 @@ import casadi as ca
 import numpy as np
 
 from gpmform.planfolder import Plan
-from gpmform.vehicle import rhs, shaft_power
+from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES, power_components, rhs, shaft_power
 from gpmform.wind import WindField
 
 from .controller import TrackingGains, control_law
@@ -44,8 +44,12 @@ class Flight:
     formation_error : ndarray, shape (V, M)           [m], zero for the leader
     obstacle_clearance : ndarray, shape (V, M)        [m] to the nearest cylinder wall
     terrain_clearance : ndarray, shape (V, M)         [m]
-    shaft_power : ndarray, shape (V, M)               [W]
+    shaft_power : ndarray, shape (V, M)               [W], the rotor coefficients' k_d w^3
     saturated : ndarray of bool, shape (V, M)         a control limit was active
+    power : dict of ndarray, shape (V, M)             [W] ``"shaft"`` and ``"electrical"``
+                                                      in the plan's power model
+                                                      (``vehicle.power_components``) and
+                                                      the wind flown
     limits : dict                                     the thresholds the metrics use (the
                                                       state-bound one adds the plan's own
                                                       violation)
@@ -62,6 +66,7 @@ class Flight:
     shaft_power: np.ndarray
     saturated: np.ndarray
     limits: dict[str, Any] = field(default_factory=dict)
+    power: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def energy_J(self) -> np.ndarray:
@@ -73,13 +78,39 @@ class Flight:
         """Worst follower's formation error at each sample [m], shape (M,)."""
         return self.formation_error.max(axis=0)
 
+    def bound_excess(self) -> dict[str, float]:
+        """The worst violation of each state and control bound, by name (``state.vx``,
+        ``control.U1``; 0 where kept) over every vehicle and sample, in SI units."""
+        lim = self.limits
+        out = {}
+        for kind, names, values, bounds in (
+            ("state", STATE_NAMES, self.states, lim["state_bounds"]),
+            ("control", CONTROL_NAMES, self.controls, lim["control_bounds"]),
+        ):
+            b = np.asarray(bounds, dtype=float)
+            viol = np.maximum(b[:, 0] - values, 0.0) + np.maximum(values - b[:, 1], 0.0)
+            viol = np.where(np.isfinite(viol), viol, 0.0)
+            for j, name in enumerate(names):
+                if np.isfinite(b[j]).any():
+                    out[f"{kind}.{name}"] = float(viol[..., j].max(initial=0.0))
+        return out
+
     def metrics(self) -> dict[str, Any]:
-        """Scalar summary and constraint flags of the flight."""
+        """Scalar summary and constraint flags of the flight: per family (formation,
+        clearances, ceiling, separation, the state bounds together) and per bound
+        (``keeps_bound``), each with its worst excess past its limit (``excess``, > 0 where
+        broken, in the limit's units)."""
         lim = self.limits
         s = self.states
-        sb = np.asarray(lim["state_bounds"])
-        viol = np.maximum(sb[:, 0] - s, 0.0) + np.maximum(s - sb[:, 1], 0.0)
-        viol = np.where(np.isfinite(viol), viol, 0.0)
+        bounds = self.bound_excess()
+        states_only = [v for k, v in bounds.items() if k.startswith("state.")]
+        pos = s[..., 0:3]
+        n_v = s.shape[0]
+        min_sep = min(
+            (float(np.linalg.norm(pos[b] - pos[a], axis=-1).min())
+             for a in range(n_v) for b in range(a + 1, n_v)),
+            default=float("inf"),
+        )  # fmt: skip
         m = {
             "max_formation_error_m": float(self.formation_error.max()),
             "max_tracking_error_m": float(self.tracking_error.max()),
@@ -87,22 +118,31 @@ class Flight:
             "min_obstacle_clearance_m": float(self.obstacle_clearance.min()),
             "min_terrain_clearance_m": float(self.terrain_clearance.min()),
             "max_altitude_m": float(s[..., 2].max()),
-            "max_state_bound_violation": float(viol.max()),
+            "max_state_bound_violation": max(states_only, default=0.0),
+            "min_separation_m": min_sep,
             "energy_J": float(self.energy_J.sum()),
+            **{
+                f"{k}_Wh": float(np.trapezoid(v, self.t, axis=1).sum() / 3600.0)
+                for k, v in self.power.items()
+            },
             "terminal_error_m": float(self.tracking_error[:, -1].max()),
             "saturated_fraction": float(self.saturated.mean()),
             "finite": bool(np.all(np.isfinite(s))),
         }
-        keeps = {
-            "formation": m["max_formation_error_m"] <= lim["formation_tolerance_m"],
-            "obstacles": m["min_obstacle_clearance_m"] >= lim["safety_distance_m"],
-            "terrain": m["min_terrain_clearance_m"] >= lim["ground_clearance_m"],
-            "ceiling": m["max_altitude_m"] <= lim["ceiling_m"],
-            "state_bounds": m["max_state_bound_violation"] <= lim["max_bound_violation"],
+        allowed = lim["max_bound_violation"]
+        excess = {
+            "formation": m["max_formation_error_m"] - lim["formation_tolerance_m"],
+            "obstacles": lim["safety_distance_m"] - m["min_obstacle_clearance_m"],
+            "terrain": lim["ground_clearance_m"] - m["min_terrain_clearance_m"],
+            "ceiling": m["max_altitude_m"] - lim["ceiling_m"],
+            "separation": lim["min_separation_m"] - min_sep,
+            "state_bounds": m["max_state_bound_violation"] - allowed,
         }
-        keeps = {k: bool(v and m["finite"]) for k, v in keeps.items()}
+        keeps = {k: bool(v <= 0.0 and m["finite"]) for k, v in excess.items()}
         m["keeps"] = keeps
         m["keeps_all"] = all(keeps.values())
+        m["keeps_bound"] = {k: bool(v <= allowed and m["finite"]) for k, v in bounds.items()}
+        m["excess"] = {**excess, **{k: v - allowed for k, v in bounds.items()}}
         return m
 
 
@@ -205,7 +245,7 @@ def fly(
         _, u, sat = stage_fun.map(n_v)(y.T, ref_h[:, -1].T, np.broadcast_to(v_w, (3, n_v)))
         states[:, -1], controls[:, -1] = y[:, :12], np.asarray(u).T
         saturated[:, -1] = np.asarray(sat).ravel() > 0.5
-    return _record(plan, states, controls, saturated)
+    return _record(plan, states, controls, saturated, wind)
 
 
 def _closed_loop_functions(model: Any, gains: TrackingGains, h: float) -> tuple[Any, Any]:
@@ -289,7 +329,9 @@ def _time_only(field: Any) -> bool:
         return False
 
 
-def _record(plan: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.ndarray) -> Flight:
+def _record(
+    plan: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.ndarray, wind: Any
+) -> Flight:
     model = plan.model
     scn = model.scenario
     params = model.params
@@ -298,7 +340,7 @@ def _record(plan: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.
 
     w2 = np.stack([np.asarray(rotor_speeds_squared(controls[i].T, params)).T for i in range(n_v)])
     omega = np.sqrt(np.maximum(w2, 0.0))
-    power = np.stack([np.asarray(shaft_power(omega[i].T, params)).ravel() for i in range(n_v)])
+    power_kd = np.stack([np.asarray(shaft_power(omega[i].T, params)).ravel() for i in range(n_v)])
     pos = states[..., 0:3]
     tracking = np.linalg.norm(pos - plan.states[..., 0:3], axis=2)
     # the model's frame, from the plan's scaled slots for a reconfiguring formation
@@ -321,10 +363,25 @@ def _record(plan: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.
         "safety_distance_m": scn.limits.safety_distance_m,
         "ground_clearance_m": scn.limits.ground_clearance_m,
         "ceiling_m": scn.limits.ceiling_m,
+        "min_separation_m": scn.formation.min_separation_m,
         "max_bound_violation": scn.verification.max_bound_violation + plan_viol,
         "state_bounds": sb.tolist(),
+        "control_bounds": model.control_bounds.tolist(),
     }
-    nan_to = np.nan_to_num
+    # the plan's power model in the wind flown (the plan's Wh are the same model's)
+    # (one row of times per vehicle, as the closed loop evaluates it)
+    t_mat = np.broadcast_to(np.asarray(plan.t, dtype=float), (n_v, plan.t.size))
+    w_all = np.asarray(wind.velocity_world(t_mat, np.moveaxis(states[..., 0:3], 2, 0)), float)
+    w_all = np.broadcast_to(w_all, (3, n_v, plan.t.size))
+    power: dict[str, list[np.ndarray]] = {"shaft": [], "electrical": []}
+    for i in range(n_v):
+        pc = power_components(states[i].T, controls[i].T, w_all[:, i], params)
+        for k in power:
+            power[k].append(np.asarray(pc[k], dtype=float).ravel())
+
+    def nan_to(a: np.ndarray, nan: float) -> np.ndarray:  # infinities stay infinite
+        return np.nan_to_num(a, nan=nan, posinf=np.inf, neginf=-np.inf)
+
     return Flight(
         plan.t,
         states,
@@ -334,7 +391,8 @@ def _record(plan: Plan, states: np.ndarray, controls: np.ndarray, saturated: np.
         nan_to(formation, nan=np.inf),
         nan_to(obs, nan=-np.inf),
         nan_to(ground, nan=-np.inf),
-        power,
+        power_kd,
         saturated,
         limits,
+        {k: np.stack(v) for k, v in power.items()},
     )

@@ -47,6 +47,8 @@ METRICS: tuple[str, ...] = (
     "min_obstacle_clearance_m",
     "min_terrain_clearance_m",
     "energy_J",
+    "shaft_Wh",
+    "electrical_Wh",
     "terminal_error_m",
 )
 
@@ -242,10 +244,13 @@ def monte_carlo(
 def _dist(values: np.ndarray) -> dict[str, float]:
     if values.size == 0:
         return {k: float("nan") for k in ("mean", "p5", "p95", "min", "max")}
+    # an infinite value (a clearance with no keep-out to clear) is taken as it is, not
+    # interpolated with (inf - inf is no number)
+    how = "linear" if np.all(np.isfinite(values)) else "nearest"
     return {
         "mean": float(np.mean(values)),
-        "p5": float(np.percentile(values, 5)),
-        "p95": float(np.percentile(values, 95)),
+        "p5": float(np.percentile(values, 5, method=how)),
+        "p95": float(np.percentile(values, 95, method=how)),
         "min": float(np.min(values)),
         "max": float(np.max(values)),
     }
@@ -295,6 +300,8 @@ def summarise_runs(
     n = len(ok)
     share = lambda flags: float(np.mean(flags)) if n else float("nan")  # noqa: E731
     constraints = sorted({k for r in ok for k in r["keeps"]})
+    bounds = sorted({k for r in ok for k in r.get("keeps_bound", {})})
+    excess_keys = sorted({k for r in ok for k in r.get("excess", {})})
     if ok:
         series = np.stack([np.asarray(r["_series"], dtype=float) for r in ok])
         series = np.where(np.isfinite(series), series, np.nan)
@@ -319,6 +326,12 @@ def summarise_runs(
         "formation_tolerance_m": tol,
         "share_keeping_all_constraints": share([r["keeps_all"] for r in ok]),
         "share_keeping": {c: share([r["keeps"][c] for r in ok]) for c in constraints},
+        # per state and control bound by name, and each family's and bound's worst excess
+        # past its limit over the runs (> 0: broken by that much; SI units)
+        "share_keeping_bound": {b: share([r["keeps_bound"][b] for r in ok]) for b in bounds},
+        "worst_excess": {
+            k: _dist(np.array([r["excess"][k] for r in ok], dtype=float)) for k in excess_keys
+        },
         "share_formation_error_within_tolerance": share(
             [r["max_formation_error_m"] <= tol for r in ok]
         ),
