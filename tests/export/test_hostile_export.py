@@ -104,7 +104,7 @@ def test_a_rosbag_failing_half_way_keeps_the_earlier_bag(tiny_plan, tmp_path, mo
     out = tmp_path / "bag"
     export(tiny_plan, "rosbag2", out, rate_hz=2)
     before = _snapshot(out)
-    real, calls = rb._messages, []
+    real, calls = rb._whole_plan, []
 
     def failing_second(*a):
         calls.append(a)
@@ -112,7 +112,7 @@ def test_a_rosbag_failing_half_way_keeps_the_earlier_bag(tiny_plan, tmp_path, mo
             raise OSError(28, "No space left on device")
         return real(*a)
 
-    monkeypatch.setattr(rb, "_messages", failing_second)
+    monkeypatch.setattr(rb, "_whole_plan", failing_second)
     with pytest.raises(OSError):
         export(tiny_plan, "rosbag2", out, rate_hz=2)
     assert _snapshot(out) == before

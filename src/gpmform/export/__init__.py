@@ -8,7 +8,8 @@
 ``parquet``     the same table as Apache Parquet (needs ``pyarrow``: ``gpmform[export]``)
 ``crazyswarm``  a piecewise degree-7 polynomial CSV per vehicle (Crazyswarm /
                 Crazyflie ``uav_trajectory``), its position deviation stated
-``rosbag2``     one MCAP bag: ``nav_msgs/Path`` and ``trajectory_msgs/
+``rosbag2``     one MCAP bag for ROS 2 Humble and Jazzy: poses and ``/tf`` stamped in
+                mission time, ``nav_msgs/Path`` and ``trajectory_msgs/
                 MultiDOFJointTrajectory`` per vehicle (needs ``rosbags``)
 ``qgc``         a QGroundControl ``.plan`` mission per vehicle (geodetic, from an origin)
 ==============  =========================================================================
