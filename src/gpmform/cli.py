@@ -244,6 +244,14 @@ def _parser() -> argparse.ArgumentParser:
         help="axes of csv and parquet (default: %(default)s)",
     )
     ex.add_argument(
+        "--local-origin",
+        choices=("plan", "start"),
+        default="plan",
+        help="origin of csv and parquet positions: the plan's, or each vehicle's home, the "
+        "ground under its start, as PX4's local frame has it when armed there (default: "
+        "%(default)s)",
+    )
+    ex.add_argument(
         "--spacing",
         type=float,
         default=20.0,
@@ -612,6 +620,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
             rate_hz=args.rate,
             origin=args.origin,
             frame=args.frame,
+            local_origin=args.local_origin,
             spacing_m=args.spacing,
             tolerance_m=args.tolerance,
         )

@@ -92,3 +92,28 @@ def test_parquet_without_pyarrow_says_what_to_install(tiny_plan, tmp_path, monke
 def test_bad_options_are_one_line_errors(tiny_plan, tmp_path, kwargs, match):
     with pytest.raises(ExportError, match=match):
         export(tiny_plan, "csv", tmp_path / "sp.csv", **kwargs)
+
+
+def test_timestamps_in_microseconds_and_each_vehicles_home(tiny_plan, tmp_path):
+    """timestamp_us is the mission time in whole microseconds (PX4's TrajectorySetpoint);
+    with local_origin="start" each vehicle's positions are from the ground under its own
+    start, so its first sample is (0, 0, start height above that ground)."""
+    plan_rows = _read_csv(export(tiny_plan, "csv", tmp_path / "p.csv", frame="ned").files[0])
+    home = export(tiny_plan, "csv", tmp_path / "h.csv", frame="ned", local_origin="start")
+    header, names, data = _read_csv(home.files[0])
+    j = header.index("timestamp_us") - 1
+    np.testing.assert_array_equal(data[:, j], np.round(data[:, 0] * 1e6))
+    raw = (tmp_path / "h.csv").read_text().splitlines()[1].split(",")
+    assert raw[-1].isdigit()  # written as an integer
+    for i, name in enumerate(tiny_plan.vehicle_names):
+        rows = data[names == name]
+        x0, y0, z0 = tiny_plan.states[i, 0, 0:3]
+        ground = float(np.asarray(tiny_plan.terrain.height(np.array([x0]), np.array([y0])))[0])
+        # NED: north, east, down of the start from its home
+        np.testing.assert_allclose(rows[0, 1:4], [0.0, 0.0, -(z0 - ground)], atol=1e-6)
+        shift = plan_rows[2][plan_rows[1] == name][:, 1:4] - rows[:, 1:4]
+        np.testing.assert_allclose(
+            shift, np.broadcast_to([y0, x0, -ground], shift.shape), atol=1e-6
+        )
+    with pytest.raises(ExportError, match="--local-origin"):
+        export(tiny_plan, "csv", tmp_path / "x.csv", local_origin="ekf")

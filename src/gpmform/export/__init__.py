@@ -51,6 +51,7 @@ def export(
     rate_hz: float | None = None,
     origin=None,
     frame: str = "enu",
+    local_origin: str = "plan",
     spacing_m: float = DEFAULT_SPACING_M,
     tolerance_m: float = DEFAULT_TOLERANCE_M,
 ) -> ExportResult:
@@ -71,6 +72,9 @@ def export(
         The geodetic position of the plan's world origin (required by qgc).
     frame : {"enu", "ned"}
         Axes of csv and parquet.
+    local_origin : {"plan", "start"}
+        Origin of csv and parquet positions: the plan's world origin, or each vehicle's home
+        (the ground under its start, its estimator's origin when armed there).
     spacing_m : float
         Waypoint spacing along the path (qgc), in :data:`~gpmform.export.qgc.SPACING_RANGE_M`
         and at most :data:`~gpmform.export.qgc.MAX_WAYPOINTS` waypoints per path.
@@ -104,11 +108,11 @@ def export(
     if format == "csv":
         from .setpoints import write_csv
 
-        return write_csv(plan, out, rate_hz=rate, frame=frame)
+        return write_csv(plan, out, rate_hz=rate, frame=frame, local_origin=local_origin)
     if format == "parquet":
         from .setpoints import write_parquet
 
-        return write_parquet(plan, out, rate_hz=rate, frame=frame)
+        return write_parquet(plan, out, rate_hz=rate, frame=frame, local_origin=local_origin)
     if format == "crazyswarm":
         from .crazyswarm import write_crazyswarm
 

@@ -2,10 +2,13 @@
 
 One row per vehicle and time: ``vehicle, t`` [s], position ``x, y, z`` [m], velocity
 ``vx, vy, vz`` [m/s], acceleration ``ax, ay, az`` [m/s^2], ``yaw`` [rad], ``yaw_rate``
-[rad/s] and the collective ``thrust`` [N], in the ENU world frame of the plan or, with
-``frame="ned"``, in NED (x North, y East, z Down; yaw from North, clockwise) as PX4's
-``TrajectorySetpoint`` takes them. The parquet file carries the frame and the units in
-its schema metadata.
+[rad/s], the collective ``thrust`` [N] and ``timestamp_us`` (the mission time in integer
+microseconds, as PX4's ``TrajectorySetpoint.timestamp``), in the ENU world frame of the plan
+or, with ``frame="ned"``, in NED (x North, y East, z Down; yaw from North, clockwise) as
+PX4's ``TrajectorySetpoint`` takes them. Positions are from the plan's world origin, or
+with ``local_origin="start"`` from each vehicle's own home: the ground under its start
+(where its estimator's local origin is when it is armed there). The parquet file carries
+the frame, the origin and the units in its schema metadata.
 """
 
 from __future__ import annotations
@@ -20,62 +23,100 @@ from .common import ExportError, ExportResult, check_finite, needs
 from .curves import PlanCurves
 from .frames import enu_to_ned, yaw_enu_to_ned
 
-__all__ = ["COLUMNS", "UNITS", "setpoint_table", "write_csv", "write_parquet"]
+__all__ = [
+    "COLUMNS",
+    "ORIGINS",
+    "UNITS",
+    "home_points",
+    "setpoint_table",
+    "write_csv",
+    "write_parquet",
+]
 
-COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "yaw", "yaw_rate", "thrust")
-UNITS = ("s", "m", "m", "m", "m/s", "m/s", "m/s", "m/s^2", "m/s^2", "m/s^2", "rad", "rad/s", "N")
+COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "yaw", "yaw_rate", "thrust",
+           "timestamp_us")  # fmt: skip
+UNITS = ("s", "m", "m", "m", "m/s", "m/s", "m/s", "m/s^2", "m/s^2", "m/s^2", "rad", "rad/s", "N",
+         "us")  # fmt: skip
+ORIGINS = ("plan", "start")
 
 
-def setpoint_table(plan, rate_hz: float, frame: str = "enu") -> tuple[list[str], np.ndarray]:
-    """Vehicle names (one per row) and the numeric columns :data:`COLUMNS`, shape (V N, 13)."""
+def home_points(plan) -> np.ndarray:
+    """Each vehicle's home in the plan's ENU frame, (V, 3): the ground under its start."""
+    start = np.asarray(plan.states[:, 0, 0:3], dtype=float)
+    ground = np.asarray(plan.terrain.height(start[:, 0], start[:, 1]), dtype=float).ravel()
+    return np.column_stack((start[:, 0:2], ground))
+
+
+def setpoint_table(
+    plan, rate_hz: float, frame: str = "enu", local_origin: str = "plan"
+) -> tuple[list[str], np.ndarray]:
+    """Vehicle names (one per row) and the numeric columns :data:`COLUMNS`, shape (V N, 14)."""
     if frame not in ("enu", "ned"):
         raise ExportError(f"--frame must be 'enu' or 'ned' (got {frame!r})")
+    if local_origin not in ORIGINS:
+        raise ExportError(f"--local-origin must be 'plan' or 'start' (got {local_origin!r})")
     curves = PlanCurves(plan)
     t = curves.grid(rate_hz)
     s = curves(t)
     p, v, a, yaw, yr = s.position, s.velocity, s.acceleration, s.yaw, s.yaw_rate
+    if local_origin == "start":
+        p = p - home_points(plan)[:, None, :]
     if frame == "ned":
         p, v, a = enu_to_ned(p), enu_to_ned(v), enu_to_ned(a)
         yaw, yr = yaw_enu_to_ned(yaw), -yr
     n_v = plan.n_vehicles
     tt = np.broadcast_to(t, (n_v, t.size))[..., None]
-    block = np.concatenate((tt, p, v, a, yaw[..., None], yr[..., None], s.thrust[..., None]), 2)
+    us = np.round(tt * 1e6)  # whole microseconds, exact in a float below 2^53
+    block = np.concatenate((tt, p, v, a, yaw[..., None], yr[..., None], s.thrust[..., None], us), 2)
     check_finite(plan, "setpoints", block)
     names = [n for n in plan.vehicle_names for _ in range(t.size)]
     return names, block.reshape(-1, len(COLUMNS))
 
 
-def _notes(frame: str, rate_hz: float) -> list[str]:
+def _notes(frame: str, rate_hz: float, local_origin: str = "plan") -> list[str]:
     axes = (
         "ENU (x East, y North, z Up; yaw from East, counter-clockwise)"
         if frame == "enu"
         else "NED (x North, y East, z Down; yaw from North, clockwise)"
     )
+    where = (
+        "the plan's world origin"
+        if local_origin == "plan"
+        else "each vehicle's home (the ground under its start)"
+    )
     return [
-        f"frame {axes}, origin the plan's world origin; {rate_hz:g} Hz",
+        f"frame {axes}, origin {where}; {rate_hz:g} Hz; timestamp_us the mission time in µs",
         "lost: attitude and the individual moments (the controller of the vehicle makes its "
         "own); thrust is the planner's collective U1 in its own model",
     ]
 
 
-def write_csv(plan, out: Path, *, rate_hz: float, frame: str = "enu") -> ExportResult:
-    names, data = setpoint_table(plan, rate_hz, frame)
+def write_csv(
+    plan, out: Path, *, rate_hz: float, frame: str = "enu", local_origin: str = "plan"
+) -> ExportResult:
+    names, data = setpoint_table(plan, rate_hz, frame, local_origin)
     lines = [",".join(("vehicle", *COLUMNS))]
-    row = ",".join(["%.10g"] * len(COLUMNS))
+    row = ",".join("%d" if c == "timestamp_us" else "%.10g" for c in COLUMNS)
     lines.extend(f"{n}," + row % tuple(r) for n, r in zip(names, data.tolist(), strict=True))
     write_text(out, "\n".join(lines) + "\n")
-    return ExportResult("csv", [out], _notes(frame, rate_hz), {"rows": len(names)})
+    notes = _notes(frame, rate_hz, local_origin)
+    return ExportResult("csv", [out], notes, {"rows": len(names)})
 
 
-def write_parquet(plan, out: Path, *, rate_hz: float, frame: str = "enu") -> ExportResult:
+def write_parquet(
+    plan, out: Path, *, rate_hz: float, frame: str = "enu", local_origin: str = "plan"
+) -> ExportResult:
     pa = needs("pyarrow", "export", "--format parquet")
     pq = needs("pyarrow.parquet", "export", "--format parquet")
-    names, data = setpoint_table(plan, rate_hz, frame)
+    names, data = setpoint_table(plan, rate_hz, frame, local_origin)
     cols = {"vehicle": pa.array(names, type=pa.string())}
     for j, c in enumerate(COLUMNS):
-        cols[c] = pa.array(np.ascontiguousarray(data[:, j]), type=pa.float64())
+        kind = pa.int64() if c == "timestamp_us" else pa.float64()
+        values = data[:, j].astype(np.int64) if c == "timestamp_us" else data[:, j]
+        cols[c] = pa.array(np.ascontiguousarray(values), type=kind)
     meta = {
         "gpmform.frame": frame.upper(),
+        "gpmform.origin": local_origin,
         "gpmform.units": ",".join(f"{c}={u}" for c, u in zip(COLUMNS, UNITS, strict=True)),
         "gpmform.rate_hz": f"{rate_hz:g}",
         "gpmform.scenario": plan.scenario.name,
@@ -83,4 +124,5 @@ def write_parquet(plan, out: Path, *, rate_hz: float, frame: str = "enu") -> Exp
     table = pa.table(cols).replace_schema_metadata(meta)
     with atomic_path(Path(out)) as tmp:
         pq.write_table(table, str(tmp))
-    return ExportResult("parquet", [Path(out)], _notes(frame, rate_hz), {"rows": len(names)})
+    notes = _notes(frame, rate_hz, local_origin)
+    return ExportResult("parquet", [Path(out)], notes, {"rows": len(names)})
