@@ -18,7 +18,12 @@ from gpmform import ocp
 
 from .cost import vehicle_cost, yaw_accel_weight
 from .model import FormationModel
-from .transformed import add_rotor_constraint, add_scale_states, add_vehicle_states
+from .transformed import (
+    add_rotor_constraint,
+    add_scale_states,
+    add_vehicle_states,
+    clearance_margin,
+)
 
 __all__ = ["build_joint", "joint_guess_from_transformed"]
 
@@ -26,7 +31,6 @@ __all__ = ["build_joint", "joint_guess_from_transformed"]
 def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
     scn = model.scenario
     lim = scn.limits
-    margin = scn.solver.constraint_margin_m
     off = model.offsets
     n = len(off)
     prob = ocp.Problem(f"{scn.name}-joint")
@@ -99,14 +103,15 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
             ph.add_path_constraint("separation_sq", separation, lower=dmin**2, upper=np.inf)
 
     def obstacles(t, x, u, p):  # one conservative smooth minimum per vehicle
-        return [model.obstacle_softmin([(xi[0], xi[1])], margin) for xi in xs(x)]
+        margin_o = clearance_margin(model, "obstacles")
+        return [model.obstacle_softmin([(xi[0], xi[1])], margin_o) for xi in xs(x)]
 
     if model.keepouts:
         ph.add_path_constraint("obstacle_clearance", obstacles, lower=1.0, upper=np.inf, scale=1.0)
     ph.add_path_constraint(
         "terrain_clearance",
         lambda t, x, u, p: [model.terrain_clearance(xi[0], xi[1], xi[2]) for xi in xs(x)],
-        lower=lim.ground_clearance_m + margin,
+        lower=lim.ground_clearance_m + clearance_margin(model, "terrain"),
         upper=np.inf,
         scale=max(lim.ceiling_m, 1.0),
     )

@@ -42,10 +42,13 @@ __all__ = [
     "build_transformed",
     "SCREENABLE",
     "SCREEN_MARGIN",
+    "clearance_margin",
     "compact_keys",
     "held_followers",
     "release",
     "screen_key",
+    "nlp_control_bounds",
+    "nlp_state_bounds",
     "screened_margins",
     "state_scales",
     "control_scales",
@@ -100,17 +103,47 @@ SCREENABLE = ("follower_thrust", "follower_attitude", "follower_rates")
 SCREEN_MARGIN = 0.05
 
 
+def _backed_off(bounds: np.ndarray, model: FormationModel, kind: str, names) -> np.ndarray:
+    """``bounds`` (n, 2) shrunk by ``solver.bound_margin`` and each ``solver.backoff`` of
+    ``kind`` ("state", "control"): the NLP's bounds (never the verification's)."""
+    sv = model.scenario.solver
+    out = _shrink(bounds, sv.bound_margin)
+    for j, name in enumerate(names):
+        value, relative = sv.backoff.get(f"{kind}.{name}", (0.0, False))
+        if value and np.all(np.isfinite(out[j])):
+            d = value * 0.5 * float(np.ptp(bounds[j])) if relative else value
+            mid = 0.5 * (out[j, 0] + out[j, 1])
+            out[j] = (min(out[j, 0] + d, mid), max(out[j, 1] - d, mid))
+    return out
+
+
+def nlp_state_bounds(model: FormationModel) -> np.ndarray:
+    """The state bounds of every vehicle's NLP rows and variables (12, 2)."""
+    return _backed_off(model.state_bounds, model, "state", STATE_NAMES)
+
+
+def nlp_control_bounds(model: FormationModel) -> np.ndarray:
+    """The control bounds of every vehicle's NLP rows and variables (4, 2)."""
+    return _backed_off(model.control_bounds, model, "control", CONTROL_NAMES)
+
+
+def clearance_margin(model: FormationModel, family: str) -> float:
+    """``solver.constraint_margin_m`` plus the back-off of ``family`` ("obstacles",
+    "terrain", "ceiling") [m]: what the NLP's clearance rows add to the limit."""
+    sv = model.scenario.solver
+    return sv.constraint_margin_m + sv.backoff.get(family, (0.0, False))[0]
+
+
 def _follower_thrust_bound(model: FormationModel) -> tuple[float, float]:
     """(U1_max of the follower rows, the span of Table 2's U1 bounds)."""
-    cb = model.control_bounds[0]
-    span = float(np.ptp(cb))
-    return float(cb[1] - model.scenario.solver.bound_margin * 0.5 * span), span
+    span = float(np.ptp(model.control_bounds[0]))
+    return float(nlp_control_bounds(model)[0, 1]), span
 
 
 def _follower_attitude_bounds(model: FormationModel) -> tuple[list[int], np.ndarray, np.ndarray]:
     """(state indices, lower, upper) of the follower attitude rows: pitch, and roll too
     when Table 2's roll bound is below 90 deg (the derived roll is within +-90 deg)."""
-    sb = _shrink(model.state_bounds, model.scenario.solver.bound_margin)
+    sb = nlp_state_bounds(model)
     att = [7] if model.scenario.limits.roll_deg >= 90.0 else [6, 7]
     return att, sb[att, 0], sb[att, 1]
 
@@ -193,7 +226,7 @@ def release(model: FormationModel, held: tuple[str, ...], near: list[str]) -> tu
 def _follower_rate_bounds(model: FormationModel) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) of the follower roll- and pitch-rate rows (the yaw rate is the
     leader's)."""
-    sb = _shrink(model.state_bounds, model.scenario.solver.bound_margin)
+    sb = nlp_state_bounds(model)
     return sb[9:11, 0], sb[9:11, 1]
 
 
@@ -228,10 +261,9 @@ def add_vehicle_states(
     """
     init, final = boundary_conditions(model)
     sx, su = state_scales(model), control_scales(model)
-    frac = model.scenario.solver.bound_margin
-    sb = _shrink(model.state_bounds, frac)
-    cb = _shrink(model.control_bounds, frac)
-    z_upper = z_upper - model.scenario.solver.constraint_margin_m
+    sb = nlp_state_bounds(model)
+    cb = nlp_control_bounds(model)
+    z_upper = z_upper - clearance_margin(model, "ceiling")
     for j, name in enumerate(STATE_NAMES):
         ini, fin = init[j], final[j]
         if j < 3:
@@ -283,7 +315,7 @@ def add_chained_controls(ph: ocp.Phase, model: FormationModel, *, free_start: bo
     ``mission.goal_hover``), so that the followers' rates are 0 there too (``free_start``:
     a re-plan's start is its current state)."""
     m = model.scenario.mission
-    cb = _shrink(model.control_bounds, model.scenario.solver.bound_margin)
+    cb = nlp_control_bounds(model)
     span = np.ptp(model.control_bounds, axis=1)
     rest_start = not free_start and not any(m.start_rates_degps)
     for j in (0, 3):
@@ -406,7 +438,6 @@ def build_transformed(
     """
     scn = model.scenario
     lim = scn.limits
-    margin = scn.solver.constraint_margin_m
     off = model.offsets
     if replan and model.scaling:
         raise ValueError(
@@ -475,7 +506,9 @@ def build_transformed(
         return prob
 
     def obstacles(t, x, u, p):
-        return model.obstacle_softmin([(x.vec[0] - o[0], x.vec[1] - o[1]) for o in off], margin)
+        return model.obstacle_softmin(
+            [(x.vec[0] - o[0], x.vec[1] - o[1]) for o in off], clearance_margin(model, "obstacles")
+        )
 
     if model.keepouts:
         ph.add_path_constraint("obstacle_clearance", obstacles, lower=1.0, upper=np.inf, scale=1.0)
@@ -488,7 +521,7 @@ def build_transformed(
     ph.add_path_constraint(
         "terrain_clearance",
         terrain,
-        lower=lim.ground_clearance_m + margin,
+        lower=lim.ground_clearance_m + clearance_margin(model, "terrain"),
         upper=np.inf,
         scale=max(lim.ceiling_m, 1.0),
     )
@@ -570,8 +603,6 @@ def add_rotating_follower_constraints(
         raise ValueError(f"cannot screen {sorted(unknown)}; screenable: {list(SCREENABLE)}")
     scn = model.scenario
     lim = scn.limits
-    margin = scn.solver.constraint_margin_m
-    frac = scn.solver.bound_margin
     slots = model.slots
     layout = model.layout
     followers = [ca.DM(r) for r in slots[1:]]
@@ -618,7 +649,9 @@ def add_rotating_follower_constraints(
     if model.keepouts:
         ph.add_path_constraint(
             "obstacle_clearance",
-            lambda t, x, u, p: model.obstacle_softmin([(q[0], q[1]) for q in positions(x)], margin),
+            lambda t, x, u, p: model.obstacle_softmin(
+                [(q[0], q[1]) for q in positions(x)], clearance_margin(model, "obstacles")
+            ),
             lower=1.0,
             upper=np.inf,
             scale=1.0,
@@ -626,7 +659,7 @@ def add_rotating_follower_constraints(
     ph.add_path_constraint(
         "terrain_clearance",
         lambda t, x, u, p: [model.terrain_clearance(*q) for q in positions(x)],
-        lower=lim.ground_clearance_m + margin,
+        lower=lim.ground_clearance_m + clearance_margin(model, "terrain"),
         upper=np.inf,
         scale=max(lim.ceiling_m, 1.0),
     )
@@ -639,7 +672,7 @@ def add_rotating_follower_constraints(
         return out
 
     ph.add_path_constraint("bank_limit", bank, lower=-a_max, upper=a_max)
-    v_max = lim.velocity_mps * (1.0 - frac)
+    sb = nlp_state_bounds(model)
     if followers:
         # v_i is affine in the slot: its extremes are at the hull's vertices
         rows = [(i - 1, k) for i in extreme_slots(slots) if i > 0 for k in (3, 4)]
@@ -647,8 +680,8 @@ def add_rotating_follower_constraints(
         ph.add_path_constraint(
             "follower_velocity",
             lambda t, x, u, p: [motion(t, x, u, p)[1][i][0][k] for i, k in rows],
-            lower=-v_max,
-            upper=v_max,
+            lower=np.array([sb[k, 0] for _, k in rows]),
+            upper=np.array([sb[k, 1] for _, k in rows]),
             scale=lim.velocity_mps,
         )
         # the screenable families: only the followers not held out (screen_key)

@@ -405,6 +405,9 @@ class SolverSettings:
     objective: dict[str, float] = field(default_factory=lambda: {"seed": 1.0})
     #: the whole plan's wall-clock budget [s] over every stage and mesh; None: unlimited
     max_wall_s: float | None = None
+    #: back-offs of the NLP's rows (not the verification's limits): name -> (value,
+    #: relative); names "state.<state>", "control.<U>", "obstacles", "terrain", "ceiling"
+    backoff: dict[str, tuple[float, bool]] = field(default_factory=dict)
 
     @classmethod
     def parse(cls, d: dict[str, Any]) -> SolverSettings:
@@ -464,7 +467,44 @@ class SolverSettings:
                 ">0",
                 "set the plan's wall-clock budget in seconds, or leave the key out for no limit",
             )
+        if "backoff" in d:
+            kw["backoff"] = _backoff(d["backoff"])
         return cls(**kw)
+
+
+#: what solver.backoff may tighten: every state and control bound by name (as
+#: ``gpmform simulate`` reports them) and the clearance families
+BACKOFF_FAMILIES = ("obstacles", "terrain", "ceiling")
+
+
+def _backoff(d: Any) -> dict[str, tuple[float, bool]]:
+    """solver.backoff: ``name = metres or SI units`` (absolute) or ``name = { relative =
+    fraction }`` (of a bound's half-width; bounds only)."""
+    from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES
+
+    names = [f"state.{n}" for n in STATE_NAMES] + [f"control.{n}" for n in CONTROL_NAMES]
+    names += list(BACKOFF_FAMILIES)
+    out: dict[str, tuple[float, bool]] = {}
+    for key, val in _table("solver.backoff", d).items():
+        if key not in names:
+            raise ScenarioError(
+                f"solver.backoff.{key} is not a bound or family; use one of {', '.join(names)}"
+            )
+        where = f"solver.backoff.{key}"
+        if isinstance(val, dict):
+            if set(val) != {"relative"}:
+                raise ScenarioError(
+                    f"{where} needs relative = a fraction of the bound's half-width"
+                )
+            if key in BACKOFF_FAMILIES:
+                raise ScenarioError(f"{where}: a clearance back-off is absolute, in metres")
+            rel = _num(f"{where}.relative", val["relative"], ">=0")
+            if rel >= 0.5:
+                raise ScenarioError(f"{where}.relative must be < 0.5 (a fraction of the bound)")
+            out[key] = (rel, True)
+        else:
+            out[key] = (_num(where, val, ">=0"), False)
+    return out
 
 
 _OBJECTIVES = ("seed", "electrical")
