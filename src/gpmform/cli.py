@@ -108,6 +108,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--no-report", action="store_true", help="skip report.html (see `gpmform report`)"
     )
+    p.add_argument(
+        "--robust",
+        action="store_true",
+        help="back the bounds and clearances the closed loop breaks off until the scenario's "
+        "[robust] target share of Monte Carlo runs keeps every constraint (defaults: 95 %% of "
+        "100 runs; docs/scenario.md); a scenario with a [robust] table plans so anyway",
+    )
     _verbosity(p)
 
     r = sub.add_parser(
@@ -451,9 +458,17 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                 f"cylinders, {scn.mission.duration_s:g} s"
             )
             with progress.listening():
-                result = plan(
-                    scn, formulation=args.formulation, solver=args.solver, progress=progress
-                )
+                if args.robust or scn.robust is not None:
+                    from gpmform.robust import robust_plan
+
+                    given = {"formulation": args.formulation, "name": args.solver}
+                    if any(given.values()):
+                        scn = scn.with_solver(**{k: v for k, v in given.items() if v})
+                    result, _ = robust_plan(scn, progress=progress)
+                else:
+                    result = plan(
+                        scn, formulation=args.formulation, solver=args.solver, progress=progress
+                    )
             progress(f"writing {out}/")
             result.write(
                 out,
@@ -484,6 +499,16 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             print(f"  {s['stop_note']}")
         if s.get("guess_note"):
             print(f"  {s['guess_note']}")
+        if s.get("robust"):
+            rb = s["robust"]
+            lo, hi = rb["share_interval_95"]
+            backoffs = ", ".join(f"{k} {v:.3g}" for k, v in rb["backoff"].items()) or "none"
+            print(
+                f"  robust: {rb['status']} after {rb['iterations']} re-plan(s): "
+                f"{rb['share_kept']:.0%} of {rb['runs']} runs keep every constraint (95 % "
+                f"interval {lo:.0%}-{hi:.0%}); back-offs {backoffs}; margin cost "
+                f"{rb['energy_cost_Wh']:+.2f} Wh electrical"
+            )
         for c in result.checks:
             mark = "ok  " if c.passed else "FAIL"
             print(f"  [{mark}] {c.name}: {c.value:.4g} {c.sense} {c.limit:g} {c.unit}")

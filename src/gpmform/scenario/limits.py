@@ -68,6 +68,8 @@ MAX_MESH_ITERATIONS = 50
 MAX_DURATION_S = 86_400.0
 #: verification.samples_per_second
 MAX_SAMPLES_PER_SECOND = 1000.0
+#: closed-loop runs of one [robust] calibration round
+MAX_RUNS = 10_000
 #: vehicles x dense-grid samples of the verification (the seed: 42 006)
 MAX_VEHICLE_SAMPLES = 2_000_000
 

@@ -552,6 +552,42 @@ class Verification:
 
 
 @dataclass(frozen=True)
+class RobustSettings:
+    """``[robust]``: back-offs calibrated by Monte Carlo (``gpmform.robust``): plan, fly
+    ``runs`` closed-loop runs from ``seed``, back each broken bound or clearance off by its
+    excess at the ``target`` quantile (times ``growth``), re-plan, until ``target`` of the
+    runs keep every constraint or ``max_iterations`` re-plans are spent."""
+
+    target: float = 0.95
+    runs: int = 100
+    seed: int = 1
+    max_iterations: int = 4
+    growth: float = 1.2
+
+    @classmethod
+    def parse(cls, d: dict[str, Any]) -> RobustSettings:
+        _known("robust", d, cls)
+        kw: dict[str, Any] = {}
+        if "target" in d:
+            t = _num("robust.target", d["target"], ">0")
+            if t >= 1.0:
+                raise ScenarioError("robust.target must be < 1 (a share of runs, e.g. 0.95)")
+            kw["target"] = t
+        if "runs" in d:
+            kw["runs"] = _int("robust.runs", d["runs"], 1, hi=lim.MAX_RUNS)
+        if "seed" in d:
+            kw["seed"] = _int("robust.seed", d["seed"], 0)
+        if "max_iterations" in d:
+            kw["max_iterations"] = _int("robust.max_iterations", d["max_iterations"], 0, hi=20)
+        if "growth" in d:
+            g = _num("robust.growth", d["growth"], ">0")
+            if g < 1.0:
+                raise ScenarioError("robust.growth must be >= 1 (the back-off over the excess)")
+            kw["growth"] = g
+        return cls(**kw)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated planning job. Build with :func:`load_scenario` or :func:`scenario_from_dict`."""
 
@@ -569,6 +605,8 @@ class Scenario:
     source: dict[str, Any] = field(repr=False, default_factory=dict)
     #: the TOML text it was loaded from ("" when built from a dict); Plan.write keeps it
     source_text: str = field(repr=False, default="")
+    #: ``[robust]``: plan with back-offs calibrated by Monte Carlo; None: a nominal plan
+    robust: RobustSettings | None = None
 
     def with_solver(self, **changes: Any) -> Scenario:
         """A copy with some solver settings changed (``formulation=...``, ``name=...``)."""
@@ -588,6 +626,7 @@ _SECTIONS = (
     "terrain",
     "solver",
     "verification",
+    "robust",
 )
 
 
@@ -657,6 +696,7 @@ def scenario_from_dict(d: dict[str, Any]) -> Scenario:
         solver,
         verification,
         source=d,
+        robust=RobustSettings.parse(_table("robust", d["robust"])) if "robust" in d else None,
     )
 
 
