@@ -251,6 +251,12 @@ def _parser() -> argparse.ArgumentParser:
         help="axes of csv and parquet (default: %(default)s)",
     )
     ex.add_argument(
+        "--firmware",
+        choices=("px4", "ardupilot"),
+        default="px4",
+        help="autopilot of the qgc missions (default: %(default)s)",
+    )
+    ex.add_argument(
         "--local-origin",
         choices=("plan", "start"),
         default="plan",
@@ -646,6 +652,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
             origin=args.origin,
             frame=args.frame,
             local_origin=args.local_origin,
+            firmware=args.firmware,
             spacing_m=args.spacing,
             tolerance_m=args.tolerance,
         )

@@ -61,7 +61,10 @@ def test_waypoints_are_on_the_plan(tiny_plan, missions):
         np.testing.assert_allclose(enu[-1], p[-1], atol=1e-6)
         gaps = np.linalg.norm(np.diff(enu, axis=0), axis=1)
         assert np.all(gaps[:-1] <= 10.0 + 0.3)
-        np.testing.assert_allclose(doc["mission"]["plannedHomePosition"], geo[0], atol=1e-9)
+        # the home is on the ground under the start: the take-off climbs from there
+        home = _to_enu(*doc["mission"]["plannedHomePosition"], ORIGIN)
+        ground = float(np.asarray(tiny_plan.terrain.height(p[:1, 0], p[:1, 1]))[0])
+        np.testing.assert_allclose(home, [p[0, 0], p[0, 1], ground], atol=1e-6)
 
 
 def test_speeds_keep_the_plan_duration(tiny_plan, missions):
@@ -73,6 +76,8 @@ def test_speeds_keep_the_plan_duration(tiny_plan, missions):
             if it["command"] == 178:
                 assert it["params"][0] == 1  # ground speed
                 speed = it["params"][1]
+            elif it["command"] == 21:  # the landing, after the plan's end
+                continue
             else:
                 here = _to_enu(*it["params"][4:7], ORIGIN)
                 if pos is not None:
@@ -93,3 +98,40 @@ def test_headings_are_compass_degrees(tiny_plan, missions):
 def test_origin_is_required_and_checked(tiny_plan, tmp_path, origin):
     with pytest.raises(ExportError, match="--origin"):
         export(tiny_plan, "qgc", tmp_path / "q", origin=origin)
+
+
+def test_a_mission_takes_off_from_the_ground_and_lands(tiny_plan, missions):
+    """PX4 firmware type, absolute altitudes said (QGC's AltMode 2), a take-off whose
+    altitude is the start's, above the home by the start's height above the ground, and a
+    LAND on the ground under the goal."""
+    _, docs = missions
+    for i, doc in enumerate(docs):
+        m = doc["mission"]
+        assert m["firmwareType"] == 12 and m["globalPlanAltitudeMode"] == 2
+        items = m["items"]
+        first, last = items[0], items[-1]
+        p = tiny_plan.states[i, :, 0:3]
+        ground = np.asarray(tiny_plan.terrain.height(p[[0, -1], 0], p[[0, -1], 1]), float)
+        climb = first["params"][6] - m["plannedHomePosition"][2]
+        assert climb == pytest.approx(p[0, 2] - ground[0], abs=1e-6)
+        assert last["command"] == 21
+        np.testing.assert_allclose(_to_enu(*last["params"][4:7], ORIGIN), [*p[-1, :2], ground[1]],
+                                   atol=1e-6)  # fmt: skip
+        for it in items:
+            if it["frame"] == 0:
+                assert it["AltitudeMode"] == 2 and it["Altitude"] == it["params"][6]
+
+
+def test_ardupilot_missions_carry_the_yaw_as_condition_yaw(tiny_plan, tmp_path):
+    res = export(tiny_plan, "qgc", tmp_path / "ap", origin=",".join(map(str, ORIGIN)),
+                 spacing_m=10.0, firmware="ardupilot")  # fmt: skip
+    doc = json.loads(res.files[0].read_text(encoding="utf-8"))
+    items = doc["mission"]["items"]
+    assert doc["mission"]["firmwareType"] == 3
+    for k, it in enumerate(items):
+        if it["command"] == 16:  # every waypoint follows a CONDITION_YAW to its heading
+            yaw = next(x for x in reversed(items[:k]) if x["command"] in (115, 16, 22))
+            assert yaw["command"] == 115 and yaw["params"][3] == 0  # absolute
+            assert abs((yaw["params"][0] - it["params"][3] + 180.0) % 360.0 - 180.0) < 1e-9
+    with pytest.raises(ExportError, match="--firmware"):
+        export(tiny_plan, "qgc", tmp_path / "x", origin=",".join(map(str, ORIGIN)), firmware="dji")

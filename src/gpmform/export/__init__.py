@@ -52,6 +52,7 @@ def export(
     origin=None,
     frame: str = "enu",
     local_origin: str = "plan",
+    firmware: str = "px4",
     spacing_m: float = DEFAULT_SPACING_M,
     tolerance_m: float = DEFAULT_TOLERANCE_M,
 ) -> ExportResult:
@@ -75,6 +76,9 @@ def export(
     local_origin : {"plan", "start"}
         Origin of csv and parquet positions: the plan's world origin, or each vehicle's home
         (the ground under its start, its estimator's origin when armed there).
+    firmware : {"px4", "ardupilot"}
+        The autopilot of the qgc missions (its firmware type; ArduPilot gets a
+        CONDITION_YAW before each waypoint).
     spacing_m : float
         Waypoint spacing along the path (qgc), in :data:`~gpmform.export.qgc.SPACING_RANGE_M`
         and at most :data:`~gpmform.export.qgc.MAX_WAYPOINTS` waypoints per path.
@@ -123,4 +127,4 @@ def export(
         return write_rosbag2(plan, out, rate_hz=rate)
     from .qgc import write_qgc
 
-    return write_qgc(plan, out, origin=origin, spacing_m=spacing_m)
+    return write_qgc(plan, out, origin=origin, spacing_m=spacing_m, firmware=firmware)

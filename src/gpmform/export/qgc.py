@@ -32,6 +32,7 @@ from .frames import enu_to_geodetic, yaw_enu_to_ned
 
 __all__ = [
     "DEFAULT_SPACING_M",
+    "FIRMWARES",
     "MAX_WAYPOINTS",
     "SPACING_RANGE_M",
     "mission",
@@ -44,12 +45,19 @@ DEFAULT_SPACING_M = 20.0
 #: A DO_CHANGE_SPEED is issued when the coming leg's speed differs by more than this [m/s].
 SPEED_STEP_MPS = 0.05
 MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_CONDITION_YAW = 115
 MAV_CMD_DO_CHANGE_SPEED = 178
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_MISSION = 2
 MAV_TYPE_QUADROTOR = 2
 MAV_AUTOPILOT_GENERIC = 0
+#: ``--firmware``: the MAV_AUTOPILOT of the mission file (QGroundControl's firmwareType)
+FIRMWARES = {"px4": 12, "ardupilot": 3}
+#: QGroundControl's AltMode for MAV_FRAME_GLOBAL items (QGroundControlQmlGlobal::AltMode:
+#: Mixed 0, Relative 1, Absolute 2)
+QGC_ALTITUDE_ABSOLUTE = 2
 
 
 def parse_origin(text: str | None) -> tuple[float, float, float]:
@@ -111,7 +119,7 @@ def _leg_deviation(p: np.ndarray, idx: np.ndarray) -> float:
 
 
 def _item(seq: int, command: int, frame: int, params: list) -> dict:
-    return {
+    out = {
         "autoContinue": True,
         "command": command,
         "doJumpId": seq,
@@ -119,11 +127,26 @@ def _item(seq: int, command: int, frame: int, params: list) -> dict:
         "params": params,
         "type": "SimpleItem",
     }
+    if frame == MAV_FRAME_GLOBAL:  # the altitude mode said, not left to QGC's guess
+        out |= {"AMSLAltAboveTerrain": None, "Altitude": params[6],
+                "AltitudeMode": QGC_ALTITUDE_ABSOLUTE}  # fmt: skip
+    return out
 
 
-def mission(t, p, yaw, idx, origin) -> tuple[dict, dict]:
-    """The ``.plan`` document of one vehicle and its numbers."""
+def mission(t, p, yaw, idx, origin, *, ground=(0.0, 0.0), firmware: str = "px4") -> tuple:
+    """The ``.plan`` document of one vehicle and its numbers.
+
+    ``ground``: the terrain height under the start and under the goal in the plan's frame
+    [m]. The home is on the ground under the start, the take-off climbs to the start (its
+    altitude the start's, not the home's), and a LAND at the goal ends the mission on the
+    ground there. ``firmware`` "ardupilot": a CONDITION_YAW before each waypoint (ArduPilot
+    keeps no waypoint yaw).
+    """
     lat, lon, alt = enu_to_geodetic(p[idx], origin)
+    h_lat, h_lon, h_alt = enu_to_geodetic(np.array([p[idx[0], 0], p[idx[0], 1], ground[0]]), origin)
+    g_lat, g_lon, g_alt = enu_to_geodetic(
+        np.array([p[idx[-1], 0], p[idx[-1], 1], ground[1]]), origin
+    )
     heading = np.degrees(yaw_enu_to_ned(yaw[idx]))
     legs = np.linalg.norm(np.diff(p[idx], axis=0), axis=1)
     speeds = legs / np.diff(t[idx])
@@ -138,6 +161,15 @@ def mission(t, p, yaw, idx, origin) -> tuple[dict, dict]:
     commanded = None
     for k in range(1, idx.size):
         v = float(speeds[k - 1])
+        if firmware == "ardupilot":
+            items.append(
+                _item(
+                    len(items) + 1,
+                    MAV_CMD_CONDITION_YAW,
+                    MAV_FRAME_MISSION,
+                    [float(heading[k] % 360.0), 0, 0, 0, 0, 0, 0],
+                )  # fmt: skip
+            )
         if commanded is None or abs(v - commanded) > SPEED_STEP_MPS:
             items.append(
                 _item(
@@ -156,16 +188,25 @@ def mission(t, p, yaw, idx, origin) -> tuple[dict, dict]:
                 [0, 0, 0, float(heading[k]), float(lat[k]), float(lon[k]), float(alt[k])],
             )
         )
+    items.append(
+        _item(
+            len(items) + 1,
+            MAV_CMD_NAV_LAND,
+            MAV_FRAME_GLOBAL,
+            [0, 0, 0, float(heading[-1]), float(g_lat), float(g_lon), float(g_alt)],
+        )  # fmt: skip
+    )
     doc = {
         "fileType": "Plan",
         "geoFence": {"circles": [], "polygons": [], "version": 2},
         "groundStation": "QGroundControl",
         "mission": {
             "cruiseSpeed": float(np.max(speeds)),
-            "firmwareType": MAV_AUTOPILOT_GENERIC,
+            "firmwareType": FIRMWARES[firmware],
+            "globalPlanAltitudeMode": QGC_ALTITUDE_ABSOLUTE,
             "hoverSpeed": float(np.sum(legs) / (t[idx[-1]] - t[idx[0]])),
             "items": items,
-            "plannedHomePosition": [float(lat[0]), float(lon[0]), float(alt[0])],
+            "plannedHomePosition": [float(h_lat), float(h_lon), float(h_alt)],
             "vehicleType": MAV_TYPE_QUADROTOR,
             "version": 2,
         },
@@ -178,8 +219,12 @@ def mission(t, p, yaw, idx, origin) -> tuple[dict, dict]:
     }
 
 
-def write_qgc(plan, out: Path, *, origin, spacing_m: float = DEFAULT_SPACING_M) -> ExportResult:
+def write_qgc(
+    plan, out: Path, *, origin, spacing_m: float = DEFAULT_SPACING_M, firmware: str = "px4"
+) -> ExportResult:
     origin = parse_origin(origin)
+    if firmware not in FIRMWARES:
+        raise ExportError(f"--firmware must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
     lo, hi = SPACING_RANGE_M
     try:
         ok = lo <= float(spacing_m) <= hi  # NaN fails too
@@ -198,7 +243,9 @@ def write_qgc(plan, out: Path, *, origin, spacing_m: float = DEFAULT_SPACING_M) 
     for i, name in enumerate(plan.vehicle_names):
         p = s.position[i]
         idx = waypoint_times(t, p, spacing_m)
-        doc, info = mission(t, p, s.yaw[i], idx, origin)
+        ends = p[[idx[0], idx[-1]]]
+        ground = np.asarray(plan.terrain.height(ends[:, 0], ends[:, 1]), dtype=float).ravel()
+        doc, info = mission(t, p, s.yaw[i], idx, origin, ground=tuple(ground), firmware=firmware)
         info["max_leg_deviation_m"] = _leg_deviation(p, idx)
         docs[name], metrics[name] = doc, info
     with staged_folder(out) as stage:
@@ -209,7 +256,9 @@ def write_qgc(plan, out: Path, *, origin, spacing_m: float = DEFAULT_SPACING_M) 
     notes = [
         f"geodetic (WGS-84) from the tangent plane at origin {origin[0]:.7f}, "
         f"{origin[1]:.7f}, {origin[2]:g} m (ENU of the plan = East, North, Up there); "
-        "absolute altitudes; headings in compass (NED) degrees",
+        f"absolute altitudes; headings in compass (NED) degrees; firmware {firmware}: home on "
+        "the ground under the start, take-off to the start, LAND at the goal"
+        + ("; a CONDITION_YAW before each waypoint" if firmware == "ardupilot" else ""),
         f"waypoints every {spacing_m:g} m; the planned path leaves the straight legs by "
         f"up to {worst:.3g} m",
         "lost: the plan's clock (no synchronisation between vehicles), the path between "
