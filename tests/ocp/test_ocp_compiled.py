@@ -46,15 +46,22 @@ def test_compiled_functions_equal_interpreted(cache):
 
 
 @needs_cc
-def test_library_is_cached_and_not_compiled_again(cache, monkeypatch):
-    compiled.compile_functions(_node_functions())
+def test_library_is_cached_and_not_compiled_again(cache, monkeypatch, caplog):
+    with caplog.at_level("INFO", logger="gpmform.ocp.compiled"):
+        compiled.compile_functions(_node_functions())
+    # the first build says so (a first plan's one long silent step), with the cache's place
+    said = [r.getMessage() for r in caplog.records if "compiling the node functions" in r.msg]
+    assert len(said) == 1 and str(cache) in said[0]
+    caplog.clear()
 
     def no_compiler(*a, **k):
         raise AssertionError("the cached library should have been used")
 
     monkeypatch.setattr(compiled, "_run_all", no_compiler)  # the compiler calls themselves
-    out, reason = compiled.compile_functions(_node_functions())
+    with caplog.at_level("INFO", logger="gpmform.ocp.compiled"):
+        out, reason = compiled.compile_functions(_node_functions())
     assert reason == "" and out is not None
+    assert not [r for r in caplog.records if "compiling the node functions" in r.msg]
 
 
 @needs_cc

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import logging
 import os
 import platform
 import shlex
@@ -62,6 +63,8 @@ __all__ = [
     "compiler",
     "estimate",
 ]
+
+_log = logging.getLogger(__name__)
 
 #: Compiler flags of each C file. -Og evaluates as fast as -O1 and compiles about a third
 #: faster; -O0 evaluates 2-4 times slower (benchmarks/compile_time.py).
@@ -154,6 +157,13 @@ def compile_functions(
                 f"compiling would take about {build_s:.0f} s and save about {saved_s:.1f} s "
                 f"per solve (built when {PAYBACK_SOLVES} solves pay it back)"
             )
+    if not lib.exists():  # the one long silent step of a first plan: say so
+        build_s = estimate(renamed, calls or [1] * len(renamed))[0]
+        _log.info(
+            "compiling the node functions to C, about %.0f s, once per machine (cache %s)",
+            build_s,
+            where,
+        )
     reason = _usable(lib) if lib.exists() else _build(cc, sources, weights, where, lib)
     if not reason:
         try:
