@@ -322,8 +322,9 @@ def _z_cruise(model: FormationModel) -> float:
 
 
 #: a formation's guess route longer than the leader's own by more than this fraction is
-#: said to route around a gap (the plan follows its guess's side of every obstacle)
-DETOUR_NOTE = 0.02
+#: said to route around a gap (the plan follows its guess's side of every obstacle); a
+#: widened disk alone lengthens a route by a few per cent
+DETOUR_NOTE = 0.10
 
 
 def _guess_path(model: FormationModel, *, leader_only: bool = False) -> tuple[GuessPath, str]:
@@ -353,7 +354,7 @@ def _guess_path(model: FormationModel, *, leader_only: bool = False) -> tuple[Gu
                 f"guess: the keep-outs widened by the formation's radius leave no route ({why}); "
                 "the guess follows the leader's own route"
             )
-        elif kind == "formation" and not model.scaling:
+        elif kind == "formation" and model.rotating and not model.scaling:  # it could contract
             own = _guess_path(model, leader_only=True)[0]
             if path.length_m > (1.0 + DETOUR_NOTE) * own.length_m:
                 note = (

@@ -42,19 +42,35 @@ def wilson_interval(kept: int, runs: int, z: float = 1.959963984540054) -> tuple
 
 
 def _adjustable(name: str) -> bool:
+    """A limit ``solver.backoff`` reaches (positions are the clearance families')."""
+    if name in ("state.x", "state.y", "state.z"):
+        return False
     return name.startswith(("state.", "control.")) or name in BACKOFF_FAMILIES
 
 
+def _excess(r: dict[str, Any], k: str) -> float:
+    """A run's excess past limit ``k``; a JSON null (an infinite margin: no keep-out, one
+    vehicle) is -inf."""
+    v = r.get("excess", {}).get(k)
+    return -math.inf if v is None else float(v)
+
+
 def _round(mc: dict[str, Any], target: float) -> dict[str, Any]:
-    """One calibration round's numbers: kept share, and each name's excess at the target
-    quantile over the flown runs."""
+    """One calibration round's numbers: the share kept, and for each limit some runs break
+    the back-off it calls for: its excess at the target quantile over the runs, or, when
+    breaks of different limits fall in different runs (each below the quantile while
+    their union is not), its excess at the target quantile of the runs that break it."""
     runs = [r for r in mc["per_run"] if r.get("status") == "ok"]
     kept = sum(bool(r["keeps_all"]) for r in runs)
     names = sorted({k for r in runs for k in r.get("excess", {})})
-    quantile = {
-        k: float(np.quantile([r["excess"][k] for r in runs], target, method="higher"))
-        for k in names
-    }
+    need = {}
+    for k in names:
+        vals = np.array([_excess(r, k) for r in runs])
+        broken = vals[vals > 0]
+        if broken.size == 0:
+            continue
+        q = float(np.quantile(vals, target, method="higher"))
+        need[k] = q if q > 0 else float(np.quantile(broken, target, method="higher"))
     lo, hi = wilson_interval(kept, len(runs))
     return {
         "runs": len(runs),
@@ -62,7 +78,7 @@ def _round(mc: dict[str, Any], target: float) -> dict[str, Any]:
         "kept": kept,
         "share_kept": kept / len(runs) if runs else float("nan"),
         "share_interval_95": [lo, hi],
-        "excess_at_target": {k: v for k, v in quantile.items() if v > 0},
+        "excess_at_target": need,
     }
 
 
@@ -92,8 +108,12 @@ def robust_plan(
     nominal = plan(scn, progress=progress)
     current, backoff = nominal, dict(scn.solver.backoff)
     rounds: list[dict[str, Any]] = []
+    replans = 0
     status = "iteration limit"
-    for it in range(rs.max_iterations + 1):
+    if nominal.status != "verified":  # a plan that is not verified is nothing to calibrate
+        status = "nominal plan not verified"
+    while status == "iteration limit":
+        it = len(rounds)
         say(f"robust: round {it}: flying {rs.runs} closed-loop runs from seed {rs.seed}")
         mc = monte_carlo(current, rs.runs, rs.seed, settings=fs, client=client)
         row = _round(mc, rs.target)
@@ -103,6 +123,9 @@ def robust_plan(
             f"robust: round {it}: {row['share_kept']:.0%} of runs keep every constraint "
             f"(target {rs.target:.0%})"
         )
+        if row["runs"] == 0:
+            status = "no run completed"
+            break
         if row["share_kept"] >= rs.target:
             status = "target reached"
             break
@@ -111,29 +134,28 @@ def robust_plan(
             broken = [k for k in row["excess_at_target"] if k in _FIXED]
             status = "only the formation or separation is broken" if broken else status
             break
-        if it == rs.max_iterations:
+        if replans == rs.max_iterations:
             break
+        tried = dict(backoff)
         for k, v in grow.items():  # add to what it had; a relative one is read as absolute
-            had = backoff.get(k, (0.0, False))
-            base = _absolute(current, k, had)
-            backoff[k] = (base + rs.growth * v, False)
-        say("robust: re-planning with " + ", ".join(f"{k} {v[0]:.3g}" for k, v in grow.items()
-                                                     for v in [backoff[k]]))  # fmt: skip
-        current = plan(replace(scn, solver=replace(scn.solver, backoff=backoff)), progress=progress)
-        if current.status != "verified":
+            tried[k] = (_absolute(current, k, backoff.get(k, (0.0, False))) + rs.growth * v, False)
+        say("robust: re-planning with " + ", ".join(f"{k} {tried[k][0]:.3g}" for k in grow))
+        again = plan(_with_backoff(scn, tried), progress=progress)
+        replans += 1
+        if again.status != "verified":  # the last verified plan and its back-offs stay
             status = "re-plan not verified"
             break
-    last = rounds[-1]
+        current, backoff = again, tried
     e_nom, e_rob = nominal.summary["energy"], current.summary["energy"]
     current.summary["robust"] = {
         "status": status,
         "target": rs.target,
         "runs": rs.runs,
         "seed": rs.seed,
-        "iterations": len(rounds) - 1,
+        "iterations": replans,
         "backoff": {k: v[0] for k, v in sorted(backoff.items())},
-        "share_kept": last["share_kept"],
-        "share_interval_95": last["share_interval_95"],
+        "share_kept": rounds[-1]["share_kept"] if rounds else float("nan"),
+        "share_interval_95": rounds[-1]["share_interval_95"] if rounds else [math.nan] * 2,
         "nominal_electrical_Wh": e_nom["electrical_Wh"],
         "electrical_Wh": e_rob["electrical_Wh"],
         "energy_cost_Wh": e_rob["electrical_Wh"] - e_nom["electrical_Wh"],
@@ -141,6 +163,17 @@ def robust_plan(
         "rounds": rounds,
     }
     return current, nominal
+
+
+def _with_backoff(scn: Scenario, backoff: dict[str, tuple[float, bool]]) -> Scenario:
+    """``scn`` with ``solver.backoff``, in its source too (the plan folder's scenario.toml
+    keeps the margins a re-plan from the folder needs)."""
+    import copy
+
+    source = copy.deepcopy(scn.source)
+    table = {k: ({"relative": v} if rel else v) for k, (v, rel) in sorted(backoff.items())}
+    source.setdefault("solver", {})["backoff"] = table
+    return replace(scn, solver=replace(scn.solver, backoff=backoff), source=source, source_text="")
 
 
 def _absolute(p: Any, name: str, had: tuple[float, bool]) -> float:

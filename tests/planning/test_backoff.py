@@ -80,3 +80,24 @@ def test_a_plan_with_a_backoff_stays_that_far_from_its_bound():
 def test_a_bad_backoff_is_one_line_naming_the_key(backoff, match):
     with pytest.raises(ScenarioError, match=match):
         scenario_from_dict({"solver": {"backoff": backoff}})
+
+
+@pytest.mark.parametrize(
+    ("backoff", "match"),
+    [
+        ({"state.z": 1.0}, "positions have no bound"),
+        ({"state.vx": 5.0}, "closes the bound"),
+        ({"ceiling": 100.0}, "leaves no room under limits.ceiling_m"),
+    ],
+)
+def test_a_backoff_that_cannot_work_is_refused(backoff, match):
+    with pytest.raises(ScenarioError, match=match):
+        scenario_from_dict({"solver": {"backoff": backoff}})
+
+
+def test_an_unquoted_dotted_toml_key_reads_as_the_bound():
+    import tomllib
+
+    d = tomllib.loads("[solver.backoff]\nstate.vx = 1.5\ncontrol.U1 = { relative = 0.1 }\n")
+    scn = scenario_from_dict(d)
+    assert scn.solver.backoff == {"state.vx": (1.5, False), "control.U1": (0.1, True)}

@@ -16,6 +16,7 @@ from gpmform.planning import PlanningError, _guess_disks, _guess_path, _z_cruise
 from gpmform.scenario import load_scenario
 
 GAP = Path(__file__).parents[1] / "data" / "gap.toml"
+TINY = Path(__file__).parents[1] / "data" / "tiny.toml"
 
 
 def _gap(**formation):
@@ -45,11 +46,16 @@ def test_a_goal_inside_a_widened_disk_but_clear_of_every_keep_out_plans():
 
 
 def test_a_detour_around_a_gap_names_scale_min():
-    _, scn = _gap()
+    """A rigid heading-frame line that could contract through the gap is told so; the
+    same in the world frame (which cannot contract) and tiny's mere widening are not."""
+    _, scn = _gap(frame="heading")
     path, note = _guess_path(build_model(scn))
     own, none = _guess_path(build_model(scn), leader_only=True)
     assert path.length_m > 1.5 * own.length_m and none == ""
     assert "formation.scale_min" in note and f"{path.length_m:.0f} m" in note
+    _, world = _gap()
+    assert _guess_path(build_model(world))[1] == ""
+    assert _guess_path(build_model(load_scenario(TINY)))[1] == ""
 
 
 def test_a_contracting_formation_gets_no_detour_note():

@@ -97,3 +97,44 @@ def test_the_robust_table_is_read():
     scn = scenario_from_dict({"robust": {"target": 0.9, "runs": 50, "seed": 7}})
     assert scn.robust == RobustSettings(target=0.9, runs=50, seed=7)
     assert scenario_from_dict({}).robust is None
+
+
+def test_breaks_in_different_runs_still_grow_their_backoffs(monkeypatch):
+    """3 runs in 100 break vx and 3 others terrain (each below the 95 % quantile, their
+    union not): both are backed off, by the excess of the runs that broke them; a null
+    excess (no keep-out to clear) is no break."""
+    from gpmform import robust
+
+    runs = [{"status": "ok", "keeps_all": not (i < 6),
+             "excess": {"state.vx": 0.2 if i < 3 else -1.0,
+                        "terrain": 0.1 if 3 <= i < 6 else -1.0, "obstacles": None}}
+            for i in range(100)]  # fmt: skip
+    row = robust._round({"per_run": runs, "failed": 0}, 0.95)
+    assert row["share_kept"] == 0.94
+    assert row["excess_at_target"] == {"state.vx": 0.2, "terrain": 0.1}
+
+
+def test_a_nominal_plan_that_is_not_verified_is_not_calibrated(monkeypatch):
+    import gpmform.robust as robust
+
+    calls = _rounds(monkeypatch, {"state.vx": 0.3})
+    real = robust.plan
+
+    def unverified(*a, **k):
+        p = real(*a, **k)
+        p.summary["status"] = "unverified"
+        return p
+
+    monkeypatch.setattr(robust, "plan", unverified)
+    rob, nom = robust_plan(_tiny(), RobustSettings(runs=4))
+    assert rob.summary["robust"]["status"] == "nominal plan not verified" and calls == []
+
+
+def test_a_robust_plan_folder_keeps_its_backoffs(monkeypatch, tmp_path):
+    from gpmform import read_plan
+
+    _rounds(monkeypatch, {"state.vx": 0.3})
+    rob, _ = robust_plan(_tiny(), RobustSettings(runs=4, max_iterations=1))
+    rob.write(tmp_path / "rb")
+    back = read_plan(tmp_path / "rb")
+    assert back.scenario.solver.backoff == {"state.vx": (pytest.approx(0.36), False)}

@@ -117,9 +117,19 @@ def _backed_off(bounds: np.ndarray, model: FormationModel, kind: str, names) -> 
     return out
 
 
-def nlp_state_bounds(model: FormationModel) -> np.ndarray:
-    """The state bounds of every vehicle's NLP rows and variables (12, 2)."""
-    return _backed_off(model.state_bounds, model, "state", STATE_NAMES)
+def nlp_state_bounds(model: FormationModel, *, boundaries: bool = False) -> np.ndarray:
+    """The state bounds of every vehicle's NLP rows and variables (12, 2); with
+    ``boundaries``, widened to the start and goal values the scenario fixes (the rows of
+    derived followers, whose boundary values are the leader's: a margin or back-off never
+    excludes them)."""
+    sb = _backed_off(model.state_bounds, model, "state", STATE_NAMES)
+    if boundaries:
+        init, final = boundary_conditions(model)
+        for j in range(3, 12):
+            for v in (init[j], final[j]):
+                if v is not None and model.state_bounds[j, 0] <= v <= model.state_bounds[j, 1]:
+                    sb[j] = (min(sb[j, 0], v), max(sb[j, 1], v))
+    return sb
 
 
 def nlp_control_bounds(model: FormationModel) -> np.ndarray:
@@ -143,7 +153,7 @@ def _follower_thrust_bound(model: FormationModel) -> tuple[float, float]:
 def _follower_attitude_bounds(model: FormationModel) -> tuple[list[int], np.ndarray, np.ndarray]:
     """(state indices, lower, upper) of the follower attitude rows: pitch, and roll too
     when Table 2's roll bound is below 90 deg (the derived roll is within +-90 deg)."""
-    sb = nlp_state_bounds(model)
+    sb = nlp_state_bounds(model, boundaries=True)
     att = [7] if model.scenario.limits.roll_deg >= 90.0 else [6, 7]
     return att, sb[att, 0], sb[att, 1]
 
@@ -226,7 +236,7 @@ def release(model: FormationModel, held: tuple[str, ...], near: list[str]) -> tu
 def _follower_rate_bounds(model: FormationModel) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) of the follower roll- and pitch-rate rows (the yaw rate is the
     leader's)."""
-    sb = nlp_state_bounds(model)
+    sb = nlp_state_bounds(model, boundaries=True)
     return sb[9:11, 0], sb[9:11, 1]
 
 
@@ -672,7 +682,7 @@ def add_rotating_follower_constraints(
         return out
 
     ph.add_path_constraint("bank_limit", bank, lower=-a_max, upper=a_max)
-    sb = nlp_state_bounds(model)
+    sb = nlp_state_bounds(model, boundaries=True)
     if followers:
         # v_i is affine in the slot: its extremes are at the hull's vertices
         rows = [(i - 1, k) for i in extreme_slots(slots) if i > 0 for k in (3, 4)]

@@ -758,8 +758,10 @@ class Transcription:
         ubz = np.full(self.nz, np.inf)
         for lay in self.layouts:
             ph = lay.phase
-            lo = np.array([v.lower for v in ph.states])[:, None].repeat(lay.n_points, axis=1)
-            hi = np.array([v.upper for v in ph.states])[:, None].repeat(lay.n_points, axis=1)
+            # float arrays: integer bounds must not truncate a fractional boundary value
+            lo = np.array([v.lower for v in ph.states], dtype=float)[:, None]
+            hi = np.array([v.upper for v in ph.states], dtype=float)[:, None]
+            lo, hi = lo.repeat(lay.n_points, axis=1), hi.repeat(lay.n_points, axis=1)
             for j, v in enumerate(ph.states):
                 for col, pair in ((0, v.initial), (lay.n_points - 1, v.final)):
                     if pair is not None:
@@ -768,8 +770,8 @@ class Transcription:
             lbz[lay.x_slice] = (lo / lay.x_ref[:, None]).ravel(order="F")
             ubz[lay.x_slice] = (hi / lay.x_ref[:, None]).ravel(order="F")
             if lay.nu:
-                lo_u = np.array([v.lower for v in ph.controls]) / lay.u_ref
-                hi_u = np.array([v.upper for v in ph.controls]) / lay.u_ref
+                lo_u = np.array([v.lower for v in ph.controls], dtype=float) / lay.u_ref
+                hi_u = np.array([v.upper for v in ph.controls], dtype=float) / lay.u_ref
                 lbz[lay.u_slice] = np.tile(lo_u, lay.n_nodes)
                 ubz[lay.u_slice] = np.tile(hi_u, lay.n_nodes)
             for idx, tv, ref in (

@@ -477,15 +477,54 @@ class SolverSettings:
 BACKOFF_FAMILIES = ("obstacles", "terrain", "ceiling")
 
 
+def _check_backoffs(solver: SolverSettings, limits: Limits) -> None:
+    """An absolute back-off must leave the bound room: below its half-width (after
+    solver.bound_margin), and a ceiling back-off below the ceiling."""
+    from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES
+
+    bounds = {f"state.{n}": b for n, b in zip(STATE_NAMES, limits.state_bounds(), strict=True)}
+    bounds |= {
+        f"control.{n}": b for n, b in zip(CONTROL_NAMES, limits.control_bounds(), strict=True)
+    }
+    for key, (value, relative) in solver.backoff.items():
+        if relative:
+            continue
+        if key in bounds:
+            half = 0.5 * float(bounds[key][1] - bounds[key][0]) * (1.0 - solver.bound_margin)
+            if value >= half:
+                raise ScenarioError(
+                    f"solver.backoff.{key} = {value:g} closes the bound (its half-width is "
+                    f"{half:.4g} after solver.bound_margin); use a smaller back-off"
+                )
+        elif key == "ceiling" and value + solver.constraint_margin_m >= limits.ceiling_m:
+            raise ScenarioError(
+                f"solver.backoff.ceiling = {value:g} m leaves no room under limits.ceiling_m = "
+                f"{limits.ceiling_m:g} m; use a smaller back-off"
+            )
+
+
 def _backoff(d: Any) -> dict[str, tuple[float, bool]]:
     """solver.backoff: ``name = metres or SI units`` (absolute) or ``name = { relative =
     fraction }`` (of a bound's half-width; bounds only)."""
     from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES
 
-    names = [f"state.{n}" for n in STATE_NAMES] + [f"control.{n}" for n in CONTROL_NAMES]
+    # positions have no bounds to back off: their limits are the clearance families
+    names = [f"state.{n}" for n in STATE_NAMES[3:]] + [f"control.{n}" for n in CONTROL_NAMES]
     names += list(BACKOFF_FAMILIES)
     out: dict[str, tuple[float, bool]] = {}
+    flat: dict[str, Any] = {}
     for key, val in _table("solver.backoff", d).items():
+        # an unquoted TOML key state.vx arrives as a table {"state": {"vx": ...}}
+        if key in ("state", "control") and isinstance(val, dict) and "relative" not in val:
+            flat.update({f"{key}.{k}": v for k, v in val.items()})
+        else:
+            flat[key] = val
+    for key, val in flat.items():
+        if key in ("state.x", "state.y", "state.z"):
+            raise ScenarioError(
+                f"solver.backoff.{key}: positions have no bound to back off; use terrain, "
+                "ceiling or obstacles (metres)"
+            )
         if key not in names:
             raise ScenarioError(
                 f"solver.backoff.{key} is not a bound or family; use one of {', '.join(names)}"
@@ -659,6 +698,7 @@ def scenario_from_dict(d: dict[str, Any]) -> Scenario:
     except (TypeError, ValueError) as exc:
         raise ScenarioError(_prefixed("vehicle", exc)) from None
     _check_counts(d, formation, verification, mission)
+    _check_backoffs(solver, limits)
     try:
         wind = wind_from_dict(_table("wind", d.get("wind", {"steady": {"speed_mps": 0.0}})))
     except (TypeError, ValueError) as exc:
