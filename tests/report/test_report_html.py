@@ -322,3 +322,27 @@ def test_the_figures_output_draws_power_per_vehicle(tiny_plan, tmp_path):
     with Image.open(path) as im:
         assert im.size[1] > im.size[0] / 2  # one panel per vehicle
         assert len(set(im.convert("RGB").getdata())) > 50  # drawn, not blank
+
+
+def test_a_robust_plan_is_shown_beside_its_nominal_one(plan_dir, tmp_path):
+    """summary.robust (gpmform.robust) gives a table: nominal and robust energy and J,
+    the share kept in the first and the last round with their intervals, the back-offs."""
+    from gpmform.report.html import write_report
+
+    d = _copy(plan_dir, tmp_path, "summary.json", "plan.npz", "scenario.toml")
+    s = json.loads((d / "summary.json").read_text())
+    s["robust"] = {
+        "status": "target reached", "iterations": 1, "target": 0.95, "runs": 100,
+        "backoff": {"state.phi_dot": 0.0663}, "nominal_electrical_Wh": 69.094,
+        "electrical_Wh": 69.099, "energy_cost_Wh": 0.0047, "nominal_objective": 51339.3,
+        "rounds": [{"share_kept": 0.0, "share_interval_95": [0.0, 0.037]},
+                   {"share_kept": 1.0, "share_interval_95": [0.963, 1.0]}],
+    }  # fmt: skip
+    (d / "summary.json").write_text(json.dumps(s))
+    text = write_report(d).read_text(encoding="utf-8")
+    sec = text[text.index("<h2>Robust plan</h2>") :]
+    sec = sec[: sec.index("</section>")]
+    for want in ("target reached", "state.phi_dot 0.0663", "69.09", "69.1", "0.963", "5.134e+04"):
+        assert want in sec, want
+    nominal = _copy(plan_dir, tmp_path / "n", "summary.json", "plan.npz", "scenario.toml")
+    assert "Robust plan" not in write_report(nominal).read_text(encoding="utf-8")

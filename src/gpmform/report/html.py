@@ -257,9 +257,53 @@ def _body(plan: Any, d: ReportData, figs, mc: dict[str, Any] | None, notes: list
         + parts[0]
         + _checks_html(s)
         + _energy_html(s)
+        + _robust_html(s)
         + (_mc_table_html(mc) if mc is not None else "")
         + "".join(parts[1:])
         + _footer_html(plan)
+    )
+
+
+def _robust_html(summary: dict[str, Any]) -> str:
+    """A robust plan (``summary.robust``, gpmform.robust) beside its nominal one: energy,
+    J, the back-offs and the share of closed-loop runs that kept every constraint per
+    calibration round."""
+    rb = summary.get("robust")
+    if not isinstance(rb, dict):
+        return ""
+    rounds = [r for r in rb.get("rounds", []) if isinstance(r, dict)]
+
+    def share(r: dict[str, Any]) -> str:
+        lo, hi = (r.get("share_interval_95") or [None, None])[:2]
+        return f"{_fmt(r.get('share_kept'))} ({_fmt(lo)}–{_fmt(hi)})"
+
+    first, last = (rounds[0], rounds[-1]) if rounds else ({}, {})
+    rows = [
+        ("electrical energy [Wh]", rb.get("nominal_electrical_Wh"), rb.get("electrical_Wh")),
+        ("J (seed's index)", rb.get("nominal_objective"), summary.get("objective")),
+    ]
+    body = "".join(
+        f"<tr><td>{html.escape(n)}</td><td class='num'>{_fmt(a)}</td>"
+        f"<td class='num'>{_fmt(b)}</td></tr>"
+        for n, a, b in rows
+    )
+    body += (
+        f"<tr><td>share of {html.escape(str(rb.get('runs', '?')))} runs keeping every "
+        f"constraint (95 % interval)</td><td class='num'>{share(first)}</td>"
+        f"<td class='num'>{share(last)}</td></tr>"
+    )
+    backoffs = ", ".join(
+        f"{html.escape(str(k))} {_fmt(v)}" for k, v in (rb.get("backoff") or {}).items()
+    )
+    return (
+        "<section><h2>Robust plan</h2>"
+        f'<p class="help">{html.escape(str(rb.get("status", "")))} after '
+        f"{html.escape(str(rb.get('iterations', '?')))} re-plan(s), target "
+        f"{_fmt(rb.get('target'))}; back-offs: {backoffs or 'none'}; the margin costs "
+        f"{_fmt(rb.get('energy_cost_Wh'))} Wh. The shares are the calibration's own winds; "
+        "check others with <code>gpmform simulate --seed</code>.</p>"
+        '<table class="checks"><thead><tr><th></th><th>nominal</th><th>robust</th></tr>'
+        f"</thead><tbody>{body}</tbody></table></section>"
     )
 
 
