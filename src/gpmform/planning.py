@@ -450,6 +450,7 @@ def plan(
     formulation: str | None = None,
     solver: str | None = None,
     progress: Progress | None = None,
+    warm: Plan | None = None,
 ) -> Plan:
     """Plan a formation flight and verify it on a dense grid.
 
@@ -463,6 +464,10 @@ def plan(
         Overrides ``solver.name``.
     progress : callable, optional
         Receives one-line progress messages.
+    warm : Plan, optional
+        A plan of the same formation (the same frame and formulation, e.g. before a
+        back-off): its trajectory, interpolated on the first mesh, starts the first solve
+        instead of the obstacle-aware guess.
 
     Raises
     ------
@@ -490,6 +495,9 @@ def plan(
         say(guess_note)
     screened = planner_screened(model)  # checked on the solution, not solved with
     prob = first_problem(model, (tg, xg, ug), screened)
+    warmed = _warm_start(prob, model, warm)
+    if warmed:
+        say("guess: the given plan's trajectory (a warm start)")
     mesh = prob.phases[0].mesh
     name, user = scn.solver.name, scn.solver.options
 
@@ -655,6 +663,8 @@ def plan(
         out.summary["free_time_start"] = start
     if guess_note:
         out.summary["guess_note"] = guess_note
+    if warmed:
+        out.summary["warm_start"] = True
     if screened and out.formulation == "transformed":  # the solves before rows came back
         for key, value in earlier.items():
             out.summary[key] += value
@@ -676,6 +686,22 @@ def _near_bounds(
     _, states, controls, _, _ = samples
     margins = screened_margins(model, states, controls, per_follower=True)
     return [k for k, v in margins.items() if v < margin and (k in held or k.split(":")[0] in held)]
+
+
+def _warm_start(prob: ocp.Problem, model: FormationModel, warm: Plan | None) -> bool:
+    """Start ``prob``'s first solve from ``warm``'s solution where the two phases are
+    laid out alike (the transformed formulation, the same frame, vehicles and scale);
+    whether it did."""
+    sol = getattr(warm, "solution", None)
+    if sol is None or warm.formulation != "transformed":
+        return False
+    if model.scenario.solver.formulation != "transformed" or warm.model.layout != model.layout:
+        return False
+    ph = sol.phase()
+    if ph.x_nodes.shape[1] != len(prob.phases[0].states):
+        return False
+    prob.phases[0].set_guess(solution=ph)
+    return True
 
 
 def _spent(sol: ocp.Solution | None) -> dict[str, float]:

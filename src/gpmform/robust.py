@@ -140,7 +140,7 @@ def robust_plan(
         for k, v in grow.items():  # add to what it had; a relative one is read as absolute
             tried[k] = (_absolute(current, k, backoff.get(k, (0.0, False))) + rs.growth * v, False)
         say("robust: re-planning with " + ", ".join(f"{k} {tried[k][0]:.3g}" for k in grow))
-        again = plan(_with_backoff(scn, tried), progress=progress)
+        again = plan(_with_backoff(scn, tried), progress=progress, warm=current)
         replans += 1
         if again.status != "verified":  # the last verified plan and its back-offs stay
             status = "re-plan not verified"

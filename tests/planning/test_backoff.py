@@ -101,3 +101,20 @@ def test_an_unquoted_dotted_toml_key_reads_as_the_bound():
     d = tomllib.loads("[solver.backoff]\nstate.vx = 1.5\ncontrol.U1 = { relative = 0.1 }\n")
     scn = scenario_from_dict(d)
     assert scn.solver.backoff == {"state.vx": (1.5, False), "control.U1": (0.1, True)}
+
+
+def test_a_warm_start_from_a_plan_reaches_the_same_optimum(tmp_path):
+    """plan(warm=) starts from the given plan's trajectory: the same verified optimum as
+    from the obstacle-aware guess (J to 1e-6); a plan read back from its folder carries
+    no solution, so it starts nothing."""
+    from gpmform import read_plan
+
+    nominal = plan(_tiny())
+    scn = _tiny(**{"state.vx": (1.5, False)})
+    cold, hot = plan(scn), plan(scn, warm=nominal)
+    assert hot.summary.get("warm_start") is True and "warm_start" not in cold.summary
+    assert hot.status == cold.status == "verified"
+    assert hot.summary["objective"] == pytest.approx(cold.summary["objective"], rel=1e-6)
+    nominal.write(tmp_path / "nom")
+    again = plan(scn, warm=read_plan(tmp_path / "nom"))
+    assert "warm_start" not in again.summary
