@@ -47,9 +47,11 @@ def test_compiled_functions_equal_interpreted(cache):
 
 @needs_cc
 def test_library_is_cached_and_not_compiled_again(cache, monkeypatch, caplog):
+    # a build estimated at 5 s says so (a first plan's one long silent step), with the
+    # cache's place; builds under a second say nothing
+    monkeypatch.setattr(compiled, "estimate", lambda funs, calls: (5.0, 100.0))
     with caplog.at_level("INFO", logger="gpmform.ocp.compiled"):
         compiled.compile_functions(_node_functions())
-    # the first build says so (a first plan's one long silent step), with the cache's place
     said = [r.getMessage() for r in caplog.records if "compiling the node functions" in r.msg]
     assert len(said) == 1 and str(cache) in said[0]
     caplog.clear()

@@ -157,10 +157,11 @@ def compile_functions(
                 f"compiling would take about {build_s:.0f} s and save about {saved_s:.1f} s "
                 f"per solve (built when {PAYBACK_SOLVES} solves pay it back)"
             )
-    if not lib.exists():  # the one long silent step of a first plan: say so
-        build_s = estimate(renamed, calls or [1] * len(renamed))[0]
+    build_s = estimate(renamed, calls or [1] * len(renamed))[0] if not lib.exists() else 0.0
+    if build_s >= 1.0:  # the one long silent step of a new problem's first plan: say so
         _log.info(
-            "compiling the node functions to C, about %.0f s, once per machine (cache %s)",
+            "compiling the node functions to C, about %.0f s, once per machine and problem "
+            "(cache %s)",
             build_s,
             where,
         )
