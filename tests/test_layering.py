@@ -41,7 +41,8 @@ SRC = Path(__file__).parents[1] / "src" / "gpmform"
 #                                                               folder, below its makers and
 #                                                               its readers
 #   7      planning        planning, replan                     solve, verify, make the record
-#   8      faces           report, sim, export, gpmform (root)  read plans; the public names
+#   8      faces           report, sim, export, robust,         read plans (robust plans again
+#                          gpmform (root)                       from their flights); the names
 #   9      command line    cli                                  everything
 FLOORS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
     (0, "helpers", ("gpmform._backend", "gpmform._files", "gpmform._json", "gpmform._limits")),
@@ -52,7 +53,7 @@ FLOORS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
     (5, "checking", ("gpmform.verify", "gpmform.options", "gpmform.energy")),
     (6, "plan record", ("gpmform.planfolder",)),
     (7, "planning", ("gpmform.planning", "gpmform.replan")),
-    (8, "faces", ("gpmform.report", "gpmform.sim", "gpmform.export", "gpmform")),
+    (8, "faces", ("gpmform.report", "gpmform.sim", "gpmform.export", "gpmform.robust", "gpmform")),
     (9, "command line", ("gpmform.cli",)),
 )
 ROOT = "gpmform"
