@@ -476,6 +476,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                         scn, formulation=args.formulation, solver=args.solver, progress=progress
                     )
             progress(f"writing {out}/")
+            if (out / "montecarlo.json").is_file() and not args.quiet:
+                # the folder is replaced whole: the earlier plan's closed-loop study goes too
+                print(
+                    f"gpmform: note: {out}/montecarlo.json belonged to the plan this one "
+                    f"replaces and goes with it; run `gpmform simulate {out}` again",
+                    file=sys.stderr,
+                )
             result.write(
                 out,
                 outputs=plan_outputs(

@@ -89,6 +89,11 @@ def test_plan_tiny_end_to_end(tmp_path):
     assert (out / "scenario.toml").read_text() == TINY.read_text()
     assert (out / "report.html").is_file()
     assert not list(out.glob("*.png"))  # --no-figures
+    # planning into it again replaces the folder whole, and says so for a closed-loop study
+    (out / "montecarlo.json").write_text("{}")
+    again = run("plan", str(TINY), "--out", str(out), "--no-figures", "--no-report")
+    assert again.returncode == 0 and not (out / "montecarlo.json").exists()
+    assert "montecarlo.json belonged to the plan this one replaces" in again.stderr
 
 
 def _tiny_with(tmp_path: Path, **solver) -> Path:
