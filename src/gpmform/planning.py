@@ -338,45 +338,44 @@ def _guess_path(model: FormationModel, *, leader_only: bool = False) -> tuple[Gu
     scn = model.scenario
     start, goal = np.asarray(scn.mission.start_m), np.asarray(scn.mission.goal_m)
     z = _z_cruise(model)
-    tries = [("leader", _guess_disks(model, z, leader_only=True))]
-    if not leader_only and model.n_vehicles > 1:
-        tries.insert(0, ("formation", _guess_disks(model, z)))
-    why = ""
-    for kind, disks in tries:
-        try:
-            path = shortest_path(start, goal, disks)
-        except ValueError as exc:
-            why = why or str(exc)
-            continue
-        note = ""
-        if kind == "leader" and why:
-            note = (
-                f"guess: the keep-outs widened by the formation's radius leave no route ({why}); "
-                "the guess follows the leader's own route"
-            )
-        elif kind == "formation" and model.rotating and not model.scaling:  # it could contract
-            own = _guess_path(model, leader_only=True)[0]
-            if path.length_m > (1.0 + DETOUR_NOTE) * own.length_m:
-                note = (
-                    f"guess: routed around the keep-outs at the formation's full size, "
-                    f"{path.length_m:.0f} m against {own.length_m:.0f} m for the leader alone: "
-                    "it avoids gaps narrower than the formation, and the plan keeps its side of "
-                    "every obstacle; set formation.scale_min < 1 (heading frame) to let the "
-                    "formation contract through them"
-                )
-        return path, note
-    raise PlanningError(  # the leader alone cannot pass: nor can the formation
-        f"mission: no obstacle-free route for the leader ({why}); move mission.start_m or "
-        "goal_m, or lower the peaks"
-    )
+    try:
+        own = shortest_path(start, goal, _guess_disks(model, z, leader_only=True))
+    except ValueError as exc:  # the leader alone cannot pass: nor can the formation
+        raise PlanningError(
+            f"mission: no obstacle-free route for the leader ({exc}); move mission.start_m or "
+            "goal_m, or lower the peaks"
+        ) from None
+    if leader_only or model.n_vehicles == 1:
+        return own, ""
+    try:
+        path = shortest_path(start, goal, _guess_disks(model, z))
+    except ValueError as exc:
+        return own, (
+            f"guess: the keep-outs widened by the formation's radius leave no route ({exc}); "
+            "the guess follows the leader's own route"
+        )
+    rigid_turning = model.rotating and not model.scaling  # a formation that could contract
+    if rigid_turning and path.length_m > (1.0 + DETOUR_NOTE) * own.length_m:
+        return path, (
+            f"guess: routed around the keep-outs at the formation's full size, "
+            f"{path.length_m:.0f} m against {own.length_m:.0f} m for the leader alone: "
+            "it avoids gaps narrower than the formation, and the plan keeps its side of "
+            "every obstacle; set formation.scale_min < 1 (heading frame) to let the "
+            "formation contract through them"
+        )
+    return path, ""
 
 
-def initial_guess(model: FormationModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def initial_guess(
+    model: FormationModel, path: GuessPath | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The obstacle-aware guess of the transformed phase: (t (m,), x (m, nx), u (m, nu)),
     the leader's states and controls laid out as ``model.layout`` has them (the heading
-    frame's chained U1, U4 and their rates, a reconfiguring formation's scale at 1)."""
+    frame's chained U1, U4 and their rates, a reconfiguring formation's scale at 1), along
+    ``path`` (default the guess route, ``_guess_path``)."""
     scn = model.scenario
-    path, _ = _guess_path(model)
+    if path is None:
+        path, _ = _guess_path(model)
     tg, xg, ug = timed_guess(
         path,
         scn.mission.duration_s,
@@ -487,8 +486,8 @@ def plan(
     model = build_model(scn)
     precheck(model)
     t0 = time.perf_counter()
-    tg, xg, ug = initial_guess(model)
-    _, guess_note = _guess_path(model)
+    route, guess_note = _guess_path(model)
+    tg, xg, ug = initial_guess(model, route)
     timings["guess_s"] = time.perf_counter() - t0
     say(f"guess: obstacle-aware path, {model.n_vehicles} vehicles")
     if guess_note:

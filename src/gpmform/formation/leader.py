@@ -25,14 +25,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["LeaderLayout", "CHAIN_STATE_NAMES", "CHAIN_CONTROL_NAMES", "SCALE_STATE_NAMES"]
-
-#: the chained controls' states and controls (heading frame)
-CHAIN_STATE_NAMES = ("U1", "U4", "dU1", "dU4")
-CHAIN_CONTROL_NAMES = ("U2", "U3", "ddU1", "ddU4")
-#: the formation scale's chain: states s, s', s'', s''' and the control s''''
-SCALE_STATE_NAMES = ("s", "ds", "dds", "ddds")
-SCALE_CONTROL_NAME = "dddds"
+__all__ = ["LeaderLayout"]
 
 
 def _col(a: Any, i: int) -> Any:
