@@ -58,8 +58,18 @@ FLOORS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
 )
 ROOT = "gpmform"
 MODELS = ("gpmform.vehicle", "gpmform.wind", "gpmform.world")
-# outside gpmform, the models use only the numerics and the standard library
-MODEL_THIRD_PARTY = {"casadi", "numpy", "scipy"}
+# outside gpmform, the models use only the numerics, the standard library and the site and
+# wind readers of the optional extras (rasterio, pyproj, shapely; xarray, h5netcdf)
+MODEL_THIRD_PARTY = {
+    "casadi",
+    "numpy",
+    "scipy",
+    "rasterio",
+    "pyproj",
+    "shapely",
+    "xarray",
+    "h5netcdf",
+}
 # what builds or runs an NLP: the report reads a plan, it never solves one
 SOLVER_MODULES = (
     "gpmform.planning",
@@ -292,8 +302,8 @@ def check_models_floor(g: Graph) -> list[str]:
 def check_models_external(g: Graph) -> list[str]:
     allowed = MODEL_THIRD_PARTY | set(sys.stdlib_module_names)
     return [
-        f"{r.where()} imports {r.target}: rule 'the models use only casadi, numpy, scipy "
-        "and the standard library'"
+        f"{r.where()} imports {r.target}: rule 'the models use only casadi, numpy, scipy, "
+        "the site and wind readers and the standard library'"
         for r in g.external
         if _in(r.source, MODELS) and r.target not in allowed
     ]

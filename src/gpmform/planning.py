@@ -173,21 +173,18 @@ def _guess_disks(
         pad = 0.0
     if leader_only:
         centre_off, spread, pad = np.zeros(2), 0.0, 0.0
-    floor = z_cruise - lim.ground_clearance_m - scn.terrain.base.bound_m
+    rises = scn.terrain.rise_disks(z_cruise - lim.ground_clearance_m)
+    # keep-outs that no terrain disk stands for (an elevation model's areas above the ceiling)
+    rises += [(k.x_m, k.y_m, 0.0, None) for k in model.keepouts if k.peak_index is None]
     disks = []
-    for idx, pk in enumerate(scn.terrain.peaks):
-        r_terrain = 0.0
-        if pk.height_m > floor > 0:
-            r_terrain = max(pk.sigma_x_m, pk.sigma_y_m) * math.sqrt(math.log(pk.height_m / floor))
-        r_keep = max((k.radius_m for k in model.keepouts if k.peak_index == idx), default=0.0)
-        r = max(r_terrain, r_keep)
+    for x, y, r_terrain, idx in rises:
+        same = [k for k in model.keepouts if k.peak_index == idx and idx is not None]
+        if idx is None:
+            same = [k for k in model.keepouts if (k.x_m, k.y_m) == (x, y)]
+        r = max(r_terrain, max((k.radius_m for k in same), default=0.0))
         if r > 0:
             disks.append(
-                Disk(
-                    pk.x_m + centre_off[0],
-                    pk.y_m + centre_off[1],
-                    r + spread + lim.safety_distance_m + pad,
-                )
+                Disk(x + centre_off[0], y + centre_off[1], r + spread + lim.safety_distance_m + pad)
             )
     return disks
 
@@ -258,7 +255,7 @@ def _slot_problem(model: FormationModel, what: str, p: Any, chi: float) -> str |
                     f"{k.y_m:.0f}) m (radius {k.radius_m:.1f} m)"
                 )
                 slot = "" if name == "leader" else f" (its slot of {shape})"
-                peak = f"terrain.peaks[{k.peak_index}]" if k.peak_index is not None else "a peak"
+                peak = k.source
                 return (
                     f"mission.{what}_m: {name}{slot} at ({q[0]:.1f}, {q[1]:.1f}) m is {where} "
                     f"of {peak}; it must stay limits.safety_distance_m = "

@@ -394,8 +394,7 @@ def check_gaps(model: FormationModel) -> None:
         return
     scn = model.scenario
     gate = min(wall, key=lambda g: g.gap_m)
-    peaks = [model.keepouts[i].peak_index for i in (gate.a, gate.b)]
-    names = " and ".join(f"terrain.peaks[{p}]" if p is not None else "a peak" for p in peaks)
+    names = " and ".join(model.keepouts[i].source for i in (gate.a, gate.b))
     slots = np.asarray(model.slots, dtype=float)[:, :2]
     width = float(np.max(np.linalg.norm(slots[:, None] - slots[None], axis=2)))
     time_key = "mission.duration_s"

@@ -15,6 +15,7 @@ from gpmform._backend import shown
 from gpmform.vehicle import VehicleParams
 from gpmform.wind import HybridWind, wind_from_dict
 from gpmform.world import KeepOut, Terrain, terrain_from_dict
+from gpmform.world.site import Site, geo_point, site_from_dict
 
 from . import limits as lim
 
@@ -344,6 +345,9 @@ class Limits:
     ceiling_m: float = 10.0
     ground_clearance_m: float = 0.5
     safety_distance_m: float = 2.0
+    #: height above the ground no vehicle may exceed [m] (regulatory ceilings are above
+    #: ground); None: only the absolute ``ceiling_m``
+    max_agl_m: float | None = None
 
     @classmethod
     def parse(cls, d: dict[str, Any]) -> Limits:
@@ -364,7 +368,13 @@ class Limits:
                 kw[f.name] = _num(f"limits.{f.name}", d[f.name], ">=0")
             else:
                 kw[f.name] = _num(f"limits.{f.name}", d[f.name], ">0")
-        return cls(**kw)
+        out = cls(**kw)
+        if out.max_agl_m is not None and out.max_agl_m <= out.ground_clearance_m:
+            raise ScenarioError(
+                f"limits.max_agl_m = {out.max_agl_m:g} m must exceed limits.ground_clearance_m "
+                f"= {out.ground_clearance_m:g} m (the band the vehicles fly in above the ground)"
+            )
+        return out
 
     def state_bounds(self) -> np.ndarray:
         """(12, 2) lower/upper of the 12 states (positions unbounded here)."""
@@ -646,6 +656,8 @@ class Scenario:
     source_text: str = field(repr=False, default="")
     #: ``[robust]``: plan with back-offs calibrated by Monte Carlo; None: a nominal plan
     robust: RobustSettings | None = None
+    #: ``[site]``: the geodetic origin of the local frame; None: an abstract frame
+    site: Site | None = None
 
     def with_solver(self, **changes: Any) -> Scenario:
         """A copy with some solver settings changed (``formulation=...``, ``name=...``)."""
@@ -666,11 +678,17 @@ _SECTIONS = (
     "solver",
     "verification",
     "robust",
+    "site",
 )
 
 
-def scenario_from_dict(d: dict[str, Any]) -> Scenario:
-    """Validate a scenario given as a plain dict (the parsed TOML)."""
+def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) -> Scenario:
+    """Validate a scenario given as a plain dict (the parsed TOML).
+
+    Files the scenario names (``terrain.dem``) are found relative to ``base_dir`` (the
+    scenario file's folder; default: the working directory); the returned scenario's
+    ``source`` holds them as absolute paths.
+    """
     d = _table("scenario", d)
     try:
         lim.check_tree(d)
@@ -688,7 +706,20 @@ def scenario_from_dict(d: dict[str, Any]) -> Scenario:
     desc = d.get("description", "")
     if not isinstance(desc, str):
         raise ScenarioError("description must be a string")
-    mission = Mission.parse(_table("mission", d.get("mission", {})))
+    site = None
+    if "site" in d:
+        try:
+            site = site_from_dict(_table("site", d["site"]))
+        except ValueError as exc:
+            raise ScenarioError(_prefixed("site", exc)) from None
+    d, geo = _resolve_files(d, base_dir, site)
+    mission_d = _table("mission", d.get("mission", {}))
+    if geo:
+        mission_d = {k: v for k, v in mission_d.items() if k not in geo}
+        for k, (lat, lon, _) in geo.items():  # provisional: the heights need the terrain
+            x, y, _ = site.to_local(lat, lon, site.alt_m)
+            mission_d[f"{k[: -len('_geo')]}_m"] = (float(x), float(y), 0.0)
+    mission = Mission.parse(mission_d)
     formation = Formation.parse(_table("formation", d.get("formation", {})))
     limits = Limits.parse(_table("limits", d.get("limits", {})))
     solver = SolverSettings.parse(_table("solver", d.get("solver", {})))
@@ -704,9 +735,11 @@ def scenario_from_dict(d: dict[str, Any]) -> Scenario:
     except (TypeError, ValueError) as exc:
         raise ScenarioError(_prefixed("wind", exc)) from None
     try:
-        terrain = terrain_from_dict(_table("terrain", d.get("terrain", {})))
+        terrain = _terrain(_table("terrain", d.get("terrain", {})), site, mission)
     except (TypeError, ValueError) as exc:
         raise ScenarioError(_prefixed("terrain", exc)) from None
+    if geo:
+        mission = _geo_heights(mission, geo, site, terrain)
     _check_peak_overlaps(terrain, limits)
     try:
         keepouts = terrain.keepouts(limits.ceiling_m)
@@ -737,7 +770,118 @@ def scenario_from_dict(d: dict[str, Any]) -> Scenario:
         verification,
         source=d,
         robust=RobustSettings.parse(_table("robust", d["robust"])) if "robust" in d else None,
+        site=site,
     )
+
+
+#: ``[terrain]`` keys of an elevation model, and the default margin around the mission [m]
+DEM_KEYS = ("dem", "dem_crs", "margin_m", "cell_m", "route_width_m")
+DEM_MARGIN_M = 500.0
+DEM_ROUTE_WIDTH_M = 150.0
+
+
+def _resolve_files(
+    d: dict[str, Any], base_dir: str | Path | None, site: Site | None
+) -> tuple[dict[str, Any], dict[str, tuple[float, float, float]]]:
+    """``d`` with ``terrain.dem`` made absolute, and the mission's ``start_geo`` /
+    ``goal_geo`` (checked; they need a site)."""
+    geo: dict[str, tuple[float, float, float]] = {}
+    mission = d.get("mission")
+    if isinstance(mission, dict):
+        for key in ("start_geo", "goal_geo"):
+            if key not in mission:
+                continue
+            local = f"{key[: -len('_geo')]}_m"
+            if local in mission:
+                raise ScenarioError(f"mission: give {local} or {key}, not both")
+            if site is None:
+                raise ScenarioError(
+                    f"mission.{key} needs a [site] with origin = {{lat_deg, lon_deg, alt_m}} "
+                    "(the local frame's geodetic origin)"
+                )
+            try:
+                geo[key] = geo_point(mission[key], f"mission.{key}")
+            except ValueError as exc:
+                raise ScenarioError(str(exc)) from None
+    terrain = d.get("terrain")
+    if isinstance(terrain, dict) and "dem" in terrain:
+        dem = terrain["dem"]
+        if not isinstance(dem, str) or not dem:
+            raise ScenarioError(f"terrain.dem must be a file path (got {shown(dem)})")
+        path = Path(dem).expanduser()
+        if not path.is_absolute():
+            path = Path(base_dir or ".") / path
+        path = path.resolve()
+        if not path.is_file():
+            raise ScenarioError(
+                f"terrain.dem: {dem!r} not found (looked for {str(path)!r}; a relative path "
+                "is read from the scenario file's folder)"
+            )
+        d = {**d, "terrain": {**terrain, "dem": str(path)}}
+    return d, geo
+
+
+def _terrain(t: dict[str, Any], site: Site | None, mission: Mission) -> Any:
+    """The synthetic terrain, or (``dem``) an elevation model over the mission's area."""
+    if "dem" not in t:
+        for key in DEM_KEYS:
+            if key in t:
+                raise ValueError(f"terrain.{key} goes with terrain.dem (an elevation model file)")
+        return terrain_from_dict(t)
+    for key in t:
+        if key not in DEM_KEYS:
+            raise ValueError(
+                f"terrain.{key} is not a key of an elevation model; use {', '.join(DEM_KEYS)}"
+                + (
+                    " (peaks and base are the synthetic terrain's)"
+                    if key in ("base", "peaks")
+                    else ""
+                )
+            )
+    if site is None:
+        raise ValueError(
+            "terrain.dem needs a [site] with origin = {lat_deg, lon_deg, alt_m}: the "
+            "geodetic origin of the local frame the elevation model is carried into"
+        )
+    margin = _num("terrain.margin_m", t.get("margin_m", DEM_MARGIN_M), ">0")
+    width = _num("terrain.route_width_m", t.get("route_width_m", DEM_ROUTE_WIDTH_M), ">=0")
+    cell = _num("terrain.cell_m", t["cell_m"], ">0") if "cell_m" in t else None
+    crs = t.get("dem_crs")
+    if crs is not None and not isinstance(crs, str):
+        raise ValueError(f'terrain.dem_crs must be a string such as "EPSG:4326" (got {shown(crs)})')
+    a, b = np.asarray(mission.start_m[:2]), np.asarray(mission.goal_m[:2])
+    lo, hi = np.minimum(a, b) - margin, np.maximum(a, b) + margin
+    from gpmform.world.dem import read_dem
+
+    return read_dem(
+        t["dem"],
+        site=site,
+        box=(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
+        cell_m=cell,
+        crs=crs,
+        route=((float(a[0]), float(a[1])), (float(b[0]), float(b[1])), width),
+    )
+
+
+def _geo_heights(
+    mission: Mission, geo: dict[str, tuple[float, float, float]], site: Site, terrain: Any
+) -> Mission:
+    """The mission with ``start_geo`` / ``goal_geo`` as local points at their height above
+    the ground (the raster's ground for an elevation model)."""
+    from dataclasses import replace
+
+    kw = {}
+    for key, (lat, lon, hag) in geo.items():
+        local = f"{key[: -len('_geo')]}_m"
+        if hasattr(terrain, "ground_at_geodetic"):
+            p = site.to_local(lat, lon, float(terrain.ground_at_geodetic(lat, lon)) + hag)
+        else:
+            p = site.to_local(lat, lon, site.alt_m)
+            p[2] = float(terrain.height_exact(p[0], p[1])) + hag
+        if not np.all(np.isfinite(p)):
+            raise ScenarioError(f"mission.{key}: no ground height there (outside terrain.dem)")
+        kw[local] = tuple(float(v) for v in p)
+    return replace(mission, **kw)
 
 
 def _check_counts(
@@ -849,4 +993,5 @@ def load_scenario(source: str | Path = "seed") -> Scenario:
         ) from None
     from dataclasses import replace
 
-    return replace(scenario_from_dict(data), source_text=text)
+    base = None if str(source) in BUILTIN_SCENARIOS else Path(source).parent
+    return replace(scenario_from_dict(data, base), source_text=text)

@@ -23,12 +23,22 @@ class KeepOut:
         Radius R_n [m], > 0.
     peak_index : int or None
         Index of the terrain peak it came from, if any.
+    label : str
+        Where it came from, for messages (default: the peak, ``terrain.peaks[i]``).
     """
 
     x_m: float
     y_m: float
     radius_m: float
     peak_index: int | None = None
+    label: str = ""
+
+    @property
+    def source(self) -> str:
+        """What made it, as a scenario key: ``terrain.peaks[i]``, the label, or "a peak"."""
+        if self.label:
+            return self.label
+        return f"terrain.peaks[{self.peak_index}]" if self.peak_index is not None else "a peak"
 
     def __post_init__(self) -> None:
         for name in ("x_m", "y_m", "radius_m"):

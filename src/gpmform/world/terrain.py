@@ -233,6 +233,19 @@ class Terrain:
                 out.append(KeepOut(pk.x_m, pk.y_m, radius, peak_index=i))
         return tuple(out)
 
+    def rise_disks(self, level_m: float) -> list[tuple[float, float, float, int | None]]:
+        """(x, y, radius, peak index) per peak: a disk outside which the peak cannot lift the
+        surface to ``level_m`` (radius 0 when it cannot anywhere). With B the base bound and
+        f = level - B, the peak reaches f only within max(sx, sy) sqrt(ln(h / f))."""
+        floor = level_m - self.base.bound_m
+        out = []
+        for idx, pk in enumerate(self.peaks):
+            r = 0.0
+            if pk.height_m > floor > 0:
+                r = max(pk.sigma_x_m, pk.sigma_y_m) * math.sqrt(math.log(pk.height_m / floor))
+            out.append((pk.x_m, pk.y_m, r, idx))
+        return out
+
     def keepout_search_pairs(self, ceiling_m: float) -> int:
         """How many (peak, neighbour) pairs :meth:`keepouts` evaluates: its cost, in units
         of one peak's 43 200 samples."""
