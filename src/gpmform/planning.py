@@ -22,6 +22,7 @@ from gpmform.formation import (
     Disk,
     FormationModel,
     GuessPath,
+    TerrainFollow,
     build_joint,
     build_model,
     build_transformed,
@@ -39,9 +40,11 @@ from gpmform.formation.feasibility import (
 from gpmform.formation.transformed import (
     SCREEN_MARGIN,
     SCREENABLE,
+    clearance_margin,
     compact_keys,
     release,
     screened_margins,
+    terrain_row_bounds,
 )
 from gpmform.options import stage_options
 from gpmform.planfolder import Plan
@@ -269,6 +272,20 @@ def _slot_problem(model: FormationModel, what: str, p: Any, chi: float) -> str |
                 f"{ground:.2f} m above the terrain, below limits.ground_clearance_m = "
                 f"{lim.ground_clearance_m} m; raise the {what} altitude{_slot_hint(name)}"
             )
+        if (ter := scn.terrain).above_m > 0 or lim.max_agl_m is not None:
+            lo, hi = terrain_row_bounds(model)  # the NLP's rows over the smooth surface
+            over = q[2] - float(ter.height(q[0], q[1]))
+            if not lo <= over <= hi:
+                far = "low" if over < lo else "high"
+                return (
+                    f"mission.{what}: {name} at ({q[0]:.1f}, {q[1]:.1f}, {q[2]:.1f}) m is "
+                    f"{ground:.2f} m above the terrain, too {far} for the plan's rows, which "
+                    f"keep {lo - over if over < lo else over - hi:.2f} m more: "
+                    f"solver.constraint_margin_m and the terrain model's deviation from its "
+                    f"data ({ter.above_m:.2f} m above, {ter.below_m:.2f} m below); "
+                    f"{'raise' if over < lo else 'lower'} the {what}, or (elevation model) "
+                    "lower terrain.cell_m" + _slot_hint(name)
+                )
         if q[2] > lim.ceiling_m:
             return (
                 f"mission.{what}_m: {name} is at {q[2]:.1f} m, above limits.ceiling_m = "
@@ -363,6 +380,24 @@ def _guess_path(model: FormationModel, *, leader_only: bool = False) -> tuple[Gu
     return path, ""
 
 
+def _terrain_follow(model: FormationModel) -> TerrainFollow | None:
+    """Over an elevation model or under ``limits.max_agl_m`` the guess follows the ground:
+    30 % up the band the terrain rows allow (10 m above their floor without max_agl)."""
+    scn = model.scenario
+    if scn.limits.max_agl_m is None and not hasattr(scn.terrain, "extent_m"):
+        return None
+    lo, hi = terrain_row_bounds(model)
+    above = lo + (0.3 * (hi - lo) if np.isfinite(hi) else 10.0)
+    off = model.offsets
+    return TerrainFollow(
+        scn.terrain.height_exact,
+        radius_m=float(np.max(np.hypot(off[:, 0], off[:, 1]))),
+        above_m=above,
+        top_m=scn.limits.ceiling_m - clearance_margin(model, "ceiling") - 1.0,
+        lift_m=float(max(np.max(off[:, 2]), 0.0)),
+    )
+
+
 def initial_guess(
     model: FormationModel, path: GuessPath | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -382,6 +417,7 @@ def initial_guess(
         model.params.mass_kg,
         model.params.gravity,
         track_yaw=model.start_yaw if model.rotating else None,
+        follow=_terrain_follow(model),
     )
     xg, ug = model.layout.from_leader(xg, ug, tg)
     return tg, xg, ug

@@ -25,6 +25,7 @@ import numpy as np
 
 from gpmform.formation import FormationModel
 from gpmform.vehicle import rotor_speeds_squared
+from gpmform.world.clearance import checked_state_bounds, ground_clearance, obstacle_clearance
 
 __all__ = ["Check", "verify_samples"]
 
@@ -95,8 +96,7 @@ def verify_samples(
         f = np.asarray(f_map(t[None, :], states[i].T, controls[i].T)).T
         resid[i] = state_rates[i] - f
     # bounds: states, ceiling, controls, bank, rotor feasibility
-    sb = model.state_bounds.copy()
-    sb[2, 1] = min(sb[2, 1], lim.ceiling_m)
+    sb = checked_state_bounds(model.state_bounds, lim.ceiling_m)
     cb = model.control_bounds
     s_viol = np.maximum(sb[:, 0] - states, 0.0) + np.maximum(states - sb[:, 1], 0.0)
     s_viol = np.where(np.isfinite(s_viol), s_viol, 0.0)
@@ -119,15 +119,9 @@ def verify_samples(
     )
     # clearances
     px, py, pz = states[..., 0], states[..., 1], states[..., 2]
-    if model.keepouts:
-        obs = np.min(
-            [np.hypot(px - k.x_m, py - k.y_m) - k.radius_m for k in model.keepouts], axis=0
-        )
-        min_obs = float(obs.min())
-    else:
-        obs = np.full(px.shape, np.inf)
-        min_obs = float("inf")
-    ground = pz - model.terrain.height_exact(px, py)
+    obs = obstacle_clearance(model.keepouts, px, py)
+    min_obs = float(obs.min())
+    ground = ground_clearance(model.terrain, px, py, pz)
     min_ground = float(ground.min())
     # the closest two vehicles come to each other (any pair, any sample)
     pos = states[..., 0:3]
@@ -161,6 +155,11 @@ def verify_samples(
         Check("bound violation", bound_viol, ver.max_bound_violation, "<=", "SI"),
         Check("obstacle clearance", min_obs, lim.safety_distance_m, ">=", "m"),
         Check("terrain clearance", min_ground, lim.ground_clearance_m, ">=", "m"),
+        *(
+            [Check("height above ground", float(ground.max()), lim.max_agl_m, "<=", "m")]
+            if lim.max_agl_m is not None
+            else []
+        ),
         Check("formation error", max_form, ver.max_formation_error_m, "<=", "m"),
         Check("vehicle separation", min_sep, scn.formation.min_separation_m, ">=", "m"),
         Check("terminal position error", term, ver.max_terminal_error_m, "<=", "m"),

@@ -3,7 +3,7 @@ obstacle-aware initial guess. Builds :class:`gpmform.ocp.Problem` objects from a
 """
 
 from .geometry import triangle_offsets, vehicle_names
-from .guess import Disk, GuessPath, guess_function, shortest_path, timed_guess
+from .guess import Disk, GuessPath, TerrainFollow, guess_function, shortest_path, timed_guess
 from .joint import build_joint, joint_guess_from_transformed
 from .model import FormationModel, build_model
 from .transformed import build_transformed
@@ -20,5 +20,6 @@ __all__ = [
     "GuessPath",
     "shortest_path",
     "timed_guess",
+    "TerrainFollow",
     "guess_function",
 ]

@@ -17,11 +17,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-__all__ = ["Disk", "GuessPath", "shortest_path", "timed_guess"]
+__all__ = ["Disk", "GuessPath", "TerrainFollow", "shortest_path", "timed_guess"]
 
 
 @dataclass(frozen=True)
@@ -111,6 +111,7 @@ def timed_guess(
     ramp_s: float = 20.0,
     samples: int = 2001,
     track_yaw: float | None = None,
+    follow: TerrainFollow | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Time the path and derive the full 12-state and 4-control guess.
 
@@ -148,11 +149,19 @@ def timed_guess(
         q = np.clip(q, 0.0, 1.0)
         return q * q * (3 - 2 * q)
 
-    z = (
-        z_start_m
-        + (z_cruise_m - z_start_m) * smoothstep(t / climb)
-        + (z_goal_m - z_cruise_m) * smoothstep((t - (duration_s - climb)) / climb)
-    )
+    if follow is None:
+        z = (
+            z_start_m
+            + (z_cruise_m - z_start_m) * smoothstep(t / climb)
+            + (z_goal_m - z_cruise_m) * smoothstep((t - (duration_s - climb)) / climb)
+        )
+    else:
+        cruise = follow.profile(xy, dt)
+        z = (
+            cruise
+            + (z_start_m - cruise[0]) * (1.0 - smoothstep(t / climb))
+            + (z_goal_m - cruise[-1]) * smoothstep((t - (duration_s - climb)) / climb)
+        )
     pos = np.column_stack((xy, z))
     vel = np.gradient(pos, dt, axis=0)
     acc = np.gradient(vel, dt, axis=0)
@@ -175,6 +184,29 @@ def timed_guess(
     x = np.column_stack((pos, vel, att, rates))
     u = np.column_stack((u1, np.zeros((samples, 3))))
     return t, x, u
+
+
+@dataclass(frozen=True)
+class TerrainFollow:
+    """A guess height that follows the ground: ``above_m`` over the highest ground within
+    ``radius_m`` of the leader (the formation's footprint; ``lift_m`` more for followers
+    below the leader), at most ``top_m``; the ground's maximum over ``window_s`` is taken
+    before smoothing, so smoothing does not cut into a ridge."""
+
+    height: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    radius_m: float
+    above_m: float
+    top_m: float
+    lift_m: float = 0.0
+    window_s: float = 10.0
+
+    def profile(self, xy: np.ndarray, dt: float) -> np.ndarray:
+        ang = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+        ring = [(0.0, 0.0)] + [(self.radius_m * np.cos(a), self.radius_m * np.sin(a)) for a in ang]
+        g = np.max([self.height(xy[:, 0] + dx, xy[:, 1] + dy) for dx, dy in ring], axis=0)
+        g = maximum_filter1d(g, size=max(1, int(self.window_s / dt)), mode="nearest")
+        g = gaussian_filter1d(g, sigma=0.2 * self.window_s / dt, mode="nearest")
+        return np.minimum(g + self.above_m + self.lift_m, self.top_m)
 
 
 def _track_yaw(vel: np.ndarray, min_speed_mps: float = 0.2) -> np.ndarray:

@@ -23,6 +23,7 @@ from .transformed import (
     add_scale_states,
     add_vehicle_states,
     clearance_margin,
+    terrain_row_bounds,
 )
 
 __all__ = ["build_joint", "joint_guess_from_transformed"]
@@ -108,11 +109,12 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
 
     if model.keepouts:
         ph.add_path_constraint("obstacle_clearance", obstacles, lower=1.0, upper=np.inf, scale=1.0)
+    ground_lo, ground_hi = terrain_row_bounds(model)
     ph.add_path_constraint(
         "terrain_clearance",
         lambda t, x, u, p: [model.terrain_clearance(xi[0], xi[1], xi[2]) for xi in xs(x)],
-        lower=lim.ground_clearance_m + clearance_margin(model, "terrain"),
-        upper=np.inf,
+        lower=ground_lo,
+        upper=ground_hi,
         scale=max(lim.ceiling_m, 1.0),
     )
     a_max = model.max_lateral_accel

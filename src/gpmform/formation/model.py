@@ -362,6 +362,11 @@ def build_model(scn: Scenario) -> FormationModel:
         ["u_follower"],
     )
     sb = state_bounds(scn)
+    extent = getattr(scn.terrain, "extent_m", None)
+    if extent is not None:  # an elevation model covers a box: every slot stays inside it
+        r = float(np.max(np.hypot(offsets[:, 0], offsets[:, 1])))
+        sb[0] = (extent[0] + r, extent[1] - r)
+        sb[1] = (extent[2] + r, extent[3] - r)
     follower_fun = follower_rate_fun = None
     layout = LeaderLayout(chained=rotating, scaling=scaling)
     if rotating:

@@ -55,6 +55,7 @@ __all__ = [
     "boundary_conditions",
     "add_scale_states",
     "ceiling_offset",
+    "terrain_row_bounds",
 ]
 
 
@@ -142,6 +143,19 @@ def clearance_margin(model: FormationModel, family: str) -> float:
     "terrain", "ceiling") [m]: what the NLP's clearance rows add to the limit."""
     sv = model.scenario.solver
     return sv.constraint_margin_m + sv.backoff.get(family, (0.0, False))[0]
+
+
+def terrain_row_bounds(model: FormationModel) -> tuple[float, float]:
+    """(lower, upper) of every terrain clearance row, z - height(x, y) over the smooth
+    surface: the ground clearance, and ``limits.max_agl_m`` (else no upper bound), each
+    tightened by the margin and by how far the data can lie above (``terrain.above_m``) or
+    below (``terrain.below_m``) the smooth surface, so the rows hold against the data."""
+    lim, ter = model.scenario.limits, model.terrain
+    margin = clearance_margin(model, "terrain")
+    upper = np.inf
+    if lim.max_agl_m is not None:
+        upper = lim.max_agl_m - margin - ter.below_m
+    return lim.ground_clearance_m + margin + ter.above_m, upper
 
 
 def _follower_thrust_bound(model: FormationModel) -> tuple[float, float]:
@@ -528,11 +542,12 @@ def build_transformed(
             model.terrain_clearance(x.vec[0] - o[0], x.vec[1] - o[1], x.vec[2] - o[2]) for o in off
         ]
 
+    ground_lo, ground_hi = terrain_row_bounds(model)
     ph.add_path_constraint(
         "terrain_clearance",
         terrain,
-        lower=lim.ground_clearance_m + clearance_margin(model, "terrain"),
-        upper=np.inf,
+        lower=ground_lo,
+        upper=ground_hi,
         scale=max(lim.ceiling_m, 1.0),
     )
     a_max = model.max_lateral_accel
@@ -666,11 +681,12 @@ def add_rotating_follower_constraints(
             upper=np.inf,
             scale=1.0,
         )
+    ground_lo, ground_hi = terrain_row_bounds(model)
     ph.add_path_constraint(
         "terrain_clearance",
         lambda t, x, u, p: [model.terrain_clearance(*q) for q in positions(x)],
-        lower=lim.ground_clearance_m + clearance_margin(model, "terrain"),
-        upper=np.inf,
+        lower=ground_lo,
+        upper=ground_hi,
         scale=max(lim.ceiling_m, 1.0),
     )
     a_max = model.max_lateral_accel

@@ -924,15 +924,18 @@ def _prefixed(section: str, exc: Exception) -> str:
     return msg if msg.startswith(section) else f"{section}: {msg}"
 
 
-#: built-in scenarios: the seed, and the seed with its formation translating (``world``)
-BUILTIN_SCENARIOS = ("seed", "seed-world")
+#: built-in scenarios: the seed, the seed with its formation translating (``world``), and a
+#: real site over SRTM elevation data (``front-range.toml``, its data in ``data/``)
+BUILTIN_SCENARIOS = ("seed", "seed-world", "front-range")
 
 
 def seed_toml_text(name: str = "seed") -> str:
     """A built-in scenario as TOML text (with comments): ``"seed"``, or ``"seed-world"``,
     the seed with ``formation.frame = "world"`` (the slots fixed in world axes; the
     baseline the ``heading`` frame is measured against)."""
-    text = resources.files("gpmform.scenario").joinpath("seed.toml").read_text(encoding="utf-8")
+    if name == "front-range":
+        return _builtin_dir().joinpath("front-range.toml").read_text(encoding="utf-8")
+    text = _builtin_dir().joinpath("seed.toml").read_text(encoding="utf-8")
     if name == "seed":
         return text
     if name != "seed-world":
@@ -942,6 +945,11 @@ def seed_toml_text(name: str = "seed") -> str:
         raise RuntimeError("seed.toml lost its name or formation.frame line; seed-world needs both")
     text = text.replace(name_line, '\nname = "seed-world"', 1)
     return text.replace(frame, '\nframe = "world"  ', 1)
+
+
+def _builtin_dir() -> Path:
+    """The folder of the built-in scenarios and their data files."""
+    return Path(str(resources.files("gpmform.scenario")))
 
 
 def load_scenario(source: str | Path = "seed") -> Scenario:
@@ -993,5 +1001,5 @@ def load_scenario(source: str | Path = "seed") -> Scenario:
         ) from None
     from dataclasses import replace
 
-    base = None if str(source) in BUILTIN_SCENARIOS else Path(source).parent
+    base = _builtin_dir() if str(source) in BUILTIN_SCENARIOS else Path(source).parent
     return replace(scenario_from_dict(data, base), source_text=text)

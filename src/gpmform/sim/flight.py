@@ -24,6 +24,7 @@ import numpy as np
 from gpmform.planfolder import Plan
 from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES, power_components, rhs, shaft_power
 from gpmform.wind import WindField
+from gpmform.world.clearance import checked_state_bounds, ground_clearance, obstacle_clearance
 
 from .controller import TrackingGains, control_law
 
@@ -135,6 +136,11 @@ class Flight:
             "obstacles": lim["safety_distance_m"] - m["min_obstacle_clearance_m"],
             "terrain": lim["ground_clearance_m"] - m["min_terrain_clearance_m"],
             "ceiling": m["max_altitude_m"] - lim["ceiling_m"],
+            **(
+                {"above_ground": float(self.terrain_clearance.max()) - lim["max_agl_m"]}
+                if lim.get("max_agl_m") is not None
+                else {}
+            ),
             "separation": lim["min_separation_m"] - min_sep,
             "state_bounds": m["max_state_bound_violation"] - allowed,
         }
@@ -346,15 +352,9 @@ def _record(
     # the model's frame, from the plan's scaled slots for a reconfiguring formation
     formation = np.linalg.norm(model.formation_error(states, plan.scale), axis=2)
     px, py = pos[..., 0], pos[..., 1]
-    if model.keepouts:
-        obs = np.min(
-            [np.hypot(px - k.x_m, py - k.y_m) - k.radius_m for k in model.keepouts], axis=0
-        )
-    else:
-        obs = np.full(px.shape, np.inf)
-    ground = pos[..., 2] - model.terrain.height_exact(px, py)
-    sb = model.state_bounds.copy()
-    sb[2, 1] = min(sb[2, 1], scn.limits.ceiling_m)
+    obs = obstacle_clearance(model.keepouts, px, py)
+    ground = ground_clearance(model.terrain, px, py, pos[..., 2])
+    sb = checked_state_bounds(model.state_bounds, scn.limits.ceiling_m)
     # a flight is not blamed for the plan's own bound violation (judged by the planner)
     plan_viol = np.maximum(sb[:, 0] - plan.states, 0.0) + np.maximum(plan.states - sb[:, 1], 0.0)
     plan_viol = float(np.where(np.isfinite(plan_viol), plan_viol, 0.0).max(initial=0.0))
@@ -363,6 +363,7 @@ def _record(
         "safety_distance_m": scn.limits.safety_distance_m,
         "ground_clearance_m": scn.limits.ground_clearance_m,
         "ceiling_m": scn.limits.ceiling_m,
+        "max_agl_m": scn.limits.max_agl_m,
         "min_separation_m": scn.formation.min_separation_m,
         "max_bound_violation": scn.verification.max_bound_violation + plan_viol,
         "state_bounds": sb.tolist(),

@@ -10,8 +10,8 @@ plus a margin and carried into the site's local ENU frame (:mod:`gpmform.world.s
   a few steps). The verification checks clearance against this surface;
 - the *smooth surface* ``height(x, y)`` is a bicubic B-spline (C², CasADi's ``interpolant``,
   valid on CasADi symbols and NumPy arrays) through the raster surface sampled on a
-  regular local grid of ``cell_m``. Its deviation from the raster surface is measured on a
-  grid four times finer: ``above_m`` (how far the raster rises above the spline) and
+  regular local grid of ``cell_m`` (default a third of a raster cell). Its deviation from
+  the raster surface is measured on a grid four times finer: ``above_m`` (how far the raster rises above the spline) and
   ``below_m`` (how far it falls below), so the NLP's rows can hold the clearance against
   the raster, not only against the spline.
 
@@ -43,6 +43,9 @@ _PAD_CELLS = 2
 _REFINE = 4
 #: fixed-point steps of the local height under (x, y); each shrinks the error by ~d / R
 _Z_STEPS = 4
+#: default spline cells per raster cell: a cubic through the bilinear raster overshoots at
+#: its creases; three per cell cut the deviation 3-4x on SRTM at 90 m (4.8 -> 1.3 m above)
+NATIVE_SPLIT = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -184,7 +187,7 @@ class _Raster:
     def at_geodetic(self, lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
         """The raster's height at (lat, lon) [m]; NaN outside it."""
         ex, ny_ = self._to_crs.transform(lon, lat)
-        col, row = self._inv * (np.asarray(ex), np.asarray(ny_))
+        col, row = self._inv @ (np.asarray(ex), np.asarray(ny_))
         pts = np.stack([np.ravel(row), np.ravel(col)], axis=-1)
         return self._interp(pts).reshape(np.shape(lat))
 
@@ -218,7 +221,8 @@ def read_dem(
     box : (x_min, x_max, y_min, y_max)
         Local area to cover [m].
     cell_m : float, optional
-        Spacing of the smooth surface's grid [m]; default: the raster's cell size there.
+        Spacing of the smooth surface's grid [m]; default: a third of the raster's cell
+        size there (:data:`NATIVE_SPLIT`).
     crs : str, optional
         The raster's CRS when the file has none (or to override it), e.g. ``"EPSG:4326"``.
     route : ((x0, y0), (x1, y1), width_m), optional
@@ -254,7 +258,7 @@ def read_dem(
         ex, ey = pyproj.Transformer.from_crs("EPSG:4326", crs_text, always_xy=True).transform(
             lon, lat
         )
-        col, row = ~src.transform * (np.asarray(ex), np.asarray(ey))
+        col, row = ~src.transform @ (np.asarray(ex), np.asarray(ey))
         c0, c1 = math.floor(np.min(col)) - _PAD_CELLS, math.ceil(np.max(col)) + _PAD_CELLS
         r0, r1 = math.floor(np.min(row)) - _PAD_CELLS, math.ceil(np.max(row)) + _PAD_CELLS
         if c0 < 0 or r0 < 0 or c1 > src.width or r1 > src.height:
@@ -270,7 +274,7 @@ def read_dem(
         native = _native_cell_m(src, crs_text, site, 0.5 * (x0 + x1), 0.5 * (y0 + y1))
     values, note = _fill_nodata(np.ma.filled(data, np.nan), transform, crs_text, site, route, path)
     raster = _Raster(values, transform, crs_text, site, route)
-    cell = float(cell_m) if cell_m else native
+    cell = float(cell_m) if cell_m else native / NATIVE_SPLIT
     xs = _axis(x0, x1, cell)
     ys = _axis(y0, y1, cell)
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
@@ -333,7 +337,7 @@ def _fill_nodata(values, transform, crs_text, site, route, path) -> tuple[np.nda
     if route is not None:
         (ax, ay), (bx, by), width = route
         rows, cols = np.nonzero(holes)
-        ex, ey = transform * (cols + 0.5, rows + 0.5)  # the hole cells' centres
+        ex, ey = transform @ (cols + 0.5, rows + 0.5)  # the hole cells' centres
         pyproj = require("pyproj", "terrain.dem")
         lon, lat = pyproj.Transformer.from_crs(crs_text, "EPSG:4326", always_xy=True).transform(
             np.asarray(ex, float), np.asarray(ey, float)

@@ -164,6 +164,17 @@ class Terrain:
             z = z + pk.height(np.asarray(x, float), np.asarray(y, float))
         return z
 
+    #: how far the exact surface rises above :meth:`height` [m]: the smooth |.| of z1 never
+    #: lies below |.| (its radius smoothing moves z1 by under A eps (|cd| + |fg|), below a
+    #: millimetre on the seed, which ``solver.constraint_margin_m`` covers)
+    above_m = 0.0
+
+    @property
+    def below_m(self) -> float:
+        """How far the smooth surface can rise above the exact one [m]: A eps (1 + |cd| + |fg|)."""
+        b = self.base
+        return b.amplitude_m * b.smooth_eps * (1.0 + abs(b.c * b.d) + abs(b.f * b.g))
+
     def terrain_clearance(self, x: Any, y: Any, z: Any) -> Any:
         """Height above the (smooth) surface, z - height(x, y) [m]; >= 0 means clear."""
         return z - self.height(x, y)
