@@ -11,8 +11,8 @@ plus a margin and carried into the site's local ENU frame (:mod:`gpmform.world.s
 - the *smooth surface* ``height(x, y)`` is a bicubic B-spline (C², CasADi's ``interpolant``,
   valid on CasADi symbols and NumPy arrays) through the raster surface sampled on a
   regular local grid of ``cell_m`` (default a third of a raster cell). Its deviation from
-  the raster surface is measured on a grid four times finer: ``above_m`` (how far the raster rises above the spline) and
-  ``below_m`` (how far it falls below), so the NLP's rows can hold the clearance against
+  the raster surface is measured on a grid four times finer: ``above_m`` (how far the
+  raster rises above the spline) and ``below_m`` (how far it falls below), so the NLP's rows can hold the clearance against
   the raster, not only against the spline.
 
 Nodata cells (the file's nodata value, or NaN) within ``route_m`` of the straight route
