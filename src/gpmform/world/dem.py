@@ -12,10 +12,10 @@ plus a margin and carried into the site's local ENU frame (:mod:`gpmform.world.s
   valid on CasADi symbols and NumPy arrays) through the raster surface sampled on a
   regular local grid of ``cell_m`` (default a third of a raster cell). Its deviation from
   the raster surface is measured on a grid four times finer: ``above_m`` (how far the
-  raster rises above the spline) and ``below_m`` (how far it falls below), so the NLP's rows can hold the clearance against
-  the raster, not only against the spline.
+  raster rises above the spline) and ``below_m`` (how far it falls below), so the NLP's
+  rows hold the clearance against the raster, not only against the spline.
 
-Nodata cells (the file's nodata value, or NaN) within ``route_m`` of the straight route
+Nodata cells (the file's nodata value, or NaN) within ``route_width_m`` of the straight route
 are refused; elsewhere they are filled with the area's highest elevation (unknown ground
 is treated as high ground) and the terrain's ``note`` says how many.
 """
