@@ -32,6 +32,7 @@ import errno
 import fcntl
 import json
 import os
+import re
 import shutil
 import tempfile
 import warnings
@@ -367,11 +368,17 @@ class Plan:
 
     def _write_data(self, d: Path) -> list[Path]:
         summary = {"format_version": FORMAT_VERSION, **self.summary}
+        dem = []
+        if hasattr(self.scenario.terrain, "write_raster"):  # the folder keeps its terrain
+            with atomic_path(d / DEM_FILE) as tmp:
+                self.scenario.terrain.write_raster(tmp)
+            dem = [d / DEM_FILE]
         files = [
             write_text(d / "summary.json", _json_text(summary)),
-            write_text(d / "scenario.toml", scenario_toml(self.scenario)),
+            write_text(d / "scenario.toml", scenario_toml(self.scenario, dem=bool(dem))),
             d / "plan.npz",
             write_text(d / "trajectory.csv", self.csv_text()),
+            *dem,
         ]
         # uncompressed: deflating the seed's 8 MB took 0.9 s and saved 20 %
         # (benchmarks/outputs.py)
@@ -396,11 +403,26 @@ class Plan:
 _OMEGA_NAMES = ("omega1", "omega2", "omega3", "omega4")
 
 
-def scenario_toml(scn: Scenario) -> str:
-    """The scenario as TOML: its text as given, else its table written out."""
-    if scn.source_text:
-        return scn.source_text
-    return tomli_w.dumps(_toml_ready(scn.source))
+#: a plan folder's copy of the elevation model's window (``terrain.dem``)
+DEM_FILE = "terrain.tif"
+
+
+def scenario_toml(scn: Scenario, *, dem: bool = False) -> str:
+    """The scenario as TOML: its text as given, else its table written out; with ``dem``,
+    ``terrain.dem`` names the folder's copy (:data:`DEM_FILE`)."""
+    if not dem:
+        return scn.source_text or tomli_w.dumps(_toml_ready(scn.source))
+    text = scn.source_text
+    if text:
+        # the one `dem = "..."` assignment; TOML's basic or literal string
+        text, n = re.subn(
+            r"(?m)^(\s*dem\s*=\s*)(\"[^\"\n]*\"|'[^'\n]*')", rf'\g<1>"{DEM_FILE}"', text
+        )
+        if n == 1:
+            return text
+    src = _toml_ready(scn.source)
+    src["terrain"] = {**src["terrain"], "dem": DEM_FILE}
+    return tomli_w.dumps(src)
 
 
 def _toml_ready(v: Any) -> Any:

@@ -155,6 +155,18 @@ class DemTerrain:
         gx, gy = np.meshgrid(fx, fy)
         return gx, gy, self.height_exact(gx, gy)
 
+    def write_raster(self, path: str | Path) -> None:
+        """Write the cropped raster as read (nodata as NaN) to a GeoTIFF with its CRS: a
+        plan folder's copy, read back as the same surfaces."""
+        rasterio = require("rasterio", "terrain.dem")
+        r = self._raster
+        ny, nx = r.raw.shape
+        profile = {"driver": "GTiff", "width": nx, "height": ny, "count": 1,
+                   "dtype": "float64", "crs": r.crs_text, "transform": r.transform,
+                   "nodata": float("nan")}  # fmt: skip
+        with rasterio.open(str(path), "w", **profile) as dst:
+            dst.write(r.raw, 1)
+
     def __reduce__(self) -> Any:  # rebuilt from the file (CasADi and pyproj objects inside)
         return (_rebuild, (self.path, self._args))
 
@@ -182,6 +194,8 @@ class _Raster:
             fill_value=np.nan,
         )
         self._inv = ~transform
+        self.transform = transform
+        self.raw = values
         self._to_crs = pyproj.Transformer.from_crs("EPSG:4326", crs_text, always_xy=True)
 
     def at_geodetic(self, lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
@@ -259,21 +273,27 @@ def read_dem(
             lon, lat
         )
         col, row = ~src.transform @ (np.asarray(ex), np.asarray(ey))
-        c0, c1 = math.floor(np.min(col)) - _PAD_CELLS, math.ceil(np.max(col)) + _PAD_CELLS
-        r0, r1 = math.floor(np.min(row)) - _PAD_CELLS, math.ceil(np.max(row)) + _PAD_CELLS
-        if c0 < 0 or r0 < 0 or c1 > src.width or r1 > src.height:
+        c0, c1 = math.floor(np.min(col)), math.ceil(np.max(col))
+        r0, r1 = math.floor(np.min(row)), math.ceil(np.max(row))
+        if c0 < 1 or r0 < 1 or c1 > src.width - 1 or r1 > src.height - 1:  # bilinear: 1 cell
             raise ValueError(
                 f"terrain.dem: the mission's area (start and goal plus terrain.margin_m) "
                 f"reaches beyond {Path(path).name}'s extent (needs columns {c0}..{c1} and rows "
                 f"{r0}..{r1} of {src.width} x {src.height}); move the mission inside the "
                 "elevation model, lower terrain.margin_m, or give a larger file"
             )
+        # a pad beyond the box, clipped at the file's edge (a plan folder's copy of this
+        # window is read back as the same cells)
+        c0, r0 = max(0, c0 - _PAD_CELLS), max(0, r0 - _PAD_CELLS)
+        c1, r1 = min(src.width, c1 + _PAD_CELLS), min(src.height, r1 + _PAD_CELLS)
         window = Window(c0, r0, c1 - c0, r1 - r0)
         data = src.read(1, window=window, masked=True).astype(float)
         transform = src.window_transform(window)
         native = _native_cell_m(src, crs_text, site, 0.5 * (x0 + x1), 0.5 * (y0 + y1))
-    values, note = _fill_nodata(np.ma.filled(data, np.nan), transform, crs_text, site, route, path)
+    raw = np.ma.filled(data, np.nan)
+    values, note = _fill_nodata(raw, transform, crs_text, site, route, path)
     raster = _Raster(values, transform, crs_text, site, route)
+    raster.raw = raw
     cell = float(cell_m) if cell_m else native / NATIVE_SPLIT
     xs = _axis(x0, x1, cell)
     ys = _axis(y0, y1, cell)
