@@ -8,9 +8,30 @@ import numpy as np
 import pytest
 
 from gpmform.export import ExportError, export
-from gpmform.export.frames import WGS84_A, enu_to_geodetic, geodetic_to_ecef
+from gpmform.world.site import Site
 
 ORIGIN = (47.397742, 8.545594, 488.0)
+WGS84_A = 6378137.0  # semi-major axis [m]
+WGS84_F = 1.0 / 298.257223563  # flattening
+_E2 = WGS84_F * (2.0 - WGS84_F)
+
+
+def geodetic_to_ecef(lat_deg, lon_deg, h_m):
+    """WGS-84 geodetic to ECEF, the closed form (the reference pyproj is checked against)."""
+    lat, lon = np.radians(lat_deg), np.radians(lon_deg)
+    n = WGS84_A / np.sqrt(1.0 - _E2 * np.sin(lat) ** 2)
+    return np.stack(
+        (
+            (n + h_m) * np.cos(lat) * np.cos(lon),
+            (n + h_m) * np.cos(lat) * np.sin(lon),
+            (n * (1.0 - _E2) + h_m) * np.sin(lat),
+        ),
+        axis=-1,
+    )
+
+
+def enu_to_geodetic(enu, origin):
+    return Site(*origin).to_geodetic(enu)
 
 
 def _to_enu(lat, lon, h, origin):
@@ -21,6 +42,16 @@ def _to_enu(lat, lon, h, origin):
     n = np.array([-np.sin(lat0) * np.cos(lon0), -np.sin(lat0) * np.sin(lon0), np.cos(lat0)])
     u = np.array([np.cos(lat0) * np.cos(lon0), np.cos(lat0) * np.sin(lon0), np.sin(lat0)])
     return np.stack((d @ e, d @ n, d @ u), axis=-1)
+
+
+def test_site_frame_against_the_closed_form_both_ways():
+    # pyproj's topocentric frame against geodetic -> ECEF -> ENU written here
+    rng = np.random.default_rng(5)
+    enu = rng.uniform(-3000.0, 3000.0, (50, 3))
+    lat, lon, h = enu_to_geodetic(enu, ORIGIN)
+    np.testing.assert_allclose(_to_enu(lat, lon, h, ORIGIN), enu, atol=1e-6)
+    back = Site(*ORIGIN).to_local(lat, lon, h)
+    np.testing.assert_allclose(back, enu, atol=1e-6)
 
 
 def test_tangent_plane_against_closed_forms():
@@ -63,7 +94,7 @@ def test_waypoints_are_on_the_plan(tiny_plan, missions):
         assert np.all(gaps[:-1] <= 10.0 + 0.3)
         # the home is on the ground under the start: the take-off climbs from there
         home = _to_enu(*doc["mission"]["plannedHomePosition"], ORIGIN)
-        ground = float(np.asarray(tiny_plan.terrain.height(p[:1, 0], p[:1, 1]))[0])
+        ground = float(np.asarray(tiny_plan.terrain.height_exact(p[:1, 0], p[:1, 1]))[0])
         np.testing.assert_allclose(home, [p[0, 0], p[0, 1], ground], atol=1e-6)
 
 
@@ -111,7 +142,7 @@ def test_a_mission_takes_off_from_the_ground_and_lands(tiny_plan, missions):
         items = m["items"]
         first, last = items[0], items[-1]
         p = tiny_plan.states[i, :, 0:3]
-        ground = np.asarray(tiny_plan.terrain.height(p[[0, -1], 0], p[[0, -1], 1]), float)
+        ground = np.asarray(tiny_plan.terrain.height_exact(p[[0, -1], 0], p[[0, -1], 1]), float)
         climb = first["params"][6] - m["plannedHomePosition"][2]
         assert climb == pytest.approx(p[0, 2] - ground[0], abs=1e-6)
         assert last["command"] == 21

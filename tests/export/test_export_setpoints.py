@@ -108,7 +108,9 @@ def test_timestamps_in_microseconds_and_each_vehicles_home(tiny_plan, tmp_path):
     for i, name in enumerate(tiny_plan.vehicle_names):
         rows = data[names == name]
         x0, y0, z0 = tiny_plan.states[i, 0, 0:3]
-        ground = float(np.asarray(tiny_plan.terrain.height(np.array([x0]), np.array([y0])))[0])
+        ground = float(
+            np.asarray(tiny_plan.terrain.height_exact(np.array([x0]), np.array([y0])))[0]
+        )
         # NED: north, east, down of the start from its home
         np.testing.assert_allclose(rows[0, 1:4], [0.0, 0.0, -(z0 - ground)], atol=1e-6)
         shift = plan_rows[2][plan_rows[1] == name][:, 1:4] - rows[:, 1:4]

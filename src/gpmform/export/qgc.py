@@ -4,11 +4,12 @@ Each mission is a take-off at the vehicle's start, then ``NAV_WAYPOINT`` items a
 spacing along its planned path (and at its end), each preceded by a ``DO_CHANGE_SPEED``
 (ground speed) whenever the planned mean speed of the coming leg (its length over its
 planned time) changes; a waypoint's yaw is the plan's heading there. Coordinates are
-geodetic (WGS-84) from a local tangent plane at ``--origin LAT,LON,ALT``, the geodetic
-position of the plan's world origin; the plan's ENU axes are that plane's East, North and
-Up. Altitudes are absolute (``MAV_FRAME_GLOBAL``): ALT plus the height in the tangent
-plane, so the plane's departure from the ellipsoid, d^2 / (2 R) at a distance d from the
-origin (0.2 m at 1.6 km), is kept. Headings are compass (NED) degrees, 90 - psi.
+geodetic (WGS-84) from the plan's local frame: East, North and Up at the scenario's
+``[site] origin``, or at ``--origin LAT,LON,ALT`` (which overrides it; needed when the
+scenario has no site), converted by pyproj (:class:`gpmform.world.site.Site`). Altitudes
+are absolute (``MAV_FRAME_GLOBAL``): ALT plus the height in the tangent plane, so the
+plane's departure from the ellipsoid, d^2 / (2 R) at a distance d from the origin (0.2 m at
+1.6 km), is kept. Headings are compass (NED) degrees, 90 - psi.
 
 What a mission loses: time (the autopilot flies from waypoint to waypoint at the commanded
 speeds, so the vehicles are not synchronised with one another or with the plan's clock),
@@ -25,10 +26,11 @@ import numpy as np
 
 from gpmform._files import write_text
 from gpmform._limits import MAX_WAYPOINTS, SPACING_RANGE_M
+from gpmform.world.site import Site
 
 from .common import ExportError, ExportResult, check_finite, check_folder_out, staged_folder
 from .curves import PlanCurves
-from .frames import enu_to_geodetic, yaw_enu_to_ned
+from .frames import yaw_enu_to_ned
 
 __all__ = [
     "DEFAULT_SPACING_M",
@@ -65,7 +67,8 @@ def parse_origin(text: str | None) -> tuple[float, float, float]:
     if text is None:
         raise ExportError(
             "--format qgc needs --origin LAT,LON,ALT: the geodetic position of the plan's "
-            "world origin (degrees, degrees, metres above mean sea level)"
+            "world origin (degrees, degrees, metres above mean sea level), or a scenario "
+            "with a [site] origin"
         )
     if isinstance(text, tuple | list):
         parts = list(text)
@@ -142,11 +145,10 @@ def mission(t, p, yaw, idx, origin, *, ground=(0.0, 0.0), firmware: str = "px4")
     ground there. ``firmware`` "ardupilot": a CONDITION_YAW before each waypoint (ArduPilot
     keeps no waypoint yaw).
     """
-    lat, lon, alt = enu_to_geodetic(p[idx], origin)
-    h_lat, h_lon, h_alt = enu_to_geodetic(np.array([p[idx[0], 0], p[idx[0], 1], ground[0]]), origin)
-    g_lat, g_lon, g_alt = enu_to_geodetic(
-        np.array([p[idx[-1], 0], p[idx[-1], 1], ground[1]]), origin
-    )
+    site = Site(*origin)
+    lat, lon, alt = site.to_geodetic(p[idx])
+    h_lat, h_lon, h_alt = site.to_geodetic(np.array([p[idx[0], 0], p[idx[0], 1], ground[0]]))
+    g_lat, g_lon, g_alt = site.to_geodetic(np.array([p[idx[-1], 0], p[idx[-1], 1], ground[1]]))
     heading = np.degrees(yaw_enu_to_ned(yaw[idx]))
     legs = np.linalg.norm(np.diff(p[idx], axis=0), axis=1)
     speeds = legs / np.diff(t[idx])
@@ -222,7 +224,8 @@ def mission(t, p, yaw, idx, origin, *, ground=(0.0, 0.0), firmware: str = "px4")
 def write_qgc(
     plan, out: Path, *, origin, spacing_m: float = DEFAULT_SPACING_M, firmware: str = "px4"
 ) -> ExportResult:
-    origin = parse_origin(origin)
+    site = plan.scenario.site
+    origin = site.origin if origin is None and site is not None else parse_origin(origin)
     if firmware not in FIRMWARES:
         raise ExportError(f"--firmware must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
     lo, hi = SPACING_RANGE_M
@@ -244,7 +247,7 @@ def write_qgc(
         p = s.position[i]
         idx = waypoint_times(t, p, spacing_m)
         ends = p[[idx[0], idx[-1]]]
-        ground = np.asarray(plan.terrain.height(ends[:, 0], ends[:, 1]), dtype=float).ravel()
+        ground = np.asarray(plan.terrain.height_exact(ends[:, 0], ends[:, 1]), float).ravel()
         doc, info = mission(t, p, s.yaw[i], idx, origin, ground=tuple(ground), firmware=firmware)
         info["max_leg_deviation_m"] = _leg_deviation(p, idx)
         docs[name], metrics[name] = doc, info

@@ -38,19 +38,31 @@ COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "yaw", "yaw_r
 UNITS = ("s", "m", "m", "m", "m/s", "m/s", "m/s", "m/s^2", "m/s^2", "m/s^2", "rad", "rad/s", "N",
          "us")  # fmt: skip
 ORIGINS = ("plan", "start")
+#: appended when the plan has a ``[site]``: WGS 84 position and altitude (the site's datum,
+#: mean sea level for SRTM) of each sample
+GEO_COLUMNS = ("lat_deg", "lon_deg", "alt_m")
+GEO_UNITS = ("deg", "deg", "m")
+
+
+def columns(plan) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(names, units) of the setpoint columns of ``plan``."""
+    if plan.scenario.site is None:
+        return COLUMNS, UNITS
+    return COLUMNS + GEO_COLUMNS, UNITS + GEO_UNITS
 
 
 def home_points(plan) -> np.ndarray:
     """Each vehicle's home in the plan's ENU frame, (V, 3): the ground under its start."""
     start = np.asarray(plan.states[:, 0, 0:3], dtype=float)
-    ground = np.asarray(plan.terrain.height(start[:, 0], start[:, 1]), dtype=float).ravel()
+    ground = np.asarray(plan.terrain.height_exact(start[:, 0], start[:, 1]), float).ravel()
     return np.column_stack((start[:, 0:2], ground))
 
 
 def setpoint_table(
     plan, rate_hz: float, frame: str = "enu", local_origin: str = "plan"
 ) -> tuple[list[str], np.ndarray]:
-    """Vehicle names (one per row) and the numeric columns :data:`COLUMNS`, shape (V N, 14)."""
+    """Vehicle names (one per row) and the numeric columns of :func:`columns`, shape
+    (V N, 14), or (V N, 17) with a site's latitude, longitude and altitude."""
     if frame not in ("enu", "ned"):
         raise ExportError(f"--frame must be 'enu' or 'ned' (got {frame!r})")
     if local_origin not in ORIGINS:
@@ -59,6 +71,9 @@ def setpoint_table(
     t = curves.grid(rate_hz)
     s = curves(t)
     p, v, a, yaw, yr = s.position, s.velocity, s.acceleration, s.yaw, s.yaw_rate
+    geo = ()
+    if plan.scenario.site is not None:
+        geo = tuple(g[..., None] for g in plan.scenario.site.to_geodetic(p))
     if local_origin == "start":
         p = p - home_points(plan)[:, None, :]
     if frame == "ned":
@@ -67,10 +82,11 @@ def setpoint_table(
     n_v = plan.n_vehicles
     tt = np.broadcast_to(t, (n_v, t.size))[..., None]
     us = np.round(tt * 1e6)  # whole microseconds, exact in a float below 2^53
-    block = np.concatenate((tt, p, v, a, yaw[..., None], yr[..., None], s.thrust[..., None], us), 2)
+    parts = (tt, p, v, a, yaw[..., None], yr[..., None], s.thrust[..., None], us, *geo)
+    block = np.concatenate(parts, 2)
     check_finite(plan, "setpoints", block)
     names = [n for n in plan.vehicle_names for _ in range(t.size)]
-    return names, block.reshape(-1, len(COLUMNS))
+    return names, block.reshape(-1, block.shape[2])
 
 
 def _notes(frame: str, rate_hz: float, local_origin: str = "plan") -> list[str]:
@@ -85,7 +101,8 @@ def _notes(frame: str, rate_hz: float, local_origin: str = "plan") -> list[str]:
         else "each vehicle's home (the ground under its start)"
     )
     return [
-        f"frame {axes}, origin {where}; {rate_hz:g} Hz; timestamp_us the mission time in µs",
+        f"frame {axes}, origin {where}; {rate_hz:g} Hz; timestamp_us the mission time in µs"
+        "; with a site, lat_deg, lon_deg, alt_m (WGS 84, altitude in the site's datum) last",
         "lost: attitude and the individual moments (the controller of the vehicle makes its "
         "own); thrust is the planner's collective U1 in its own model",
     ]
@@ -95,8 +112,10 @@ def write_csv(
     plan, out: Path, *, rate_hz: float, frame: str = "enu", local_origin: str = "plan"
 ) -> ExportResult:
     names, data = setpoint_table(plan, rate_hz, frame, local_origin)
-    lines = [",".join(("vehicle", *COLUMNS))]
-    row = ",".join("%d" if c == "timestamp_us" else "%.10g" for c in COLUMNS)
+    cols, _ = columns(plan)
+    lines = [",".join(("vehicle", *cols))]
+    fmt = {"timestamp_us": "%d", "lat_deg": "%.9f", "lon_deg": "%.9f"}  # 0.1 mm in degrees
+    row = ",".join(fmt.get(c, "%.10g") for c in cols)
     lines.extend(f"{n}," + row % tuple(r) for n, r in zip(names, data.tolist(), strict=True))
     write_text(out, "\n".join(lines) + "\n")
     notes = _notes(frame, rate_hz, local_origin)
@@ -109,17 +128,23 @@ def write_parquet(
     pa = needs("pyarrow", "export", "--format parquet")
     pq = needs("pyarrow.parquet", "export", "--format parquet")
     names, data = setpoint_table(plan, rate_hz, frame, local_origin)
+    names_c, units = columns(plan)
     cols = {"vehicle": pa.array(names, type=pa.string())}
-    for j, c in enumerate(COLUMNS):
+    for j, c in enumerate(names_c):
         kind = pa.int64() if c == "timestamp_us" else pa.float64()
         values = data[:, j].astype(np.int64) if c == "timestamp_us" else data[:, j]
         cols[c] = pa.array(np.ascontiguousarray(values), type=kind)
     meta = {
         "gpmform.frame": frame.upper(),
         "gpmform.origin": local_origin,
-        "gpmform.units": ",".join(f"{c}={u}" for c, u in zip(COLUMNS, UNITS, strict=True)),
+        "gpmform.units": ",".join(f"{c}={u}" for c, u in zip(names_c, units, strict=True)),
         "gpmform.rate_hz": f"{rate_hz:g}",
         "gpmform.scenario": plan.scenario.name,
+        **(
+            {"gpmform.site": ",".join(map(repr, plan.scenario.site.origin))}
+            if plan.scenario.site is not None
+            else {}
+        ),  # fmt: skip
     }
     table = pa.table(cols).replace_schema_metadata(meta)
     with atomic_path(Path(out)) as tmp:
