@@ -3,9 +3,9 @@ ceiling, the plan folder's copy of the raster, and the exports' geodetic coordin
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -136,9 +136,14 @@ def test_exports_take_the_site(ridge_plan, tmp_path):
     np.testing.assert_allclose(back, xyz, atol=1e-4)  # lat/lon written to 1e-9 deg
 
 
-def _check(path: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "gpmform.cli", "scenario", "check", str(path)],
-                          capture_output=True, text=True, timeout=300)  # fmt: skip
+def _check(path: Path) -> tuple[int, str]:
+    """``gpmform scenario check PATH`` in-process (the CLI's own entry): code, stderr."""
+    from gpmform.cli import main
+
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        code = main(["scenario", "check", str(path)])
+    return code, err.getvalue()
 
 
 _SITE = (
@@ -176,8 +181,8 @@ def test_bad_site_input_is_one_line_naming_the_key(site_dir, old, new, needle):
     assert old in text
     f = site_dir / f"bad-{abs(hash(needle))}.toml"  # beside the raster, which it names
     f.write_text(text.replace(old, new, 1))
-    r = _check(f)
-    assert r.returncode == 2, r.stdout
-    assert needle in r.stderr
-    assert "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    code, err = _check(f)
+    assert code == 2
+    assert needle in err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
