@@ -242,7 +242,8 @@ def _parser() -> argparse.ArgumentParser:
     ex.add_argument(
         "--origin",
         metavar="LAT,LON,ALT",
-        help="geodetic position of the plan's origin (qgc; degrees, metres AMSL)",
+        help="geodetic position of the plan's origin (qgc; degrees, metres AMSL; default: "
+        "the scenario's [site] origin)",
     )
     ex.add_argument(
         "--frame",

@@ -192,6 +192,28 @@ def _guess_disks(
     return disks
 
 
+def _guess_polygons(model: FormationModel, *, leader_only: bool = False) -> list[Any]:
+    """The no-fly zones for the leader's guess path: each polygon grown by the formation's
+    radius (about its centre), the safety distance and a pad, as :func:`_guess_disks`."""
+    if not model.zones:
+        return []
+    lim = model.scenario.limits
+    off = model.offsets[:, :2]
+    centre_off = off.mean(axis=0)
+    spread = float(np.max(np.hypot(*(off - centre_off).T)))
+    if model.scaling:
+        spread *= model.scenario.formation.scale_min
+    if leader_only:
+        centre_off, spread = np.zeros(2), 0.0
+    import shapely
+
+    grow = spread + lim.safety_distance_m + 1.0
+    return [
+        shapely.affinity.translate(z.polygon.buffer(grow, quad_segs=2), *centre_off)
+        for z in model.zones
+    ]
+
+
 def precheck(model: FormationModel) -> None:
     """Reject what cannot be planned, before solving, with a clear message.
 
@@ -264,6 +286,16 @@ def _slot_problem(model: FormationModel, what: str, p: Any, chi: float) -> str |
                     f"of {peak}; it must stay limits.safety_distance_m = "
                     f"{lim.safety_distance_m} m outside it; move the {what} away from the peak"
                     + ("" if name == "leader" else " or change the formation's shape or spacing")
+                )
+        for zone in model.zones:
+            d = float(zone.clearance(q[0], q[1]))
+            if d < lim.safety_distance_m:
+                where = "inside" if d < 0 else f"only {d:.1f} m outside"
+                slot = "" if name == "leader" else f" (its slot of {shape})"
+                return (
+                    f"mission.{what}: {name}{slot} at ({q[0]:.1f}, {q[1]:.1f}) m is {where} the "
+                    f"no-fly zone {zone.name}; it must stay limits.safety_distance_m = "
+                    f"{lim.safety_distance_m} m outside it; move the {what}" + _slot_hint(name)
                 )
         ground = q[2] - float(scn.terrain.height_exact(q[0], q[1]))
         if ground < lim.ground_clearance_m:
@@ -353,7 +385,12 @@ def _guess_path(model: FormationModel, *, leader_only: bool = False) -> tuple[Gu
     start, goal = np.asarray(scn.mission.start_m), np.asarray(scn.mission.goal_m)
     z = _z_cruise(model)
     try:
-        own = shortest_path(start, goal, _guess_disks(model, z, leader_only=True))
+        own = shortest_path(
+            start,
+            goal,
+            _guess_disks(model, z, leader_only=True),
+            polygons=_guess_polygons(model, leader_only=True),
+        )
     except ValueError as exc:  # the leader alone cannot pass: nor can the formation
         raise PlanningError(
             f"mission: no obstacle-free route for the leader ({exc}); move mission.start_m or "
@@ -362,7 +399,7 @@ def _guess_path(model: FormationModel, *, leader_only: bool = False) -> tuple[Gu
     if leader_only or model.n_vehicles == 1:
         return own, ""
     try:
-        path = shortest_path(start, goal, _guess_disks(model, z))
+        path = shortest_path(start, goal, _guess_disks(model, z), polygons=_guess_polygons(model))
     except ValueError as exc:
         return own, (
             f"guess: the keep-outs widened by the formation's radius leave no route ({exc}); "

@@ -119,7 +119,7 @@ def verify_samples(
     )
     # clearances
     px, py, pz = states[..., 0], states[..., 1], states[..., 2]
-    obs = obstacle_clearance(model.keepouts, px, py)
+    obs = obstacle_clearance(model.keepouts, px, py, model.zones)
     min_obs = float(obs.min())
     ground = ground_clearance(model.terrain, px, py, pz)
     min_ground = float(ground.min())

@@ -13,8 +13,9 @@ acceleration (hover thrust in straight flight).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
@@ -54,10 +55,28 @@ def _blocked(a: np.ndarray, b: np.ndarray, disks: list[Disk]) -> np.ndarray:
     return out
 
 
+def _blocked_by_polygons(a: np.ndarray, b: np.ndarray, polygons: list[Any]) -> np.ndarray:
+    """For segments a[i] -> b[i], whether any polygon's interior cuts them (shapely)."""
+    import shapely
+
+    out = np.zeros(a.shape[0], dtype=bool)
+    if not polygons:
+        return out
+    lines = shapely.linestrings(np.stack([a, b], axis=1))
+    for poly in polygons:
+        out |= shapely.length(shapely.intersection(lines, poly)) > 1e-6
+    return out
+
+
 def shortest_path(
-    start: np.ndarray, goal: np.ndarray, disks: list[Disk], points_per_disk: int = 48
+    start: np.ndarray,
+    goal: np.ndarray,
+    disks: list[Disk],
+    points_per_disk: int = 48,
+    polygons: Sequence[Any] = (),
 ) -> GuessPath:
-    """Shortest polyline from ``start`` to ``goal`` (each (2,)) that stays outside ``disks``.
+    """Shortest polyline from ``start`` to ``goal`` (each (2,)) that stays outside ``disks``
+    and the interiors of ``polygons`` (shapely polygons; their vertices are graph nodes).
 
     Raises
     ------
@@ -72,8 +91,23 @@ def shortest_path(
                     f"the {name} ({p[0]:.1f}, {p[1]:.1f}) m lies inside the keep-out disk "
                     f"around ({d.x_m:.1f}, {d.y_m:.1f}) m of radius {d.radius_m:.1f} m"
                 )
+    if polygons:
+        import shapely
+
+        for name, p in (("start", start), ("goal", goal)):
+            for poly in polygons:
+                if shapely.contains_xy(poly, p[0], p[1]):
+                    raise ValueError(
+                        f"the {name} ({p[0]:.1f}, {p[1]:.1f}) m lies inside a no-fly zone"
+                    )
     ang = np.linspace(0.0, 2.0 * np.pi, points_per_disk, endpoint=False)
     pts = [start, goal]
+    for poly in polygons:  # nodes just outside each vertex: the edges between them are free
+        ring = np.asarray(poly.buffer(1e-3, join_style="mitre").exterior.coords)[:-1]
+        inside = np.zeros(len(ring), dtype=bool)
+        for e in disks:
+            inside |= np.hypot(ring[:, 0] - e.x_m, ring[:, 1] - e.y_m) < e.radius_m
+        pts.extend(ring[~inside])
     for d in disks:
         r = d.radius_m / math.cos(math.pi / points_per_disk) * 1.001  # polygon outside circle
         ring = np.column_stack((d.x_m + r * np.cos(ang), d.y_m + r * np.sin(ang)))
@@ -85,6 +119,7 @@ def shortest_path(
     n = len(p)
     ii, jj = np.triu_indices(n, k=1)
     free = ~_blocked(p[ii], p[jj], disks)
+    free[free] = ~_blocked_by_polygons(p[ii[free]], p[jj[free]], list(polygons))
     ii, jj = ii[free], jj[free]
     w = np.hypot(*(p[ii] - p[jj]).T)
     graph = csr_matrix(
@@ -92,7 +127,7 @@ def shortest_path(
     )
     dist, pred = dijkstra(graph, indices=0, return_predecessors=True)
     if not np.isfinite(dist[1]):
-        raise ValueError("no path from start to goal around the keep-out disks")
+        raise ValueError("no path from start to goal around the keep-out disks and zones")
     route = [1]
     while route[-1] != 0:
         route.append(int(pred[route[-1]]))

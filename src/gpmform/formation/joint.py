@@ -107,7 +107,7 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
         margin_o = clearance_margin(model, "obstacles")
         return [model.obstacle_softmin([(xi[0], xi[1])], margin_o) for xi in xs(x)]
 
-    if model.keepouts:
+    if model.has_obstacles:
         ph.add_path_constraint("obstacle_clearance", obstacles, lower=1.0, upper=np.inf, scale=1.0)
     ground_lo, ground_hi = terrain_row_bounds(model)
     ph.add_path_constraint(

@@ -33,6 +33,11 @@ __all__ = [
 ]
 
 
+#: metres of a no-fly zone's clearance per unit of the obstacle soft-minimum's scale: its
+#: conservatism log(n + 1) / 100 is then 0.1 m per e-fold of terms
+ZONE_SCALE_M = 10.0
+
+
 @dataclass(frozen=True)
 class FormationModel:
     """Everything the formulations need, derived once from a :class:`Scenario`."""
@@ -56,6 +61,12 @@ class FormationModel:
     follower_rate_fun: ca.Function | None = None  # (t, x, u, x', u', slot) -> x_i'
     start_yaw: float = 0.0  # the leader's start yaw [rad], within state_bounds[8] (yaw_band)
     layout: LeaderLayout = LeaderLayout()  # the transformed phase's vectors
+    zones: tuple = ()  # no-fly polygons (gpmform.world.nofly.NoFlyZone)
+
+    @property
+    def has_obstacles(self) -> bool:
+        """Whether there is anything to keep out of: keep-out cylinders or no-fly zones."""
+        return bool(self.keepouts or self.zones)
 
     @property
     def rotating(self) -> bool:
@@ -94,11 +105,20 @@ class FormationModel:
             ((px - k.x_m) ** 2 + (py - k.y_m) ** 2) / (k.radius_m + rs) ** 2 for k in self.keepouts
         ]
 
+    def zone_clearance(self, px: Any, py: Any, margin_m: float) -> list[Any]:
+        """``1 + (d - R_s - margin) / ZONE_SCALE_M`` for every convex part of every no-fly
+        zone, d its smooth (conservative) distance; >= 1 is clear."""
+        rs = self.scenario.limits.safety_distance_m + margin_m
+        return [
+            1.0 + (d - rs) / ZONE_SCALE_M for z in self.zones for d in z.smooth_clearance(px, py)
+        ]
+
     def obstacle_softmin(self, points: list[tuple[Any, Any]], margin_m: float) -> Any:
-        """Smooth lower bound of the normalised clearance over all (point, keep-out) pairs.
+        """Smooth lower bound of the normalised clearance over all (point, obstacle) pairs.
 
         ``-log(exp(-k c_cap) + sum_j exp(-k c_j)) / k`` with ``c_j = d_j^2 / (R + R_s +
-        margin)^2``: always <= min(c_cap, min_j c_j), and within ``log(n + 1) / k`` of it.
+        margin)^2`` for a keep-out cylinder and :meth:`zone_clearance` for a no-fly zone's
+        part: always <= min(c_cap, min_j c_j), and within ``log(n + 1) / k`` of it.
         Requiring it >= 1 therefore implies every pair is clear (it is conservative), with
         one row per node instead of one per pair (30 for the seed). k = 100, c_cap = 3:
         when one pair is active the conservatism is below 0.7 % of R^2; exp(-k c_cap) keeps
@@ -108,6 +128,8 @@ class FormationModel:
         total = math.exp(-k * c_cap)
         for px, py in points:
             for c in self.obstacle_clearance_sq(px, py, margin_m):
+                total = total + ca.exp(-k * c)
+            for c in self.zone_clearance(px, py, margin_m):
                 total = total + ca.exp(-k * c)
         return -ca.log(total) / k
 
@@ -401,6 +423,7 @@ def build_model(scn: Scenario) -> FormationModel:
         wind=scn.wind,
         terrain=scn.terrain,
         keepouts=scn.keepouts,
+        zones=scn.zones,
         offsets=offsets,
         names=names,
         state_bounds=sb,

@@ -534,7 +534,7 @@ def build_transformed(
             [(x.vec[0] - o[0], x.vec[1] - o[1]) for o in off], clearance_margin(model, "obstacles")
         )
 
-    if model.keepouts:
+    if model.has_obstacles:
         ph.add_path_constraint("obstacle_clearance", obstacles, lower=1.0, upper=np.inf, scale=1.0)
 
     def terrain(t, x, u, p):
@@ -671,7 +671,7 @@ def add_rotating_follower_constraints(
         k = x.vec[layout.scale_index] if model.scaling else 1.0
         return [[x.vec[j] + k * w for j, w in enumerate(model.slot_world(chi, r))] for r in slots]
 
-    if model.keepouts:
+    if model.has_obstacles:
         ph.add_path_constraint(
             "obstacle_clearance",
             lambda t, x, u, p: model.obstacle_softmin(

@@ -15,6 +15,7 @@ from gpmform._backend import shown
 from gpmform.vehicle import VehicleParams
 from gpmform.wind import HybridWind, wind_from_dict
 from gpmform.world import KeepOut, Terrain, terrain_from_dict
+from gpmform.world.nofly import zones_from_scenario
 from gpmform.world.site import Site, geo_point, site_from_dict
 
 from . import limits as lim
@@ -658,6 +659,8 @@ class Scenario:
     robust: RobustSettings | None = None
     #: ``[site]``: the geodetic origin of the local frame; None: an abstract frame
     site: Site | None = None
+    #: ``no_fly``: polygons to keep out of (``gpmform.world.nofly.NoFlyZone``)
+    zones: tuple = ()
 
     def with_solver(self, **changes: Any) -> Scenario:
         """A copy with some solver settings changed (``formulation=...``, ``name=...``)."""
@@ -679,6 +682,7 @@ _SECTIONS = (
     "verification",
     "robust",
     "site",
+    "no_fly",
 )
 
 
@@ -740,6 +744,12 @@ def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) ->
         raise ScenarioError(_prefixed("terrain", exc)) from None
     if geo:
         mission = _geo_heights(mission, geo, site, terrain)
+    zones: tuple = ()
+    if "no_fly" in d:
+        try:
+            zones = zones_from_scenario(d["no_fly"], site, base_dir)
+        except ValueError as exc:
+            raise ScenarioError(_prefixed("no_fly", exc)) from None
     _check_peak_overlaps(terrain, limits)
     try:
         keepouts = terrain.keepouts(limits.ceiling_m)
@@ -771,6 +781,7 @@ def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) ->
         source=d,
         robust=RobustSettings.parse(_table("robust", d["robust"])) if "robust" in d else None,
         site=site,
+        zones=zones,
     )
 
 
@@ -803,22 +814,31 @@ def _resolve_files(
                 geo[key] = geo_point(mission[key], f"mission.{key}")
             except ValueError as exc:
                 raise ScenarioError(str(exc)) from None
+    if isinstance(d.get("no_fly"), str):  # a GeoJSON file, read from the scenario's folder
+        d = {**d, "no_fly": str(_existing(d["no_fly"], base_dir, "no_fly"))}
     terrain = d.get("terrain")
     if isinstance(terrain, dict) and "dem" in terrain:
         dem = terrain["dem"]
         if not isinstance(dem, str) or not dem:
             raise ScenarioError(f"terrain.dem must be a file path (got {shown(dem)})")
-        path = Path(dem).expanduser()
-        if not path.is_absolute():
-            path = Path(base_dir or ".") / path
-        path = path.resolve()
-        if not path.is_file():
-            raise ScenarioError(
-                f"terrain.dem: {dem!r} not found (looked for {str(path)!r}; a relative path "
-                "is read from the scenario file's folder)"
-            )
-        d = {**d, "terrain": {**terrain, "dem": str(path)}}
+        d = {**d, "terrain": {**terrain, "dem": str(_existing(dem, base_dir, "terrain.dem"))}}
     return d, geo
+
+
+def _existing(name: str, base_dir: str | Path | None, key: str) -> Path:
+    """The absolute path of a file the scenario names (relative: to its folder)."""
+    if not name:
+        raise ScenarioError(f"{key} must be a file path (got {shown(name)})")
+    path = Path(name).expanduser()
+    if not path.is_absolute():
+        path = Path(base_dir or ".") / path
+    path = path.resolve()
+    if not path.is_file():
+        raise ScenarioError(
+            f"{key}: {name!r} not found (looked for {str(path)!r}; a relative path is read "
+            "from the scenario file's folder)"
+        )
+    return path
 
 
 def _terrain(t: dict[str, Any], site: Site | None, mission: Mission) -> Any:

@@ -352,7 +352,7 @@ def _record(
     # the model's frame, from the plan's scaled slots for a reconfiguring formation
     formation = np.linalg.norm(model.formation_error(states, plan.scale), axis=2)
     px, py = pos[..., 0], pos[..., 1]
-    obs = obstacle_clearance(model.keepouts, px, py)
+    obs = obstacle_clearance(model.keepouts, px, py, model.zones)
     ground = ground_clearance(model.terrain, px, py, pos[..., 2])
     sb = checked_state_bounds(model.state_bounds, scn.limits.ceiling_m)
     # a flight is not blamed for the plan's own bound violation (judged by the planner)

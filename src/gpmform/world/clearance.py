@@ -1,8 +1,9 @@
 """Clearances against the raw world data, as the verification and the closed loop judge them.
 
 The NLP flies over smooth models (the terrain's spline or smoothed |.|, a soft minimum over
-keep-outs); these functions measure a trajectory against the data itself: the exact
-keep-out cylinders and the terrain's ``height_exact`` (an elevation model's raster). A
+keep-outs and no-fly polygons); these functions measure a trajectory against the data
+itself: the exact keep-out cylinders, the polygons (shapely's distances) and the terrain's
+``height_exact`` (an elevation model's raster). A
 position where the terrain has no data counts as inside the ground: it is never clear.
 """
 
@@ -18,12 +19,17 @@ from .obstacles import KeepOut
 __all__ = ["checked_state_bounds", "ground_clearance", "obstacle_clearance"]
 
 
-def obstacle_clearance(keepouts: Sequence[KeepOut], px: Any, py: Any) -> np.ndarray:
-    """Horizontal distance outside the nearest keep-out cylinder [m] (inf without any)."""
+def obstacle_clearance(
+    keepouts: Sequence[KeepOut], px: Any, py: Any, zones: Sequence[Any] = ()
+) -> np.ndarray:
+    """Horizontal distance outside the nearest keep-out cylinder or no-fly polygon [m]
+    (negative inside; inf without any)."""
     px, py = np.asarray(px, float), np.asarray(py, float)
-    if not keepouts:
+    parts = [np.hypot(px - k.x_m, py - k.y_m) - k.radius_m for k in keepouts]
+    parts += [z.clearance(px, py) for z in zones]
+    if not parts:
         return np.full(np.broadcast_shapes(px.shape, py.shape), np.inf)
-    return np.min([np.hypot(px - k.x_m, py - k.y_m) - k.radius_m for k in keepouts], axis=0)
+    return np.min(parts, axis=0)
 
 
 def ground_clearance(terrain: Any, px: Any, py: Any, pz: Any) -> np.ndarray:
