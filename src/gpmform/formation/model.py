@@ -125,11 +125,19 @@ class FormationModel:
         the logarithm finite far from every obstacle.
         """
         k, c_cap = 100.0, 3.0
+        if self.zones:  # a zone's term has no lower bound: shift by the smallest term
+            terms = [c for px, py in points for c in self.obstacle_clearance_sq(px, py, margin_m)]
+            terms += [c for px, py in points for c in self.zone_clearance(px, py, margin_m)]
+            low = c_cap
+            for c in terms:
+                low = ca.fmin(low, c)
+            total = ca.exp(-k * (c_cap - low))
+            for c in terms:
+                total = total + ca.exp(-k * (c - low))
+            return low - ca.log(total) / k
         total = math.exp(-k * c_cap)
         for px, py in points:
             for c in self.obstacle_clearance_sq(px, py, margin_m):
-                total = total + ca.exp(-k * c)
-            for c in self.zone_clearance(px, py, margin_m):
                 total = total + ca.exp(-k * c)
         return -ca.log(total) / k
 

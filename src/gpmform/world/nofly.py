@@ -73,13 +73,20 @@ class NoFlyZone:
         out = []
         for part in self.parts:
             a, b = part, np.roll(part, -1, axis=0)
-            total = 0.0
+            dist = []
             for (ax, ay), (bx, by) in zip(a, b, strict=True):
                 ex, ey = bx - ax, by - ay
                 ln = math.hypot(ex, ey)
                 nx, ny = ey / ln, -ex / ln  # outward normal of a counter-clockwise edge
-                total = total + op.exp(k * (nx * (px - ax) + ny * (py - ay)))
-            out.append(op.log(total) / k - math.log(len(part)) / k)
+                dist.append(nx * (px - ax) + ny * (py - ay))
+            # shifted by the largest term, so no exp overflows km away (the shift cancels)
+            top = dist[0]
+            for d in dist[1:]:
+                top = op.fmax(top, d)
+            total = 0.0
+            for d in dist:
+                total = total + op.exp(k * (d - top))
+            out.append(top + op.log(total) / k - math.log(len(part)) / k)
         return out
 
     def clearance(self, px: Any, py: Any) -> np.ndarray:
