@@ -278,7 +278,13 @@ def _parser() -> argparse.ArgumentParser:
         type=float,
         default=0.005,
         metavar="M",
-        help="crazyswarm fit tolerance (default: %(default)s m)",
+        help="crazyswarm fit tolerance, in the exported frame (default: %(default)s m)",
+    )
+    ex.add_argument(
+        "--arena",
+        metavar="X,Y,Z",
+        help="crazyswarm: scale the plan into a room of this size [m] (positions by s, time "
+        "by sqrt(s)); refused when the scaled flight breaks a Crazyflie's limits",
     )
     _verbosity(ex)
 
@@ -662,6 +668,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
             firmware=args.firmware,
             spacing_m=args.spacing,
             tolerance_m=args.tolerance,
+            arena=args.arena,
         )
     except (PlanFolderError, ExportError) as exc:
         _error(str(exc))

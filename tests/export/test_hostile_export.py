@@ -18,7 +18,9 @@ HAS_ROSBAGS = importlib.util.find_spec("rosbags") is not None
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+    return {
+        str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()
+    }
 
 
 def _one_error_line(capsys, *names: str) -> str:
@@ -128,8 +130,8 @@ def test_a_replaced_export_lists_its_final_paths(tiny_plan, tmp_path):
     out = tmp_path / "cf"
     export(tiny_plan, "crazyswarm", out, tolerance_m=0.02)
     res = export(tiny_plan, "crazyswarm", out, tolerance_m=0.01)
-    assert [p.parent for p in res.files] == [out] * tiny_plan.n_vehicles
-    assert all(p.is_file() for p in res.files)
+    assert [p.parent for p in res.files[: tiny_plan.n_vehicles]] == [out] * tiny_plan.n_vehicles
+    assert all(p.is_file() and p.is_relative_to(out) for p in res.files)
     _no_leftovers(tmp_path)
 
 

@@ -7,7 +7,9 @@
                 rate, thrust), ENU or NED, one table for all vehicles
 ``parquet``     the same table as Apache Parquet (needs ``pyarrow``: ``gpmform[export]``)
 ``crazyswarm``  a piecewise degree-7 polynomial CSV per vehicle (Crazyswarm /
-                Crazyflie ``uav_trajectory``), its position deviation stated
+                Crazyflie ``uav_trajectory``), its position deviation stated, cut into
+                uploads that fit the trajectory memory, a Crazyswarm2 script that flies
+                them and a ``crazyflies.yaml``; optionally scaled into a room
 ``rosbag2``     one MCAP bag for ROS 2 Humble and Jazzy: poses and ``/tf`` stamped in
                 mission time, ``nav_msgs/Path`` and ``trajectory_msgs/
                 MultiDOFJointTrajectory`` per vehicle (needs ``rosbags``)
@@ -55,6 +57,7 @@ def export(
     firmware: str = "px4",
     spacing_m: float = DEFAULT_SPACING_M,
     tolerance_m: float = DEFAULT_TOLERANCE_M,
+    arena=None,
 ) -> ExportResult:
     """Write ``plan`` as ``format`` to ``out``.
 
@@ -83,7 +86,11 @@ def export(
         Waypoint spacing along the path (qgc), in :data:`~gpmform.export.qgc.SPACING_RANGE_M`
         and at most :data:`~gpmform.export.qgc.MAX_WAYPOINTS` waypoints per path.
     tolerance_m : float
-        Position tolerance of the polynomial fit (crazyswarm).
+        Position tolerance of the polynomial fit (crazyswarm), in the exported frame.
+    arena : str or (x, y, z), optional
+        Room size [m] to scale the plan into (crazyswarm): positions by s, time by sqrt(s);
+        refused when the scaled flight breaks the Crazyflie's limits
+        (:data:`gpmform.export.crazyflie.LIMITS`) or leaves the room.
 
     Returns
     -------
@@ -120,7 +127,7 @@ def export(
     if format == "crazyswarm":
         from .crazyswarm import write_crazyswarm
 
-        return write_crazyswarm(plan, out, tolerance_m=tolerance_m)
+        return write_crazyswarm(plan, out, tolerance_m=tolerance_m, arena=arena)
     if format == "rosbag2":
         from .rosbag import write_rosbag2
 

@@ -62,15 +62,17 @@ def needs(module: str, extra: str, what: str):
         ) from None
 
 
-def check_folder_out(path: Path, marker: str) -> Path:
+def check_folder_out(path: Path, marker: str | tuple[str, ...]) -> Path:
     """``path`` if it may take a folder export: absent, or a folder that holds nothing or
-    only an earlier export (files matching ``marker``); anything else is refused."""
+    only an earlier export (entries matching ``marker``, a pattern or a tuple of them);
+    anything else is refused."""
+    markers = (marker,) if isinstance(marker, str) else tuple(marker)
     path = Path(path)
     put_back(path)  # an earlier export a killed writer had moved aside
     if path.exists() and not path.is_dir():
         raise ExportError(f"--out {str(path)!r} exists and is not a folder; choose another")
     if path.is_dir():
-        others = [p for p in path.iterdir() if not p.match(marker)]
+        others = [p for p in path.iterdir() if not any(p.match(m) for m in markers)]
         if others:
             raise ExportError(
                 f"--out {str(path)!r} holds other files than an earlier export "
