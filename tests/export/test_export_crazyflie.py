@@ -357,3 +357,28 @@ def test_without_an_arena_the_plan_flies_in_its_own_frame_and_says_what_it_break
     x, _ = tiny_plan.phase.interpolate(np.array([tiny_plan.t[-1]]))
     end = cf.position(t0 + res.metrics["flight"]["duration_s"] + 5.0)  # held at the goal
     np.testing.assert_allclose(end, x[0, 0:3], atol=0.005)
+
+
+def test_a_plan_that_starts_moving_gets_a_lead_in_from_rest(tmp_path, monkeypatch):
+    sc = gpmform.load_scenario(str(TINY))
+    offsets = np.asarray(build_model(sc).offsets)
+    t = np.arange(0.0, 60.0 + 1e-9, 0.05)
+    p, v, _ = _loops(t + 15.0)  # mid-loop: 1.6 m/s at the start, at rest at the end
+    states = np.zeros((3, t.size, 12))
+    for i in range(3):
+        states[i, :, 0:3], states[i, :, 3:6] = p - offsets[i], v
+    plan = gpmform.Plan.from_trajectory(sc, t, states, np.zeros((3, t.size, 4)))
+    res = export(plan, "crazyswarm", tmp_path / "cf", arena="4,4,2")
+    lead = res.metrics["flight"]["lead_in_s"]
+    assert lead >= 2.0
+    server, _ = fly(tmp_path / "cf", monkeypatch)
+    s = res.metrics["flight"]["scale"]
+    for i, cf in enumerate(server.crazyflies):
+        t0 = cf.starts[0][0]
+        np.testing.assert_allclose(cf.position(t0, 1), 0.0, atol=1e-9)  # from rest
+        np.testing.assert_allclose(cf.calls[1][1], cf.position(t0), atol=1e-6)  # go-to there
+        shift = np.asarray(_schedule(res)["shift_m"])
+        np.testing.assert_allclose(
+            cf.position(t0 + lead), s * (p[0] - offsets[i]) + shift, atol=1e-3
+        )
+        np.testing.assert_allclose(cf.position(t0 + lead, 1), math.sqrt(s) * v[0], atol=1e-3)
