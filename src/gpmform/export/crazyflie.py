@@ -374,11 +374,12 @@ def flight_script(
     start: np.ndarray,
     end_heights: np.ndarray,
     ground: np.ndarray,
+    ground_start: np.ndarray,
 ) -> str:
     """The crazyflie_py script that flies the chunks: ``chunks`` [(start, duration)] [s] in
     flight time, ``start`` (V, 4) the first chunk's x, y, z [m], yaw [rad] per vehicle,
-    ``end_heights`` (V,) [m] where the last chunk ends and ``ground`` (V,) [m] the floor's
-    height under that end."""
+    ``end_heights`` (V,) [m] where the last chunk ends, ``ground`` (V,) [m] the floor's
+    height under that end and ``ground_start`` (V,) [m] under the take-off."""
     cfs = cf_names(len(names))
     vehicles = ",\n".join(f"    {c!r}: {n!r}" for c, n in zip(cfs, names, strict=True))
     starts = ",\n".join(
@@ -389,7 +390,7 @@ def flight_script(
     lands = ",\n".join(
         f"    {c!r}: {_f(g + LAND_HEIGHT_M)}" for c, g in zip(cfs, ground, strict=True)
     )
-    takeoff_s = max(2.0, float(np.max(start[:, 2] - ground)) / CLIMB_RATE_MPS)
+    takeoff_s = max(2.0, float(np.max(start[:, 2] - ground_start)) / CLIMB_RATE_MPS)
     land_s = max(2.0, float(np.max(end_heights - ground)) / CLIMB_RATE_MPS)
     return f'''#!/usr/bin/env python3
 """Fly the gpmform plan {plan_name!r} on {len(names)} Crazyflies with Crazyswarm2.

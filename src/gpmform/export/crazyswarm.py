@@ -270,6 +270,7 @@ def write_crazyswarm(
         first,
         last[:, 2],
         ground1,
+        ground0,
     )
     texts["crazyflies.yaml"] = cf.crazyflies_yaml(name, names, initial, frame)
     texts["schedule.json"] = cf.schedule_json(flight, chunks, initial)
