@@ -116,8 +116,8 @@ def test_toml_blocks_parse(doc):
         if doc.name == "model.md":  # a commented schema excerpt there
             continue
         data = tomllib.loads(code)
-        if doc.name == "scenario.md":
-            scenario_from_dict(data)  # raises with the key's path if the example is wrong
+        if doc.name == "scenario.md":  # files named as the built-in scenarios name theirs
+            scenario_from_dict(data, ROOT / "src" / "gpmform" / "scenario")  # raises if wrong
         assert data, f"{doc.name} line {line}: empty TOML block"
 
 

@@ -368,14 +368,19 @@ class Plan:
 
     def _write_data(self, d: Path) -> list[Path]:
         summary = {"format_version": FORMAT_VERSION, **self.summary}
-        dem = []
-        if hasattr(self.scenario.terrain, "write_raster"):  # the folder keeps its terrain
+        dem = []  # the folder keeps the files its scenario names
+        if hasattr(self.scenario.terrain, "write_raster"):
             with atomic_path(d / DEM_FILE) as tmp:
                 self.scenario.terrain.write_raster(tmp)
-            dem = [d / DEM_FILE]
+            dem.append(d / DEM_FILE)
+        zones = self.scenario.source.get("no_fly")
+        if isinstance(zones, str):
+            with atomic_path(d / ZONES_FILE) as tmp:
+                shutil.copyfile(zones, tmp)
+            dem.append(d / ZONES_FILE)
         files = [
             write_text(d / "summary.json", _json_text(summary)),
-            write_text(d / "scenario.toml", scenario_toml(self.scenario, dem=bool(dem))),
+            write_text(d / "scenario.toml", scenario_toml(self.scenario, files=True)),
             d / "plan.npz",
             write_text(d / "trajectory.csv", self.csv_text()),
             *dem,
@@ -403,26 +408,38 @@ class Plan:
 _OMEGA_NAMES = ("omega1", "omega2", "omega3", "omega4")
 
 
-#: a plan folder's copy of the elevation model's window (``terrain.dem``)
+#: a plan folder's copies of the elevation model's window (``terrain.dem``) and of a no-fly
+#: GeoJSON file (``no_fly``)
 DEM_FILE = "terrain.tif"
+ZONES_FILE = "no_fly.geojson"
 
 
-def scenario_toml(scn: Scenario, *, dem: bool = False) -> str:
-    """The scenario as TOML: its text as given, else its table written out; with ``dem``,
-    ``terrain.dem`` names the folder's copy (:data:`DEM_FILE`)."""
-    if not dem:
-        return scn.source_text or tomli_w.dumps(_toml_ready(scn.source))
+def scenario_toml(scn: Scenario, *, files: bool = False) -> str:
+    """The scenario as TOML: its text as given, else its table written out; with ``files``,
+    ``terrain.dem`` and a ``no_fly`` file name the folder's copies (:data:`DEM_FILE`,
+    :data:`ZONES_FILE`)."""
+    src = scn.source
+    names = {}
+    if files and isinstance(src.get("terrain"), dict) and "dem" in src["terrain"]:
+        names["dem"] = DEM_FILE
+    if files and isinstance(src.get("no_fly"), str):
+        names["no_fly"] = ZONES_FILE
     text = scn.source_text
-    if text:
-        # the one `dem = "..."` assignment; TOML's basic or literal string
-        text, n = re.subn(
-            r"(?m)^(\s*dem\s*=\s*)(\"[^\"\n]*\"|'[^'\n]*')", rf'\g<1>"{DEM_FILE}"', text
-        )
-        if n == 1:
-            return text
-    src = _toml_ready(scn.source)
-    src["terrain"] = {**src["terrain"], "dem": DEM_FILE}
-    return tomli_w.dumps(src)
+    for key, name in names.items() if text else ():
+        # the one `key = "..."` assignment; TOML's basic or literal string
+        pattern = rf"(?m)^(\s*{key}\s*=\s*)(\"[^\"\n]*\"|'[^'\n]*')"
+        text, n = re.subn(pattern, rf'\g<1>"{name}"', text)
+        if n != 1:
+            text = ""
+            break
+    if text or not names:
+        return text or tomli_w.dumps(_toml_ready(src))
+    out = _toml_ready(src)
+    if "dem" in names:
+        out["terrain"] = {**out["terrain"], "dem": DEM_FILE}
+    if "no_fly" in names:
+        out["no_fly"] = ZONES_FILE
+    return tomli_w.dumps(out)
 
 
 def _toml_ready(v: Any) -> Any:
