@@ -201,13 +201,15 @@ def _guess_polygons(model: FormationModel, *, leader_only: bool = False) -> list
     off = model.offsets[:, :2]
     centre_off = off.mean(axis=0)
     spread = float(np.max(np.hypot(*(off - centre_off).T)))
+    pad = 5.0
     if model.scaling:
         spread *= model.scenario.formation.scale_min
+        pad = 0.0
     if leader_only:
-        centre_off, spread = np.zeros(2), 0.0
+        centre_off, spread, pad = np.zeros(2), 0.0, 0.0
     import shapely
 
-    grow = spread + lim.safety_distance_m + 1.0
+    grow = spread + lim.safety_distance_m + pad
     return [
         shapely.affinity.translate(z.polygon.buffer(grow, quad_segs=2), *centre_off)
         for z in model.zones

@@ -144,9 +144,9 @@ def test_a_fine_regular_polygon_plans_as_the_cylinder_it_approximates():
     def apart(p, q):
         return float(np.max(np.linalg.norm(p.states[0, :, :2] - q.states[0, :, :2], axis=1)))
 
-    assert apart(free, a) > 3.0  # the obstacle moves the path
-    # the polygon (one convex part of 96 edges) keeps at most log(96) / k = 0.46 m more
-    # clearance than the cylinder; the two paths agree to that
+    # the polygon (one convex part of n edges) keeps at most log(n) / k (2.3 m) more
+    # clearance than the cylinder; the two paths agree to that, the obstacle moves them more
+    bound = math.log(n) / SHARPNESS_PER_M
     extra = b.summary["min_obstacle_clearance_m"] - a.summary["min_obstacle_clearance_m"]
-    assert 0.0 <= extra <= math.log(n) / SHARPNESS_PER_M + 0.05
-    assert apart(a, b) < 0.5
+    assert 0.0 <= extra <= bound + 0.05
+    assert apart(a, b) < bound < apart(free, a)

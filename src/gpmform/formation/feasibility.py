@@ -461,6 +461,7 @@ def check_solver_options(model: FormationModel, base: dict | None = None) -> Non
 #: the scenario keys behind each constraint family of the formation problems
 _FAMILIES = {
     "obstacle_clearance": "keep-out clearance (terrain.peaks, limits.safety_distance_m)",
+    "zone_clearance": "no-fly zone clearance (no_fly, limits.safety_distance_m)",
     "terrain_clearance": "terrain clearance (limits.ground_clearance_m, terrain)",
     "rotor_thrust": "rotor thrust >= 0 (limits.u1_N, limits.u2_Nm..u4_Nm, vehicle)",
     "follower_rotor_thrust": (

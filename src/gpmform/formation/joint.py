@@ -22,6 +22,7 @@ from .transformed import (
     add_rotor_constraint,
     add_scale_states,
     add_vehicle_states,
+    add_zone_rows,
     clearance_margin,
     terrain_row_bounds,
 )
@@ -107,8 +108,9 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
         margin_o = clearance_margin(model, "obstacles")
         return [model.obstacle_softmin([(xi[0], xi[1])], margin_o) for xi in xs(x)]
 
-    if model.has_obstacles:
+    if model.keepouts:
         ph.add_path_constraint("obstacle_clearance", obstacles, lower=1.0, upper=np.inf, scale=1.0)
+    add_zone_rows(ph, model, lambda x: [(xi[0], xi[1]) for xi in xs(x)])
     ground_lo, ground_hi = terrain_row_bounds(model)
     ph.add_path_constraint(
         "terrain_clearance",

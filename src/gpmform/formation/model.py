@@ -33,8 +33,7 @@ __all__ = [
 ]
 
 
-#: metres of a no-fly zone's clearance per unit of the obstacle soft-minimum's scale: its
-#: conservatism log(n + 1) / 100 is then 0.1 m per e-fold of terms
+#: the no-fly zone rows' scale [m]
 ZONE_SCALE_M = 10.0
 
 
@@ -105,36 +104,24 @@ class FormationModel:
             ((px - k.x_m) ** 2 + (py - k.y_m) ** 2) / (k.radius_m + rs) ** 2 for k in self.keepouts
         ]
 
-    def zone_clearance(self, px: Any, py: Any, margin_m: float) -> list[Any]:
-        """``1 + (d - R_s - margin) / ZONE_SCALE_M`` for every convex part of every no-fly
-        zone, d its smooth (conservative) distance; >= 1 is clear."""
+    def zone_clearance(self, points: list[tuple[Any, Any]], margin_m: float) -> list[Any]:
+        """``d - R_s - margin`` [m] for every point and every convex part of every no-fly
+        zone, d the part's smooth (conservative) distance; >= 0 is clear. One row each: a
+        soft minimum over them would add its own sharpness to the half-planes'."""
         rs = self.scenario.limits.safety_distance_m + margin_m
-        return [
-            1.0 + (d - rs) / ZONE_SCALE_M for z in self.zones for d in z.smooth_clearance(px, py)
-        ]
+        return [d - rs for px, py in points for z in self.zones for d in z.smooth_clearance(px, py)]
 
     def obstacle_softmin(self, points: list[tuple[Any, Any]], margin_m: float) -> Any:
-        """Smooth lower bound of the normalised clearance over all (point, obstacle) pairs.
+        """Smooth lower bound of the normalised clearance over all (point, keep-out) pairs.
 
         ``-log(exp(-k c_cap) + sum_j exp(-k c_j)) / k`` with ``c_j = d_j^2 / (R + R_s +
-        margin)^2`` for a keep-out cylinder and :meth:`zone_clearance` for a no-fly zone's
-        part: always <= min(c_cap, min_j c_j), and within ``log(n + 1) / k`` of it.
+        margin)^2``: always <= min(c_cap, min_j c_j), and within ``log(n + 1) / k`` of it.
         Requiring it >= 1 therefore implies every pair is clear (it is conservative), with
         one row per node instead of one per pair (30 for the seed). k = 100, c_cap = 3:
         when one pair is active the conservatism is below 0.7 % of R^2; exp(-k c_cap) keeps
         the logarithm finite far from every obstacle.
         """
         k, c_cap = 100.0, 3.0
-        if self.zones:  # a zone's term has no lower bound: shift by the smallest term
-            terms = [c for px, py in points for c in self.obstacle_clearance_sq(px, py, margin_m)]
-            terms += [c for px, py in points for c in self.zone_clearance(px, py, margin_m)]
-            low = c_cap
-            for c in terms:
-                low = ca.fmin(low, c)
-            total = ca.exp(-k * (c_cap - low))
-            for c in terms:
-                total = total + ca.exp(-k * (c - low))
-            return low - ca.log(total) / k
         total = math.exp(-k * c_cap)
         for px, py in points:
             for c in self.obstacle_clearance_sq(px, py, margin_m):

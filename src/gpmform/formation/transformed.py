@@ -36,7 +36,7 @@ from gpmform.wind import ForecastWind
 
 from .cost import final_time, vehicle_cost, yaw_accel_weight
 from .geometry import extreme_slots
-from .model import FormationModel, follower_controls, follower_motion, rhs_in_wind
+from .model import ZONE_SCALE_M, FormationModel, follower_controls, follower_motion, rhs_in_wind
 
 __all__ = [
     "build_transformed",
@@ -56,6 +56,7 @@ __all__ = [
     "add_scale_states",
     "ceiling_offset",
     "terrain_row_bounds",
+    "add_zone_rows",
 ]
 
 
@@ -143,6 +144,19 @@ def clearance_margin(model: FormationModel, family: str) -> float:
     "terrain", "ceiling") [m]: what the NLP's clearance rows add to the limit."""
     sv = model.scenario.solver
     return sv.constraint_margin_m + sv.backoff.get(family, (0.0, False))[0]
+
+
+def add_zone_rows(ph: ocp.Phase, model: FormationModel, points: Any) -> None:
+    """The no-fly zone rows of every vehicle (``points(x)``: their horizontal positions)."""
+    if model.zones:
+        margin = clearance_margin(model, "obstacles")
+        ph.add_path_constraint(
+            "zone_clearance",
+            lambda t, x, u, p: model.zone_clearance(points(x), margin),
+            lower=0.0,
+            upper=np.inf,
+            scale=ZONE_SCALE_M,
+        )
 
 
 def terrain_row_bounds(model: FormationModel) -> tuple[float, float]:
@@ -534,8 +548,9 @@ def build_transformed(
             [(x.vec[0] - o[0], x.vec[1] - o[1]) for o in off], clearance_margin(model, "obstacles")
         )
 
-    if model.has_obstacles:
+    if model.keepouts:
         ph.add_path_constraint("obstacle_clearance", obstacles, lower=1.0, upper=np.inf, scale=1.0)
+    add_zone_rows(ph, model, lambda x: [(x.vec[0] - o[0], x.vec[1] - o[1]) for o in off])
 
     def terrain(t, x, u, p):
         return [
@@ -671,7 +686,7 @@ def add_rotating_follower_constraints(
         k = x.vec[layout.scale_index] if model.scaling else 1.0
         return [[x.vec[j] + k * w for j, w in enumerate(model.slot_world(chi, r))] for r in slots]
 
-    if model.has_obstacles:
+    if model.keepouts:
         ph.add_path_constraint(
             "obstacle_clearance",
             lambda t, x, u, p: model.obstacle_softmin(
@@ -681,6 +696,7 @@ def add_rotating_follower_constraints(
             upper=np.inf,
             scale=1.0,
         )
+    add_zone_rows(ph, model, lambda x: [(q[0], q[1]) for q in positions(x)])
     ground_lo, ground_hi = terrain_row_bounds(model)
     ph.add_path_constraint(
         "terrain_clearance",

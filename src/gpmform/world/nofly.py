@@ -33,9 +33,9 @@ from .site import Site, require
 
 __all__ = ["NoFlyZone", "zones_from_scenario", "SHARPNESS_PER_M"]
 
-#: k of the half-plane log-sum-exp [1/m]: within log(m)/k of the max (0.14 m for 4 edges,
-#: 0.42 m for 64)
-SHARPNESS_PER_M = 10.0
+#: k of the half-plane log-sum-exp [1/m]: within log(m)/k of the max (0.69 m for 4 edges,
+#: 2.1 m for 64); a sharper one bends the rows too fast for IPOPT's steps over kilometres
+SHARPNESS_PER_M = 2.0
 #: a polygon of more vertices than this is refused (each edge is an NLP term)
 MAX_VERTICES = 200
 #: zones in one scenario
