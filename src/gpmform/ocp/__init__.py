@@ -15,8 +15,9 @@ from .refine import (
     estimate_errors,
     solve,
 )
+from .registry import SolverSpec, merge
 from .solution import PhaseSolution, Simulation, Solution
-from .solvers import SOLVERS, SolverError, default_options
+from .solvers import REGISTRY, SOLVERS, SolverError, default_options
 from .transcription import COMPILE_MIN_VARIABLES, Transcription
 
 __all__ = [
@@ -41,6 +42,9 @@ __all__ = [
     "RESTART_OPTIONS",
     "SolverError",
     "SOLVERS",
+    "REGISTRY",
+    "SolverSpec",
+    "merge",
     "default_options",
     "lg_nodes",
     "differentiation_matrix",

@@ -41,8 +41,9 @@ import numpy as np
 from .mesh import Mesh
 from .nodes import integration_matrix, lg_nodes
 from .problem import Problem
+from .registry import merge
 from .solution import Solution
-from .solvers import WALL_TIME_STATUS, capped_wall_time
+from .solvers import REGISTRY, RESTART_OPTIONS, WALL_TIME_STATUS, capped_wall_time
 from .transcription import Transcription
 
 __all__ = [
@@ -64,10 +65,6 @@ class MeshToleranceWarning(UserWarning):
     """A solve succeeded on a mesh whose error estimate exceeds the requested tolerance."""
 
 
-#: IPOPT options of a solve on a refined mesh (see ``RefineOptions.restart_options``)
-RESTART_OPTIONS: dict[str, Any] = {"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6}
-
-
 @dataclass(frozen=True)
 class RefineOptions:
     """Settings of the hp mesh refinement loop.
@@ -85,8 +82,9 @@ class RefineOptions:
     phase_tol : dict, optional
         Tolerance of named phases (phase name -> tol) where it differs from ``tol``.
     restart_options : dict, optional
-        IPOPT options of the solves on refined meshes, over the ``options`` of
-        :func:`solve`. Such a solve starts from the previous mesh's optimum, so by default
+        Options of the solves on refined meshes, over the ``options`` of :func:`solve`,
+        for a solver with a restart set (``SolverSpec.restart``; IPOPT's; the SQPs take
+        none). Such a solve starts from the previous mesh's optimum, so by default
         it begins near the end of the barrier path (:data:`RESTART_OPTIONS`: ``mu_init``
         1e-5, ``bound_push`` and ``bound_frac`` 1e-6) whatever the first solve used;
         ``{}`` leaves ``options`` alone. (The planner drops the keys a scenario's
@@ -285,6 +283,7 @@ def solve(
     limit: str | None = None  # which limit: max_iterations, max_nodes, unchanged
     errors: dict[str, np.ndarray] = {}
     t_wall = time.perf_counter()
+    spec = REGISTRY.resolve(solver, options)
     try:
         for it in range(n_iter + 1):
             left = None if deadline is None else deadline - time.perf_counter()
@@ -294,9 +293,9 @@ def solve(
             for ph in problem.phases:
                 ph.mesh = meshes[ph.name]
             opts = dict(options or {})
-            if sol is not None and solver == "ipopt" and refine is not None:
+            if sol is not None and refine is not None and spec.restart is not None:
                 restart = refine.restart_options
-                opts.update(RESTART_OPTIONS if restart is None else restart)
+                opts = merge(opts, spec.restart if restart is None else restart)
             capped = False
             if left is not None:
                 opts, capped = capped_wall_time(solver, opts, left)

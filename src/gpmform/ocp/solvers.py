@@ -1,8 +1,11 @@
-"""NLP solvers behind one name: ``"ipopt"`` (interior point), ``"sqp"`` (gpmform's own SQP,
-:mod:`gpmform.ocp.sqp`) and ``"sqpmethod"`` (CasADi's SQP, kept for comparison).
+"""The registered NLP solvers (:data:`REGISTRY`): ``"ipopt"`` (interior point), ``"sqp"``
+(gpmform's own SQP, :mod:`gpmform.ocp.sqp`) and ``"sqpmethod"`` (CasADi's SQP, kept for
+comparison), each a :class:`~gpmform.ocp.registry.SolverSpec` that owns its defaults,
+option checks, warm-start and restart options and statistics.
 
-All are selected by name; plugin options are passed through, and an option given as
-``None`` removes gpmform's default (``{"convexify_strategy": None}``: no convexification).
+All are selected by name; plugin options are merged over gpmform's defaults
+(:func:`~gpmform.ocp.registry.merge`), and an option given as ``None`` removes gpmform's
+default (``{"convexify_strategy": None}``: no convexification).
 Defaults were chosen by measurement (``benchmarks/ocp_examples.py``).
 
 IPOPT
@@ -66,16 +69,29 @@ import re
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
+from types import MappingProxyType
 from typing import Any
 
 import casadi as ca
 
-from .sqp import SQP, SQP_DEFAULTS
+from .registry import (
+    OptionError,
+    Registry,
+    SolverError,
+    SolverSpec,
+    UnknownSolver,
+    merge,
+    pruned,
+)
+from .sqp import QPSOL_DEFAULTS, SQP, SQP_DEFAULTS
 
 __all__ = [
     "SolverError",
     "OptionError",
+    "UnknownSolver",
+    "REGISTRY",
+    "RESTART_OPTIONS",
     "WALL_TIME_STATUS",
     "capped_wall_time",
     "check_options",
@@ -87,101 +103,246 @@ __all__ = [
     "default_options",
 ]
 
-
-class SolverError(RuntimeError):
-    """The NLP solver could not run (not: could not converge; that is a status)."""
-
-
-class OptionError(SolverError):
-    """A solver option the solver refuses; ``key`` names it, the message says why."""
-
-    def __init__(self, key: str, reason: str):
-        super().__init__(f"{key}: {reason}")
-        self.key = key
-        self.reason = reason
-
-
-SOLVERS = ("ipopt", "sqp", "sqpmethod")
-
-_IPOPT_DEFAULTS: dict[str, Any] = {
-    "print_level": 0,
-    "sb": "yes",
-    "tol": 1e-9,
-    "max_iter": 3000,
-    "mu_strategy": "adaptive",
-}
-
-_QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
-    "qpoases": {"printLevel": "none", "sparse": True, "error_on_fail": False},
-    "qrqp": {
-        "print_iter": False,
-        "print_header": False,
-        "print_info": False,
-        "error_on_fail": False,
-    },
-    "osqp": {
-        "osqp": {"verbose": False, "eps_abs": 1e-10, "eps_rel": 1e-10, "polish": True},
-        "error_on_fail": False,
-    },
-    "highs": {"highs": {"output_flag": False}, "error_on_fail": False},
-    "piqp": {"piqp": {"eps_abs": 1e-10, "eps_rel": 1e-10}, "error_on_fail": False},
-}
-
-#: QP solver of SQP solves that start from a previous solution (see the module docstring).
-SQP_WARM_QPSOL = "piqp"
-
-_SQP_DEFAULTS: dict[str, Any] = {
-    "qpsol": "qpoases",
-    "convexify_strategy": "eigen-clip",
-    "convexify_margin": 1e-7,
-    "max_iter_eig": 5000,
-    "max_iter_ls": 30,
-    "hessian_approximation": "exact",
-    "max_iter": 300,
-    "tol_pr": 1e-9,
-    "tol_du": 1e-6,
-    "min_step_size": 1e-12,
-    "print_header": False,
-    "print_iteration": False,
-    "print_status": False,
-    "error_on_fail": False,
-}
-
-
-def default_options(name: str) -> dict[str, Any]:
-    """The plugin options gpmform uses for solver ``name`` (a copy)."""
-    if name == "ipopt":
-        return copy.deepcopy(_IPOPT_DEFAULTS)
-    if name == "sqp":
-        return copy.deepcopy(SQP_DEFAULTS)
-    if name == "sqpmethod":
-        out = copy.deepcopy(_SQP_DEFAULTS)
-        out["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS[out["qpsol"]])
-        return out
-    raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
-
-
 #: Values of gpmform's SQP option ``start_multipliers``: "auto" (least-squares when the
 #: solve starts from a solution, else zero), "least-squares" (always), "zero" (never).
 START_MULTIPLIERS = ("auto", "least-squares", "zero")
 
-#: Wall-clock budget of one SQP solve, seconds (gpmform option ``max_wall_time_s``).
-SQP_MAX_WALL_TIME_S = 120.0
-
 #: The status of a solve its wall-clock option stopped (IPOPT's, and both SQPs')
 WALL_TIME_STATUS = "Maximum_WallTime_Exceeded"
 
-#: Each solver's wall-clock option: IPOPT's own ``max_wall_time``, gpmform's
-#: ``max_wall_time_s`` for both SQPs (sqpmethod has none of its own)
-_WALL_TIME_OPTION = {
-    "ipopt": "max_wall_time",
-    "sqp": "max_wall_time_s",
-    "sqpmethod": "max_wall_time_s",
-}
+#: Wall-clock budget of one SQP solve, seconds (option ``max_wall_time_s`` of both SQPs)
+SQP_MAX_WALL_TIME_S = SQP_DEFAULTS["max_wall_time_s"]
 
-#: The least wall time a capped solve is given [s]: IPOPT refuses ``max_wall_time <= 0``,
-#: and a solve stopped at once still returns its start as the last iterate
-_LEAST_WALL_S = 1e-6
+#: QP solver of sqpmethod solves that start from a previous solution (module docstring)
+SQP_WARM_QPSOL = "piqp"
+
+#: gpmform's own options of both SQPs (not passed to sqpmethod)
+_SQP_OWN = ("max_wall_time_s", "start_multipliers")
+
+#: the limits that stop either SQP: status -> (option, unit)
+_SQP_LIMITS = MappingProxyType(
+    {
+        "Maximum_Iterations_Exceeded": ("max_iter", ""),
+        WALL_TIME_STATUS: ("max_wall_time_s", " s"),
+    }
+)
+
+
+def merged_options(base: Mapping[str, Any], user: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``user`` (:func:`gpmform.ocp.registry.merge`, at every depth)."""
+    return merge(base, user)
+
+
+# ---------------------------------------------------------------------- IPOPT
+class Ipopt(SolverSpec):
+    """IPOPT (interior point, MUMPS), through CasADi's ``nlpsol``."""
+
+    name = "ipopt"
+    title = "IPOPT, interior point"
+    defaults = MappingProxyType(
+        {"print_level": 0, "sb": "yes", "tol": 1e-9, "max_iter": 3000, "mu_strategy": "adaptive"}
+    )
+    #: a refined mesh starts from the previous one's optimum: near the end of the barrier
+    #: path, variables pushed little off their bounds (``ocp.RESTART_OPTIONS``)
+    restart = MappingProxyType({"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6})
+    #: IPOPT's primal-dual warm start, 1e-9 off the bounds (``WARM_OPTIONS``)
+    warm = MappingProxyType(
+        {
+            "warm_start_init_point": "yes",
+            "warm_start_bound_push": 1e-9,
+            "warm_start_bound_frac": 1e-9,
+            "warm_start_slack_bound_frac": 1e-9,
+            "warm_start_slack_bound_push": 1e-9,
+            "warm_start_mult_bound_push": 1e-9,
+            "mu_init": 1e-6,
+        }
+    )
+    wall_time_key = "max_wall_time"
+    limits = MappingProxyType(
+        {
+            "Maximum_Iterations_Exceeded": ("max_iter", ""),
+            WALL_TIME_STATUS: ("max_wall_time", " s"),
+            "Maximum_CpuTime_Exceeded": ("max_cpu_time", " s"),
+        }
+    )
+    #: iterations of the one-variable NLP that checks an option (None: to convergence)
+    check_max_iter: int | None = None
+
+    def make(self, nlp, options, *, expand, derivatives=None):  # type: ignore[no-untyped-def]
+        return _IpoptSolver(self, nlp, dict(options), expand, derivatives)
+
+    def check(self, options: Mapping[str, Any], base: Mapping[str, Any]) -> None:
+        for key, value in options.items():
+            if key in _SQP_OWN:
+                raise OptionError(key, "is an option of the SQP solver; remove it for IPOPT")
+            _check_ipopt_value(self, key, value, base)
+            reason = _refusal(self, {key: value}, base)
+            if reason:
+                raise OptionError(key, reason)
+
+    def nlpsol_options(self, plugin: Mapping[str, Any]) -> dict[str, Any]:
+        """CasADi ``nlpsol`` options that run IPOPT with ``plugin``."""
+        return {"ipopt": dict(plugin), "print_time": False, "error_on_fail": False}
+
+
+# ---------------------------------------------------------------------- gpmform's SQP
+class GpmformSQP(SolverSpec):
+    """gpmform's SQP (:mod:`gpmform.ocp.sqp`); with ``engine = "sqpmethod"``, CasADi's."""
+
+    name = "sqp"
+    title = "gpmform's SQP, IPOPT per QP"
+    defaults = MappingProxyType({**SQP_DEFAULTS, "start_multipliers": "auto"})
+    wall_time_key = "max_wall_time_s"
+    limits = _SQP_LIMITS
+    own_keys = ("start_multipliers",)
+    engines = MappingProxyType({"gpmform": "sqp", "sqpmethod": "sqpmethod"})
+    qp_bound = ("qpsol", "qpsol_options", "exact_pr", "exact_du", "warm_qp_pr")
+    full_hessian = True
+    start_multipliers = "any"
+
+    def plugin_options(self, options: Mapping[str, Any]) -> dict[str, Any]:
+        """The SQP's options: given ones (its defaults apply inside :class:`SQP`, where
+        ``None`` has meanings of its own), ``qpsol_options`` over the QP solver's."""
+        out = dict(options)
+        given = out.get("qpsol_options")
+        if isinstance(given, Mapping):
+            qpsol = out.get("qpsol", SQP_DEFAULTS["qpsol"])
+            out["qpsol_options"] = pruned(merge(QPSOL_DEFAULTS.get(qpsol, {}), given))
+        return out
+
+    def make(self, nlp, options, *, expand, derivatives=None):  # type: ignore[no-untyped-def]
+        return _OwnSQP(self, nlp, self.plugin_options(options), expand, derivatives)
+
+    def check(self, options: Mapping[str, Any], base: Mapping[str, Any]) -> None:
+        """gpmform's own SQP: its option names, values checked as it runs."""
+        for key, value in options.items():
+            if key in _SQP_OWN:
+                _check_own_sqp_option(key, value)
+            elif key in ("qpsol", "qpsol_options"):
+                _check_qp_option(key, value, {**base, **options}.get("qpsol", "nlpsol"))
+            elif key not in SQP_DEFAULTS:
+                raise OptionError(
+                    key, f"is not an option of gpmform's SQP ({', '.join(SQP_DEFAULTS)})"
+                )
+            else:
+                _check_number(key, value, SQP_DEFAULTS[key])
+
+    def known_options(self) -> tuple[str, ...]:
+        return (*SQP_DEFAULTS, *_SQP_OWN, self.engine_key)
+
+    def stats(self, solver: Any, res: Mapping[str, Any]) -> dict[str, Any]:
+        out = super().stats(solver, res)
+        st = solver.stats()
+        out["qpsol"] = solver.used_qpsol
+        for k in (
+            "qp_solves",
+            "qp_failures",
+            "qp_time_s",
+            "soc_accepted",
+            "regularised",
+            "damping_max",
+            "qp_warm_retries",
+        ):
+            out[k] = st.get(k)
+        return out
+
+
+# ---------------------------------------------------------------------- CasADi's sqpmethod
+class SqpMethod(SolverSpec):
+    """CasADi's ``sqpmethod``: exact Hessian convexified by eigenvalue clipping, a sparse
+    QP solver (see the module docstring)."""
+
+    name = "sqpmethod"
+    title = "CasADi's sqpmethod (kept for comparison)"
+    defaults = MappingProxyType(
+        {
+            "qpsol": "qpoases",
+            "convexify_strategy": "eigen-clip",
+            "convexify_margin": 1e-7,
+            "max_iter_eig": 5000,
+            "max_iter_ls": 30,
+            "hessian_approximation": "exact",
+            "max_iter": 300,
+            "tol_pr": 1e-9,
+            "tol_du": 1e-6,
+            "min_step_size": 1e-12,
+            "print_header": False,
+            "print_iteration": False,
+            "print_status": False,
+            "error_on_fail": False,
+            "max_wall_time_s": SQP_MAX_WALL_TIME_S,
+            "start_multipliers": "auto",
+        }
+    )
+    #: the QP solvers' own defaults; IPOPT as sqpmethod's QP solver (``nlpsol``, CasADi
+    #: deriving the QP) takes the caller's options alone
+    qp_defaults = MappingProxyType({k: v for k, v in QPSOL_DEFAULTS.items() if k != "nlpsol"})
+    wall_time_key = "max_wall_time_s"
+    limits = _SQP_LIMITS
+    own_keys = _SQP_OWN
+    engines = MappingProxyType({"sqpmethod": "sqpmethod"})
+    qp_bound = ("qpsol", "qpsol_options", "convexify_strategy", "convexify_margin", "max_iter_eig")
+    lift = True
+    full_hessian = True
+    start_multipliers = "solution"
+    #: one iteration of the one-variable NLP is enough to check an option
+    check_max_iter: int | None = 1
+
+    def default_options(self) -> dict[str, Any]:
+        return self.plugin_options({})
+
+    def plugin_options(self, options: Mapping[str, Any]) -> dict[str, Any]:
+        """Its defaults, the chosen QP solver's defaults, ``options`` over them; ``None``
+        dropped."""
+        qpsol = options.get("qpsol", self.defaults["qpsol"])
+        qp = {"qpsol_options": self.qp_defaults.get(qpsol, {})}
+        return pruned(merge(self.defaults, qp, options))
+
+    def make(self, nlp, options, *, expand, derivatives=None):  # type: ignore[no-untyped-def]
+        return _SqpMethodSolver(self, nlp, dict(options), expand, derivatives)
+
+    def check(self, options: Mapping[str, Any], base: Mapping[str, Any]) -> None:
+        for key, value in options.items():
+            if key in _SQP_OWN:
+                _check_own_sqp_option(key, value)
+                continue
+            reason = _refusal(self, {key: value}, base)
+            if not reason and key == "max_iter" and isinstance(value, int) and value < 0:
+                reason = f"must be >= 0 (got {value})"
+            if reason:
+                raise OptionError(key, reason)
+
+    def nlpsol_options(self, plugin: Mapping[str, Any]) -> dict[str, Any]:
+        """CasADi ``nlpsol`` options that run sqpmethod with ``plugin``."""
+        return {**plugin, "print_time": False}
+
+    def stats(self, solver: Any, res: Mapping[str, Any]) -> dict[str, Any]:
+        out = super().stats(solver, res)
+        clock = solver.clock
+        if out["status"] == "User_Requested_Stop" and clock is not None and clock.stopped:
+            out["status"] = WALL_TIME_STATUS
+        out["qpsol"] = solver.used_qpsol
+        return out
+
+
+#: The registered solvers (a new one: its :class:`~gpmform.ocp.registry.SolverSpec` and a
+#: line here)
+REGISTRY = Registry(Ipopt(), GpmformSQP(), SqpMethod())
+
+#: The registered solvers' names
+SOLVERS = tuple(REGISTRY)
+
+#: IPOPT's primal-dual warm start over a cold solve's options: what a warm re-solve uses
+#: unless the caller gives ``warm_options``
+WARM_OPTIONS: dict[str, Any] = dict(REGISTRY["ipopt"].warm or {})
+
+#: IPOPT options of a solve on a refined mesh (``RefineOptions.restart_options``)
+RESTART_OPTIONS: dict[str, Any] = dict(REGISTRY["ipopt"].restart or {})
+
+
+def default_options(name: str) -> dict[str, Any]:
+    """The plugin options gpmform uses for solver ``name`` (a copy)."""
+    return REGISTRY[name].default_options()
 
 
 def capped_wall_time(
@@ -195,21 +356,243 @@ def capped_wall_time(
     ``None``: none). Why: a deadline over several solves must hold inside each one, while a
     caller's tighter per-solve limit stays its own.
     """
-    key = _WALL_TIME_OPTION.get(name)
-    if key is None:
-        raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
-    if name == "ipopt":
-        default = math.inf
-    elif name == "sqp" and options.get("engine", "gpmform") == "gpmform":
-        default = SQP_DEFAULTS[key]
-    else:
-        default = SQP_MAX_WALL_TIME_S
-    own = options.get(key, default)
-    own = math.inf if own is None else float(own)
-    cap = max(float(left_s), _LEAST_WALL_S)
-    if own <= cap:
-        return dict(options), False
-    return {**options, key: cap}, True
+    return REGISTRY.resolve(name, options).capped_wall_time(options, left_s)
+
+
+def _without_engine(name: str, options: Mapping[str, Any]) -> dict[str, Any]:
+    """``options`` without the ``engine`` key, where solver ``name`` reads it."""
+    named = REGISTRY[name]
+    return {k: v for k, v in options.items() if not (named.engines and k == named.engine_key)}
+
+
+def check_options(name: str, options: dict[str, Any], base: dict[str, Any] | None = None) -> None:
+    """Check each of ``options`` of solver ``name`` on a one-variable NLP, before a solve.
+
+    Every option is given alone (over gpmform's defaults and ``base``, the caller's own
+    options) to a solver built for
+    min x^2 s.t. -1 <= x <= 1 and run once, so that the solver's own checks of names,
+    types and ranges run in milliseconds instead of after the real problem is built.
+
+    Raises
+    ------
+    OptionError
+        Naming the first refused option and the solver's reason (one line).
+    """
+    base = dict(base or {})
+    spec = REGISTRY.resolve(name, {**base, **options})
+    spec.check(_without_engine(name, options), _without_engine(name, base))
+
+
+def make_solver(
+    name: str,
+    nlp: dict[str, Any],
+    options: dict[str, Any],
+    *,
+    expand: bool,
+    derivatives: dict[str, Any] | None = None,
+) -> Any:
+    """The solver ``name`` for ``nlp``; ``derivatives``: derivative Functions as ``nlpsol``
+    options (``jac_g``/``jac_fg``, ``hess_lag``; see :mod:`gpmform.ocp.structure`). The
+    option ``engine`` of ``"sqp"`` ("gpmform" or "sqpmethod") picks the SQP that runs."""
+    spec = REGISTRY.resolve(name, options)
+    return spec.make(nlp, _without_engine(name, options), expand=expand, derivatives=derivatives)
+
+
+def read_stats(solver: Any, res: dict[str, Any]) -> dict[str, Any]:
+    """``status``, ``success``, ``iterations`` of ``solver``'s last solve, and its own."""
+    return solver.spec.stats(solver, res)
+
+
+# ---------------------------------------------------------------------- the solvers
+class _CasadiSolver:
+    """A CasADi ``nlpsol`` of one spec, with the transcription's derivatives."""
+
+    def __init__(
+        self,
+        spec: Ipopt | SqpMethod,
+        nlp: dict[str, Any],
+        expand: bool,
+        derivatives: dict[str, Any] | None,
+    ):
+        self.spec = spec
+        self.name = spec.name
+        self._given: dict[str, Any] = dict(derivatives or {})
+        self._nlp = nlp
+        # the given functions are already per-node SX
+        self._expand = False if self._given else expand
+        self.start_multipliers = "auto"
+        self.clock: _WallClock | None = None
+        self.used_qpsol: str | None = None
+        self.last: Any = None
+
+    def _calc(self) -> dict[str, Any]:
+        # the parameters' multipliers need CasADi AD through the node functions, which
+        # compiled ones do not have; gpmform does not use them
+        return {"calc_lam_p": False} if self._given else {}
+
+    def _nlpsol(self, plugin: Mapping[str, Any], label: str) -> Any:
+        opts = {
+            **self.spec.nlpsol_options(plugin),
+            "expand": self._expand,
+            **self._calc(),
+            **self._given,
+        }
+        if self.clock is not None:
+            opts["iteration_callback"] = self.clock
+        return ca.nlpsol(label, self.spec.name, self._nlp, opts)
+
+    def stats(self) -> dict[str, Any]:
+        return self.last.stats()
+
+
+class _IpoptSolver(_CasadiSolver):
+    """IPOPT, and a second IPOPT with the warm-start options for primal-dual re-solves."""
+
+    def __init__(
+        self,
+        spec: Ipopt,
+        nlp: dict[str, Any],
+        options: dict[str, Any],
+        expand: bool,
+        derivatives: dict[str, Any] | None,
+    ):
+        super().__init__(spec, nlp, expand, derivatives)
+        #: IPOPT options of primal-dual warm re-solves (gpmform's option), else the
+        #: spec's warm start over the cold solve's
+        warm_given = options.pop("warm_options", None)
+        if "start_multipliers" in options:
+            raise SolverError(
+                "start_multipliers is an SQP option; IPOPT fits its own start multipliers "
+                "(remove it, or use solver 'sqp')"
+            )
+        plugin = spec.plugin_options(options)
+        self._plugin = plugin
+        self._cold = self._nlpsol(plugin, "gpm_ipopt")
+        self._warm: Any = None
+        if warm_given is None:
+            self._warm_plugin = merge(plugin, spec.warm)
+        else:
+            self._warm_plugin = spec.plugin_options(dict(warm_given))
+        self.last = self._cold
+
+    def solve(
+        self, args: dict[str, Any], warm: bool = False, from_solution: bool = False
+    ) -> dict[str, Any]:
+        """Run IPOPT; ``warm``: a primal-dual start (the warm-start options)."""
+        solver = self._cold
+        if warm:
+            if self._warm is None:
+                self._warm = self._nlpsol(self._warm_plugin, "gpm_ipopt")
+            solver = self._warm
+        self.last = solver
+        with heap_padding():
+            return solver(**args)
+
+
+class _SqpMethodSolver(_CasadiSolver):
+    """CasADi's sqpmethod, with a wall clock and the warm QP solver from a solution."""
+
+    def __init__(
+        self,
+        spec: SqpMethod,
+        nlp: dict[str, Any],
+        options: dict[str, Any],
+        expand: bool,
+        derivatives: dict[str, Any] | None,
+    ):
+        super().__init__(spec, nlp, expand, derivatives)
+        if "warm_options" in options:
+            raise SolverError("warm_options is an IPOPT option (remove it, or use 'ipopt')")
+        plugin = spec.plugin_options(options)
+        limit = plugin.pop("max_wall_time_s", None)
+        if limit is not None and math.isfinite(limit):
+            self.clock = _WallClock(nlp, limit)
+        self.start_multipliers = plugin.pop("start_multipliers", "auto")
+        if self.start_multipliers not in START_MULTIPLIERS:
+            raise SolverError(
+                f"sqp option start_multipliers must be one of {START_MULTIPLIERS} "
+                f"(got {self.start_multipliers!r})"
+            )
+        # switch to the warm QP solver only while the caller has not chosen a QP solver
+        self._auto_qpsol = "qpsol" not in options
+        self._plugin = plugin
+        self._cold = self._make(plugin)
+        self._warm: Any = None
+        self.last = self._cold
+        self.used_qpsol = plugin.get("qpsol")
+
+    def _make(self, plugin: Mapping[str, Any]) -> Any:
+        with _quiet_c_stdout():  # qpOASES prints its licence banner on construction
+            return self._nlpsol(plugin, "gpm_sqp")
+
+    def solve(
+        self, args: dict[str, Any], warm: bool = False, from_solution: bool = False
+    ) -> dict[str, Any]:
+        """Run sqpmethod; from a solution (``warm``, ``from_solution``) with the warm QP
+        solver unless the caller chose one."""
+        solver = self._cold
+        self.used_qpsol = self._plugin.get("qpsol")
+        if self._auto_qpsol and (warm or from_solution):
+            if self._warm is None:
+                w = copy.deepcopy(self._plugin)
+                w["qpsol"] = SQP_WARM_QPSOL
+                w["qpsol_options"] = copy.deepcopy(self.spec.qp_defaults[SQP_WARM_QPSOL])
+                self._warm = self._make(w)
+            solver = self._warm
+            self.used_qpsol = SQP_WARM_QPSOL
+        self.last = solver
+        if self.clock is not None:
+            self.clock.start = time.perf_counter()
+            self.clock.stopped = False
+        with _quiet_c_stdout():
+            return solver(**args)
+
+    def stats(self) -> dict[str, Any]:
+        try:
+            return self.last.stats()
+        except RuntimeError:  # sqpmethod can stop without setting a return status
+            return {"return_status": "SQP_aborted", "success": False, "iter_count": -1}
+
+
+class _OwnSQP:
+    """gpmform's SQP (:mod:`gpmform.ocp.sqp`) behind the interface of the CasADi solvers."""
+
+    def __init__(
+        self,
+        spec: GpmformSQP,
+        nlp: dict[str, Any],
+        options: dict[str, Any],
+        expand: bool,
+        derivatives: dict[str, Any] | None,
+    ):
+        self.spec = spec
+        self.name = spec.name
+        self.clock = None
+        options = dict(options)
+        if "warm_options" in options:
+            raise SolverError("warm_options is an IPOPT option (remove it, or use 'ipopt')")
+        self.start_multipliers = options.pop("start_multipliers", "auto")
+        if self.start_multipliers not in START_MULTIPLIERS:
+            raise SolverError(
+                f"sqp option start_multipliers must be one of {START_MULTIPLIERS} "
+                f"(got {self.start_multipliers!r})"
+            )
+        try:
+            self._sqp = SQP(nlp, options, derivatives, expand)
+        except ValueError as exc:
+            raise SolverError(str(exc)) from None
+        self.used_qpsol = self._sqp.opts["qpsol"]
+        self.last = self._sqp
+
+    def solve(
+        self, args: dict[str, Any], warm: bool = False, from_solution: bool = False
+    ) -> dict[str, Any]:
+        """Run the SQP (``warm``, ``from_solution``: the start multipliers say it all)."""
+        with heap_padding():  # MUMPS inside IPOPT, once per QP
+            return self._sqp(**args)
+
+    def stats(self) -> dict[str, Any]:
+        return self._sqp.stats()
 
 
 class _WallClock(ca.Callback):
@@ -243,162 +626,6 @@ class _WallClock(ca.Callback):
     def eval(self, arg: list[Any]) -> list[Any]:
         self.stopped = time.perf_counter() - self.start > self.limit_s
         return [1 if self.stopped else 0]
-
-
-class _Solver:
-    def __init__(
-        self,
-        name: str,
-        nlp: dict[str, Any],
-        options: dict[str, Any],
-        expand: bool,
-        derivatives: dict[str, Any] | None = None,
-    ):
-        self.name = name
-        self._given: dict[str, Any] = dict(derivatives or {})
-        if self._given:
-            expand = False  # the given functions are already per-node SX
-        options = dict(options)
-        #: IPOPT options of primal-dual warm re-solves (gpmform's option), else WARM_OPTIONS
-        #: over the cold solve's
-        warm_given = options.pop("warm_options", None)
-        if warm_given is not None and name != "ipopt":
-            raise SolverError("warm_options is an IPOPT option (remove it, or use 'ipopt')")
-        self._clock: _WallClock | None = None
-        #: SQP's start multipliers: "auto", "least-squares" or "zero" (gpmform's option)
-        self.start_multipliers = "auto"
-        if name not in ("sqp", "sqpmethod") and "start_multipliers" in options:
-            raise SolverError(
-                "start_multipliers is an SQP option; IPOPT fits its own start multipliers "
-                "(remove it, or use solver 'sqp')"
-            )
-        if name == "sqpmethod":
-            limit = options.pop("max_wall_time_s", SQP_MAX_WALL_TIME_S)
-            if limit is not None and math.isfinite(limit):
-                self._clock = _WallClock(nlp, limit)
-            self.start_multipliers = options.pop("start_multipliers", "auto")
-            if self.start_multipliers not in START_MULTIPLIERS:
-                raise SolverError(
-                    f"sqp option start_multipliers must be one of {START_MULTIPLIERS} "
-                    f"(got {self.start_multipliers!r})"
-                )
-        # switch to the warm QP solver only while the user has not chosen a QP solver
-        self._auto_qpsol = name == "sqpmethod" and "qpsol" not in options
-        plugin = _plugin_options(name, options)
-        self._nlp = nlp
-        self._expand = expand
-        self._plugin = plugin
-        self._cold = self._make(plugin)
-        self._warm: Any = None
-        if warm_given is None:
-            self._warm_plugin = {**plugin, **WARM_OPTIONS}
-        else:
-            warm = merged_options(default_options(name), dict(warm_given))
-            self._warm_plugin = {k: v for k, v in warm.items() if v is not None}
-        self.last: Any = self._cold
-        self.used_qpsol = plugin.get("qpsol")
-
-    def _calc(self) -> dict[str, Any]:
-        # the parameters' multipliers need CasADi AD through the node functions, which
-        # compiled ones do not have; gpmform does not use them
-        return {"calc_lam_p": False} if self._given else {}
-
-    def _make(self, plugin: dict[str, Any]) -> Any:
-        if self.name == "ipopt":
-            opts = {
-                "ipopt": plugin,
-                "print_time": False,
-                "expand": self._expand,
-                "error_on_fail": False,
-                **self._calc(),
-                **self._given,
-            }
-            return ca.nlpsol("gpm_ipopt", "ipopt", self._nlp, opts)
-        opts = {
-            **plugin,
-            "print_time": False,
-            "expand": self._expand,
-            **self._calc(),
-            **self._given,
-        }
-        if self._clock is not None:
-            opts["iteration_callback"] = self._clock
-        with _quiet_c_stdout():  # qpOASES prints its licence banner on construction
-            return ca.nlpsol("gpm_sqp", "sqpmethod", self._nlp, opts)
-
-    def solve(
-        self, args: dict[str, Any], warm: bool = False, from_solution: bool = False
-    ) -> dict[str, Any]:
-        """Run the NLP solver; ``warm``: primal-dual start; ``from_solution``: a good guess."""
-        solver = self._cold
-        self.used_qpsol = self._plugin.get("qpsol")
-        if self.name == "sqpmethod" and self._auto_qpsol and (warm or from_solution):
-            if self._warm is None:
-                w = copy.deepcopy(self._plugin)
-                w["qpsol"] = SQP_WARM_QPSOL
-                w["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS[SQP_WARM_QPSOL])
-                self._warm = self._make(w)
-            solver = self._warm
-            self.used_qpsol = SQP_WARM_QPSOL
-        if warm and self.name == "ipopt":
-            if self._warm is None:
-                self._warm = self._make(self._warm_plugin)
-            solver = self._warm
-        self.last = solver
-        if self.name == "sqpmethod":
-            if self._clock is not None:
-                self._clock.start = time.perf_counter()
-                self._clock.stopped = False
-            with _quiet_c_stdout():
-                return solver(**args)
-        with heap_padding():
-            return solver(**args)
-
-    def stats(self) -> dict[str, Any]:
-        try:
-            return self.last.stats()
-        except RuntimeError:  # sqpmethod can stop without setting a return status
-            return {"return_status": "SQP_aborted", "success": False, "iter_count": -1}
-
-
-class _OwnSQP:
-    """gpmform's SQP (:mod:`gpmform.ocp.sqp`) behind the interface of :class:`_Solver`."""
-
-    name = "sqp"
-
-    def __init__(
-        self,
-        nlp: dict[str, Any],
-        options: dict[str, Any],
-        expand: bool,
-        derivatives: dict[str, Any] | None,
-    ):
-        options = dict(options)
-        if "warm_options" in options:
-            raise SolverError("warm_options is an IPOPT option (remove it, or use 'ipopt')")
-        self.start_multipliers = options.pop("start_multipliers", "auto")
-        if self.start_multipliers not in START_MULTIPLIERS:
-            raise SolverError(
-                f"sqp option start_multipliers must be one of {START_MULTIPLIERS} "
-                f"(got {self.start_multipliers!r})"
-            )
-        try:
-            self._sqp = SQP(nlp, options, derivatives, expand)
-        except ValueError as exc:
-            raise SolverError(str(exc)) from None
-        self._clock = None
-        self.used_qpsol = self._sqp.opts["qpsol"]
-        self.last = self._sqp
-
-    def solve(
-        self, args: dict[str, Any], warm: bool = False, from_solution: bool = False
-    ) -> dict[str, Any]:
-        """Run the SQP (``warm``, ``from_solution``: the start multipliers say it all)."""
-        with heap_padding():  # MUMPS inside IPOPT, once per QP
-            return self._sqp(**args)
-
-    def stats(self) -> dict[str, Any]:
-        return self._sqp.stats()
 
 
 #: glibc ``mallopt`` parameter numbers (malloc.h)
@@ -470,90 +697,6 @@ def _glibc() -> Any:
         return None
 
 
-#: IPOPT's primal-dual warm start, 1e-9 off the bounds, over a cold solve's options: what a
-#: warm re-solve uses unless the caller gives ``warm_options``
-WARM_OPTIONS: dict[str, Any] = {
-    "warm_start_init_point": "yes",
-    "warm_start_bound_push": 1e-9,
-    "warm_start_bound_frac": 1e-9,
-    "warm_start_slack_bound_frac": 1e-9,
-    "warm_start_slack_bound_push": 1e-9,
-    "warm_start_mult_bound_push": 1e-9,
-    "mu_init": 1e-6,
-}
-
-
-def merged_options(base: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
-    """``base`` updated by ``user``; nested option tables are merged one level down."""
-    out = dict(base)
-    for k, v in user.items():
-        out[k] = {**out[k], **v} if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
-
-
-def _plugin_options(name: str, options: dict[str, Any]) -> dict[str, Any]:
-    """The plugin options of solver ``name``: gpmform's defaults updated by ``options``
-    (another QP solver brings its own defaults; ``None`` drops a default)."""
-    plugin = default_options(name)
-    if name == "sqpmethod" and options.get("qpsol", plugin["qpsol"]) != plugin["qpsol"]:
-        plugin["qpsol_options"] = copy.deepcopy(_QPSOL_DEFAULTS.get(options["qpsol"], {}))
-    merged = merged_options(plugin, options)
-    return {k: v for k, v in merged.items() if v is not None}
-
-
-#: gpmform's own options of the SQP solver (not sqpmethod's)
-_SQP_OWN = ("max_wall_time_s", "start_multipliers")
-
-
-def check_options(name: str, options: dict[str, Any], base: dict[str, Any] | None = None) -> None:
-    """Check each of ``options`` of solver ``name`` on a one-variable NLP, before a solve.
-
-    Every option is given alone (over gpmform's defaults and ``base``, the caller's own
-    options) to a solver built for
-    min x^2 s.t. -1 <= x <= 1 and run once, so that the solver's own checks of names,
-    types and ranges run in milliseconds instead of after the real problem is built.
-
-    Raises
-    ------
-    OptionError
-        Naming the first refused option and the solver's reason (one line).
-    """
-    if name not in SOLVERS:
-        raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
-    base = dict(base or {})
-    if name == "sqp":
-        engine = {**base, **options}.get("engine", "gpmform")
-        if engine not in ("gpmform", "sqpmethod"):
-            raise OptionError("engine", f"must be 'gpmform' or 'sqpmethod' (got {engine!r})")
-        base.pop("engine", None)
-        options = {k: v for k, v in options.items() if k != "engine"}
-        if engine == "gpmform":  # gpmform's own SQP: its option names, checked as it runs
-            for key, value in options.items():
-                if key in _SQP_OWN:
-                    _check_own_sqp_option(key, value)
-                elif key in ("qpsol", "qpsol_options"):
-                    _check_qp_option(key, value, {**base, **options}.get("qpsol", "nlpsol"))
-                elif key not in SQP_DEFAULTS:
-                    raise OptionError(
-                        key, f"is not an option of gpmform's SQP ({', '.join(SQP_DEFAULTS)})"
-                    )
-                else:
-                    _check_number(key, value, SQP_DEFAULTS[key])
-            return
-        name = "sqpmethod"
-    for key, value in options.items():
-        if name == "sqpmethod" and key in _SQP_OWN:
-            _check_own_sqp_option(key, value)
-            continue
-        if name == "ipopt" and key in _SQP_OWN:
-            raise OptionError(key, "is an option of the SQP solver; remove it for IPOPT")
-        if name == "ipopt":
-            _check_ipopt_value(key, value, base)
-        reason = _refusal(name, {key: value}, base)
-        if reason:
-            raise OptionError(key, reason)
-
-
 #: IPOPT's integer options are C ints: CasADi wraps a larger value round
 _C_INT_MAX = 2**31 - 1
 
@@ -561,7 +704,7 @@ _C_INT_MAX = 2**31 - 1
 _NLPSOL_QP_KEYS = ("nlpsol", "nlpsol_options", "error_on_fail", "print_time")
 
 
-def _check_ipopt_value(key: str, value: Any, base: dict[str, Any]) -> None:
+def _check_ipopt_value(spec: Ipopt, key: str, value: Any, base: Mapping[str, Any]) -> None:
     """What IPOPT's own check lets through: a bool (CasADi passes it as 0/1), NaN, a whole
     number beyond a C int for an integer option (CasADi wraps it round: 4294967301 -> 5)."""
     if isinstance(value, bool):
@@ -570,7 +713,7 @@ def _check_ipopt_value(key: str, value: Any, base: dict[str, Any]) -> None:
         raise OptionError(key, "must be a number, not NaN")
     whole = isinstance(value, int) or (isinstance(value, float) and value.is_integer())
     # an integer option wraps 2**31 to a negative value its range refuses; a real one takes it
-    if whole and abs(value) > _C_INT_MAX and _refusal("ipopt", {key: 2**31}, base):
+    if whole and abs(value) > _C_INT_MAX and _refusal(spec, {key: 2**31}, base):
         raise OptionError(
             key, f"{value:.0f} is beyond IPOPT's integer range (at most {_C_INT_MAX})"
         )
@@ -622,29 +765,23 @@ def _check_own_sqp_option(key: str, value: Any) -> None:
         raise OptionError(key, f"must be a number of seconds > 0 (got {value!r})")
 
 
-def _refusal(name: str, option: dict[str, Any], base: dict[str, Any]) -> str:
+def _refusal(spec: Ipopt | SqpMethod, option: dict[str, Any], base: Mapping[str, Any]) -> str:
     """Why the solver refuses ``option`` (over ``base``) on a tiny NLP ("" if it accepts)."""
     x = ca.SX.sym("x")
     nlp = {"x": x, "f": x * x, "g": x}
     try:
         with _captured_c_output() as text:
-            given = _plugin_options(name, merged_options(base, option))
-            plugin = {k: v for k, v in given.items() if k not in _SQP_OWN}
-            if name == "ipopt":
-                opts = {"ipopt": plugin, "print_time": False, "error_on_fail": False}
-                solver = ca.nlpsol("gpm_check", "ipopt", nlp, opts)
-            else:
-                if "max_iter" not in option:  # one iteration is enough to check the rest
-                    plugin["max_iter"] = 1
-                solver = ca.nlpsol("gpm_check", "sqpmethod", nlp, {**plugin, "print_time": False})
+            given = spec.plugin_options(merge(base, option))
+            plugin = {k: v for k, v in given.items() if k not in spec.own_keys}
+            if spec.check_max_iter is not None and "max_iter" not in option:
+                plugin["max_iter"] = spec.check_max_iter
+            solver = ca.nlpsol("gpm_check", spec.name, nlp, spec.nlpsol_options(plugin))
             solver(x0=0.5, lbg=-1, ubg=1)
             status = str(solver.stats().get("return_status", ""))
     except (RuntimeError, NotImplementedError, TypeError) as exc:
         return _reason(str(exc), text())
     if status in ("Invalid_Option", "Invalid_Problem_Definition", "Internal_Error"):
         return f"the solver stops with {status} (e.g. a linear solver that is not installed)"
-    if name == "sqpmethod" and isinstance(option.get("max_iter"), int) and option["max_iter"] < 0:
-        return f"must be >= 0 (got {option['max_iter']})"
     return ""
 
 
@@ -703,62 +840,6 @@ def _flush_c_stdio() -> None:
     libc = _glibc() if sys.platform == "linux" else None
     if libc is not None:
         libc.fflush(None)
-
-
-def make_solver(
-    name: str,
-    nlp: dict[str, Any],
-    options: dict[str, Any],
-    *,
-    expand: bool,
-    derivatives: dict[str, Any] | None = None,
-) -> Any:
-    """The solver ``name`` for ``nlp``; ``derivatives``: derivative Functions as ``nlpsol``
-    options (``jac_g``/``jac_fg``, ``hess_lag``; see :mod:`gpmform.ocp.structure`)."""
-    if name not in SOLVERS:
-        raise SolverError(f"unknown solver {name!r}; choose one of {SOLVERS}")
-    options = dict(options)
-    if name == "sqpmethod" and options.get("engine", "sqpmethod") == "sqpmethod":
-        options.pop("engine", None)  # the planner's presets name it
-    if name == "sqp":
-        # option "engine": "sqpmethod" runs CasADi's SQP under the name "sqp" (the
-        # planner's presets do: gpmform's SQP does not plan a formation in time yet)
-        engine = options.pop("engine", "gpmform")
-        if engine not in ("gpmform", "sqpmethod"):
-            raise SolverError(
-                f"sqp option engine must be 'gpmform' or 'sqpmethod' (got {engine!r})"
-            )
-        if engine == "gpmform":
-            return _OwnSQP(nlp, options, expand, derivatives)
-        return _Solver("sqpmethod", nlp, options, expand, derivatives)
-    return _Solver(name, nlp, options, expand, derivatives)
-
-
-def read_stats(solver: Any, res: dict[str, Any]) -> dict[str, Any]:
-    st = solver.stats()
-    status = str(st.get("return_status", "unknown"))
-    clock = getattr(solver, "_clock", None)
-    if status == "User_Requested_Stop" and clock is not None and clock.stopped:
-        status = "Maximum_WallTime_Exceeded"
-    out = {
-        "status": status,
-        "success": bool(st.get("success", False)),
-        "iterations": int(st.get("iter_count", -1)),
-    }
-    if getattr(solver, "name", None) in ("sqp", "sqpmethod"):
-        out["qpsol"] = solver.used_qpsol
-    if getattr(solver, "name", None) == "sqp":
-        for k in (
-            "qp_solves",
-            "qp_failures",
-            "qp_time_s",
-            "soc_accepted",
-            "regularised",
-            "damping_max",
-            "qp_warm_retries",
-        ):
-            out[k] = st.get(k)
-    return out
 
 
 @contextlib.contextmanager

@@ -92,7 +92,8 @@ __all__ = ["SQP", "SQP_DEFAULTS", "QPSOL_DEFAULTS"]
 #: shows or hides these lines by the logger's level
 _log = logging.getLogger(__name__)
 
-#: QP solver options by ``conic`` plugin: IPOPT (through ``nlpsol``) and the others
+#: QP solver options by ``conic`` plugin: IPOPT (through ``nlpsol``) and the others (both
+#: SQPs' defaults of ``qpsol_options``; :mod:`gpmform.ocp.solvers`)
 QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
     "nlpsol": {
         "nlpsol": "ipopt",
@@ -124,6 +125,7 @@ QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
         "error_on_fail": False,
     },
     "piqp": {"piqp": {"eps_abs": 1e-10, "eps_rel": 1e-10}, "error_on_fail": False},
+    "highs": {"highs": {"output_flag": False}, "error_on_fail": False},
     "qrqp": {
         "print_iter": False,
         "print_header": False,

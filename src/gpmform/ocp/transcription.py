@@ -36,7 +36,7 @@ from .layout import PhaseLayout, Rows, layout_variables
 from .nodes import differentiation_matrix, lagrange_matrix, lg_nodes
 from .problem import Endpoint, Free, Phase, PhaseEnds, Problem, ProblemError, Vars
 from .solution import Solution
-from .solvers import SolverError, make_solver, read_stats
+from .solvers import REGISTRY, SolverError, make_solver, read_stats
 from .structure import Block, structured_derivatives, to_dm
 
 __all__ = ["COMPILE_MIN_VARIABLES", "Transcription", "PhaseLayout"]
@@ -192,9 +192,11 @@ class Transcription:
     Parameters
     ----------
     problem : Problem
-    solver : {"ipopt", "sqp", "sqpmethod"}
+    solver : str
+        A name of :data:`gpmform.ocp.solvers.REGISTRY` (``"ipopt"``, ``"sqp"``,
+        ``"sqpmethod"``).
     options : dict, optional
-        Options of the solver, passed through (IPOPT options for ``"ipopt"``,
+        Options of the solver, over its defaults (IPOPT options for ``"ipopt"``,
         :data:`gpmform.ocp.sqp.SQP_DEFAULTS` keys for ``"sqp"``, CasADi ``sqpmethod``
         options for ``"sqpmethod"``).
     expand : bool
@@ -214,7 +216,8 @@ class Transcription:
         Give every collocation node its own copy of the global unknowns (free t0, free tf,
         static parameters), tied to the phase's master copy by equality rows. The NLP is
         equivalent, but its Lagrangian Hessian becomes block diagonal by node instead of
-        an arrowhead that couples every node through tf. Default: on for ``"sqpmethod"`` (the
+        an arrowhead that couples every node through tf. Default: the solver's
+        (``SolverSpec.lift``): on for ``"sqpmethod"`` (the
         eigenvalue clipping then works on small blocks and the QP stays sparse; see
         :mod:`gpmform.ocp.solvers`), off for ``"ipopt"`` (whose sparse factorisation does
         not care) and ``"sqp"`` (it shifts a large block instead of clipping it; lifted,
@@ -244,10 +247,9 @@ class Transcription:
         problem.validate()
         self.problem = problem
         self.solver_name = solver
-        casadi_sqp = solver == "sqpmethod" or (
-            solver == "sqp" and (options or {}).get("engine") == "sqpmethod"
-        )
-        self.lift = casadi_sqp if lift is None else bool(lift)
+        #: the registered solver that runs (``"sqp"`` with ``engine``: the engine's)
+        self.solver_spec = REGISTRY.resolve(solver, options)
+        self.lift = self.solver_spec.lift if lift is None else bool(lift)
         self.layouts: list[PhaseLayout] = []
         if derivatives not in ("auto", "structured", "casadi"):
             raise ProblemError(
@@ -689,7 +691,7 @@ class Transcription:
                 self._scale_sym * objective_h,
                 g_h,
                 self._blocks,
-                full_hessian=self.solver_name in ("sqp", "sqpmethod"),
+                full_hessian=self.solver_spec.full_hessian,
                 compile=False if no_compile else self._compile_mode,  # True or "auto"
             )
             if funs is None and self._derivative_mode == "structured":
@@ -1119,13 +1121,14 @@ class Transcription:
         else zero."""
         if lam_x0 is not None:
             return lam_x0, lam_g0, "solution"
-        if self.solver_name not in ("sqp", "sqpmethod"):
+        fits = self.solver_spec.start_multipliers
+        if fits == "solver":
             return None, None, "solver"
         start = self._solver.start_multipliers
-        # gpmform's SQP fits them from any start: from zero multipliers its first
+        # gpmform's SQP fits them from any start ("any"): from zero multipliers its first
         # Hessians miss the constraints' curvature (Gong-Kang-Ross then ran into another
-        # local minimum); sqpmethod only from a solution
-        auto_fit = from_solution or self._solver.name == "sqp"
+        # local minimum); sqpmethod only from a solution ("solution")
+        auto_fit = from_solution or fits == "any"
         if start == "least-squares" or (start == "auto" and auto_fit):
             lam_x0, lam_g0 = self.multiplier_estimate(z0, constants)
             # all zero when nothing is active or the fit failed (non-finite)
