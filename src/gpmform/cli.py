@@ -66,6 +66,38 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
+class _Choices:
+    """The names of a registry, read when argparse first needs them (to check a value or
+    to list them in a command's help), so that ``gpmform --help`` loads no solver code."""
+
+    def __init__(self, module: str, name: str):
+        self._where = (module, name)
+        self._names: tuple[str, ...] | None = None
+
+    def _get(self) -> tuple[str, ...]:
+        if self._names is None:
+            import importlib
+
+            module, name = self._where
+            self._names = tuple(getattr(importlib.import_module(module), name))
+        return self._names
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._get())
+
+    def __contains__(self, value: object) -> bool:
+        return value in self._get()
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+
+#: the planner's solvers, the built-in scenarios, the export formats: their registries'
+_SOLVERS = _Choices("gpmform.options", "PLANNERS")
+_BUILTIN = _Choices("gpmform.scenario", "BUILTIN_SCENARIOS")
+_FORMATS = _Choices("gpmform.export", "FORMATS")
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = _Parser(
         prog="gpmform",
@@ -103,7 +135,9 @@ def _parser() -> argparse.ArgumentParser:
         choices=("transformed", "joint"),
         help="override solver.formulation of the scenario",
     )
-    p.add_argument("--solver", choices=("ipopt", "sqp"), help="override solver.name")
+    p.add_argument(
+        "--solver", choices=_SOLVERS, metavar="NAME", help="override solver.name: %(choices)s"
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument(
         "--no-report", action="store_true", help="skip report.html (see `gpmform report`)"
@@ -183,7 +217,14 @@ def _parser() -> argparse.ArgumentParser:
         epilog=_epilog("gpmform scenario show seed > my.toml"),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    show.add_argument("name", nargs="?", default="seed", choices=("seed", "seed-world"))
+    show.add_argument(
+        "name",
+        nargs="?",
+        default="seed",
+        choices=_BUILTIN,
+        metavar="NAME",
+        help="a built-in scenario: %(choices)s (default: %(default)s)",
+    )
     _verbosity(show)
     chk = ssub.add_parser(
         "check",
@@ -229,9 +270,7 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     ex.add_argument("dir", help="a plan folder (the --out of `gpmform plan`)")
-    ex.add_argument(
-        "--format", required=True, choices=("csv", "parquet", "crazyswarm", "rosbag2", "qgc")
-    )
+    ex.add_argument("--format", required=True, choices=_FORMATS, metavar="NAME", help="%(choices)s")
     ex.add_argument("--out", help="file or folder to write (default: DIR/export/...)")
     ex.add_argument(
         "--rate",

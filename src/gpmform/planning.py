@@ -43,7 +43,7 @@ from gpmform.formation.transformed import (
     release,
     screened_margins,
 )
-from gpmform.options import stage_options
+from gpmform.options import preset, stage_options
 from gpmform.planfolder import Plan
 from gpmform.scenario import Scenario, load_scenario
 from gpmform.vehicle import shaft_power
@@ -74,15 +74,6 @@ _LIMITS = {
 
 #: the engine's node limit of a refined mesh, which the planner keeps
 _MAX_NODES = ocp.RefineOptions.max_nodes
-
-#: (solver, status) -> the ``solver.options`` key whose limit stopped the solve, and its unit
-_SOLVER_LIMITS = {
-    ("ipopt", "Maximum_Iterations_Exceeded"): ("max_iter", ""),
-    ("ipopt", "Maximum_WallTime_Exceeded"): ("max_wall_time", " s"),
-    ("ipopt", "Maximum_CpuTime_Exceeded"): ("max_cpu_time", " s"),
-    ("sqp", "Maximum_Iterations_Exceeded"): ("max_iter", ""),
-    ("sqp", "Maximum_WallTime_Exceeded"): ("max_wall_time_s", " s"),
-}
 
 
 def _refinement_stop(sol: ocp.Solution) -> str:
@@ -121,11 +112,13 @@ def _stop_note(
         return ""
     status = sol.status.split("/")[0]
     if not sol.success:
-        key, unit = _SOLVER_LIMITS.get((sv.name, status), ("", ""))
+        # the solver's option whose limit stopped it (``SolverSpec.limits``), and its unit
+        first = stage_options("first", sv.name, sv.options)
+        spec = ocp.REGISTRY.resolve(sv.name, first)
+        key, unit = spec.limits.get(status, ("", ""))
         if not key:
             return ""
-        defaults = ocp.default_options(sv.name) | stage_options("first", sv.name)
-        value = sv.options.get(key, defaults.get(key))
+        value = spec.plugin_options(first).get(key)
         number = isinstance(value, int | float) and not isinstance(value, bool)
         shown = f" = {value:g}{unit}" if number else ""
         return f"the solver stopped at its limit solver.options.{key}{shown}; raise it"
@@ -501,7 +494,7 @@ def plan(
     name, user = scn.solver.name, scn.solver.options
 
     def refined(stage: str) -> dict[str, Any]:  # refined meshes restart from a solution
-        return stage_options(stage, name, user) if name == "ipopt" else {}
+        return stage_options(stage, name, user)  # (for a solver with a restart set)
 
     refine = ocp.RefineOptions(
         tol=scn.solver.refine_tol,
@@ -567,11 +560,8 @@ def plan(
             say(f"{problem.name}: refinement stopped by {_refinement_stop(s)}")
         return s
 
-    if scn.solver.name == "sqp" and scn.solver.formulation == "joint":
-        say(
-            "note: the joint stage with SQP is slow (the seed: about 7 min, against 30 s "
-            "with IPOPT; README 'Known limits')"
-        )
+    if scn.solver.formulation == "joint" and preset("joint", name).note:
+        say(f"note: {preset('joint', name).note}")
     say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
     first = stage_options("first", name, user)
     start: dict[str, Any] = {}
@@ -601,7 +591,7 @@ def plan(
         held = release(model, held, near)
         prob = build_transformed(model, prob.phases[0].mesh, screened=held)
         prob.phases[0].set_guess(solution=sol.phase())
-        again = stage_options("refined" if name == "ipopt" else "first", name, user)
+        again = stage_options("refined", name, user)
         left = replace(refine, max_iterations=max(0, refine.max_iterations - meshes_used + 1))
         sol = solve_stage(prob, again, left, tr_scn, held)
         if not sol.success and _keeps(model, samples, checks, held_before):
@@ -767,7 +757,7 @@ def _free_time_start(
     model = replace(model, scenario=chosen)  # no CasADi rebuilt
     again = build_transformed(model, planning_mesh(chosen), screened=screened)
     again.phases[0].set_guess(solution=s0.phase())
-    after = stage_options("refined" if name == "ipopt" else "first", name, user)
+    after = stage_options("refined", name, user)
     return again, model, start, after, s0
 
 

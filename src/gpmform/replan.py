@@ -31,8 +31,11 @@ from gpmform.wind import ForecastWind
 
 __all__ = ["Replanner", "FAST_TOL"]
 
+#: The re-planner's solver: IPOPT, for its primal-dual warm start (``SolverSpec.warm``)
+SOLVER = "ipopt"
+
 #: IPOPT ``tol`` of a re-plan's fast pass (the planner's is 1e-7).
-FAST_TOL = stage_options("replan-fast")["tol"]
+FAST_TOL = stage_options("replan-fast", SOLVER)["tol"]
 
 
 class _Clocked:
@@ -86,15 +89,15 @@ class Replanner:
         # a fast pass with a looser optimality tolerance, and the planner's tolerance only
         # where the fast plan fails its verification (presets in gpmform.options)
         self._polish_options = {
-            **stage_options("replan-polish", "ipopt", user),
-            "warm_options": warm_options("replan-polish", user),
+            **stage_options("replan-polish", SOLVER, user),
+            "warm_options": warm_options("replan-polish", user, SOLVER),
         }
         fast = {
-            **stage_options("replan-fast", "ipopt", user),
-            "warm_options": warm_options("replan-fast", user),
+            **stage_options("replan-fast", SOLVER, user),
+            "warm_options": warm_options("replan-fast", user, SOLVER),
         }
         t0 = time.perf_counter()
-        self.transcription = ocp.Transcription(self.problem, "ipopt", fast)
+        self.transcription = ocp.Transcription(self.problem, SOLVER, fast)
         self.build_time_s = time.perf_counter() - t0
         self._polish: ocp.Transcription | None = None  # built on first need
         self._last_nlp: ocp.Solution | None = None  # on the re-plan clock (warm multipliers)
@@ -155,7 +158,7 @@ class Replanner:
             say("re-plan: fast pass not verified; polishing with the planner's tolerance")
             t1 = time.perf_counter()
             if self._polish is None:
-                self._polish = ocp.Transcription(self.problem, "ipopt", self._polish_options)
+                self._polish = ocp.Transcription(self.problem, SOLVER, self._polish_options)
             sol = self._polish.solve(
                 guess=sol if sol.success else guess, constants=constants, warm=self._last_polish
             )

@@ -46,13 +46,17 @@ def test_sqp_plans_the_joint_problem(ipopt_plan):
 
 
 def test_a_users_sqp_options_merge_into_the_planners():
-    """Nested QP options merge one level down; a user's own QP solver gets the engine's SQP."""
+    """Nested QP options merge key by key; a user's own QP solver gets the engine's SQP."""
     first = stage_options("first", "sqp")
     assert first["engine"] == "gpmform" and first["exact_pr"] == math.inf  # the exact Hessian
     mine = stage_options("first", "sqp", {"qpsol_options": {"error_on_fail": True}})
-    assert mine["qpsol_options"]["nlpsol"] == "ipopt"
     assert mine["qpsol_options"]["nlpsol_options"]["ipopt.tol"] == 1e-8  # merged, not replaced
     assert mine["qpsol_options"]["error_on_fail"] is True
+    # the engine puts them over its defaults of IPOPT as the QP solver
+    runs = ocp.REGISTRY["sqp"].plugin_options(mine)["qpsol_options"]
+    assert runs["nlpsol"] == "ipopt" and runs["error_on_fail"] is True
+    assert runs["nlpsol_options"]["ipopt.tol"] == 1e-8
+    assert runs["nlpsol_options"]["ipopt.hessian_constant"] == "yes"  # the engine's default
     own = stage_options("first", "sqp", {"qpsol": "piqp"})
     # gpmform's SQP with its defaults for that QP solver: the IPOPT-QP settings left out,
     # the planner's tolerances kept

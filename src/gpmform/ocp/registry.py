@@ -229,6 +229,12 @@ class Registry(Mapping[str, SolverSpec]):
         self._specs[spec.name] = spec
         return spec
 
+    def unregister(self, name: str) -> SolverSpec:
+        """Remove solver ``name`` (a caller's own, registered for a while)."""
+        spec = self[name]
+        del self._specs[name]
+        return spec
+
     def __getitem__(self, name: str) -> SolverSpec:
         try:
             return self._specs[name]
@@ -251,6 +257,8 @@ class Registry(Mapping[str, SolverSpec]):
         """Attach planning-stage presets (stage -> preset) to solver ``name``."""
         self[name].presets.update(presets)
 
-    def planners(self) -> tuple[str, ...]:
-        """The names that have presets attached (what a planner offers)."""
-        return tuple(n for n, s in self._specs.items() if s.presets)
+    def choices(self) -> tuple[str, ...]:
+        """The names a caller chooses among: every solver but those reached through
+        another's ``engine`` option (``"sqpmethod"``: ``"sqp"`` with ``engine``)."""
+        reached = {t for s in self._specs.values() for t in s.engines.values() if t != s.name}
+        return tuple(n for n in self._specs if n not in reached)

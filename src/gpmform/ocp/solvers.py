@@ -139,6 +139,8 @@ class Ipopt(SolverSpec):
 
     name = "ipopt"
     title = "IPOPT, interior point"
+    #: CasADi's ``nlpsol`` plugin
+    plugin = "ipopt"
     defaults = MappingProxyType(
         {"print_level": 0, "sb": "yes", "tol": 1e-9, "max_iter": 3000, "mu_strategy": "adaptive"}
     )
@@ -201,13 +203,11 @@ class GpmformSQP(SolverSpec):
     start_multipliers = "any"
 
     def plugin_options(self, options: Mapping[str, Any]) -> dict[str, Any]:
-        """The SQP's options: given ones (its defaults apply inside :class:`SQP`, where
-        ``None`` has meanings of its own), ``qpsol_options`` over the QP solver's."""
-        out = dict(options)
-        given = out.get("qpsol_options")
-        if isinstance(given, Mapping):
-            qpsol = out.get("qpsol", SQP_DEFAULTS["qpsol"])
-            out["qpsol_options"] = pruned(merge(QPSOL_DEFAULTS.get(qpsol, {}), given))
+        """Its defaults < ``options`` (``None`` kept: it has meanings of its own here, such
+        as no wall-clock budget), ``qpsol_options`` over the chosen QP solver's defaults."""
+        out = merge(self.defaults, options)
+        given = out.get("qpsol_options") or {}
+        out["qpsol_options"] = pruned(merge(QPSOL_DEFAULTS.get(out["qpsol"], {}), given))
         return out
 
     def make(self, nlp, options, *, expand, derivatives=None):  # type: ignore[no-untyped-def]
@@ -219,7 +219,7 @@ class GpmformSQP(SolverSpec):
             if key in _SQP_OWN:
                 _check_own_sqp_option(key, value)
             elif key in ("qpsol", "qpsol_options"):
-                _check_qp_option(key, value, {**base, **options}.get("qpsol", "nlpsol"))
+                _check_qp_option(key, value, {**self.defaults, **base, **options}["qpsol"])
             elif key not in SQP_DEFAULTS:
                 raise OptionError(
                     key, f"is not an option of gpmform's SQP ({', '.join(SQP_DEFAULTS)})"
@@ -254,6 +254,8 @@ class SqpMethod(SolverSpec):
 
     name = "sqpmethod"
     title = "CasADi's sqpmethod (kept for comparison)"
+    #: CasADi's ``nlpsol`` plugin
+    plugin = "sqpmethod"
     defaults = MappingProxyType(
         {
             "qpsol": "qpoases",
@@ -439,7 +441,7 @@ class _CasadiSolver:
         }
         if self.clock is not None:
             opts["iteration_callback"] = self.clock
-        return ca.nlpsol(label, self.spec.name, self._nlp, opts)
+        return ca.nlpsol(label, self.spec.plugin, self._nlp, opts)
 
     def stats(self) -> dict[str, Any]:
         return self.last.stats()
@@ -775,7 +777,7 @@ def _refusal(spec: Ipopt | SqpMethod, option: dict[str, Any], base: Mapping[str,
             plugin = {k: v for k, v in given.items() if k not in spec.own_keys}
             if spec.check_max_iter is not None and "max_iter" not in option:
                 plugin["max_iter"] = spec.check_max_iter
-            solver = ca.nlpsol("gpm_check", spec.name, nlp, spec.nlpsol_options(plugin))
+            solver = ca.nlpsol("gpm_check", spec.plugin, nlp, spec.nlpsol_options(plugin))
             solver(x0=0.5, lbg=-1, ubg=1)
             status = str(solver.stats().get("return_status", ""))
     except (RuntimeError, NotImplementedError, TypeError) as exc:

@@ -418,7 +418,9 @@ class SolverSettings:
                 "solver.formulation", d["formulation"], ("transformed", "joint")
             )
         if "name" in d:
-            kw["name"] = _choice("solver.name", d["name"], ("ipopt", "sqp"))
+            from gpmform.ocp import REGISTRY  # the solvers a plan chooses among
+
+            kw["name"] = _choice("solver.name", d["name"], REGISTRY.choices())
         if "segments" in d:
             kw["segments"] = _int("solver.segments", d["segments"], hi=lim.MAX_SEGMENTS)
         if "order" in d:
