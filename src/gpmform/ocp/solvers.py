@@ -406,6 +406,19 @@ def read_stats(solver: Any, res: dict[str, Any]) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------- the solvers
+def _sqp_start(options: dict[str, Any]) -> str:
+    """``start_multipliers`` taken out of an SQP's ``options`` (checked); IPOPT's
+    ``warm_options`` refused."""
+    if "warm_options" in options:
+        raise SolverError("warm_options is an IPOPT option (remove it, or use 'ipopt')")
+    start = options.pop("start_multipliers", "auto")
+    if start not in START_MULTIPLIERS:
+        raise SolverError(
+            f"sqp option start_multipliers must be one of {START_MULTIPLIERS} (got {start!r})"
+        )
+    return str(start)
+
+
 class _CasadiSolver:
     """A CasADi ``nlpsol`` of one spec, with the transcription's derivatives."""
 
@@ -503,18 +516,11 @@ class _SqpMethodSolver(_CasadiSolver):
         derivatives: dict[str, Any] | None,
     ):
         super().__init__(spec, nlp, expand, derivatives)
-        if "warm_options" in options:
-            raise SolverError("warm_options is an IPOPT option (remove it, or use 'ipopt')")
         plugin = spec.plugin_options(options)
         limit = plugin.pop("max_wall_time_s", None)
         if limit is not None and math.isfinite(limit):
             self.clock = _WallClock(nlp, limit)
-        self.start_multipliers = plugin.pop("start_multipliers", "auto")
-        if self.start_multipliers not in START_MULTIPLIERS:
-            raise SolverError(
-                f"sqp option start_multipliers must be one of {START_MULTIPLIERS} "
-                f"(got {self.start_multipliers!r})"
-            )
+        self.start_multipliers = _sqp_start(plugin)
         # switch to the warm QP solver only while the caller has not chosen a QP solver
         self._auto_qpsol = "qpsol" not in options
         self._plugin = plugin
@@ -571,14 +577,7 @@ class _OwnSQP:
         self.name = spec.name
         self.clock = None
         options = dict(options)
-        if "warm_options" in options:
-            raise SolverError("warm_options is an IPOPT option (remove it, or use 'ipopt')")
-        self.start_multipliers = options.pop("start_multipliers", "auto")
-        if self.start_multipliers not in START_MULTIPLIERS:
-            raise SolverError(
-                f"sqp option start_multipliers must be one of {START_MULTIPLIERS} "
-                f"(got {self.start_multipliers!r})"
-            )
+        self.start_multipliers = _sqp_start(options)
         try:
             self._sqp = SQP(nlp, options, derivatives, expand)
         except ValueError as exc:
