@@ -170,7 +170,14 @@ class Ipopt(SolverSpec):
     #: iterations of the one-variable NLP that checks an option (None: to convergence)
     check_max_iter: int | None = None
 
-    def make(self, nlp, options, *, expand, derivatives=None):  # type: ignore[no-untyped-def]
+    def make(
+        self,
+        nlp: dict[str, Any],
+        options: Mapping[str, Any],
+        *,
+        expand: bool,
+        derivatives: dict[str, Any] | None = None,
+    ) -> Any:
         return _IpoptSolver(self, nlp, dict(options), expand, derivatives)
 
     def check(self, options: Mapping[str, Any], base: Mapping[str, Any]) -> None:
@@ -210,7 +217,14 @@ class GpmformSQP(SolverSpec):
         out["qpsol_options"] = pruned(merge(QPSOL_DEFAULTS.get(out["qpsol"], {}), given))
         return out
 
-    def make(self, nlp, options, *, expand, derivatives=None):  # type: ignore[no-untyped-def]
+    def make(
+        self,
+        nlp: dict[str, Any],
+        options: Mapping[str, Any],
+        *,
+        expand: bool,
+        derivatives: dict[str, Any] | None = None,
+    ) -> Any:
         return _OwnSQP(self, nlp, self.plugin_options(options), expand, derivatives)
 
     def check(self, options: Mapping[str, Any], base: Mapping[str, Any]) -> None:
@@ -300,7 +314,14 @@ class SqpMethod(SolverSpec):
         qp = {"qpsol_options": self.qp_defaults.get(qpsol, {})}
         return pruned(merge(self.defaults, qp, options))
 
-    def make(self, nlp, options, *, expand, derivatives=None):  # type: ignore[no-untyped-def]
+    def make(
+        self,
+        nlp: dict[str, Any],
+        options: Mapping[str, Any],
+        *,
+        expand: bool,
+        derivatives: dict[str, Any] | None = None,
+    ) -> Any:
         return _SqpMethodSolver(self, nlp, dict(options), expand, derivatives)
 
     def check(self, options: Mapping[str, Any], base: Mapping[str, Any]) -> None:
