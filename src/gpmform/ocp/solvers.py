@@ -96,7 +96,6 @@ __all__ = [
     "capped_wall_time",
     "check_options",
     "make_solver",
-    "merged_options",
     "read_stats",
     "SOLVERS",
     "WARM_OPTIONS",
@@ -126,11 +125,6 @@ _SQP_LIMITS = MappingProxyType(
         WALL_TIME_STATUS: ("max_wall_time_s", " s"),
     }
 )
-
-
-def merged_options(base: Mapping[str, Any], user: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` updated by ``user`` (:func:`gpmform.ocp.registry.merge`, at every depth)."""
-    return merge(base, user)
 
 
 # ---------------------------------------------------------------------- IPOPT
