@@ -7,6 +7,8 @@ from __future__ import annotations
 __all__ = [
     "DPI_RANGE",
     "FPS_RANGE",
+    "MAX_FIELD_BYTES",
+    "MAX_FIELD_POINTS",
     "MAX_FRAMES",
     "MAX_PIXELS",
     "MAX_TURBULENCE_W20_MPS",
@@ -30,3 +32,8 @@ MAX_WAYPOINTS = 100_000
 #: Largest Dryden W20 [m/s] accepted, a physical bound: MIL-F-8785C's severe turbulence
 #: is 23.1 m/s (45 kt).
 MAX_TURBULENCE_W20_MPS = 30.0
+#: Most grid points (nodes x times) of one gridded wind field (``[wind] field``): the
+#: spline's coefficients are fitted axis by axis in memory, 24 bytes per point.
+MAX_FIELD_POINTS = 4_000_000
+#: Largest gridded wind file [bytes] read (refused unread above it).
+MAX_FIELD_BYTES = 512 * 1024 * 1024

@@ -827,7 +827,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if out.exists() and not out.is_dir():
             raise ValueError(f"--out {str(out)!r} exists and is not a directory")
         result = sweep(
-            scn.source,
+            # the files the scenario reads by absolute path: the variants are tables
+            scn.source_with_files({k: str(f.absolute()) for k, f in scn.files.items()}),
             vary,
             out,
             runs=args.runs,

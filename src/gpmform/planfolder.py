@@ -15,6 +15,8 @@ A plan folder (``format_version`` 2) holds:
 ``scenario.toml``   the scenario as given (its TOML text, or the TOML of its table when it
                     was built in Python); read back with the plan's formulation and solver
 ``trajectory.csv``  every vehicle's samples for tools that read CSV (never read back)
+(the field file)    a copy of every file the scenario reads (``[wind] field``), which the
+                    stored scenario names, so that the folder is read back on its own
 ==================  =========================================================================
 
 :meth:`Plan.write` builds the whole folder beside its target and swaps it into place at
@@ -276,14 +278,14 @@ class Plan:
         state = dict(self.__dict__)
         scn = state.pop("scenario")
         state.update(_model=None, solution=None, _wind=None)
-        state["_scenario_source"] = (scn.source, scn.source_text, scn.solver.name)
+        state["_scenario_source"] = (scn.source, scn.source_text, scn.solver.name, scn.base_dir)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        source, text, solver = state.pop("_scenario_source")
+        source, text, solver, base_dir = state.pop("_scenario_source")
         with warnings.catch_warnings():  # reported where the plan was made, not per worker
             warnings.simplefilter("ignore", RotorDataWarning)
-            scn = scenario_from_dict(source)
+            scn = scenario_from_dict(source, base_dir=base_dir or None)
         state["scenario"] = replace(scn, source_text=text).with_solver(
             formulation=state["formulation"], name=solver
         )
@@ -367,11 +369,13 @@ class Plan:
 
     def _write_data(self, d: Path) -> list[Path]:
         summary = {"format_version": FORMAT_VERSION, **self.summary}
+        text, copies = _scenario_with_files(self.scenario, d)
         files = [
             write_text(d / "summary.json", _json_text(summary)),
-            write_text(d / "scenario.toml", scenario_toml(self.scenario)),
+            write_text(d / "scenario.toml", text),
             d / "plan.npz",
             write_text(d / "trajectory.csv", self.csv_text()),
+            *copies,
         ]
         # uncompressed: deflating the seed's 8 MB took 0.9 s and saved 20 %
         # (benchmarks/outputs.py)
@@ -401,6 +405,36 @@ def scenario_toml(scn: Scenario) -> str:
     if scn.source_text:
         return scn.source_text
     return tomli_w.dumps(_toml_ready(scn.source))
+
+
+#: the names a plan folder's own files take (a copied scenario file avoids them)
+_OWN_FILES = ("summary.json", "scenario.toml", "plan.npz", "trajectory.csv", "scenario.json")
+
+
+def _scenario_with_files(scn: Scenario, d: Path) -> tuple[str, list[Path]]:
+    """The folder's scenario.toml text and the scenario's files copied into ``d``.
+
+    The folder stays self-contained: every file the scenario reads (``Scenario.files``) is
+    copied beside scenario.toml under its own name, and the stored scenario names the
+    copy. The text as given is kept when it already names the files so; otherwise the
+    table is written out with the new names (without the given text's comments).
+    """
+    files = scn.files
+    if not files:
+        return scenario_toml(scn), []
+    names: dict[str, str] = {}
+    copies: list[Path] = []
+    for key, path in files.items():
+        name = path.name
+        if name in _OWN_FILES or name in names.values() or name.startswith("."):
+            name = f"{key.replace('.', '_')}_{name.lstrip('.')}"
+        shutil.copyfile(path, d / name)
+        names[key] = name
+        copies.append(d / name)
+    renamed = scn.source_with_files(names)
+    if scn.source_text and renamed == scn.source:
+        return scn.source_text, copies
+    return tomli_w.dumps(_toml_ready(renamed)), copies
 
 
 def _toml_ready(v: Any) -> Any:

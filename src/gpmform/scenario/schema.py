@@ -646,6 +646,34 @@ class Scenario:
     source_text: str = field(repr=False, default="")
     #: ``[robust]``: plan with back-offs calibrated by Monte Carlo; None: a nominal plan
     robust: RobustSettings | None = None
+    #: the folder relative file names are taken from ("": the working directory)
+    base_dir: str = ""
+
+    @property
+    def files(self) -> dict[str, Path]:
+        """The files the scenario reads, by key (``"wind.field"``), as resolved paths."""
+        from gpmform.wind import field_file, resolve_field_path
+
+        out: dict[str, Path] = {}
+        wind = self.source.get("wind")
+        name = field_file(wind.get("field")) if isinstance(wind, dict) else None
+        if name is not None:
+            out["wind.field"] = resolve_field_path(name, self.base_dir or None)
+        return out
+
+    def source_with_files(self, names: dict[str, str]) -> dict[str, Any]:
+        """The scenario's table with the files of :attr:`files` renamed (``{key: name}``)."""
+        import copy
+
+        d = copy.deepcopy(self.source)
+        for key, name in names.items():
+            section, item = key.split(".")
+            value = d[section][item]
+            if isinstance(value, dict):
+                value["file"] = name
+            else:
+                d[section][item] = name
+        return d
 
     def with_solver(self, **changes: Any) -> Scenario:
         """A copy with some solver settings changed (``formulation=...``, ``name=...``)."""
@@ -669,8 +697,9 @@ _SECTIONS = (
 )
 
 
-def scenario_from_dict(d: dict[str, Any]) -> Scenario:
-    """Validate a scenario given as a plain dict (the parsed TOML)."""
+def scenario_from_dict(d: dict[str, Any], *, base_dir: str | Path | None = None) -> Scenario:
+    """Validate a scenario given as a plain dict (the parsed TOML); relative file names
+    (``wind.field``) are taken from ``base_dir`` (default: the working directory)."""
     d = _table("scenario", d)
     try:
         lim.check_tree(d)
@@ -700,13 +729,17 @@ def scenario_from_dict(d: dict[str, Any]) -> Scenario:
     _check_counts(d, formation, verification, mission)
     _check_backoffs(solver, limits)
     try:
-        wind = wind_from_dict(_table("wind", d.get("wind", {"steady": {"speed_mps": 0.0}})))
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(_prefixed("wind", exc)) from None
-    try:
         terrain = terrain_from_dict(_table("terrain", d.get("terrain", {})))
     except (TypeError, ValueError) as exc:
         raise ScenarioError(_prefixed("terrain", exc)) from None
+    try:
+        wind = wind_from_dict(
+            _table("wind", d.get("wind", {"steady": {"speed_mps": 0.0}})),
+            ground=terrain.height,
+            base_dir=base_dir,
+        )
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(_prefixed("wind", exc)) from None
     _check_peak_overlaps(terrain, limits)
     try:
         keepouts = terrain.keepouts(limits.ceiling_m)
@@ -737,6 +770,7 @@ def scenario_from_dict(d: dict[str, Any]) -> Scenario:
         verification,
         source=d,
         robust=RobustSettings.parse(_table("robust", d["robust"])) if "robust" in d else None,
+        base_dir=str(base_dir) if base_dir is not None else "",
     )
 
 
@@ -810,8 +844,10 @@ def load_scenario(source: str | Path = "seed") -> Scenario:
     """
     if str(source) in BUILTIN_SCENARIOS:
         text = seed_toml_text(str(source))
+        base_dir = Path(str(resources.files("gpmform.scenario")))
     else:
         path = Path(source)
+        base_dir = path.parent
         if not path.exists() or path.is_dir():
             raise ScenarioError(
                 f"scenario file {str(path)!r} not found; give a TOML path or 'seed' "
@@ -849,4 +885,4 @@ def load_scenario(source: str | Path = "seed") -> Scenario:
         ) from None
     from dataclasses import replace
 
-    return replace(scenario_from_dict(data), source_text=text)
+    return replace(scenario_from_dict(data, base_dir=base_dir), source_text=text)

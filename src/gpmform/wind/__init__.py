@@ -8,28 +8,39 @@ any higher layer. Equations: ``docs/model.md``.
 from .base import WindField, direction_world, wind_function, wind_rate
 from .dryden import DrydenTurbulence, low_altitude_intensities, low_altitude_scales
 from .forecast import ForecastWind
+from .gridded import GriddedWind, field_file, read_wind_field, resolve_field_path
 from .gust import GustWind
-from .hybrid import COMPONENT_ORDER, SEED_WIND, HybridWind, wind_from_dict
+from .hybrid import COMPONENT_ORDER, PROFILED, SEED_WIND, HybridWind, wind_from_dict
 from .ramp import RampWind
 from .random_wind import RandomWind, spectrum_one_sided
-from .shear import ShearWind
+from .shear import LogProfile, LogWind, PowerProfile, ProfiledWind, ShearWind, height_above
 from .steady import SteadyWind
 
 __all__ = [
     "COMPONENT_ORDER",
+    "PROFILED",
     "SEED_WIND",
     "DrydenTurbulence",
     "ForecastWind",
+    "GriddedWind",
     "GustWind",
     "HybridWind",
+    "LogProfile",
+    "LogWind",
+    "PowerProfile",
+    "ProfiledWind",
     "RampWind",
     "RandomWind",
     "ShearWind",
     "SteadyWind",
     "WindField",
     "direction_world",
+    "field_file",
+    "height_above",
     "low_altitude_intensities",
     "low_altitude_scales",
+    "read_wind_field",
+    "resolve_field_path",
     "spectrum_one_sided",
     "wind_from_dict",
     "wind_function",

@@ -6,23 +6,27 @@ import copy
 import dataclasses
 import math
 import numbers
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from gpmform._backend import shown
 
 from .base import WindField
 from .dryden import DrydenTurbulence
+from .gridded import read_wind_field
 from .gust import GustWind
 from .ramp import RampWind
 from .random_wind import RandomWind
-from .shear import ShearWind
+from .shear import LogProfile, LogWind, PowerProfile, ProfiledWind, ShearWind
 from .steady import SteadyWind
 
-__all__ = ["COMPONENT_ORDER", "SEED_WIND", "HybridWind", "wind_from_dict"]
+__all__ = ["COMPONENT_ORDER", "PROFILED", "SEED_WIND", "HybridWind", "wind_from_dict"]
 
 #: Component names of the ``[wind]`` table, in the order a ``weights`` list refers to them.
-COMPONENT_ORDER: tuple[str, ...] = ("steady", "gust", "ramp", "random", "shear", "dryden")
+COMPONENT_ORDER: tuple[str, ...] = (
+    "steady", "gust", "ramp", "random", "shear", "dryden", "log", "field"
+)  # fmt: skip
 _CLASSES: dict[str, type] = {
     "steady": SteadyWind,
     "gust": GustWind,
@@ -30,7 +34,13 @@ _CLASSES: dict[str, type] = {
     "random": RandomWind,
     "shear": ShearWind,
     "dryden": DrydenTurbulence,
+    "log": LogWind,
 }
+#: the ``[wind]`` keys that are not components
+_SETTINGS = ("weights", "profile")
+#: ``wind.profile``: the laws, and the components it may scale
+_PROFILES: dict[str, type] = {"log": LogProfile, "power": PowerProfile}
+PROFILED: tuple[str, ...] = ("steady", "gust", "ramp", "random")
 _WEIGHT_TOL = 1e-9
 
 #: The seed paper's wind (V_con 3.3, V_gmax 5, V_grmax 4, V_rmax 4.1 m/s; alpha 0.3/0.3/0.2/0.2).
@@ -125,7 +135,13 @@ class HybridWind:
         return f"HybridWind({parts})"
 
 
-def wind_from_dict(d: Mapping[str, Any], *, simulation: bool = False) -> HybridWind:
+def wind_from_dict(
+    d: Mapping[str, Any],
+    *,
+    simulation: bool = False,
+    ground: Callable[[Any, Any], Any] | None = None,
+    base_dir: str | Path | None = None,
+) -> HybridWind:
     """Build a :class:`HybridWind` from the scenario's ``[wind]`` table.
 
     Schema::
@@ -137,18 +153,31 @@ def wind_from_dict(d: Mapping[str, Any], *, simulation: bool = False) -> HybridW
         gust   = {v_max_mps = 5, t_start_s = 120, duration_s = 40, azimuth_deg = 135}
         ramp   = {v_max_mps = 4, t_start_s = 200, t_end_s = 260, azimuth_deg = 90}
         random = {v_max_mps = 4.1, seed = 2024, n_modes = 48, f_max_hz = 0.2, azimuth_deg = 45}
-        shear  = {v_ref_mps = 3, z_ref_m = 10, exponent = 0.143}
+        shear  = {v_ref_mps = 3, z_ref_m = 10, exponent = 0.143}   # above = "ground" optional
+        log    = {v_ref_mps = 3, z0_m = 0.03, z_ref_m = 10, displacement_m = 0}
+        field  = "FILE.nc"                # or { file = "FILE.nc", u = "U", vertical = ... }
+        profile = {law = "log", z0_m = 0.03, z_ref_m = 10}   # scales steady, gust, ramp
         dryden = {w20_mps = 7.7, altitude_m = 5, duration_s = 400}   # simulation only
 
     Each component table takes the keyword arguments of its class (:class:`SteadyWind`,
     :class:`GustWind`, :class:`RampWind`, :class:`RandomWind`, :class:`ShearWind`,
-    :class:`DrydenTurbulence`). A single component may omit ``weights`` (alpha = 1).
+    :class:`LogWind`, :class:`DrydenTurbulence`); ``field`` is read by
+    :func:`~gpmform.wind.gridded.read_wind_field`. ``profile`` (``law = "log"`` or
+    ``"power"`` with the keys of :class:`LogProfile` or :class:`PowerProfile`, and
+    ``apply_to``, default steady, gust and ramp) multiplies those components by the
+    profile's factor (1 at its reference height). A single component may omit ``weights``
+    (alpha = 1).
 
     Parameters
     ----------
     d : mapping
     simulation : bool
         Allow the simulation-only ``dryden`` component.
+    ground : callable (x, y) -> height [m], optional
+        The terrain height (``Terrain.height``, CasADi and NumPy) under heights measured
+        above the ground; None: flat ground at z = 0.
+    base_dir : str or Path, optional
+        The folder relative file names (``wind.field``) are taken from.
 
     Raises
     ------
@@ -158,9 +187,9 @@ def wind_from_dict(d: Mapping[str, Any], *, simulation: bool = False) -> HybridW
     if not isinstance(d, Mapping):
         raise ValueError(f"wind must be a table (got {type(d).__name__})")
     for key in d:
-        if key != "weights" and key not in _CLASSES:
+        if key not in _SETTINGS and key not in COMPONENT_ORDER:
             raise ValueError(
-                f"wind.{key} is not a wind component; use weights or one of: "
+                f"wind.{key} is not a wind component; use weights, profile or one of: "
                 + ", ".join(COMPONENT_ORDER)
             )
     present = [name for name in COMPONENT_ORDER if name in d]
@@ -172,8 +201,67 @@ def wind_from_dict(d: Mapping[str, Any], *, simulation: bool = False) -> HybridW
             "planning wind, or build with simulation=True"
         )
     weights = _weights(d.get("weights"), present)
-    comps = [_build(name, d[name]) for name in present]
+    profile, scaled = _profile(d.get("profile"), present)
+    comps = []
+    for name in present:
+        if name == "field":
+            c: WindField = read_wind_field(d[name], base_dir=base_dir, ground=ground)
+        else:
+            c = _build(name, d[name], ground)
+        if name in scaled:
+            c = ProfiledWind(c, profile, ground)
+        comps.append(c)
     return HybridWind(comps, weights, names=present)
+
+
+def _profile(raw: Any, present: list[str]) -> tuple[Any, tuple[str, ...]]:
+    """``wind.profile``: the profile and the components it scales (none without it)."""
+    if raw is None:
+        return None, ()
+    if not isinstance(raw, Mapping):
+        raise ValueError(
+            'wind.profile must be a table like { law = "log", z0_m = 0.03, z_ref_m = 10 } '
+            f"(got {shown(raw)})"
+        )
+    table = dict(raw)
+    law = table.pop("law", None)
+    if law not in _PROFILES:
+        raise ValueError(f'wind.profile.law must be "log" or "power" (got {shown(law)})')
+    apply_to = table.pop("apply_to", ["steady", "gust", "ramp"])
+    if isinstance(apply_to, str) or not isinstance(apply_to, Sequence):
+        raise ValueError(
+            f"wind.profile.apply_to must be a list of components (got {shown(apply_to)})"
+        )
+    for name in apply_to:
+        if name not in PROFILED:
+            raise ValueError(
+                f"wind.profile.apply_to: {shown(name)} cannot be scaled by a profile; use "
+                + ", ".join(PROFILED)
+            )
+    cls = _PROFILES[law]
+    profile = _make(cls, table, "profile", f"wind.profile (law = {law!r})")
+    return profile, tuple(n for n in apply_to if n in present)
+
+
+def _make(cls: type, table: Mapping[str, Any], name: str, what: str) -> Any:
+    allowed = [f.name for f in dataclasses.fields(cls) if f.init and f.name != "ground"]
+    for key in table:
+        if key not in allowed:
+            raise ValueError(
+                f"wind.{name}.{key} is not a parameter of {what}; use one of: " + ", ".join(allowed)
+            )
+    required = [
+        f.name
+        for f in dataclasses.fields(cls)
+        if f.init and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
+    for key in required:
+        if key not in table:
+            raise ValueError(f"wind.{name}.{key} is required")
+    try:
+        return cls(**copy.deepcopy(dict(table)))
+    except ValueError as exc:
+        raise ValueError(str(exc).replace(f"{cls.__name__}.", f"wind.{name}.", 1)) from None
 
 
 def _weights(raw: Any, present: list[str]) -> list[float]:
@@ -211,26 +299,11 @@ def _weights(raw: Any, present: list[str]) -> list[float]:
     raise ValueError(f"wind.weights must be a table or a list (got {shown(raw)})")
 
 
-def _build(name: str, table: Any) -> WindField:
+def _build(name: str, table: Any, ground: Any = None) -> WindField:
     cls = _CLASSES[name]
     if not isinstance(table, Mapping):
         raise ValueError(f"wind.{name} must be a table of parameters (got {shown(table)})")
-    allowed = [f.name for f in dataclasses.fields(cls) if f.init]
-    for key in table:
-        if key not in allowed:
-            raise ValueError(
-                f"wind.{name}.{key} is not a parameter of the {name} component; use one of: "
-                + ", ".join(allowed)
-            )
-    required = [
-        f.name
-        for f in dataclasses.fields(cls)
-        if f.init and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-    ]
-    for key in required:
-        if key not in table:
-            raise ValueError(f"wind.{name}.{key} is required")
-    try:
-        return cls(**copy.deepcopy(dict(table)))
-    except ValueError as exc:
-        raise ValueError(str(exc).replace(f"{cls.__name__}.", f"wind.{name}.", 1)) from None
+    comp = _make(cls, table, name, f"the {name} component")
+    if ground is not None and "ground" in {f.name for f in dataclasses.fields(cls)}:
+        comp = dataclasses.replace(comp, ground=ground)
+    return comp
