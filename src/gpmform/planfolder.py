@@ -36,6 +36,7 @@ import json
 import os
 import shutil
 import tempfile
+import tomllib
 import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Iterator
@@ -278,14 +279,14 @@ class Plan:
         state = dict(self.__dict__)
         scn = state.pop("scenario")
         state.update(_model=None, solution=None, _wind=None)
-        state["_scenario_source"] = (scn.source, scn.source_text, scn.solver.name, scn.base_dir)
+        state["_scenario_source"] = (scn.source, scn.source_text, scn.solver.name)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        source, text, solver, base_dir = state.pop("_scenario_source")
+        source, text, solver = state.pop("_scenario_source")
         with warnings.catch_warnings():  # reported where the plan was made, not per worker
             warnings.simplefilter("ignore", RotorDataWarning)
-            scn = scenario_from_dict(source, base_dir=base_dir or None)
+            scn = scenario_from_dict(source)
         state["scenario"] = replace(scn, source_text=text).with_solver(
             formulation=state["formulation"], name=solver
         )
@@ -431,10 +432,11 @@ def _scenario_with_files(scn: Scenario, d: Path) -> tuple[str, list[Path]]:
         shutil.copyfile(path, d / name)
         names[key] = name
         copies.append(d / name)
-    renamed = scn.source_with_files(names)
-    if scn.source_text and renamed == scn.source:
-        return scn.source_text, copies
-    return tomli_w.dumps(_toml_ready(renamed)), copies
+    if scn.source_text:
+        given = Scenario.given_files(tomllib.loads(scn.source_text))
+        if all(given.get(k) == n for k, n in names.items()):
+            return scn.source_text, copies
+    return tomli_w.dumps(_toml_ready(scn.source_with_files(names))), copies
 
 
 def _toml_ready(v: Any) -> Any:

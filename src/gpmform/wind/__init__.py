@@ -8,7 +8,7 @@ any higher layer. Equations: ``docs/model.md``.
 from .base import WindField, direction_world, wind_function, wind_rate
 from .dryden import DrydenTurbulence, low_altitude_intensities, low_altitude_scales
 from .forecast import ForecastWind
-from .gridded import GriddedWind, field_file, read_wind_field, resolve_field_path
+from .gridded import GriddedWind, absolute_field, field_file, read_wind_field, resolve_field_path
 from .gust import GustWind
 from .hybrid import COMPONENT_ORDER, PROFILED, SEED_WIND, HybridWind, wind_from_dict
 from .ramp import RampWind
@@ -34,6 +34,7 @@ __all__ = [
     "ShearWind",
     "SteadyWind",
     "WindField",
+    "absolute_field",
     "direction_world",
     "field_file",
     "height_above",

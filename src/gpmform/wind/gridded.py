@@ -30,7 +30,14 @@ from gpmform._limits import MAX_FIELD_BYTES, MAX_FIELD_POINTS
 
 from .shear import ABOVE, height_above
 
-__all__ = ["FIELD_KEYS", "GriddedWind", "field_file", "read_wind_field", "resolve_field_path"]
+__all__ = [
+    "FIELD_KEYS",
+    "GriddedWind",
+    "absolute_field",
+    "field_file",
+    "read_wind_field",
+    "resolve_field_path",
+]
 
 #: the keys of ``wind.field`` given as a table
 FIELD_KEYS = ("file", "u", "v", "w", "vertical", "time_origin")
@@ -364,6 +371,16 @@ def field_file(spec: Any) -> str | None:
     if isinstance(spec, Mapping) and isinstance(spec.get("file"), str):
         return spec["file"]
     return None
+
+
+def absolute_field(spec: Any, base_dir: str | Path | None) -> Any:
+    """A ``wind.field`` value with its file made absolute (relative to ``base_dir``); a
+    value without a file name is returned as it is (the reader names the fault)."""
+    name = field_file(spec)
+    if name is None:
+        return spec
+    path = str(resolve_field_path(name, base_dir).absolute())
+    return {**spec, "file": path} if isinstance(spec, Mapping) else path
 
 
 def resolve_field_path(name: str, base_dir: str | Path | None) -> Path:

@@ -164,6 +164,17 @@ class Terrain:
             z = z + pk.height(np.asarray(x, float), np.asarray(y, float))
         return z
 
+    #: how far the exact surface rises above :meth:`height` [m]: the smooth |.| of z1 never
+    #: lies below |.| (its radius smoothing moves z1 by under A eps (|cd| + |fg|), below a
+    #: millimetre on the seed, which ``solver.constraint_margin_m`` covers)
+    above_m = 0.0
+
+    @property
+    def below_m(self) -> float:
+        """How far the smooth surface can rise above the exact one [m]: A eps (1 + |cd| + |fg|)."""
+        b = self.base
+        return b.amplitude_m * b.smooth_eps * (1.0 + abs(b.c * b.d) + abs(b.f * b.g))
+
     def terrain_clearance(self, x: Any, y: Any, z: Any) -> Any:
         """Height above the (smooth) surface, z - height(x, y) [m]; >= 0 means clear."""
         return z - self.height(x, y)
@@ -232,6 +243,19 @@ class Terrain:
             if radius > 0.0:
                 out.append(KeepOut(pk.x_m, pk.y_m, radius, peak_index=i))
         return tuple(out)
+
+    def rise_disks(self, level_m: float) -> list[tuple[float, float, float, int | None]]:
+        """(x, y, radius, peak index) per peak: a disk outside which the peak cannot lift the
+        surface to ``level_m`` (radius 0 when it cannot anywhere). With B the base bound and
+        f = level - B, the peak reaches f only within max(sx, sy) sqrt(ln(h / f))."""
+        floor = level_m - self.base.bound_m
+        out = []
+        for idx, pk in enumerate(self.peaks):
+            r = 0.0
+            if pk.height_m > floor > 0:
+                r = max(pk.sigma_x_m, pk.sigma_y_m) * math.sqrt(math.log(pk.height_m / floor))
+            out.append((pk.x_m, pk.y_m, r, idx))
+        return out
 
     def keepout_search_pairs(self, ceiling_m: float) -> int:
         """How many (peak, neighbour) pairs :meth:`keepouts` evaluates: its cost, in units
