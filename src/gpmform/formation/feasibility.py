@@ -3,7 +3,8 @@
 Each check rejects only what cannot be planned (the optimiser would run and fail):
 a start state outside the Table-2 limits, a thrust limit below the weight, a flight
 corridor between terrain and ceiling that is closed, a wall of keep-outs whose gaps the
-formation cannot pass (at its smallest scale), and solver options the solver refuses.
+formation cannot pass (at its smallest scale), a route outside a gridded wind field, and
+solver options the solver refuses.
 :func:`check_feasible` runs them all; ``gpmform scenario check`` and ``plan`` call it
 through :func:`gpmform.planning.precheck`.
 """
@@ -20,7 +21,7 @@ from gpmform.ocp.solvers import OptionError, SolverError, check_options
 from .model import FormationModel
 
 __all__ = ["FeasibilityError", "check_feasible", "check_start_state", "check_hover",
-           "check_corridor", "check_gaps", "gap_blocked", "reachable_scale_min",
+           "check_corridor", "check_gaps", "check_wind_grid", "gap_blocked", "reachable_scale_min",
            "check_solver_options"]  # fmt: skip
 
 
@@ -44,6 +45,7 @@ def check_feasible(model: FormationModel, solver_base: dict | None = None) -> No
     check_hover(model)
     check_corridor(model)
     check_gaps(model)
+    check_wind_grid(model)
     check_solver_options(model, solver_base)
 
 
@@ -435,6 +437,51 @@ def _gap_fix(model: FormationModel, s_open: float) -> str:
         fixes[0] += ' (with formation.frame = "heading")'
     text = ", ".join(fixes[:-1]) + (" and " if len(fixes) > 1 else "") + fixes[-1]
     return text if text.startswith("set") else f"set {text}"
+
+
+def check_wind_grid(model: FormationModel) -> None:
+    """Every vehicle's start and goal inside a gridded wind field's x/y grid, and the flight
+    inside its time axis (outside the grid the field holds its edge values, which the
+    planner would fly through without notice). The grid is a box, so the straight route
+    between them lies inside too."""
+    from gpmform.wind import GriddedWind
+
+    wind = model.wind
+    scn = model.scenario
+    fields = [
+        (n, c)
+        for n, c in zip(getattr(wind, "names", ()), getattr(wind, "components", ()), strict=True)
+        if isinstance(c, GriddedWind)
+    ]
+    if not fields:
+        return
+    ends = {
+        "start": np.asarray(scn.mission.start_m, dtype=float),
+        "goal": np.asarray(scn.mission.goal_m, dtype=float),
+    }
+    for _, field in fields:
+        b = field.bounds
+        src = f" of {field.source!r}" if field.source else ""
+        for where, p_lead in ends.items():
+            for name, off in zip(model.names, model.offsets, strict=True):
+                p = p_lead - off
+                for axis, v in (("x", p[0]), ("y", p[1])):
+                    lo, hi = b[axis]
+                    if not lo - 1e-9 <= v <= hi + 1e-9:
+                        raise FeasibilityError(
+                            f"wind.field: the {name}'s {where} ({p[0]:.6g}, {p[1]:.6g}) m lies "
+                            f"outside the grid{src} ({axis} in [{lo:g}, {hi:g}] m); give a "
+                            "field that covers the route or move mission.start_m / goal_m"
+                        )
+        if "t" in b:
+            lo, hi = b["t"]
+            t_max = _longest_flight_s(scn)
+            if lo > 1e-9 or hi < t_max - 1e-9:
+                raise FeasibilityError(
+                    f"wind.field: the field{src} covers t in [{lo:g}, {hi:g}] s, not the "
+                    f"flight's [0, {t_max:g}] s; give a field over the whole flight (or set "
+                    "wind.field.time_origin to the mission's start)"
+                )
 
 
 def check_solver_options(model: FormationModel, base: dict | None = None) -> None:

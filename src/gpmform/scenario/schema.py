@@ -960,15 +960,15 @@ def _prefixed(section: str, exc: Exception) -> str:
 
 #: built-in scenarios: the seed, the seed with its formation translating (``world``), and a
 #: real site over SRTM elevation data (``front-range.toml``, its data in ``data/``)
-BUILTIN_SCENARIOS = ("seed", "seed-world", "front-range")
+BUILTIN_SCENARIOS = ("seed", "seed-world", "front-range", "ridge")
 
 
 def seed_toml_text(name: str = "seed") -> str:
     """A built-in scenario as TOML text (with comments): ``"seed"``, or ``"seed-world"``,
     the seed with ``formation.frame = "world"`` (the slots fixed in world axes; the
     baseline the ``heading`` frame is measured against)."""
-    if name == "front-range":
-        return _builtin_dir().joinpath("front-range.toml").read_text(encoding="utf-8")
+    if name in ("front-range", "ridge"):
+        return _builtin_dir().joinpath(f"{name}.toml").read_text(encoding="utf-8")
     text = _builtin_dir().joinpath("seed.toml").read_text(encoding="utf-8")
     if name == "seed":
         return text
