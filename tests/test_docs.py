@@ -148,3 +148,19 @@ def test_seed_scenario_keys_are_documented():
             if f"`{k}`" not in text:
                 missing.append(f"{section}.{k}")
     assert not missing, f"docs/scenario.md does not document: {', '.join(missing)}"
+
+
+def test_scenario_doc_names_every_wind_key():
+    from gpmform.wind import LogProfile, LogWind, PowerProfile, ShearWind
+    from gpmform.wind.gridded import FIELD_KEYS
+
+    text = (ROOT / "docs" / "scenario.md").read_text(encoding="utf-8")
+    names = [
+        f"{cls.__name__}.{f.name}"
+        for cls in (ShearWind, LogWind, LogProfile, PowerProfile)
+        for f in dataclasses.fields(cls)
+        if f.init and f.name != "ground" and f"`{f.name}`" not in text
+    ]
+    names += [f"wind.field.{k}" for k in FIELD_KEYS if f"`{k}`" not in text]
+    names += [k for k in ("profile", "apply_to", "law") if f"`{k}" not in text]
+    assert not names, f"docs/scenario.md does not document: {', '.join(names)}"
