@@ -42,7 +42,7 @@ def write(path, x, y, h, t=None, fn=cubic_field, units="m s-1", names=("u", "v",
         {n: (dims, c, {"units": units}) for n, c in zip(names, comps, strict=True) if n},
         coords=coords,
     )
-    for k, v in kw.items():
+    for v in kw.values():
         ds = v(ds) if callable(v) else ds
     ds.to_netcdf(path)
     return path
