@@ -23,7 +23,7 @@ def _private_compile_cache(tmp_path_factory):
 
 
 #: what a plan computes on first use and keeps (not part of the plan's content)
-_CACHES = {"_wind", "_model"}
+_CACHES = {"_wind", "_vehicle_wind", "_model"}
 
 
 def _arrays(p) -> list[np.ndarray]:

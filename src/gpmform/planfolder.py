@@ -155,6 +155,7 @@ class Plan:
     scale: np.ndarray | None = None
     _model: Any = field(default=None, repr=False)
     _wind: np.ndarray | None = field(default=None, repr=False)
+    _vehicle_wind: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def from_trajectory(
@@ -272,13 +273,22 @@ class Plan:
             self._wind = np.asarray(f(self.t[None, :], self.states[0, :, 0:3].T)).T
         return self._wind
 
+    @property
+    def vehicle_wind(self) -> np.ndarray:
+        """The wind each vehicle meets along its flight, shape (V, M, 3) [m/s]."""
+        if self._vehicle_wind is None:
+            from gpmform.wind import wind_at
+
+            self._vehicle_wind = wind_at(self.scenario.wind, self.t, self.states[:, :, 0:3])
+        return self._vehicle_wind
+
     def __getstate__(self) -> dict[str, Any]:
         # what travels to Dask workers is plain data: the scenario as its table (its wind
         # and model hold CasADi functions, rebuilt on the other side); the engine's
         # solution stays behind
         state = dict(self.__dict__)
         scn = state.pop("scenario")
-        state.update(_model=None, solution=None, _wind=None)
+        state.update(_model=None, solution=None, _wind=None, _vehicle_wind=None)
         state["_scenario_source"] = (scn.source, scn.source_text, scn.solver.name)
         return state
 

@@ -50,6 +50,7 @@ from gpmform.options import stage_options
 from gpmform.planfolder import Plan
 from gpmform.scenario import Scenario, load_scenario
 from gpmform.vehicle import shaft_power
+from gpmform.wind import wind_at
 from gpmform.verify import Check, verify_samples
 
 __all__ = ["Plan", "PlanningError", "plan", "precheck", "initial_guess", "planning_mesh"]
@@ -948,6 +949,7 @@ def make_plan(
     )
     energy_by_vehicle = np.trapezoid(power, t, axis=1)
     energy = float(np.sum(energy_by_vehicle))
+    met = wind_at(model.wind, t, states[:, :, 0:3])  # the wind each vehicle met (V, M, 3)
     # the seed's energy index J = sum_i integral |U_i|^2 dt, on the dense grid
     j_by_vehicle = np.trapezoid(np.sum(controls**2, axis=2), t, axis=1)
     j_dense = float(np.sum(j_by_vehicle))
@@ -1000,8 +1002,14 @@ def make_plan(
         "formation_shape": scn.formation.shape,
         **({"min_scale": float(np.min(scale))} if scale is not None else {}),
         "energy_by_vehicle": [
-            {"vehicle": n, "rotor_coefficient_energy_J": float(e), "objective_dense_grid": float(j)}
-            for n, e, j in zip(model.names, energy_by_vehicle, j_by_vehicle, strict=True)
+            {
+                "vehicle": n,
+                "rotor_coefficient_energy_J": float(e),
+                "objective_dense_grid": float(j),
+                "mean_wind_mps": [float(c) for c in np.mean(w, axis=0)],
+                "mean_wind_speed_mps": float(np.mean(np.linalg.norm(w, axis=1))),
+            }
+            for n, e, j, w in zip(model.names, energy_by_vehicle, j_by_vehicle, met, strict=True)
         ],
         "per_vehicle": details["per_vehicle"],
         "max_dynamics_residual": details["max_dynamics_residual"],

@@ -98,3 +98,20 @@ def test_cross_formation_gradient_orders_the_energies(tmp_path):
     q = read_plan(tmp_path / "moved")
     assert q.scenario.files["wind.field"] == (tmp_path / "moved" / "grad.nc").absolute()
     np.testing.assert_allclose(q.wind_world, p.wind_world, rtol=0, atol=1e-12)
+    # the wind each vehicle met: the summary's mean, the report's arrows and traces
+    from gpmform.report.figures import fig_wind
+    from gpmform.report.prep import prepare
+
+    for i, row in enumerate(p.summary["energy_by_vehicle"]):
+        u_met = -(2.0 + 0.15 * p.states[i, :, 1])  # the field's formula (linear: exact)
+        assert row["mean_wind_mps"][0] == pytest.approx(np.mean(u_met), abs=1e-9)
+        assert row["mean_wind_speed_mps"] == pytest.approx(np.mean(np.abs(u_met)), abs=1e-9)
+    d = prepare(p)
+    gx, gy, u, v, t_s, h_m = d.wind_arrows
+    inside = (np.abs(gy) <= Y[-1]) & (gx >= X[0]) & (gx <= X[-1])
+    assert inside.sum() > 20
+    np.testing.assert_allclose(u[inside], -(2.0 + 0.15 * gy[inside]), atol=1e-9)
+    np.testing.assert_allclose(v, 0.0, atol=1e-12)
+    assert len(d.vehicle_wind_speed) == p.states.shape[0]
+    fig = fig_wind(p)
+    assert len(fig.axes[1].get_lines()) == p.states.shape[0]

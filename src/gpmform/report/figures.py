@@ -496,6 +496,8 @@ def fig_topview(plan: Any) -> Figure:
         p, lead = d.paths[i].p, i == d.lead
         ax.plot(p[:, 0], p[:, 1], color=d.colors[i], linewidth=2.2 if lead else 0.9,
                 zorder=4 if lead else 3)  # fmt: skip
+    if d.wind_arrows is not None:
+        wind_key = _topview_wind(ax, d)
     _topview_snapshots(ax, d)
     ax.plot(d.start_m[0], d.start_m[1], "o", ms=9, color="tab:green", mec="black", zorder=8)
     ax.plot(d.goal_m[0], d.goal_m[1], "*", ms=15, color="gold", mec="black", zorder=8)
@@ -510,14 +512,35 @@ def fig_topview(plan: Any) -> Figure:
         Line2D([], [], marker="o", linestyle="", color="tab:green", mec="black", label="start"),
         Line2D([], [], marker="*", linestyle="", color="gold", mec="black", ms=12, label="goal"),
     ]
+    if d.wind_arrows is not None:
+        extra.append(Line2D([], [], color=_WIND_COLOR, marker=r"$\rightarrow$", ms=12,
+                            linestyle="", label=wind_key))  # fmt: skip
     _vehicle_legend(fig, d.names, d.colors, d.lead, extra)
     return fig
 
 
+_WIND_COLOR = "0.35"
+
+
+def _topview_wind(ax: Axes, d: ReportData) -> str:
+    """The horizontal wind at flight height as arrows; returns their legend label."""
+    gx, gy, u, v, t_s, h_m = d.wind_arrows
+    speed = np.hypot(u, v)
+    top = float(speed.max())
+    span = max(d.area[1] - d.area[0], d.area[3] - d.area[2])
+    # the strongest arrow spans about one grid cell
+    scale = top / (span / gx.shape[0]) if top > 0 else 1.0
+    ax.quiver(gx, gy, u, v, color=_WIND_COLOR, angles="xy", scale_units="xy", scale=scale,
+              width=0.0025, alpha=0.8, zorder=2)  # fmt: skip
+    return f"wind at {t_s:.0f} s, {h_m:.1f} m AGL ({float(speed.min()):.2g}-{top:.2g} m/s)"
+
+
 def fig_wind(plan: Any) -> Figure:
-    """Wind at the leader: world components and magnitude [m/s] against time."""
+    """Wind at the leader (world components) and the wind speed each vehicle met [m/s]
+    against time."""
     d = prepare(plan)
-    fig = _new_figure(d, f"Wind at the {d.names[d.lead]}", (9.0, 6.5), fixed=True)
+    title = f"Wind at the {d.names[d.lead]} and at each vehicle"
+    fig = _new_figure(d, title, (9.0, 6.5), fixed=True)
     axs = _time_axes(fig, 2, d, legend_rows=0, right_in=1.1)
     if d.wind is None:
         _note(axs[0], "the wind is not known for this plan (no scenario)")
@@ -525,7 +548,13 @@ def fig_wind(plan: Any) -> Figure:
         for j, c in enumerate(("tab:blue", "tab:orange", "tab:green")):
             _plot(axs[0], d.wind[j], color=c, linewidth=1.2, label=f"w_{_AXES_XYZ[j]}")
         axs[0].legend(fontsize=_FS_LEGEND, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-        _plot(axs[1], d.wind[3], color="black", linewidth=1.3, label="|w|")
+        if d.vehicle_wind_speed:
+            for i in _paths_lead_last(d):
+                lead = i == d.lead
+                _plot(axs[1], d.vehicle_wind_speed[i], color=d.colors[i],
+                      linewidth=1.6 if lead else 0.9, label=d.names[i])  # fmt: skip
+        else:
+            _plot(axs[1], d.wind[3], color="black", linewidth=1.3, label="|w|")
         axs[1].legend(fontsize=_FS_LEGEND, loc="upper left", bbox_to_anchor=(1.0, 1.0))
         axs[1].set_ylim(bottom=0.0)
     _style(axs[0], "wind component [m/s]")

@@ -31,9 +31,11 @@ Plan attributes read (V vehicles, M dense samples):
 ``safety_distance_m``        float                 R_s added to each keep-out radius [m]
 ``start_m``, ``goal_m``      ndarray (3,)          leader start and goal [m]
 ``wind_world``               ndarray (M, 3)        wind at the leader [m/s] (NaN: unknown)
+``vehicle_wind`` (optional)  ndarray (V, M, 3)     the wind each vehicle met [m/s]
 ``summary``                  dict                  status, formulation, solver, objective
 ``scenario`` (optional)      Scenario              ``formation.frame`` when the summary
-                                                   lacks ``formation_frame``
+                                                   lacks ``formation_frame``; its ``wind``
+                                                   for the top view's wind arrows
 ===========================  ====================  ==========================================
 
 The formation snapshots connect the vehicles' actual positions at the snapshot times, so a
@@ -129,6 +131,10 @@ class ReportData:
     horizontal plane (closed: first point repeated), or along the line they form (drawn
     from the vehicles' positions, so rotated and scaled as flown). ``scale`` is the
     formation scale s(t) of a reconfiguring formation (``plan.scale``), else None.
+    ``vehicle_wind_speed[i]`` is |w| at vehicle i along its flight (empty when unknown);
+    ``wind_arrows`` is ``(x (n, n), y, u, v, t_s, h_m)``: the horizontal wind on a grid
+    over ``area`` at time ``t_s`` (mid-flight) and ``h_m`` above the ground (the leader's
+    height above the ground then), or None without the scenario's wind.
     """
 
     names: tuple[str, ...]
@@ -167,6 +173,8 @@ class ReportData:
     speed_diff: tuple[Series, ...] = ()
     snapshot_outline: tuple[np.ndarray, ...] = ()
     scale: Series | None = None
+    vehicle_wind_speed: tuple[Series, ...] = ()
+    wind_arrows: tuple[np.ndarray, ...] | None = None
 
 
 # ---------------------------------------------------------------------- decimation
@@ -470,7 +478,50 @@ def prepare(plan: Any) -> ReportData:
         speed_diff=_speed_diff(t, st, lead),
         snapshot_outline=tuple(outline(st[:, k, 0:3]) for k in snap),
         scale=_scale(plan, t),
+        vehicle_wind_speed=_vehicle_wind(plan, t, n_v),
+        wind_arrows=_wind_arrows(plan, t, st, lead, area),
     )
+
+
+#: wind arrows per side of the top view's grid
+WIND_ARROWS = 15
+
+
+def _vehicle_wind(plan: Any, t: np.ndarray, n_v: int) -> tuple[Series, ...]:
+    """|w| met by each vehicle, decimated (empty when the plan cannot say)."""
+    try:
+        w = np.asarray(plan.vehicle_wind, float)
+    except (AttributeError, ValueError, TypeError):
+        return ()
+    if w.shape != (n_v, t.size, 3) or not np.all(np.isfinite(w)):
+        return ()
+    return tuple(decimate(t, np.linalg.norm(w[i], axis=1)) for i in range(n_v))
+
+
+def _wind_arrows(plan: Any, t: np.ndarray, st: np.ndarray, lead: int, area) -> tuple | None:
+    """The horizontal wind over the view at mid-flight, at the leader's height above the
+    ground then (see :class:`ReportData`)."""
+    wind = getattr(getattr(plan, "scenario", None), "wind", None)
+    if wind is None:
+        return None
+    k = int(np.searchsorted(t, 0.5 * (t[0] + t[-1])))
+    k = min(k, t.size - 1)
+    x0, x1, y0, y1 = area
+    gx, gy = np.meshgrid(np.linspace(x0, x1, WIND_ARROWS), np.linspace(y0, y1, WIND_ARROWS))
+    p = st[lead, k, 0:3]
+    terrain = getattr(plan, "terrain", None)
+    if terrain is not None:
+        h = float(p[2] - np.asarray(terrain.height(p[0], p[1]), float))
+        gz = np.asarray(terrain.height(gx, gy), float) + h
+    else:
+        h, gz = float(p[2]), np.full_like(gx, p[2])
+    try:
+        v = np.asarray(wind.velocity_world(np.full(gx.shape, t[k]), np.stack([gx, gy, gz])))
+    except (TypeError, ValueError):  # a wind that cannot be evaluated here
+        return None
+    if v.shape != (3, *gx.shape) or not np.all(np.isfinite(v)):
+        return None
+    return gx, gy, v[0], v[1], float(t[k]), h
 
 
 def _scale(plan: Any, t: np.ndarray) -> Series | None:

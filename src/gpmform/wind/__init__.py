@@ -5,7 +5,7 @@ optimiser) and NumPy values (for simulation). Imports nothing from :mod:`gpmform
 any higher layer. Equations: ``docs/model.md``.
 """
 
-from .base import WindField, direction_world, wind_function, wind_rate
+from .base import WindField, direction_world, wind_at, wind_function, wind_rate
 from .dryden import DrydenTurbulence, low_altitude_intensities, low_altitude_scales
 from .forecast import ForecastWind
 from .gridded import GriddedWind, absolute_field, field_file, read_wind_field, resolve_field_path
@@ -43,6 +43,7 @@ __all__ = [
     "read_wind_field",
     "resolve_field_path",
     "spectrum_one_sided",
+    "wind_at",
     "wind_from_dict",
     "wind_function",
     "wind_rate",

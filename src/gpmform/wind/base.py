@@ -10,7 +10,7 @@ import numpy as np
 
 from gpmform._backend import casadi_like, is_casadi
 
-__all__ = ["WindField", "direction_world", "wind_function", "wind_rate"]
+__all__ = ["WindField", "direction_world", "wind_at", "wind_function", "wind_rate"]
 
 
 @runtime_checkable
@@ -59,6 +59,27 @@ def wind_function(field: WindField, name: str = "wind") -> ca.Function:
     p = ca.SX.sym("p", 3)
     v = field.velocity_world(t, p)
     return ca.Function(name, [t, p], [ca.vertcat(v)], ["t", "p_world"], ["v_world"])
+
+
+def wind_at(field: WindField, t: Any, positions: Any) -> np.ndarray:
+    """The wind [m/s] each vehicle meets along its path, NumPy.
+
+    Parameters
+    ----------
+    field : WindField
+    t : ndarray, shape (M,)
+        Times [s].
+    positions : ndarray, shape (V, M, 3)
+        Every vehicle's position [m] at those times, world axes.
+
+    Returns
+    -------
+    ndarray, shape (V, M, 3)
+    """
+    p = np.asarray(positions, dtype=float)
+    t = np.broadcast_to(np.asarray(t, dtype=float), p.shape[:2])
+    v = np.asarray(field.velocity_world(t, np.moveaxis(p, 2, 0)), dtype=float)
+    return np.moveaxis(np.broadcast_to(v, (3, *p.shape[:2])), 0, 2)
 
 
 def wind_rate(field: WindField, t: Any, p_world: Any, v_world: Any) -> Any:
