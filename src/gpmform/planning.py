@@ -50,8 +50,8 @@ from gpmform.options import stage_options
 from gpmform.planfolder import Plan
 from gpmform.scenario import Scenario, load_scenario
 from gpmform.vehicle import shaft_power
-from gpmform.wind import wind_at
 from gpmform.verify import Check, verify_samples
+from gpmform.wind import wind_at
 
 __all__ = ["Plan", "PlanningError", "plan", "precheck", "initial_guess", "planning_mesh"]
 
