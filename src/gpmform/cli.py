@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
+import math
 import sys
 import threading
 import time
@@ -318,6 +319,21 @@ def _flight_options(p: argparse.ArgumentParser, default_runs: int) -> None:
         metavar="W20",
         help="add Dryden turbulence with this W20 [m/s], in [0, "
         f"{MAX_TURBULENCE_W20_MPS:g}] (light 7.7, severe 23.1; default 0: none)",
+    )
+    p.add_argument(
+        "--field-error",
+        type=float,
+        default=0.5,
+        metavar="SIGMA",
+        help="standard deviation [m/s] of the spatially correlated error added to a gridded "
+        "wind field (wind.field) in each run (default: %(default)s; 0: none)",
+    )
+    p.add_argument(
+        "--field-length",
+        type=float,
+        default=100.0,
+        metavar="L",
+        help="correlation length [m] of that error (default: %(default)s)",
     )
     p.add_argument(
         "--scheduler", metavar="ADDRESS", help="a running Dask scheduler (default: local cluster)"
@@ -714,6 +730,14 @@ def _flight_settings(args: argparse.Namespace):
             f"--turbulence must be in [0, {MAX_TURBULENCE_W20_MPS:g}] m/s (got "
             f"{args.turbulence!r}); the W20 of light turbulence is 7.7, of severe 23.1"
         )
+    if not 0 <= args.field_error < math.inf:
+        raise ValueError(
+            f"--field-error must be a finite number >= 0 m/s (got {args.field_error!r})"
+        )
+    if not 0 < args.field_length < math.inf:
+        raise ValueError(
+            f"--field-length must be a finite number > 0 m (got {args.field_length!r})"
+        )
     simulator = getattr(args, "simulator", "builtin")
     if simulator == "rotorpy":
         from gpmform.sim.rotorpy_sim import RotorPyError, require_rotorpy
@@ -723,7 +747,12 @@ def _flight_settings(args: argparse.Namespace):
         except RotorPyError as exc:
             raise ValueError(str(exc)) from None
     return MonteCarloSettings(
-        perturbation=WindPerturbation(turbulence_w20_mps=args.turbulence), simulator=simulator
+        perturbation=WindPerturbation(
+            turbulence_w20_mps=args.turbulence,
+            field_sigma_mps=args.field_error,
+            field_length_m=args.field_length,
+        ),
+        simulator=simulator,
     )
 
 

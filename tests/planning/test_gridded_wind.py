@@ -75,16 +75,22 @@ def test_uniform_field_plans_as_the_steady_wind(tmp_path):
     assert b.summary["objective"] == pytest.approx(a.summary["objective"], rel=1e-6)
 
 
-def test_cross_formation_gradient_orders_the_energies(tmp_path):
+@pytest.fixture(scope="module")
+def gradient(tmp_path_factory):
+    """The tiny mission without its peak in u = -(2 + 0.15 y) m/s, planned once."""
+    tmp = tmp_path_factory.mktemp("gradient")
+    write_field(tmp / "grad.nc", lambda x, y: -(2.0 + 0.15 * y) + 0.0 * x,
+                lambda x, y: 0.0 * x)  # fmt: skip
+    return _plan(tiny({"field": "grad.nc"}, tmp, peaks=False)), tmp
+
+
+def test_cross_formation_gradient_orders_the_energies(gradient, tmp_path):
     """A headwind that grows across the track (u = -(2 + 0.15 y) m/s, flight toward +x):
     the vehicle further toward +y meets more headwind (the followers sit 3 m either side of
     the leader's track) and uses more energy: the energies rise with the mean y. (The
     optimiser moves the whole formation toward -y, where the headwind turns into a
     tailwind; the order across the formation stays.)"""
-    write_field(tmp_path / "grad.nc", lambda x, y: -(2.0 + 0.15 * y) + 0.0 * x,
-                lambda x, y: 0.0 * x)  # fmt: skip
-    scn = tiny({"field": "grad.nc"}, tmp_path, peaks=False)
-    p = _plan(scn)
+    p, field_dir = gradient
     assert p.status == "verified"
     y = np.mean(p.states[:, :, 1], axis=1)  # mean cross-track position of each vehicle
     energy = np.array([v["rotor_coefficient_energy_J"] for v in p.summary["energy_by_vehicle"]])
@@ -94,7 +100,6 @@ def test_cross_formation_gradient_orders_the_energies(tmp_path):
     p.write(tmp_path / "plan")
     assert (tmp_path / "plan" / "grad.nc").is_file()
     shutil.move(tmp_path / "plan", tmp_path / "moved")
-    (tmp_path / "grad.nc").unlink()
     q = read_plan(tmp_path / "moved")
     assert q.scenario.files["wind.field"] == (tmp_path / "moved" / "grad.nc").absolute()
     np.testing.assert_allclose(q.wind_world, p.wind_world, rtol=0, atol=1e-12)
@@ -115,3 +120,33 @@ def test_cross_formation_gradient_orders_the_energies(tmp_path):
     assert len(d.vehicle_wind_speed) == p.states.shape[0]
     fig = fig_wind(p)
     assert len(fig.axes[1].get_lines()) == p.states.shape[0]
+
+
+def test_monte_carlo_flies_every_vehicle_in_its_own_perturbed_field(gradient):
+    """The closed loop evaluates the field at each vehicle's position, and the Monte
+    Carlo's flight wind is the forecast plus the seeded correlated error (weight x
+    field_sigma_mps, length field_length_m); the same seed gives the same wind."""
+    from gpmform.sim import WindPerturbation, fly
+    from gpmform.sim.flight_wind import flight_wind
+    from gpmform.wind import CorrelatedWind
+
+    p, _ = gradient
+    pert = WindPerturbation(field_sigma_mps=0.4, field_length_m=30.0)
+    wind, realised = flight_wind(p.model, np.random.default_rng(5), pert)
+    again, _ = flight_wind(p.model, np.random.default_rng(5), pert)
+    seed = realised["field_perturbation_seed"]
+    pts = p.states[:, ::200, 0:3].reshape(-1, 3).T
+    tt = np.tile(p.t[::200], p.states.shape[0])
+    error = CorrelatedWind(0.4, 30.0, seed).velocity_world(tt, pts)
+    forecast = p.scenario.wind.velocity_world(tt, pts)
+    np.testing.assert_allclose(wind.velocity_world(tt, pts), forecast + error, atol=1e-12)
+    np.testing.assert_array_equal(again.velocity_world(tt, pts), wind.velocity_world(tt, pts))
+    off, _ = flight_wind(p.model, np.random.default_rng(5), WindPerturbation(field_sigma_mps=0))
+    np.testing.assert_allclose(off.velocity_world(tt, pts), forecast, atol=1e-12)
+    # flown in the forecast field: each vehicle meets the wind at its own position
+    flight = fly(p, off)
+    assert np.all(np.isfinite(flight.states))
+    met = np.array([p.scenario.wind.velocity_world(flight.t, flight.states[i, :, 0:3].T)
+                    for i in range(flight.states.shape[0])])  # fmt: skip
+    np.testing.assert_allclose(met[:, 0], -(2.0 + 0.15 * flight.states[:, :, 1]), atol=1e-9)
+    assert np.ptp(met[:, 0].mean(axis=1)) > 0.5  # the followers 6 m apart: 0.9 m/s

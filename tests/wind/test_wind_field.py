@@ -233,3 +233,11 @@ def test_missing_reader_says_pip_install(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "xarray", None)  # import xarray raises ImportError
     with pytest.raises(ValueError, match=r"pip install gpmform\[wind\]"):
         read_wind_field(str(p))
+
+
+@pytest.mark.parametrize(
+    ("flag", "value"), [("--field-length", "0"), ("--field-error", "nan"), ("--field-error", "-1")]
+)
+def test_bad_field_error_flags_exit_2(tmp_path, capsys, flag, value):
+    code, err = _cli(["simulate", str(tmp_path), flag, value], capsys)
+    assert code == 2 and err.strip().splitlines()[-1].startswith(f"gpmform: error: {flag} must")

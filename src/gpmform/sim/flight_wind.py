@@ -10,6 +10,11 @@ another realisation, drawn from an explicit :class:`numpy.random.Generator`:
   turned by ``U(-gust_azimuth_deg, +gust_azimuth_deg)``;
 * optional Dryden turbulence (MIL-F-8785C low altitude, intensities from
   ``turbulence_w20_mps``; 0 = off) is added on top, along the mission track;
+* a gridded field (``wind.field``) gets a seeded, spatially correlated error: a frozen
+  horizontal field of standard deviation ``field_sigma_mps`` per component (times the
+  field's weight) and correlation length ``field_length_m``
+  (:class:`gpmform.wind.CorrelatedWind`), so vehicles close together meet nearly the
+  same error and vehicles far apart independent ones;
 * the stochastic parts (random component and turbulence) are frozen patterns that the
   formation flies through (Taylor's hypothesis, ``taylor_delay``): a vehicle
   ``a_i = offset_i . d_track`` metres behind the leader meets them ``a_i / V_g`` seconds
@@ -31,7 +36,7 @@ import numpy as np
 
 from gpmform._limits import MAX_TURBULENCE_W20_MPS
 from gpmform.scenario import Scenario
-from gpmform.wind import DrydenTurbulence, WindField, wind_from_dict
+from gpmform.wind import CorrelatedWind, DrydenTurbulence, WindField, wind_from_dict
 
 __all__ = [
     "MAX_TURBULENCE_W20_MPS",
@@ -62,6 +67,11 @@ class WindPerturbation:
         :data:`MAX_TURBULENCE_W20_MPS`]; 0 leaves turbulence out.
     taylor_delay : bool
         Followers meet the random wind and the turbulence later than the leader.
+    field_sigma_mps : float
+        Standard deviation [m/s] of the correlated error of a gridded field (each
+        horizontal component), >= 0; 0 leaves the field as forecast.
+    field_length_m : float
+        Correlation length [m] of that error, > 0.
     """
 
     new_random_seed: bool = True
@@ -70,9 +80,20 @@ class WindPerturbation:
     gust_azimuth_deg: float = 15.0
     turbulence_w20_mps: float = 0.0
     taylor_delay: bool = True
+    field_sigma_mps: float = 0.5
+    field_length_m: float = 100.0
 
     def __post_init__(self) -> None:
-        for name in ("gust_shift_s", "gust_azimuth_deg", "turbulence_w20_mps"):
+        if not (
+            isinstance(self.field_length_m, int | float)
+            and math.isfinite(self.field_length_m)
+            and self.field_length_m > 0
+        ):
+            raise ValueError(
+                f"WindPerturbation.field_length_m must be a finite number > 0 (got "
+                f"{self.field_length_m!r})"
+            )
+        for name in ("gust_shift_s", "gust_azimuth_deg", "turbulence_w20_mps", "field_sigma_mps"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise ValueError(
@@ -190,12 +211,7 @@ def flight_wind(
             gust_draw[2]
         )
         realised["gust"] = {k: g[k] for k in ("t_start_s", "v_max_mps", "azimuth_deg")}
-    hybrid = wind_from_dict(
-        table,
-        simulation=True,
-        ground=scenario.terrain.height,
-        base_dir=scenario.base_dir or None,
-    )
+    hybrid = wind_from_dict(table, simulation=True, ground=scenario.terrain.height)
     delays = track_delays_s(model) if pert.taylor_delay else np.zeros(model.n_vehicles)
     parts: list[WindField] = []
     if pert.taylor_delay and "random" in hybrid.names and np.any(delays != 0):
@@ -225,6 +241,13 @@ def flight_wind(
         )
         parts.append(ShiftedWind(turb, lead - delays))
         realised["turbulence_seed"] = turb_seed
+    if "field" in hybrid.names and pert.field_sigma_mps > 0:  # drawn last: other runs keep theirs
+        field_seed = int(rng.integers(0, 2**31 - 1))
+        w_field = hybrid.weights[hybrid.names.index("field")]
+        parts.append(
+            CorrelatedWind(w_field * pert.field_sigma_mps, pert.field_length_m, field_seed)
+        )
+        realised["field_perturbation_seed"] = field_seed
     wind: WindField = parts[0] if len(parts) == 1 else SuperposedWind(*parts)
     return wind, realised
 

@@ -6,6 +6,7 @@ any higher layer. Equations: ``docs/model.md``.
 """
 
 from .base import WindField, direction_world, wind_at, wind_function, wind_rate
+from .correlated import CorrelatedWind
 from .dryden import DrydenTurbulence, low_altitude_intensities, low_altitude_scales
 from .forecast import ForecastWind
 from .gridded import GriddedWind, absolute_field, field_file, read_wind_field, resolve_field_path
@@ -20,6 +21,7 @@ __all__ = [
     "COMPONENT_ORDER",
     "PROFILED",
     "SEED_WIND",
+    "CorrelatedWind",
     "DrydenTurbulence",
     "ForecastWind",
     "GriddedWind",
