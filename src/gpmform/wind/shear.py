@@ -144,8 +144,32 @@ class LogProfile:
         return op.log(zeta / self.z0_m) / ref
 
 
+class _HeightProfile:
+    """A horizontal wind v_ref f(h) along ``azimuth_deg`` (the two laws' components)."""
+
+    v_ref_mps: float
+    azimuth_deg: float
+    above: str
+    ground: Ground | None
+    profile: Any
+
+    def speed(self, h: Any) -> Any:
+        """Profile speed [m/s] at height ``h`` [m] (measured as ``above`` says)."""
+        return self.v_ref_mps * self.profile.factor(h)
+
+    def velocity_world(self, t: Any, p_world: Any) -> Any:
+        """Wind velocity [m/s], world axes (depends on the height only)."""
+        d = direction_world(self.azimuth_deg, 0.0)
+        h = height_above(p_world, self.above, self.ground)
+        return along(d, self.speed(h), t, p_world)
+
+    def breakpoints(self) -> tuple[float, ...]:
+        """Smooth in time: none."""
+        return ()
+
+
 @dataclass(frozen=True)
-class ShearWind:
+class ShearWind(_HeightProfile):
     """Power-law profile V(h) = v_ref (h_c / z_ref)^exponent along a fixed direction.
 
     h is the world height (``above = "datum"``, the default) or the height above the
@@ -193,23 +217,9 @@ class ShearWind:
         """The power law as a factor (1 at ``z_ref_m``)."""
         return PowerProfile(self.z_ref_m, self.exponent, self.z_min_m, self.smooth_m, self.above)
 
-    def speed(self, h: Any) -> Any:
-        """Profile speed [m/s] at height ``h`` [m] (measured as ``above`` says)."""
-        return self.v_ref_mps * self.profile.factor(h)
-
-    def velocity_world(self, t: Any, p_world: Any) -> Any:
-        """Wind velocity [m/s], world axes (depends on the height only)."""
-        d = direction_world(self.azimuth_deg, 0.0)
-        h = height_above(p_world, self.above, self.ground)
-        return along(d, self.speed(h), t, p_world)
-
-    def breakpoints(self) -> tuple[float, ...]:
-        """Smooth in time: none."""
-        return ()
-
 
 @dataclass(frozen=True)
-class LogWind:
+class LogWind(_HeightProfile):
     """Logarithmic profile V(h) = v_ref ln((h - d)_c / z0) / ln((z_ref - d) / z0).
 
     Horizontal, along ``azimuth_deg``; h above the ground by default (see
@@ -251,20 +261,6 @@ class LogWind:
         return LogProfile(
             self.z0_m, self.z_ref_m, self.displacement_m, self.z_min_m, self.smooth_m, self.above
         )
-
-    def speed(self, h: Any) -> Any:
-        """Profile speed [m/s] at height ``h`` [m]."""
-        return self.v_ref_mps * self.profile.factor(h)
-
-    def velocity_world(self, t: Any, p_world: Any) -> Any:
-        """Wind velocity [m/s], world axes."""
-        d = direction_world(self.azimuth_deg, 0.0)
-        h = height_above(p_world, self.above, self.ground)
-        return along(d, self.speed(h), t, p_world)
-
-    def breakpoints(self) -> tuple[float, ...]:
-        """Smooth in time: none."""
-        return ()
 
 
 class ProfiledWind:
