@@ -15,8 +15,8 @@ A plan folder (``format_version`` 2) holds:
 ``scenario.toml``   the scenario as given (its TOML text, or the TOML of its table when it
                     was built in Python); read back with the plan's formulation and solver
 ``trajectory.csv``  every vehicle's samples for tools that read CSV (never read back)
-(the field file)    a copy of every file the scenario reads (``[wind] field``), which the
-                    stored scenario names, so that the folder is read back on its own
+``wind_field.nc``  a copy of the gridded wind field (``[wind] field``), which the stored
+                    scenario then names, so that the folder is read back on its own
 ==================  =========================================================================
 
 :meth:`Plan.write` builds the whole folder beside its target and swaps it into place at
@@ -34,9 +34,9 @@ import errno
 import fcntl
 import json
 import os
+import re
 import shutil
 import tempfile
-import tomllib
 import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Iterator
@@ -380,13 +380,27 @@ class Plan:
 
     def _write_data(self, d: Path) -> list[Path]:
         summary = {"format_version": FORMAT_VERSION, **self.summary}
-        text, copies = _scenario_with_files(self.scenario, d)
+        dem = []  # the folder keeps the files its scenario names
+        if hasattr(self.scenario.terrain, "write_raster"):
+            with atomic_path(d / DEM_FILE) as tmp:
+                self.scenario.terrain.write_raster(tmp)
+            dem.append(d / DEM_FILE)
+        zones = self.scenario.source.get("no_fly")
+        if isinstance(zones, str):
+            with atomic_path(d / ZONES_FILE) as tmp:
+                shutil.copyfile(zones, tmp)
+            dem.append(d / ZONES_FILE)
+        field = self.scenario.files.get("wind.field")
+        if field is not None:
+            with atomic_path(d / FIELD_FILE) as tmp:
+                shutil.copyfile(field, tmp)
+            dem.append(d / FIELD_FILE)
         files = [
             write_text(d / "summary.json", _json_text(summary)),
-            write_text(d / "scenario.toml", text),
+            write_text(d / "scenario.toml", scenario_toml(self.scenario, files=True)),
             d / "plan.npz",
             write_text(d / "trajectory.csv", self.csv_text()),
-            *copies,
+            *dem,
         ]
         # uncompressed: deflating the seed's 8 MB took 0.9 s and saved 20 %
         # (benchmarks/outputs.py)
@@ -411,42 +425,44 @@ class Plan:
 _OMEGA_NAMES = ("omega1", "omega2", "omega3", "omega4")
 
 
-def scenario_toml(scn: Scenario) -> str:
-    """The scenario as TOML: its text as given, else its table written out."""
-    if scn.source_text:
-        return scn.source_text
-    return tomli_w.dumps(_toml_ready(scn.source))
+#: a plan folder's copies of the elevation model's window (``terrain.dem``) and of a no-fly
+#: GeoJSON file (``no_fly``)
+DEM_FILE = "terrain.tif"
+ZONES_FILE = "no_fly.geojson"
+#: a plan folder's copy of a gridded wind field (``wind.field``)
+FIELD_FILE = "wind_field.nc"
 
 
-#: the names a plan folder's own files take (a copied scenario file avoids them)
-_OWN_FILES = ("summary.json", "scenario.toml", "plan.npz", "trajectory.csv", "scenario.json")
-
-
-def _scenario_with_files(scn: Scenario, d: Path) -> tuple[str, list[Path]]:
-    """The folder's scenario.toml text and the scenario's files copied into ``d``.
-
-    The folder stays self-contained: every file the scenario reads (``Scenario.files``) is
-    copied beside scenario.toml under its own name, and the stored scenario names the
-    copy. The text as given is kept when it already names the files so; otherwise the
-    table is written out with the new names (without the given text's comments).
-    """
-    files = scn.files
-    if not files:
-        return scenario_toml(scn), []
-    names: dict[str, str] = {}
-    copies: list[Path] = []
-    for key, path in files.items():
-        name = path.name
-        if name in _OWN_FILES or name in names.values() or name.startswith("."):
-            name = f"{key.replace('.', '_')}_{name.lstrip('.')}"
-        shutil.copyfile(path, d / name)
-        names[key] = name
-        copies.append(d / name)
-    if scn.source_text:
-        given = Scenario.given_files(tomllib.loads(scn.source_text))
-        if all(given.get(k) == n for k, n in names.items()):
-            return scn.source_text, copies
-    return tomli_w.dumps(_toml_ready(scn.source_with_files(names))), copies
+def scenario_toml(scn: Scenario, *, files: bool = False) -> str:
+    """The scenario as TOML: its text as given, else its table written out; with ``files``,
+    ``terrain.dem``, a ``no_fly`` file name and ``wind.field`` name the folder's copies
+    (:data:`DEM_FILE`, :data:`ZONES_FILE`, :data:`FIELD_FILE`)."""
+    src = scn.source
+    names = {}
+    if files and isinstance(src.get("terrain"), dict) and "dem" in src["terrain"]:
+        names["dem"] = DEM_FILE
+    if files and isinstance(src.get("no_fly"), str):
+        names["no_fly"] = ZONES_FILE
+    if files and scn.files.get("wind.field") is not None:
+        names["field"] = FIELD_FILE
+    text = scn.source_text
+    for key, name in names.items() if text else ():
+        # the one `key = "..."` assignment; TOML's basic or literal string
+        pattern = rf"(?m)^(\s*{key}\s*=\s*)(\"[^\"\n]*\"|'[^'\n]*')"
+        text, n = re.subn(pattern, rf'\g<1>"{name}"', text)
+        if n != 1:
+            text = ""
+            break
+    if text or not names:
+        return text or tomli_w.dumps(_toml_ready(src))
+    out = _toml_ready(src)
+    if "dem" in names:
+        out["terrain"] = {**out["terrain"], "dem": DEM_FILE}
+    if "no_fly" in names:
+        out["no_fly"] = ZONES_FILE
+    if "field" in names:  # a file name, or a table's file
+        out["wind"] = _toml_ready(scn.source_with_files({"wind.field": FIELD_FILE})["wind"])
+    return tomli_w.dumps(out)
 
 
 def _toml_ready(v: Any) -> Any:

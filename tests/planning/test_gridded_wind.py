@@ -98,10 +98,10 @@ def test_cross_formation_gradient_orders_the_energies(gradient, tmp_path):
     assert np.all(np.diff(energy[order_y]) > 0), (y, energy)
     # and the plan folder keeps the field: written, moved, read back on its own
     p.write(tmp_path / "plan")
-    assert (tmp_path / "plan" / "grad.nc").is_file()
+    assert (tmp_path / "plan" / "wind_field.nc").is_file()
     shutil.move(tmp_path / "plan", tmp_path / "moved")
     q = read_plan(tmp_path / "moved")
-    assert q.scenario.files["wind.field"] == (tmp_path / "moved" / "grad.nc").absolute()
+    assert q.scenario.files["wind.field"] == (tmp_path / "moved" / "wind_field.nc").resolve()
     np.testing.assert_allclose(q.wind_world, p.wind_world, rtol=0, atol=1e-12)
     # the wind each vehicle met: the summary's mean, the report's arrows and traces
     from gpmform.report.figures import fig_wind

@@ -379,7 +379,7 @@ def absolute_field(spec: Any, base_dir: str | Path | None) -> Any:
     name = field_file(spec)
     if name is None:
         return spec
-    path = str(resolve_field_path(name, base_dir).absolute())
+    path = str(resolve_field_path(name, base_dir).resolve())
     return {**spec, "file": path} if isinstance(spec, Mapping) else path
 
 
