@@ -15,6 +15,8 @@ A plan folder (``format_version`` 2) holds:
 ``scenario.toml``   the scenario as given (its TOML text, or the TOML of its table when it
                     was built in Python); read back with the plan's formulation and solver
 ``trajectory.csv``  every vehicle's samples for tools that read CSV (never read back)
+``wind_field.nc``  a copy of the gridded wind field (``[wind] field``), which the stored
+                    scenario then names, so that the folder is read back on its own
 ==================  =========================================================================
 
 :meth:`Plan.write` builds the whole folder beside its target and swaps it into place at
@@ -153,6 +155,7 @@ class Plan:
     scale: np.ndarray | None = None
     _model: Any = field(default=None, repr=False)
     _wind: np.ndarray | None = field(default=None, repr=False)
+    _vehicle_wind: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def from_trajectory(
@@ -270,13 +273,22 @@ class Plan:
             self._wind = np.asarray(f(self.t[None, :], self.states[0, :, 0:3].T)).T
         return self._wind
 
+    @property
+    def vehicle_wind(self) -> np.ndarray:
+        """The wind each vehicle meets along its flight, shape (V, M, 3) [m/s]."""
+        if self._vehicle_wind is None:
+            from gpmform.wind import wind_at
+
+            self._vehicle_wind = wind_at(self.scenario.wind, self.t, self.states[:, :, 0:3])
+        return self._vehicle_wind
+
     def __getstate__(self) -> dict[str, Any]:
         # what travels to Dask workers is plain data: the scenario as its table (its wind
         # and model hold CasADi functions, rebuilt on the other side); the engine's
         # solution stays behind
         state = dict(self.__dict__)
         scn = state.pop("scenario")
-        state.update(_model=None, solution=None, _wind=None)
+        state.update(_model=None, solution=None, _wind=None, _vehicle_wind=None)
         state["_scenario_source"] = (scn.source, scn.source_text, scn.solver.name)
         return state
 
@@ -378,6 +390,11 @@ class Plan:
             with atomic_path(d / ZONES_FILE) as tmp:
                 shutil.copyfile(zones, tmp)
             dem.append(d / ZONES_FILE)
+        field = self.scenario.files.get("wind.field")
+        if field is not None:
+            with atomic_path(d / FIELD_FILE) as tmp:
+                shutil.copyfile(field, tmp)
+            dem.append(d / FIELD_FILE)
         files = [
             write_text(d / "summary.json", _json_text(summary)),
             write_text(d / "scenario.toml", scenario_toml(self.scenario, files=True)),
@@ -412,18 +429,22 @@ _OMEGA_NAMES = ("omega1", "omega2", "omega3", "omega4")
 #: GeoJSON file (``no_fly``)
 DEM_FILE = "terrain.tif"
 ZONES_FILE = "no_fly.geojson"
+#: a plan folder's copy of a gridded wind field (``wind.field``)
+FIELD_FILE = "wind_field.nc"
 
 
 def scenario_toml(scn: Scenario, *, files: bool = False) -> str:
     """The scenario as TOML: its text as given, else its table written out; with ``files``,
-    ``terrain.dem`` and a ``no_fly`` file name the folder's copies (:data:`DEM_FILE`,
-    :data:`ZONES_FILE`)."""
+    ``terrain.dem``, a ``no_fly`` file name and ``wind.field`` name the folder's copies
+    (:data:`DEM_FILE`, :data:`ZONES_FILE`, :data:`FIELD_FILE`)."""
     src = scn.source
     names = {}
     if files and isinstance(src.get("terrain"), dict) and "dem" in src["terrain"]:
         names["dem"] = DEM_FILE
     if files and isinstance(src.get("no_fly"), str):
         names["no_fly"] = ZONES_FILE
+    if files and scn.files.get("wind.field") is not None:
+        names["field"] = FIELD_FILE
     text = scn.source_text
     for key, name in names.items() if text else ():
         # the one `key = "..."` assignment; TOML's basic or literal string
@@ -439,6 +460,8 @@ def scenario_toml(scn: Scenario, *, files: bool = False) -> str:
         out["terrain"] = {**out["terrain"], "dem": DEM_FILE}
     if "no_fly" in names:
         out["no_fly"] = ZONES_FILE
+    if "field" in names:  # a file name, or a table's file
+        out["wind"] = _toml_ready(scn.source_with_files({"wind.field": FIELD_FILE})["wind"])
     return tomli_w.dumps(out)
 
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from gpmform._backend import shown
 from gpmform.vehicle import VehicleParams
-from gpmform.wind import HybridWind, wind_from_dict
+from gpmform.wind import HybridWind, absolute_field, wind_from_dict
 from gpmform.world import KeepOut, Terrain, terrain_from_dict
 from gpmform.world.nofly import zones_from_scenario
 from gpmform.world.site import Site, geo_point, site_from_dict
@@ -664,6 +664,35 @@ class Scenario:
     #: ``no_fly``: polygons to keep out of (``gpmform.world.nofly.NoFlyZone``)
     zones: tuple = ()
 
+    @property
+    def files(self) -> dict[str, Path]:
+        """The files the scenario reads that a plan folder keeps a copy of, by key
+        (``"wind.field"``), as absolute paths."""
+        return {k: Path(v) for k, v in self.given_files(self.source).items()}
+
+    @staticmethod
+    def given_files(d: dict[str, Any]) -> dict[str, str]:
+        """The file names a scenario table gives, by key, as written."""
+        from gpmform.wind import field_file
+
+        wind = d.get("wind")
+        name = field_file(wind.get("field")) if isinstance(wind, dict) else None
+        return {"wind.field": name} if name is not None else {}
+
+    def source_with_files(self, names: dict[str, str]) -> dict[str, Any]:
+        """The scenario's table with the files of :attr:`files` renamed (``{key: name}``)."""
+        import copy
+
+        d = copy.deepcopy(self.source)
+        for key, name in names.items():
+            section, item = key.split(".")
+            value = d[section][item]
+            if isinstance(value, dict):
+                value["file"] = name
+            else:
+                d[section][item] = name
+        return d
+
     def with_solver(self, **changes: Any) -> Scenario:
         """A copy with some solver settings changed (``formulation=...``, ``name=...``)."""
         from dataclasses import replace
@@ -691,9 +720,9 @@ _SECTIONS = (
 def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) -> Scenario:
     """Validate a scenario given as a plain dict (the parsed TOML).
 
-    Files the scenario names (``terrain.dem``) are found relative to ``base_dir`` (the
-    scenario file's folder; default: the working directory); the returned scenario's
-    ``source`` holds them as absolute paths.
+    Files the scenario names (``terrain.dem``, ``wind.field``) are found relative to
+    ``base_dir`` (the scenario file's folder; default: the working directory); the
+    returned scenario's ``source`` holds them as absolute paths.
     """
     d = _table("scenario", d)
     try:
@@ -737,15 +766,17 @@ def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) ->
     _check_counts(d, formation, verification, mission)
     _check_backoffs(solver, limits)
     try:
-        wind = wind_from_dict(_table("wind", d.get("wind", {"steady": {"speed_mps": 0.0}})))
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(_prefixed("wind", exc)) from None
-    try:
         terrain = _terrain(_table("terrain", d.get("terrain", {})), site, mission)
     except (TypeError, ValueError) as exc:
         raise ScenarioError(_prefixed("terrain", exc)) from None
     if geo:
         mission = _geo_heights(mission, geo, site, terrain)
+    try:
+        wind = wind_from_dict(
+            _table("wind", d.get("wind", {"steady": {"speed_mps": 0.0}})), ground=terrain.height
+        )
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(_prefixed("wind", exc)) from None
     zones: tuple = ()
     if "no_fly" in d:
         try:
@@ -824,6 +855,9 @@ def _resolve_files(
         if not isinstance(dem, str) or not dem:
             raise ScenarioError(f"terrain.dem must be a file path (got {shown(dem)})")
         d = {**d, "terrain": {**terrain, "dem": str(_existing(dem, base_dir, "terrain.dem"))}}
+    wind = d.get("wind")
+    if isinstance(wind, dict) and "field" in wind:
+        d = {**d, "wind": {**wind, "field": absolute_field(wind["field"], base_dir)}}
     return d, geo
 
 
@@ -948,15 +982,15 @@ def _prefixed(section: str, exc: Exception) -> str:
 
 #: built-in scenarios: the seed, the seed with its formation translating (``world``), and a
 #: real site over SRTM elevation data (``front-range.toml``, its data in ``data/``)
-BUILTIN_SCENARIOS = ("seed", "seed-world", "front-range")
+BUILTIN_SCENARIOS = ("seed", "seed-world", "front-range", "ridge")
 
 
 def seed_toml_text(name: str = "seed") -> str:
     """A built-in scenario as TOML text (with comments): ``"seed"``, or ``"seed-world"``,
     the seed with ``formation.frame = "world"`` (the slots fixed in world axes; the
     baseline the ``heading`` frame is measured against)."""
-    if name == "front-range":
-        return _builtin_dir().joinpath("front-range.toml").read_text(encoding="utf-8")
+    if name in ("front-range", "ridge"):
+        return _builtin_dir().joinpath(f"{name}.toml").read_text(encoding="utf-8")
     text = _builtin_dir().joinpath("seed.toml").read_text(encoding="utf-8")
     if name == "seed":
         return text
