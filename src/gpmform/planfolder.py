@@ -243,6 +243,22 @@ class Plan:
         return self.scenario.limits.ground_clearance_m
 
     @property
+    def max_agl_m(self) -> float:
+        """The ceiling above the ground under each vehicle [m] (NaN: none)."""
+        agl = self.scenario.limits.max_agl_m
+        return float("nan") if agl is None else float(agl)
+
+    @property
+    def zones(self) -> tuple:
+        """The no-fly zones (:class:`~gpmform.world.nofly.NoFlyZone`)."""
+        return tuple(self.scenario.zones)
+
+    @property
+    def site(self):
+        """The geodetic origin (:class:`~gpmform.world.site.Site`) or None."""
+        return self.scenario.site
+
+    @property
     def start_m(self) -> np.ndarray:
         return np.asarray(self.scenario.mission.start_m, dtype=float)
 

@@ -38,6 +38,7 @@ EXPECTED_FILES = [
     "fig4_attitude.png",
     "fig5_formation_error.png",
     "fig6_positions.png",
+    "fig7_height_above_ground.png",
     "view3d.png",
     "topview.png",
     "wind.png",

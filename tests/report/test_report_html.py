@@ -80,7 +80,7 @@ def test_report_is_self_contained_with_3d_slider_and_checks(plan_dir):
     assert '"type":"scatter3d"' in text and '"type":"surface"' in text
     assert '"sliders"' in text and '"method":"animate"' in text
     assert 'id="view3d"' in text
-    for div in ("ts-wind", "ts-controls", "ts-attitude", "ts-formation", "ts-positions"):
+    for div in ("ts-wind", "ts-controls", "ts-attitude", "ts-formation", "ts-positions", "ts-hag"):
         assert f'id="{div}"' in text, div
     summary = json.loads((plan_dir / "summary.json").read_text())
     n_checks = len(summary["verification"]["checks"])
@@ -261,7 +261,7 @@ def test_report_renders_in_headless_chromium(plan_dir, tmp_path):
     errors = [ln for ln in console.splitlines() if "Uncaught" in ln or "TypeError" in ln]
     assert not errors, "JavaScript errors:\n" + "\n".join(errors)
     dom = re.sub(r"<script.*?</script>", "", r.stdout, flags=re.DOTALL)  # the page, not its JS
-    assert 'data-gpmform-ready="6"' in dom, "the linking script did not finish"
+    assert 'data-gpmform-ready="7"' in dom, "the linking script did not finish"
     assert "gl-container" in dom, "the 3D scene was not rendered"
     assert "WebGL is not supported" not in dom
     assert "slider-container" in dom and "updatemenu-button" in dom, "no slider / play button"
@@ -295,6 +295,7 @@ def test_report_of_a_plan_in_memory_decodes_to_the_prepared_data():
     np.testing.assert_allclose(_typed(wind[0]["y"]), d.wind[3].y, rtol=1e-6)
     # bounds of ±inf are left out rather than written as non-JSON numbers
     (spec,) = _FIGURES.findall(text)
+    spec = re.sub(r'"bdata":"[^"]*"', "", spec)  # base64 may spell "NaN" by chance
     assert "Infinity" not in spec and "NaN" not in spec
 
 

@@ -1,4 +1,5 @@
-"""Static figures of a plan: the seed's Figs. 3-6, a 3D view, a top view and the wind.
+"""Static figures of a plan: the seed's Figs. 3-6, a 3D view, a top view, the wind and the
+height above ground.
 
 Every ``fig_*`` function takes a plan (or its :class:`~gpmform.report.prep.ReportData`)
 and returns a :class:`matplotlib.figure.Figure` built without :mod:`matplotlib.pyplot`,
@@ -37,6 +38,7 @@ __all__ = [
     "fig_attitude",
     "fig_controls",
     "fig_formation_error",
+    "fig_height_above_ground",
     "fig_positions",
     "fig_topview",
     "fig_view3d",
@@ -55,6 +57,7 @@ _FS_NOTE = 8.5
 _LEADER_COLOR = COLORS[0]
 _HEADING_COLOR = "tab:orange"
 _SNAPSHOT_COLOR = "navy"
+_ZONE_COLOR, _ZONE_EDGE = "tab:purple", "indigo"
 _BOUND_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.1}
 _CONTROL_LABELS = (
     "U1 thrust [N]",
@@ -396,9 +399,28 @@ def _view3d_keepouts(ax: Axes, d: ReportData, z_lo: float, z_hi: float) -> None:
             ax.plot(cx, cy, np.full_like(cx, z), color="tab:red", linewidth=0.9, zorder=2)
 
 
+def _view3d_zones(ax: Axes, d: ReportData, z_lo: float, z_hi: float) -> None:
+    """Each no-fly zone as a translucent vertical prism from ``z_lo`` to ``z_hi``, its
+    outline at both ends."""
+    zz = np.array([z_lo, z_hi])
+    for z in d.zones:
+        cx, cy = z.ring
+        ax.plot_surface(np.tile(cx, (2, 1)), np.tile(cy, (2, 1)),
+                        np.repeat(zz[:, None], cx.size, axis=1), color=_ZONE_COLOR, alpha=0.2,
+                        linewidth=0, zorder=2)  # fmt: skip
+        for h in zz:
+            ax.plot(cx, cy, np.full_like(cx, h), color=_ZONE_EDGE, linewidth=0.9, zorder=2)
+
+
+def _zone_handles(d: ReportData, what: str) -> list[Line2D]:
+    if not d.zones:
+        return []
+    return [Line2D([], [], color=_ZONE_COLOR, alpha=0.5, linewidth=6, label=f"no-fly zone{what}")]
+
+
 def fig_view3d(plan: Any, *, n_grid: int = 60) -> Figure:
-    """3D view: terrain surface, keep-out cylinders to the ceiling, every path, the
-    formation's outline about every 50 s, start/goal.
+    """3D view: terrain surface, keep-out cylinders and no-fly prisms to the ceiling,
+    every path, the formation's outline about every 50 s, start/goal.
 
     Parameters
     ----------
@@ -414,6 +436,7 @@ def fig_view3d(plan: Any, *, n_grid: int = 60) -> Figure:
     path_top = max(float(p.p[:, 2].max()) for p in d.paths)
     ceiling = d.ceiling_m if math.isfinite(d.ceiling_m) else path_top
     _view3d_keepouts(ax, d, z_lo, ceiling)
+    _view3d_zones(ax, d, z_lo, ceiling)
     for i in _paths_lead_last(d):
         p, lead = d.paths[i].p, i == d.lead
         ax.plot(p[:, 0], p[:, 1], p[:, 2], color=d.colors[i], linewidth=2.6 if lead else 1.0,
@@ -435,6 +458,7 @@ def fig_view3d(plan: Any, *, n_grid: int = 60) -> Figure:
     ax.tick_params(labelsize=_FS_TICK)
     extra = [
         Line2D([], [], color="tab:red", alpha=0.6, linewidth=6, label="keep-out (to ceiling)"),
+        *_zone_handles(d, " (to ceiling)"),
         Line2D([], [], color=_SNAPSHOT_COLOR, label=_snapshot_label(d)),
         Line2D([], [], marker="o", linestyle="", color="tab:green", mec="black", label="start"),
         Line2D([], [], marker="*", linestyle="", color="gold", mec="black", ms=12, label="goal"),
@@ -471,9 +495,77 @@ def _snapshot_label(d: ReportData) -> str:
     return f"formation every {SNAPSHOT_EVERY_S:g} s{extra}"
 
 
+def _topview_terrain(fig: Figure, ax: Axes, d: ReportData) -> None:
+    """Filled height contours; over an elevation model on its hillshade, translucent,
+    with contour lines."""
+    if d.terrain is None:
+        return
+    if d.relief is None:
+        cf = ax.contourf(*d.terrain, levels=20, cmap=TERRAIN_CMAP, alpha=0.85)
+    else:
+        gx, gy, _ = d.terrain
+        ax.imshow(d.relief, extent=(gx[0], gx[-1], gy[0], gy[-1]), origin="lower",
+                  cmap="gray", vmin=0.0, vmax=1.0, interpolation="bilinear", zorder=0)  # fmt: skip
+        cf = ax.contourf(*d.terrain, levels=20, cmap=TERRAIN_CMAP, alpha=0.45, zorder=1)
+        ax.contour(*d.terrain, levels=cf.levels, colors="0.25", linewidths=0.35, alpha=0.6,
+                   zorder=1)  # fmt: skip
+    cb = fig.colorbar(cf, ax=ax, shrink=0.85, pad=0.02)
+    cb.set_label("terrain height [m]", fontsize=_FS_LABEL)
+    cb.ax.tick_params(labelsize=_FS_TICK)
+
+
+def _topview_zones(ax: Axes, d: ReportData) -> None:
+    """Each no-fly polygon filled, its R_s outline dashed, its name at its centre."""
+    for z in d.zones:
+        ax.add_patch(Polygon(z.ring.T[:-1], closed=True, fc=_ZONE_COLOR, ec=_ZONE_EDGE,
+                             alpha=0.35, lw=1.2, zorder=2))  # fmt: skip
+        ax.add_patch(Polygon(z.outer_ring.T[:-1], closed=True, fill=False, ec=_ZONE_EDGE,
+                             ls="--", lw=1.0, zorder=2))  # fmt: skip
+        ax.annotate(z.name, xy=z.label_xy, ha="center", va="center", fontsize=_FS_NOTE,
+                    color=_ZONE_EDGE, zorder=7,
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                          "alpha": 0.7})  # fmt: skip
+
+
+def _table_function(a: np.ndarray, b: np.ndarray) -> Callable[[Any], np.ndarray]:
+    """Piecewise linear a -> b through the table (a increasing), extended linearly."""
+    if b[-1] < b[0]:
+        raise ValueError("the geodetic table must increase")
+
+    def f(v: Any) -> np.ndarray:
+        v = np.asarray(v, float)
+        slope_lo = (b[1] - b[0]) / (a[1] - a[0])
+        slope_hi = (b[-1] - b[-2]) / (a[-1] - a[-2])
+        out = np.interp(v, a, b)
+        out = np.where(v < a[0], b[0] + (v - a[0]) * slope_lo, out)
+        return np.where(v > a[-1], b[-1] + (v - a[-1]) * slope_hi, out)
+
+    return f
+
+
+def _topview_geo_axes(ax: Axes, d: ReportData) -> None:
+    """Longitude along the top and latitude along the right, through the site's
+    conversion along the axes through the origin (at its height)."""
+    from matplotlib.ticker import ScalarFormatter
+
+    for table, side, label in ((d.geo_x, "top", "longitude [deg]"),
+                               (d.geo_y, "right", "latitude [deg]")):  # fmt: skip
+        if table is None:
+            continue
+        m, deg = table
+        fns = (_table_function(m, deg), _table_function(deg, m))
+        sec = (ax.secondary_xaxis if side == "top" else ax.secondary_yaxis)(side, functions=fns)
+        axis = sec.xaxis if side == "top" else sec.yaxis
+        axis.set_major_formatter(ScalarFormatter(useOffset=False))
+        sec.tick_params(labelsize=_FS_TICK)
+        axis.set_label_text(label, fontsize=_FS_LABEL)
+
+
 def fig_topview(plan: Any) -> Figure:
-    """Top view: terrain height filled, keep-out circles and R_s-inflated circles (dashed),
-    every path, formation snapshots about every 50 s, start/goal; equal aspect.
+    """Top view: terrain height filled (on a hillshade over an elevation model), keep-out
+    circles and R_s-inflated circles (dashed), no-fly polygons and their R_s outlines
+    (dashed), every path, formation snapshots about every 50 s, start/goal; equal aspect;
+    at a site, longitude and latitude on the top and right axes.
 
     Draws exactly two :class:`~matplotlib.patches.Circle` patches per keep-out.
     """
@@ -482,16 +574,13 @@ def fig_topview(plan: Any) -> Figure:
     r_s = d.safety_distance_m
     fig = _new_figure(d, "Top view: paths, keep-outs and formation snapshots", (9.5, 9.0))
     ax = fig.add_subplot()
-    if d.terrain is not None:
-        cf = ax.contourf(*d.terrain, levels=20, cmap=TERRAIN_CMAP, alpha=0.85)
-        cb = fig.colorbar(cf, ax=ax, shrink=0.85, pad=0.02)
-        cb.set_label("terrain height [m]", fontsize=_FS_LABEL)
-        cb.ax.tick_params(labelsize=_FS_TICK)
+    _topview_terrain(fig, ax, d)
     for k in d.keepouts:
         ax.add_patch(
             Circle((k.x_m, k.y_m), k.radius_m, fc="tab:red", ec="darkred", alpha=0.35, lw=1.2)
         )
         ax.add_patch(Circle((k.x_m, k.y_m), k.outer_m, fill=False, ec="darkred", ls="--", lw=1.0))
+    _topview_zones(ax, d)
     for i in _paths_lead_last(d):
         p, lead = d.paths[i].p, i == d.lead
         ax.plot(p[:, 0], p[:, 1], color=d.colors[i], linewidth=2.2 if lead else 0.9,
@@ -503,13 +592,50 @@ def fig_topview(plan: Any) -> Figure:
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
     _style(ax, "y [m]", "x [m]")
+    _topview_geo_axes(ax, d)
     extra = [
         Line2D([], [], color="tab:red", alpha=0.5, linewidth=6, label="keep-out"),
         Line2D([], [], color="darkred", ls="--", label=f"keep-out + R_s ({r_s:g} m)"),
+        *_zone_handles(d, ""),
+        *([Line2D([], [], color=_ZONE_EDGE, ls="--", label=f"no-fly + R_s ({r_s:g} m)")]
+          if d.zones else []),
         Line2D([], [], color=_SNAPSHOT_COLOR, label=_snapshot_label(d)),
         Line2D([], [], marker="o", linestyle="", color="tab:green", mec="black", label="start"),
         Line2D([], [], marker="*", linestyle="", color="gold", mec="black", ms=12, label="goal"),
-    ]
+    ]  # fmt: skip
+    _vehicle_legend(fig, d.names, d.colors, d.lead, extra)
+    return fig
+
+
+def fig_height_above_ground(plan: Any) -> Figure:
+    """Each vehicle's height above the exact terrain under it [m] against time (the raster
+    itself over an elevation model), with the ground clearance and, when set,
+    ``limits.max_agl_m`` as dashed limits."""
+    d = prepare(plan)
+    fig = _new_figure(d, "Height above ground of every vehicle", (9.0, 5.5), fixed=True)
+    (ax,) = _time_axes(fig, 1, d, legend_rows=_legend_rows(len(d.names) + 2))
+    extra = []
+    if not d.hag:
+        _note(ax, "no terrain in this plan")
+    else:
+        for i in _paths_lead_last(d):
+            lead = i == d.lead
+            _plot(ax, d.hag[i], color=d.colors[i], linewidth=2.0 if lead else 1.0,
+                  zorder=3 if lead else 2, label=d.names[i])  # fmt: skip
+        y = np.concatenate([s.y for s in d.hag])
+        lo, hi = float(np.nanmin(y)), float(np.nanmax(y))
+        worst = int(np.nanargmin([np.nanmin(s.y) for s in d.hag]))
+        _note(ax, f"min {lo:.3g} m ({d.names[worst]}), max {hi:.3g} m")
+        for value, label, color in ((d.ground_clearance_m, "ground clearance", "tab:brown"),
+                                    (d.max_agl_m, "max above ground", "tab:red")):  # fmt: skip
+            if math.isfinite(value):
+                ax.axhline(value, color=color, linestyle="--", linewidth=1.2)
+                extra.append(Line2D([], [], color=color, linestyle="--",
+                                    label=f"{label} {value:g} m"))  # fmt: skip
+                lo, hi = min(lo, value), max(hi, value)
+        pad = 0.08 * max(hi - lo, 1e-6)
+        ax.set_ylim(min(lo - pad, 0.0), hi + pad)  # the ground (0) in view
+    _style(ax, "height above ground [m]")
     _vehicle_legend(fig, d.names, d.colors, d.lead, extra)
     return fig
 
@@ -541,6 +667,7 @@ FIGURE_FILES: dict[str, Callable[[Any], Figure]] = {
     "fig4_attitude.png": fig_attitude,
     "fig5_formation_error.png": fig_formation_error,
     "fig6_positions.png": fig_positions,
+    "fig7_height_above_ground.png": fig_height_above_ground,
     "view3d.png": fig_view3d,
     "topview.png": fig_topview,
     "wind.png": fig_wind,

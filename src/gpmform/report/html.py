@@ -9,13 +9,14 @@ block that a small loader hands to ``Plotly.newPlot``:
 
 - a header with the status and the key numbers of ``summary.json``;
 - the verification table with pass/fail marks;
-- a 3D view: terrain surface, keep-out cylinders (and the R_s margin at the ceiling), the
-  ceiling (toggle in the legend), every vehicle's path, start and goal, and the formation
-  with the wind arrow at the leader, moved by a time slider and a play button;
+- a 3D view: terrain surface, keep-out cylinders and no-fly prisms (named on hover; the R_s
+  margin at the ceiling), the ceiling (toggle in the legend), every vehicle's path (with
+  latitude and longitude on hover at a site), start and goal, and the formation with the
+  wind arrow at the leader, moved by a time slider and a play button;
 - linked 2D plots over time (zooming one zooms all; the slider's time is marked on each, a
   click on any of them moves the 3D view to that time): the wind at the leader, the
   leader's controls U1..U4 (the seed's Fig. 3), its attitude (Fig. 4), the formation
-  errors (Fig. 5) and the positions (Fig. 6);
+  errors (Fig. 5), the positions (Fig. 6) and every vehicle's height above the ground;
 - the Monte Carlo envelopes when ``DIR/montecarlo.json`` is present.
 
 ``montecarlo.json`` schema read here (written by ``gpmform simulate``; everything optional,
@@ -65,7 +66,8 @@ from .prep import ReportData, prepare
 __all__ = ["write_report", "read_montecarlo", "report_html"]
 
 _CONFIG = {"displaylogo": False, "responsive": True}
-_TS_IDS = ("ts-wind", "ts-controls", "ts-attitude", "ts-formation", "ts-positions", "ts-mc")
+_TS_IDS = ("ts-wind", "ts-controls", "ts-attitude", "ts-formation", "ts-positions", "ts-hag",
+           "ts-mc")  # fmt: skip
 # zlib level 6: plotly.js 4.8 MB -> 1.47 MB in 0.18 s (level 9: 1.47 MB in 0.28 s)
 _PLOTLYJS_LEVEL = 6
 
@@ -230,6 +232,7 @@ def _figures(d: ReportData, mc: dict[str, Any] | None) -> list[tuple[str, str, s
         ("ts-formation", "Formation errors (seed Fig. 5)", _formation_help(d),
          plots.fig_formation(d)),
         ("ts-positions", "Positions (seed Fig. 6)", "", plots.fig_positions(d)),
+        ("ts-hag", "Height above ground", _HAG_HELP, plots.fig_height_above_ground(d)),
     ]  # fmt: skip
     if mc is not None:
         figs.append(("ts-mc", "Monte Carlo envelopes", _mc_help(mc), plots.fig_montecarlo(d, mc)))
@@ -360,6 +363,11 @@ _VIEW3D_HELP = (
     "below jumps here to that time. Click legend entries to hide them (the ceiling is off "
     "by default)."
 )
+_HAG_HELP = (
+    "Each vehicle's z minus the terrain data under it (the elevation raster itself, not the "
+    "smooth surface the planner flies over), against the ground clearance and, when "
+    "<code>limits.max_agl_m</code> is set, the ceiling above ground (dashed)."
+)
 _FORMATION_TAIL = (
     " In the transformed formulation the followers are derived from the leader, so these "
     "are zero (values below the precision of trajectory.csv, 10 significant digits, are "
@@ -414,6 +422,10 @@ def _header_html(plan: Any, d: ReportData) -> str:
     ]
     if s.get("min_scale") is not None:  # a reconfiguring formation
         items.append(("min formation scale", _fmt(s.get("min_scale"), "")))
+    site = getattr(plan, "site", None)
+    if site is not None:
+        items.append(("site origin", html.escape(
+            f"{site.lat_deg:.5f}°, {site.lon_deg:.5f}°, {site.alt_m:g} m")))  # fmt: skip
     cards = "".join(
         f'<div class="card"><div class="k">{html.escape(k)}</div><div class="v">{v}</div></div>'
         for k, v in items

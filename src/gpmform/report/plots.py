@@ -11,6 +11,7 @@ page is compact and the same plan gives the same bytes.
 from __future__ import annotations
 
 import base64
+import html
 import math
 from typing import Any
 
@@ -22,6 +23,7 @@ __all__ = [
     "fig_attitude",
     "fig_controls",
     "fig_formation",
+    "fig_height_above_ground",
     "fig_montecarlo",
     "fig_positions",
     "fig_view3d",
@@ -32,6 +34,7 @@ __all__ = [
 ]
 
 _RED = "#d62728"
+_ZONE = "#9467bd"
 _WIND = "#17becf"
 _HEADING = "#ff7f0e"
 _SNAPSHOT = "#000080"
@@ -102,6 +105,40 @@ def _keepout_traces(d: ReportData, z_top: float) -> list[dict[str, Any]]:
     return out
 
 
+def _zone_traces(d: ReportData, z_top: float) -> list[dict[str, Any]]:
+    """Each no-fly zone: a purple prism to the keep-outs' height, its outline at the top,
+    its R_s outline at the ceiling; the zone's name on hover."""
+    ceiling = d.ceiling_m if math.isfinite(d.ceiling_m) else z_top
+    h = max(ceiling, 1.0) * 1.15
+    z_ring = d.ceiling_m if math.isfinite(d.ceiling_m) else 0.0
+    out: list[dict[str, Any]] = []
+    for j, z in enumerate(d.zones):
+        name = html.escape(z.name)
+        cx, cy = z.ring
+        out.append({
+            "type": "surface", "x": rounded([cx, cx]), "y": rounded([cy, cy]),
+            "z": rounded([np.zeros_like(cx), np.full_like(cx, h)]),
+            "colorscale": [[0, _ZONE], [1, _ZONE]], "showscale": False, "opacity": 0.35,
+            "name": "no-fly zone", "legendgroup": "nofly", "showlegend": j == 0,
+            "hovertemplate": f"no-fly zone {name}<extra></extra>",
+        })  # fmt: skip
+        out.append({
+            "type": "scatter3d", "mode": "lines", "x": rounded(cx), "y": rounded(cy),
+            "z": rounded(np.full_like(cx, h)), "line": {"color": _ZONE, "width": 4},
+            "name": f"no-fly zone {name}", "legendgroup": "nofly", "showlegend": False,
+            "hovertemplate": f"no-fly zone {name}<extra></extra>",
+        })  # fmt: skip
+        ox, oy = z.outer_ring
+        out.append({
+            "type": "scatter3d", "mode": "lines", "x": rounded(ox), "y": rounded(oy),
+            "z": rounded(np.full_like(ox, z_ring)),
+            "line": {"color": _ZONE, "dash": "dash", "width": 3},
+            "name": "no-fly + R_s", "legendgroup": "nofly", "showlegend": j == 0,
+            "hovertemplate": f"no-fly zone {name} + R_s {d.safety_distance_m:g} m<extra></extra>",
+        })  # fmt: skip
+    return out
+
+
 def _ceiling_plane(d: ReportData) -> list[dict[str, Any]]:
     if not math.isfinite(d.ceiling_m):
         return []
@@ -119,13 +156,20 @@ def _path_traces(d: ReportData) -> list[dict[str, Any]]:
     out = []
     for i, (name, path) in enumerate(zip(d.names, d.paths, strict=True)):
         p = path.p
+        if d.paths_geo:  # t, latitude, longitude per sample
+            custom = typed(np.column_stack([path.t, d.paths_geo[i]]))
+            hover = (f"{name}<br>t %{{customdata[0]:.1f}} s<br>lat %{{customdata[1]:.5f}}°<br>"
+                     "lon %{customdata[2]:.5f}°<br>x %{x:.1f} m<br>y %{y:.1f} m<br>"
+                     "z %{z:.2f} m<extra></extra>")  # fmt: skip
+        else:
+            custom = typed(path.t)
+            hover = (f"{name}<br>t %{{customdata:.1f}} s<br>x %{{x:.1f}} m<br>"
+                     "y %{y:.1f} m<br>z %{z:.2f} m<extra></extra>")  # fmt: skip
         out.append({
             "type": "scatter3d", "mode": "lines",
             "x": typed(p[:, 0]), "y": typed(p[:, 1]), "z": typed(p[:, 2]),
             "line": {"color": d.colors[i], "width": 5 if i == d.lead else 3},
-            "name": name, "customdata": typed(path.t),
-            "hovertemplate": f"{name}<br>t %{{customdata:.1f}} s<br>x %{{x:.1f}} m<br>"
-            "y %{y:.1f} m<br>z %{z:.2f} m<extra></extra>",
+            "name": name, "customdata": custom, "hovertemplate": hover,
         })  # fmt: skip
     s, g = d.paths[d.lead].p[0], d.goal_m
     out.append({
@@ -244,8 +288,8 @@ def fig_view3d(d: ReportData) -> dict[str, Any]:
     z_top = max(float(p.p[:, 2].max()) for p in d.paths)
     if d.terrain is not None:
         z_top = max(z_top, float(d.terrain[2].max()))
-    data = [*_terrain_surface(d), *_keepout_traces(d, z_top), *_ceiling_plane(d),
-            *_path_traces(d)]  # fmt: skip
+    data = [*_terrain_surface(d), *_keepout_traces(d, z_top), *_zone_traces(d, z_top),
+            *_ceiling_plane(d), *_path_traces(d)]  # fmt: skip
     data += _snapshot_trace(d)
     first_moving = len(data)
     data += _formation_traces(d)
@@ -424,6 +468,34 @@ def fig_positions(d: ReportData) -> dict[str, Any]:
             "line": {"color": _RED, "dash": "dash", "width": 1}, "name": "ceiling",
             "hoverinfo": "skip",
         }, 3))  # fmt: skip
+    return {"data": data, "layout": layout}
+
+
+def fig_height_above_ground(d: ReportData) -> dict[str, Any] | None:
+    """Each vehicle's height above the exact terrain [m]; the ground clearance and the
+    ceiling above ground (when set) dashed. None without terrain."""
+    if not d.hag:
+        return None
+    layout = _stacked_layout(1, (), 300)
+    data = []
+    for i, name in enumerate(d.names):
+        data.append(
+            _line(
+                d.hag[i],
+                name=name,
+                legendgroup=name,
+                line={"color": d.colors[i], "width": 3 if i == d.lead else 1.5},
+            )
+        )
+    for value, label, color in ((d.ground_clearance_m, "ground clearance", "#8c564b"),
+                                (d.max_agl_m, "max above ground", _RED)):  # fmt: skip
+        if math.isfinite(value):
+            data.append({
+                "type": "scatter", "mode": "lines", "x": list(d.t_span), "y": [value] * 2,
+                "line": {"color": color, "dash": "dash", "width": 1},
+                "name": f"{label} {value:g} m", "hoverinfo": "skip",
+            })  # fmt: skip
+    _y_title(layout, 1, "height above ground [m]", rangemode="tozero")
     return {"data": data, "layout": layout}
 
 

@@ -34,7 +34,19 @@ Plan attributes read (V vehicles, M dense samples):
 ``summary``                  dict                  status, formulation, solver, objective
 ``scenario`` (optional)      Scenario              ``formation.frame`` when the summary
                                                    lacks ``formation_frame``
+``zones`` (optional)         sequence              no-fly zones: ``name``, ``polygon``
+                                                   (shapely), ``vertices`` (n, 2) [m]
+``site`` (optional)          Site or None          ``to_geodetic(enu)``: latitude/longitude
+``ground_clearance_m`` (opt.)  float               least height above the ground [m]
+``max_agl_m`` (optional)     float                 ceiling above the ground [m] (NaN: none)
 ===========================  ====================  ==========================================
+
+The height above ground of each vehicle is its z minus the terrain's ``height_exact``
+(the data itself: the raster of an elevation model, the seed's exact |.| for the peaks),
+as the verification measures it. Over an elevation model (a terrain with ``extent_m``)
+the top view gets a hillshade of the terrain grid (Matplotlib's ``LightSource``, light
+from the north-west); at a site, latitude/longitude along the axes through the origin
+(at its height) and per path sample.
 
 The formation snapshots connect the vehicles' actual positions at the snapshot times, so a
 formation that turns with its leader (``formation.frame = "heading"``) or contracts is
@@ -58,6 +70,7 @@ __all__ = [
     "COLORS",
     "KeepOut",
     "Path3",
+    "Zone",
     "ReportData",
     "Series",
     "decimate",
@@ -115,6 +128,18 @@ class KeepOut:
 
 
 @dataclass(frozen=True)
+class Zone:
+    """A no-fly zone: its name, its outline (2, n + 1) and the outline of the polygon
+    buffered by R_s (2, k) [m], both closed (first point repeated); ``label_xy`` a point
+    inside the polygon for its name [m]."""
+
+    name: str
+    ring: np.ndarray
+    outer_ring: np.ndarray
+    label_xy: tuple[float, float]
+
+
+@dataclass(frozen=True)
 class ReportData:
     """Everything a figure or the report draws of one plan (see the module docstring).
 
@@ -129,6 +154,12 @@ class ReportData:
     horizontal plane (closed: first point repeated), or along the line they form (drawn
     from the vehicles' positions, so rotated and scaled as flown). ``scale`` is the
     formation scale s(t) of a reconfiguring formation (``plan.scale``), else None.
+    ``zones`` are the no-fly polygons; ``hag[i]`` is vehicle i's height above the exact
+    terrain [m] (empty without terrain), against ``ground_clearance_m`` and ``max_agl_m``
+    (NaN: not set). ``relief`` (n, n) is the hillshade in [0, 1] of ``terrain`` over an
+    elevation model (else None). At a site, ``geo_x`` is (x (k,), longitude (k,)) along
+    y = 0 and ``geo_y`` (y (k,), latitude (k,)) along x = 0, at the origin's height
+    [m, deg], and ``paths_geo[i]`` the (latitude, longitude) of ``paths[i]`` (k, 2) [deg].
     """
 
     names: tuple[str, ...]
@@ -167,6 +198,14 @@ class ReportData:
     speed_diff: tuple[Series, ...] = ()
     snapshot_outline: tuple[np.ndarray, ...] = ()
     scale: Series | None = None
+    zones: tuple[Zone, ...] = ()
+    hag: tuple[Series, ...] = ()
+    ground_clearance_m: float = math.nan
+    max_agl_m: float = math.nan
+    relief: np.ndarray | None = None
+    geo_x: tuple[np.ndarray, np.ndarray] | None = None
+    geo_y: tuple[np.ndarray, np.ndarray] | None = None
+    paths_geo: tuple[np.ndarray, ...] = ()
 
 
 # ---------------------------------------------------------------------- decimation
@@ -289,6 +328,74 @@ def flight_area(
     return (float(cx - hx), float(cx + hx), float(cy - hy), float(cy + hy))
 
 
+def _zones(plan: Any, r_s: float) -> tuple[Zone, ...]:
+    """Each no-fly polygon's outline and, with shapely, that of the polygon grown by R_s."""
+    out = []
+    for z in getattr(plan, "zones", None) or ():
+        ring = np.asarray(z.vertices, float)
+        ring = np.vstack([ring, ring[:1]]).T
+        outer = z.polygon.buffer(r_s) if r_s > 0 else z.polygon
+        inside = z.polygon.point_on_surface()
+        out.append(Zone(str(z.name), ring, np.asarray(outer.exterior.coords, float).T,
+                        (float(inside.x), float(inside.y))))  # fmt: skip
+    return tuple(out)
+
+
+def _hag(t: np.ndarray, st: np.ndarray, terrain: Any) -> tuple[Series, ...]:
+    """Each vehicle's z minus the exact terrain under it [m], decimated."""
+    if terrain is None:
+        return ()
+    out = []
+    for i in range(st.shape[0]):
+        ground = np.asarray(terrain.height_exact(st[i, :, 0], st[i, :, 1]), float)
+        out.append(decimate(t, st[i, :, 2] - ground))
+    return tuple(out)
+
+
+#: Light for the hillshade: from the north-west, 45 deg up (cartography's convention).
+RELIEF_AZIMUTH_DEG, RELIEF_ALTITUDE_DEG = 315.0, 45.0
+
+
+def _relief(plan: Any, grid: tuple[np.ndarray, np.ndarray, np.ndarray] | None):
+    """The hillshade (ny, nx) in [0, 1] of the terrain grid over an elevation model."""
+    if grid is None or not hasattr(plan.terrain, "extent_m"):
+        return None
+    from matplotlib.colors import LightSource
+
+    gx, gy, gz = grid
+    if gx.size < 3 or gy.size < 3:
+        return None
+    ls = LightSource(azdeg=RELIEF_AZIMUTH_DEG, altdeg=RELIEF_ALTITUDE_DEG)
+    # LightSource reads rows from north to south (an image); the grid's rows run north
+    z = np.nan_to_num(gz[::-1], nan=float(np.nanmin(gz)) if np.isfinite(gz).any() else 0.0)
+    shade = ls.hillshade(z, dx=float(gx[1] - gx[0]), dy=float(gy[1] - gy[0]))
+    return np.asarray(shade[::-1], float)
+
+
+#: Samples of the latitude/longitude tables along the axes (linear between them: across
+#: kilometres the conversion is straight to well below a metre)
+_GEO_SAMPLES = 65
+
+
+def _geo(plan: Any, area: tuple[float, float, float, float], paths: Sequence[Path3]):
+    """(geo_x, geo_y, paths_geo) at a site, else (None, None, ())."""
+    site = getattr(plan, "site", None)
+    if site is None:
+        return None, None, ()
+    x0, x1, y0, y1 = area
+    span = max(x1 - x0, y1 - y0)  # wide enough for any tick the axes may ask for
+    xs = np.linspace(x0 - span, x1 + span, _GEO_SAMPLES)
+    ys = np.linspace(y0 - span, y1 + span, _GEO_SAMPLES)
+    zero = np.zeros_like(xs)
+    _, lon, _ = site.to_geodetic(np.stack([xs, zero, zero], axis=1))
+    lat, _, _ = site.to_geodetic(np.stack([zero, ys, zero], axis=1))
+    paths_geo = []
+    for p in paths:
+        la, lo, _ = site.to_geodetic(p.p)
+        paths_geo.append(np.stack([la, lo], axis=1))
+    return (xs, np.asarray(lon, float)), (ys, np.asarray(lat, float)), tuple(paths_geo)
+
+
 def _keepouts(plan: Any) -> tuple[KeepOut, ...]:
     r_s = float(plan.safety_distance_m)
     th = np.linspace(0.0, 2.0 * np.pi, _RING_POINTS)
@@ -408,8 +515,10 @@ def prepare(plan: Any) -> ReportData:
     followers = tuple(i for i in range(n_v) if i != lead)
     wind = np.asarray(plan.wind_world, float)
     keepouts = _keepouts(plan)
+    zones = _zones(plan, float(plan.safety_distance_m))
     start, goal = np.asarray(plan.start_m, float), np.asarray(plan.goal_m, float)
-    area = flight_area(st[:, :, 0:2], np.stack([start[:2], goal[:2]]), keepouts)
+    marks = [np.stack([start[:2], goal[:2]]), *(z.outer_ring.T for z in zones)]
+    area = flight_area(st[:, :, 0:2], np.concatenate(marks), keepouts)
     terrain = _terrain_grid(plan, area)
     ground = None
     if plan.terrain is not None:
@@ -427,6 +536,7 @@ def prepare(plan: Any) -> ReportData:
     if getattr(plan, "scale", None) is not None:  # and the formation at its smallest
         snap = np.union1d(snap, [int(np.argmin(plan.scale))])
     frames = frame_indices(t.size)
+    geo_x, geo_y, paths_geo = _geo(plan, area, paths)
     sb = np.asarray(plan.state_bounds, float)
     psi_lead = st[lead, :, 8]
     return ReportData(
@@ -470,6 +580,14 @@ def prepare(plan: Any) -> ReportData:
         speed_diff=_speed_diff(t, st, lead),
         snapshot_outline=tuple(outline(st[:, k, 0:3]) for k in snap),
         scale=_scale(plan, t),
+        zones=zones,
+        hag=_hag(t, st, plan.terrain),
+        ground_clearance_m=float(getattr(plan, "ground_clearance_m", math.nan)),
+        max_agl_m=float(getattr(plan, "max_agl_m", math.nan)),
+        relief=_relief(plan, terrain),
+        geo_x=geo_x,
+        geo_y=geo_y,
+        paths_geo=paths_geo,
     )
 
 
