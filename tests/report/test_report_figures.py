@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Circle
+from matplotlib.patches import Circle, Polygon
 from mpl_toolkits.mplot3d import Axes3D
 
 from gpmform.report import (
@@ -24,6 +24,7 @@ from gpmform.report import (
     fig_attitude,
     fig_controls,
     fig_formation_error,
+    fig_height_above_ground,
     fig_positions,
     fig_topview,
     fig_view3d,
@@ -328,6 +329,9 @@ def test_topview_two_circles_per_keepout_equal_aspect(plan):
     dashed = [c for c in circles if c.get_linestyle() == "--"]
     assert len(dashed) == len(plan.keepouts)
     assert ax.get_aspect() == 1.0
+    # synthetic terrain, no site, no zones: filled contours only, no relief, no lat/lon axes
+    assert not ax.images and not ax.child_axes
+    assert not [p for p in ax.patches if isinstance(p, Polygon) and p.get_linestyle() == "--"]
     # the colorbar axes is there and labelled with units
     assert any("[m]" in a.get_ylabel() for a in fig.axes[1:])
     # a snapshot label every 50 s over 120 s: 0, 50, 100 and the end
@@ -337,6 +341,18 @@ def test_topview_two_circles_per_keepout_equal_aspect(plan):
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
     assert x0 < plan.states[:, :, 0].min() and x1 > plan.states[:, :, 0].max()
     assert y0 < plan.states[:, :, 1].min() and y1 > plan.states[:, :, 1].max()
+
+
+def test_height_above_ground_is_z_minus_the_exact_terrain(plan):
+    (ax,) = fig_height_above_ground(plan).axes
+    lines = {ln.get_label(): ln for ln in _labelled_lines(ax)}
+    assert sorted(lines) == sorted(NAMES)
+    for i, name in enumerate(NAMES):
+        x, y, z = plan.states[i, :, 0], plan.states[i, :, 1], plan.states[i, :, 2]
+        assert_draws_samples_of(lines[name], plan.t, z - plan.terrain.height_exact(x, y))
+    # this plan names neither a ground clearance nor a ceiling above ground: no limit lines
+    assert not [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"]
+    assert ax.get_ylim()[0] <= 0.0 and "[m]" in ax.get_ylabel()
 
 
 def test_wind_components_and_magnitude(plan):
