@@ -79,63 +79,59 @@ def _terrain_surface(d: ReportData) -> list[dict[str, Any]]:
     }]  # fmt: skip
 
 
+def _prism_heights(d: ReportData, z_top: float) -> tuple[float, float]:
+    """(top of the keep-out cylinders and zone prisms, height of their R_s outlines) [m]."""
+    ceiling = d.ceiling_m if math.isfinite(d.ceiling_m) else z_top
+    return max(ceiling, 1.0) * 1.15, d.ceiling_m if math.isfinite(d.ceiling_m) else 0.0
+
+
+def _wall(ring: np.ndarray, h: float, color: str, **trace: Any) -> dict[str, Any]:
+    """A vertical wall from z = 0 to ``h`` along ``ring`` (2, n): a surface of two rows."""
+    cx, cy = ring
+    return {
+        "type": "surface", "x": rounded([cx, cx]), "y": rounded([cy, cy]),
+        "z": rounded([np.zeros_like(cx), np.full_like(cx, h)]),
+        "colorscale": [[0, color], [1, color]], "showscale": False, "opacity": 0.35, **trace,
+    }  # fmt: skip
+
+
+def _ring_line(ring: np.ndarray, z: float, line: dict[str, Any], **trace: Any) -> dict[str, Any]:
+    """``ring`` (2, n) as a 3D line at height ``z``."""
+    ox, oy = ring
+    return {"type": "scatter3d", "mode": "lines", "x": rounded(ox), "y": rounded(oy),
+            "z": rounded(np.full_like(ox, z)), "line": line, **trace}  # fmt: skip
+
+
 def _keepout_traces(d: ReportData, z_top: float) -> list[dict[str, Any]]:
     """Each keep-out: a red cylinder to above the ceiling, its R_s ring at the ceiling."""
-    ceiling = d.ceiling_m if math.isfinite(d.ceiling_m) else z_top
-    h = max(ceiling, 1.0) * 1.15
-    z_ring = d.ceiling_m if math.isfinite(d.ceiling_m) else 0.0
+    h, z_ring = _prism_heights(d, z_top)
     out: list[dict[str, Any]] = []
     for j, k in enumerate(d.keepouts):
-        cx, cy = k.ring
-        out.append({
-            "type": "surface", "x": rounded([cx, cx]), "y": rounded([cy, cy]),
-            "z": rounded([np.zeros_like(cx), np.full_like(cx, h)]),
-            "colorscale": [[0, _RED], [1, _RED]], "showscale": False, "opacity": 0.35,
-            "name": "keep-out cylinder", "legendgroup": "keepout", "showlegend": j == 0,
-            "hovertemplate": f"keep-out {j}: radius {k.radius_m:.1f} m<extra></extra>",
-        })  # fmt: skip
-        ox, oy = k.outer_ring
-        out.append({
-            "type": "scatter3d", "mode": "lines", "x": rounded(ox), "y": rounded(oy),
-            "z": rounded(np.full_like(ox, z_ring)),
-            "line": {"color": _RED, "dash": "dash", "width": 3},
-            "name": "keep-out + R_s", "legendgroup": "keepout", "showlegend": j == 0,
-            "hoverinfo": "skip",
-        })  # fmt: skip
+        hover = f"keep-out {j}: radius {k.radius_m:.1f} m<extra></extra>"
+        out.append(_wall(k.ring, h, _RED, name="keep-out cylinder", legendgroup="keepout",
+                         showlegend=j == 0, hovertemplate=hover))  # fmt: skip
+        out.append(_ring_line(k.outer_ring, z_ring, {"color": _RED, "dash": "dash", "width": 3},
+                              name="keep-out + R_s", legendgroup="keepout", showlegend=j == 0,
+                              hoverinfo="skip"))  # fmt: skip
     return out
 
 
 def _zone_traces(d: ReportData, z_top: float) -> list[dict[str, Any]]:
     """Each no-fly zone: a purple prism to the keep-outs' height, its outline at the top,
     its R_s outline at the ceiling; the zone's name on hover."""
-    ceiling = d.ceiling_m if math.isfinite(d.ceiling_m) else z_top
-    h = max(ceiling, 1.0) * 1.15
-    z_ring = d.ceiling_m if math.isfinite(d.ceiling_m) else 0.0
+    h, z_ring = _prism_heights(d, z_top)
     out: list[dict[str, Any]] = []
     for j, z in enumerate(d.zones):
-        name = html.escape(z.name)
-        cx, cy = z.ring
-        out.append({
-            "type": "surface", "x": rounded([cx, cx]), "y": rounded([cy, cy]),
-            "z": rounded([np.zeros_like(cx), np.full_like(cx, h)]),
-            "colorscale": [[0, _ZONE], [1, _ZONE]], "showscale": False, "opacity": 0.35,
-            "name": "no-fly zone", "legendgroup": "nofly", "showlegend": j == 0,
-            "hovertemplate": f"no-fly zone {name}<extra></extra>",
-        })  # fmt: skip
-        out.append({
-            "type": "scatter3d", "mode": "lines", "x": rounded(cx), "y": rounded(cy),
-            "z": rounded(np.full_like(cx, h)), "line": {"color": _ZONE, "width": 4},
-            "name": f"no-fly zone {name}", "legendgroup": "nofly", "showlegend": False,
-            "hovertemplate": f"no-fly zone {name}<extra></extra>",
-        })  # fmt: skip
-        ox, oy = z.outer_ring
-        out.append({
-            "type": "scatter3d", "mode": "lines", "x": rounded(ox), "y": rounded(oy),
-            "z": rounded(np.full_like(ox, z_ring)),
-            "line": {"color": _ZONE, "dash": "dash", "width": 3},
-            "name": "no-fly + R_s", "legendgroup": "nofly", "showlegend": j == 0,
-            "hovertemplate": f"no-fly zone {name} + R_s {d.safety_distance_m:g} m<extra></extra>",
-        })  # fmt: skip
+        hover = f"no-fly zone {html.escape(z.name)}"
+        out.append(_wall(z.ring, h, _ZONE, name="no-fly zone", legendgroup="nofly",
+                         showlegend=j == 0, hovertemplate=f"{hover}<extra></extra>"))  # fmt: skip
+        out.append(_ring_line(z.ring, h, {"color": _ZONE, "width": 4}, name=hover,
+                              legendgroup="nofly", showlegend=False,
+                              hovertemplate=f"{hover}<extra></extra>"))  # fmt: skip
+        out.append(_ring_line(z.outer_ring, z_ring, {"color": _ZONE, "dash": "dash", "width": 3},
+                              name="no-fly + R_s", legendgroup="nofly", showlegend=j == 0,
+                              hovertemplate=f"{hover} + R_s {d.safety_distance_m:g} m"
+                              "<extra></extra>"))  # fmt: skip
     return out
 
 
@@ -479,14 +475,8 @@ def fig_height_above_ground(d: ReportData) -> dict[str, Any] | None:
     layout = _stacked_layout(1, (), 300)
     data = []
     for i, name in enumerate(d.names):
-        data.append(
-            _line(
-                d.hag[i],
-                name=name,
-                legendgroup=name,
-                line={"color": d.colors[i], "width": 3 if i == d.lead else 1.5},
-            )
-        )
+        style = {"color": d.colors[i], "width": 3 if i == d.lead else 1.5}
+        data.append(_line(d.hag[i], name=name, legendgroup=name, line=style))
     for value, label, color in ((d.ground_clearance_m, "ground clearance", "#8c564b"),
                                 (d.max_agl_m, "max above ground", _RED)):  # fmt: skip
         if math.isfinite(value):
