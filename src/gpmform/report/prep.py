@@ -25,7 +25,8 @@ Plan attributes read (V vehicles, M dense samples):
 ``control_bounds``           ndarray (4, 2)        lower, upper of U1..U4
 ``state_bounds``             ndarray (12, 2)       lower, upper (may be +-inf)
 ``formation_tolerance_m``    float                 per-axis formation tolerance [m]
-``terrain``                  object or None        ``height(x, y)``, ``height_grid(xl, yl, n)``
+``terrain``                  object or None        ``height(x, y)``, ``height_exact(x, y)``,
+                                                   ``height_grid(xl, yl, n)``
 ``keepouts``                 sequence              items with ``x_m, y_m, radius_m``
 ``ceiling_m``                float                 flight ceiling [m] (NaN: unknown)
 ``safety_distance_m``        float                 R_s added to each keep-out radius [m]
@@ -37,7 +38,7 @@ Plan attributes read (V vehicles, M dense samples):
 ``zones`` (optional)         sequence              no-fly zones: ``name``, ``polygon``
                                                    (shapely), ``vertices`` (n, 2) [m]
 ``site`` (optional)          Site or None          ``to_geodetic(enu)``: latitude/longitude
-``ground_clearance_m`` (opt.)  float               least height above the ground [m]
+``ground_clearance_m``       float (optional)      least height above the ground [m]
 ``max_agl_m`` (optional)     float                 ceiling above the ground [m] (NaN: none)
 ===========================  ====================  ==========================================
 
