@@ -11,6 +11,7 @@ page is compact and the same plan gives the same bytes.
 from __future__ import annotations
 
 import base64
+import html
 import math
 from typing import Any
 
@@ -22,6 +23,7 @@ __all__ = [
     "fig_attitude",
     "fig_controls",
     "fig_formation",
+    "fig_height_above_ground",
     "fig_montecarlo",
     "fig_positions",
     "fig_view3d",
@@ -32,6 +34,7 @@ __all__ = [
 ]
 
 _RED = "#d62728"
+_ZONE = "#9467bd"
 _WIND = "#17becf"
 _HEADING = "#ff7f0e"
 _SNAPSHOT = "#000080"
@@ -76,29 +79,59 @@ def _terrain_surface(d: ReportData) -> list[dict[str, Any]]:
     }]  # fmt: skip
 
 
+def _prism_heights(d: ReportData, z_top: float) -> tuple[float, float]:
+    """(top of the keep-out cylinders and zone prisms, height of their R_s outlines) [m]."""
+    ceiling = d.ceiling_m if math.isfinite(d.ceiling_m) else z_top
+    return max(ceiling, 1.0) * 1.15, d.ceiling_m if math.isfinite(d.ceiling_m) else 0.0
+
+
+def _wall(ring: np.ndarray, h: float, color: str, **trace: Any) -> dict[str, Any]:
+    """A vertical wall from z = 0 to ``h`` along ``ring`` (2, n): a surface of two rows."""
+    cx, cy = ring
+    return {
+        "type": "surface", "x": rounded([cx, cx]), "y": rounded([cy, cy]),
+        "z": rounded([np.zeros_like(cx), np.full_like(cx, h)]),
+        "colorscale": [[0, color], [1, color]], "showscale": False, "opacity": 0.35, **trace,
+    }  # fmt: skip
+
+
+def _ring_line(ring: np.ndarray, z: float, line: dict[str, Any], **trace: Any) -> dict[str, Any]:
+    """``ring`` (2, n) as a 3D line at height ``z``."""
+    ox, oy = ring
+    return {"type": "scatter3d", "mode": "lines", "x": rounded(ox), "y": rounded(oy),
+            "z": rounded(np.full_like(ox, z)), "line": line, **trace}  # fmt: skip
+
+
 def _keepout_traces(d: ReportData, z_top: float) -> list[dict[str, Any]]:
     """Each keep-out: a red cylinder to above the ceiling, its R_s ring at the ceiling."""
-    ceiling = d.ceiling_m if math.isfinite(d.ceiling_m) else z_top
-    h = max(ceiling, 1.0) * 1.15
-    z_ring = d.ceiling_m if math.isfinite(d.ceiling_m) else 0.0
+    h, z_ring = _prism_heights(d, z_top)
     out: list[dict[str, Any]] = []
     for j, k in enumerate(d.keepouts):
-        cx, cy = k.ring
-        out.append({
-            "type": "surface", "x": rounded([cx, cx]), "y": rounded([cy, cy]),
-            "z": rounded([np.zeros_like(cx), np.full_like(cx, h)]),
-            "colorscale": [[0, _RED], [1, _RED]], "showscale": False, "opacity": 0.35,
-            "name": "keep-out cylinder", "legendgroup": "keepout", "showlegend": j == 0,
-            "hovertemplate": f"keep-out {j}: radius {k.radius_m:.1f} m<extra></extra>",
-        })  # fmt: skip
-        ox, oy = k.outer_ring
-        out.append({
-            "type": "scatter3d", "mode": "lines", "x": rounded(ox), "y": rounded(oy),
-            "z": rounded(np.full_like(ox, z_ring)),
-            "line": {"color": _RED, "dash": "dash", "width": 3},
-            "name": "keep-out + R_s", "legendgroup": "keepout", "showlegend": j == 0,
-            "hoverinfo": "skip",
-        })  # fmt: skip
+        hover = f"keep-out {j}: radius {k.radius_m:.1f} m<extra></extra>"
+        out.append(_wall(k.ring, h, _RED, name="keep-out cylinder", legendgroup="keepout",
+                         showlegend=j == 0, hovertemplate=hover))  # fmt: skip
+        out.append(_ring_line(k.outer_ring, z_ring, {"color": _RED, "dash": "dash", "width": 3},
+                              name="keep-out + R_s", legendgroup="keepout", showlegend=j == 0,
+                              hoverinfo="skip"))  # fmt: skip
+    return out
+
+
+def _zone_traces(d: ReportData, z_top: float) -> list[dict[str, Any]]:
+    """Each no-fly zone: a purple prism to the keep-outs' height, its outline at the top,
+    its R_s outline at the ceiling; the zone's name on hover."""
+    h, z_ring = _prism_heights(d, z_top)
+    out: list[dict[str, Any]] = []
+    for j, z in enumerate(d.zones):
+        hover = f"no-fly zone {html.escape(z.name)}"
+        out.append(_wall(z.ring, h, _ZONE, name="no-fly zone", legendgroup="nofly",
+                         showlegend=j == 0, hovertemplate=f"{hover}<extra></extra>"))  # fmt: skip
+        out.append(_ring_line(z.ring, h, {"color": _ZONE, "width": 4}, name=hover,
+                              legendgroup="nofly", showlegend=False,
+                              hovertemplate=f"{hover}<extra></extra>"))  # fmt: skip
+        out.append(_ring_line(z.outer_ring, z_ring, {"color": _ZONE, "dash": "dash", "width": 3},
+                              name="no-fly + R_s", legendgroup="nofly", showlegend=j == 0,
+                              hovertemplate=f"{hover} + R_s {d.safety_distance_m:g} m"
+                              "<extra></extra>"))  # fmt: skip
     return out
 
 
@@ -119,13 +152,20 @@ def _path_traces(d: ReportData) -> list[dict[str, Any]]:
     out = []
     for i, (name, path) in enumerate(zip(d.names, d.paths, strict=True)):
         p = path.p
+        if d.paths_geo:  # t, latitude, longitude per sample
+            custom = typed(np.column_stack([path.t, d.paths_geo[i]]))
+            hover = (f"{name}<br>t %{{customdata[0]:.1f}} s<br>lat %{{customdata[1]:.5f}}°<br>"
+                     "lon %{customdata[2]:.5f}°<br>x %{x:.1f} m<br>y %{y:.1f} m<br>"
+                     "z %{z:.2f} m<extra></extra>")  # fmt: skip
+        else:
+            custom = typed(path.t)
+            hover = (f"{name}<br>t %{{customdata:.1f}} s<br>x %{{x:.1f}} m<br>"
+                     "y %{y:.1f} m<br>z %{z:.2f} m<extra></extra>")  # fmt: skip
         out.append({
             "type": "scatter3d", "mode": "lines",
             "x": typed(p[:, 0]), "y": typed(p[:, 1]), "z": typed(p[:, 2]),
             "line": {"color": d.colors[i], "width": 5 if i == d.lead else 3},
-            "name": name, "customdata": typed(path.t),
-            "hovertemplate": f"{name}<br>t %{{customdata:.1f}} s<br>x %{{x:.1f}} m<br>"
-            "y %{y:.1f} m<br>z %{z:.2f} m<extra></extra>",
+            "name": name, "customdata": custom, "hovertemplate": hover,
         })  # fmt: skip
     s, g = d.paths[d.lead].p[0], d.goal_m
     out.append({
@@ -244,8 +284,8 @@ def fig_view3d(d: ReportData) -> dict[str, Any]:
     z_top = max(float(p.p[:, 2].max()) for p in d.paths)
     if d.terrain is not None:
         z_top = max(z_top, float(d.terrain[2].max()))
-    data = [*_terrain_surface(d), *_keepout_traces(d, z_top), *_ceiling_plane(d),
-            *_path_traces(d)]  # fmt: skip
+    data = [*_terrain_surface(d), *_keepout_traces(d, z_top), *_zone_traces(d, z_top),
+            *_ceiling_plane(d), *_path_traces(d)]  # fmt: skip
     data += _snapshot_trace(d)
     first_moving = len(data)
     data += _formation_traces(d)
@@ -424,6 +464,28 @@ def fig_positions(d: ReportData) -> dict[str, Any]:
             "line": {"color": _RED, "dash": "dash", "width": 1}, "name": "ceiling",
             "hoverinfo": "skip",
         }, 3))  # fmt: skip
+    return {"data": data, "layout": layout}
+
+
+def fig_height_above_ground(d: ReportData) -> dict[str, Any] | None:
+    """Each vehicle's height above the exact terrain [m]; the ground clearance and the
+    ceiling above ground (when set) dashed. None without terrain."""
+    if not d.hag:
+        return None
+    layout = _stacked_layout(1, (), 300)
+    data = []
+    for i, name in enumerate(d.names):
+        style = {"color": d.colors[i], "width": 3 if i == d.lead else 1.5}
+        data.append(_line(d.hag[i], name=name, legendgroup=name, line=style))
+    for value, label, color in ((d.ground_clearance_m, "ground clearance", "#8c564b"),
+                                (d.max_agl_m, "max above ground", _RED)):  # fmt: skip
+        if math.isfinite(value):
+            data.append({
+                "type": "scatter", "mode": "lines", "x": list(d.t_span), "y": [value] * 2,
+                "line": {"color": color, "dash": "dash", "width": 1},
+                "name": f"{label} {value:g} m", "hoverinfo": "skip",
+            })  # fmt: skip
+    _y_title(layout, 1, "height above ground [m]", rangemode="tozero")
     return {"data": data, "layout": layout}
 
 
