@@ -60,7 +60,7 @@ def test_the_measured_deviation_bounds_the_spline_between_its_samples(tmp_path):
     x = rng.uniform(BOX[0], BOX[1], 20000)
     y = rng.uniform(BOX[2], BOX[3], 20000)
     diff = dem.height_exact(x, y) - dem.height(x, y)
-    # measured on a grid 4x finer than the spline's: off-grid points exceed it by < 10 %
+    # measured at the spline cells' midpoints: points elsewhere exceed it by < 10 %
     assert diff.max() <= 1.1 * dem.above_m
     assert -diff.min() <= 1.1 * dem.below_m
     # and the raster surface is the raster: at cell centres it is the file's value

@@ -10,8 +10,9 @@ plus a margin and carried into the site's local ENU frame (:mod:`gpmform.world.s
   a few steps). The verification checks clearance against this surface;
 - the *smooth surface* ``height(x, y)`` is a bicubic B-spline (C², CasADi's ``interpolant``,
   valid on CasADi symbols and NumPy arrays) through the raster surface sampled on a
-  regular local grid of ``cell_m`` (default a third of a raster cell). Its deviation from
-  the raster surface is measured on a grid four times finer: ``above_m`` (how far the
+  regular local grid of ``cell_m`` (default a third of a raster cell, at most
+  :data:`MAX_SPLINE_NODES` a side). Its deviation from the raster surface is measured on a
+  grid twice as fine (cell midpoints): ``above_m`` (how far the
   raster rises above the spline) and ``below_m`` (how far it falls below), so the NLP's
   rows hold the clearance against the raster, not only against the spline.
 
@@ -40,9 +41,13 @@ __all__ = ["DemTerrain", "read_dem"]
 #: pixels of raster read beyond the mission's box on each side (bilinear needs one)
 _PAD_CELLS = 2
 #: sub-steps per local cell of the grid the spline's deviation is measured on
-_REFINE = 4
+_REFINE = 2
 #: fixed-point steps of the local height under (x, y); each shrinks the error by ~d / R
-_Z_STEPS = 4
+#: times the slope (< 1e-3 within 5 km): three take 1000 m of first guess below 1e-6 m
+_Z_STEPS = 3
+#: nodes per axis of the spline's grid at most: CasADi's fit grows fast with them (1.2 s
+#: at 300 x 300, 14 s at 600 x 600); a coarser grid is measured like any other
+MAX_SPLINE_NODES = 250
 #: default spline cells per raster cell: a cubic through the bilinear raster overshoots at
 #: its creases; three per cell cut the deviation 3-4x on SRTM at 90 m (4.8 -> 1.3 m above)
 NATIVE_SPLIT = 3
@@ -296,6 +301,7 @@ def read_dem(
     raster = _Raster(values, transform, crs_text, site, route)
     raster.raw = raw
     cell = float(cell_m) if cell_m else native / NATIVE_SPLIT
+    cell = max(cell, max(x1 - x0, y1 - y0) / (MAX_SPLINE_NODES - 1))
     xs = _axis(x0, x1, cell)
     ys = _axis(y0, y1, cell)
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
