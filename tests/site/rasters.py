@@ -58,3 +58,25 @@ def write_ascii_geographic(path: Path, surface, *, cell_deg=1.0 / 1200, n=(120, 
     body = "\n".join(" ".join(f"{v:.6f}" for v in row) for row in z)
     path.write_text(head + body + "\n")
     return path
+
+
+_A, _F = 6378137.0, 1.0 / 298.257223563  # WGS 84
+_E2 = _F * (2.0 - _F)
+
+
+def _ecef(lat_deg, lon_deg, h):
+    lat, lon = np.radians(lat_deg), np.radians(lon_deg)
+    n = _A / np.sqrt(1.0 - _E2 * np.sin(lat) ** 2)
+    return np.stack(((n + h) * np.cos(lat) * np.cos(lon), (n + h) * np.cos(lat) * np.sin(lon),
+                     (n * (1.0 - _E2) + h) * np.sin(lat)), axis=-1)  # fmt: skip
+
+
+def enu_closed_form(lat, lon, h, origin=ORIGIN):
+    """Geodetic -> ECEF -> ENU at ``origin``, the closed form: a frame conversion apart from
+    pyproj (what gpmform uses), for checks that must not reuse the planner's code."""
+    lat0, lon0 = np.radians(origin[0]), np.radians(origin[1])
+    d = _ecef(np.asarray(lat), np.asarray(lon), np.asarray(h)) - _ecef(*origin)
+    e = np.array([-np.sin(lon0), np.cos(lon0), 0.0])
+    n = np.array([-np.sin(lat0) * np.cos(lon0), -np.sin(lat0) * np.sin(lon0), np.cos(lat0)])
+    u = np.array([np.cos(lat0) * np.cos(lon0), np.cos(lat0) * np.sin(lon0), np.sin(lat0)])
+    return np.stack((d @ e, d @ n, d @ u), axis=-1)

@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rasterio
+import shapely
 from pyproj import Transformer
-from rasters import ORIGIN, UTM, origin_utm, write_utm
+from rasters import ORIGIN, UTM, enu_closed_form, origin_utm, write_utm
 from scipy.interpolate import RegularGridInterpolator
 
 from gpmform.world.site import Site
@@ -32,8 +33,8 @@ def _geo(x, y, hag):
     return f"[{float(lat)!r}, {float(lon)!r}, {hag!r}]"
 
 
-def scenario_text(dem="ridge.tif"):
-    return f"""
+def scenario_text(dem="ridge.tif", zone=True):
+    text = f"""
 name = "ridge"
 [site]
 origin = {{ lat_deg = {ORIGIN[0]}, lon_deg = {ORIGIN[1]}, alt_m = {ORIGIN[2]} }}
@@ -58,6 +59,22 @@ segments = 8
 order = 6
 max_mesh_iterations = 3
 """
+    if zone:
+        text += f'[[no_fly]]\nname = "block"\nvertices_geo = {_zone_geo()}\n'
+    return text
+
+
+#: the no-fly zone across the route (local metres): the formation must go round it
+ZONE_M = [(35.0, -25.0), (50.0, -25.0), (50.0, 10.0), (35.0, 10.0)]
+
+
+def _zone_geo():
+    lat, lon, _ = SITE.to_geodetic(np.array([[x, y, 0.0] for x, y in ZONE_M]))
+    return (
+        "["
+        + ", ".join(f"[{float(a)!r}, {float(b)!r}]" for a, b in zip(lat, lon, strict=True))
+        + "]"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -106,6 +123,64 @@ def test_the_formation_crosses_the_ridge_within_its_height_band(ridge_plan, site
     assert above.min() >= CLEARANCE - 1e-9 and above.max() <= MAX_AGL + 1e-9
     assert abs(above.min() - p.summary["min_terrain_clearance_m"]) < 1e-3
     assert p.states[0, :, 2].max() > 15.0  # it climbed over the ridge
+
+
+def _zone_polygon():
+    """The zone in local metres from its lat/lon vertices by the closed form (not gpmform)."""
+    text = scenario_text().split("vertices_geo = ")[1].split("\n")[0]
+    ll = np.array(json.loads(text))
+    return shapely.Polygon(enu_closed_form(ll[:, 0], ll[:, 1], ORIGIN[2])[:, :2])
+
+
+def _raster_clearance_geo(tif: Path, lat, lon, alt) -> np.ndarray:
+    """Altitude above the raster at geodetic points: UTM by pyproj, bilinear by SciPy."""
+    with rasterio.open(tif) as src:
+        z, tf = src.read(1), src.transform
+    interp = RegularGridInterpolator((np.arange(z.shape[0]) + 0.5, np.arange(z.shape[1]) + 0.5), z)
+    e, n = Transformer.from_crs("EPSG:4326", UTM, always_xy=True).transform(lon, lat)
+    col, row = (np.asarray(e) - tf.c) / tf.a, (np.asarray(n) - tf.f) / tf.e
+    return np.asarray(alt) - interp(np.column_stack([row, col]))
+
+
+def test_the_written_plan_keeps_every_limit_against_the_data(ridge_plan, site_dir, tmp_path):
+    """From trajectory.csv and from the geodetic CSV export, every vehicle clears the raster
+    by the ground clearance, stays under max_agl and keeps R_s outside the polygon, each
+    measured against the data (the raster file, the zone's own vertices), not the NLP's
+    surface or distance."""
+    from gpmform.export import export
+
+    out = tmp_path / "plan"
+    ridge_plan.write(out)
+    rows = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True, dtype=None,
+                         encoding=None)  # fmt: skip
+    xyz = np.column_stack([rows["x"], rows["y"], rows["z"]])
+    poly = _zone_polygon()
+    d = shapely.distance(poly, shapely.points(xyz[:, 0], xyz[:, 1]))
+    assert d.min() >= ridge_plan.scenario.limits.safety_distance_m - 1e-6
+    assert d.min() < 5.0  # the formation passes the zone close: the check is not idle
+    above = _raster_clearance(site_dir / "ridge.tif", xyz)
+    assert CLEARANCE - 1e-6 <= above.min() and above.max() <= MAX_AGL + 1e-6
+    res = export(ridge_plan, "csv", tmp_path / "geo.csv", rate_hz=20.0)
+    g = np.genfromtxt(res.files[0], delimiter=",", names=True, dtype=None, encoding=None)
+    above = _raster_clearance_geo(site_dir / "ridge.tif", g["lat_deg"], g["lon_deg"], g["alt_m"])
+    # the geodetic altitude is along the point's own vertical, the plan's z along the
+    # origin's: under 1 mm apart within 200 m
+    assert CLEARANCE - 1e-3 <= above.min() and above.max() <= MAX_AGL + 1e-3
+    local = enu_closed_form(g["lat_deg"], g["lon_deg"], g["alt_m"])
+    d = shapely.distance(poly, shapely.points(local[:, 0], local[:, 1]))
+    assert d.min() >= ridge_plan.scenario.limits.safety_distance_m - 1e-4
+
+
+def test_lat_lon_round_trips_through_the_local_frame_to_a_millimetre():
+    rng = np.random.default_rng(2)
+    lat = ORIGIN[0] + rng.uniform(-0.05, 0.05, 200)
+    lon = ORIGIN[1] + rng.uniform(-0.05, 0.05, 200)
+    alt = ORIGIN[2] + rng.uniform(-500.0, 1500.0, 200)
+    la, lo, al = SITE.to_geodetic(SITE.to_local(lat, lon, alt))
+    m_per_deg = 111_000.0
+    assert np.max(np.abs(la - lat)) * m_per_deg < 1e-3
+    assert np.max(np.abs(lo - lon)) * m_per_deg < 1e-3
+    assert np.max(np.abs(al - alt)) < 1e-3
 
 
 def test_the_plan_folder_keeps_its_raster(ridge_plan, tmp_path):
@@ -174,6 +249,12 @@ _LATLON = f"lat_deg = {ORIGIN[0]}, lon_deg = {ORIGIN[1]}"
         ("margin_m = 80.0", "margin_m = 5000.0", "reaches beyond ridge.tif's extent"),
         (f"max_agl_m = {MAX_AGL}", "max_agl_m = 2.0", "limits.max_agl_m = 2 m must exceed"),
         (_SITE, "", "mission.start_geo needs a [site]"),
+        (
+            "start_geo = [",
+            f"start_geo = {_geo(42.0, 0.0, 6.0)}\n#",
+            "is inside the no-fly zone",
+        ),
+        (", 6.0]\ngoal_geo", ", -2.0]\ngoal_geo", "below limits.ground_clearance_m"),
     ],
 )
 def test_bad_site_input_is_one_line_naming_the_key(site_dir, old, new, needle):

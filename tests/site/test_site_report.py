@@ -36,7 +36,7 @@ ZONE_TOML = f'\n[[no_fly]]\nname = "wedge"\nvertices_m = {WEDGE}\n'
 def site_plan(tmp_path_factory):
     d = tmp_path_factory.mktemp("site_report")
     write_utm(d / "ridge.tif", _ridge, cell=10.0)
-    (d / "ridge.toml").write_text(scenario_text() + ZONE_TOML)
+    (d / "ridge.toml").write_text(scenario_text(zone=False) + ZONE_TOML)
     scn = load_scenario(d / "ridge.toml")
     t = np.linspace(0.0, 60.0, 1201)
     s = t / t[-1]
