@@ -75,9 +75,8 @@ def plan_case(name: str) -> dict:
 
     gpmform.plan(name)  # warm: compiled node functions cached
     p = gpmform.plan(name)
-    t = p.summary.get("timings", {})
     return {"scenario": name, "status": p.status,
-            "solve_s": float(t.get("solve_s", p.summary.get("solve_s", float("nan")))),
+            "solve_s": float(p.summary["solve_time_s"]),
             "iterations": p.summary.get("iterations")}  # fmt: skip
 
 
@@ -89,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     load = os.getloadavg()[0]
     print(
-        f"{platform.node()} {os.cpu_count()} cores, load {load:.2f}, python {sys.version.split()[0]}"
+        f"{platform.node()} {os.cpu_count()} cores, load {load:.2f}, "
+        f"python {sys.version.split()[0]}"
     )
     out: dict = {"load": load, "dem": dem_case(a.size)}
     d = out["dem"]
