@@ -33,8 +33,9 @@ __all__ = [
 ]
 
 
-#: the no-fly zone rows' scale [m]
-ZONE_SCALE_M = 10.0
+#: the no-fly zone rows' scale [m]: metres as they are (at 10 m the turning formation of
+#: front-range took 383 IPOPT iterations, at 1 m 194)
+ZONE_SCALE_M = 1.0
 
 
 @dataclass(frozen=True)
