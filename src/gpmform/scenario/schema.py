@@ -773,7 +773,9 @@ def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) ->
         mission = _geo_heights(mission, geo, site, terrain)
     try:
         wind = wind_from_dict(
-            _table("wind", d.get("wind", {"steady": {"speed_mps": 0.0}})), ground=terrain.height
+            _table("wind", d.get("wind", {"steady": {"speed_mps": 0.0}})),
+            ground=terrain.height,
+            site=site,
         )
     except (TypeError, ValueError) as exc:
         raise ScenarioError(_prefixed("wind", exc)) from None

@@ -211,7 +211,9 @@ def flight_wind(
             gust_draw[2]
         )
         realised["gust"] = {k: g[k] for k in ("t_start_s", "v_max_mps", "azimuth_deg")}
-    hybrid = wind_from_dict(table, simulation=True, ground=scenario.terrain.height)
+    hybrid = wind_from_dict(
+        table, simulation=True, ground=scenario.terrain.height, site=scenario.site
+    )
     delays = track_delays_s(model) if pert.taylor_delay else np.zeros(model.n_vehicles)
     parts: list[WindField] = []
     if pert.taylor_delay and "random" in hybrid.names and np.any(delays != 0):

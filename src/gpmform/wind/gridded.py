@@ -269,6 +269,7 @@ def read_wind_field(
     base_dir: str | Path | None = None,
     ground: Callable[[Any, Any], Any] | None = None,
     where: str = _WHERE,
+    site: Any = None,
 ) -> GriddedWind:
     """Read ``[wind] field`` (a file name, or a table with ``file`` and the keys of
     :data:`FIELD_KEYS`) into a :class:`GriddedWind`.
@@ -290,6 +291,8 @@ def read_wind_field(
         Where a relative file name is taken from (the scenario file's folder).
     ground : callable, optional
         The terrain height for a field over height above the ground.
+    site : gpmform.world.site.Site, optional
+        The local frame's origin: a field on longitude/latitude is regridded through it.
     where : str
         The scenario key named in error messages.
 
@@ -331,7 +334,7 @@ def read_wind_field(
     except OSError as exc:
         raise ValueError(f"{where}: cannot read {name!r} as NetCDF ({_first(exc)})") from None
     with ds:
-        return _from_dataset(ds, table, name, ground, where)
+        return _from_dataset(ds, table, name, ground, where, site)
 
 
 def _first(exc: Exception) -> str:
@@ -431,7 +434,7 @@ def _units(attrs: Mapping[str, Any]) -> str | None:
 
 
 def _from_dataset(
-    ds: Any, table: dict[str, Any], name: str, ground: Any, where: str
+    ds: Any, table: dict[str, Any], name: str, ground: Any, where: str, site: Any = None
 ) -> GriddedWind:
     found = {k: _find_variable(ds, k, table, name, where) for k in ("u", "v", "w")}
     for k, label in (("u", "eastward"), ("v", "northward")):
@@ -445,6 +448,7 @@ def _from_dataset(
     u = found["u"]
     dims = list(u.dims)
     axes: dict[str, str] = {}
+    geo: set[str] = set()  # longitude/latitude dimensions, regridded at the end
     for dim in dims:
         axis = _axis_of(ds, dim)
         if axis is None:
@@ -455,10 +459,13 @@ def _from_dataset(
                 "time (no CF standard_name or axis attribute recognised); rename it"
             )
         if axis in ("lon", "lat"):
-            raise ValueError(
-                f"{where}: {name!r} is on longitude/latitude ({dim!r}); give x/y coordinates in "
-                "metres in the scenario's local frame (x east, y north)"
-            )
+            if site is None:
+                raise ValueError(
+                    f"{where}: {name!r} is on longitude/latitude ({dim!r}); add a [site] "
+                    "(the local frame's origin) or give x/y coordinates in metres"
+                )
+            geo.add(dim)
+            axis = "x" if axis == "lon" else "y"
         if axis in axes.values():
             raise ValueError(f"{where}: {name!r} has two {axis} dimensions ({dims})")
         axes[dim] = axis
@@ -505,6 +512,9 @@ def _from_dataset(
         if axis == "t":
             coords["t"] = _seconds(vals, units, table.get("time_origin"), name, where)
             continue
+        if dim in geo:  # degrees
+            coords[axis] = vals.astype(float)
+            continue
         if units is not None and units not in _LENGTH_UNITS:
             what = (
                 "pressure levels" if units.lower() in ("pa", "hpa", "mbar", "millibar") else units
@@ -527,6 +537,10 @@ def _from_dataset(
             for k in arrays:
                 if arrays[k] is not None:
                     arrays[k] = np.flip(arrays[k], axis=i)
+    if geo:
+        if len(geo) != 2:
+            raise ValueError(f"{where}: {name!r} mixes longitude/latitude with x/y; give one")
+        coords["x"], coords["y"], arrays = _regrid_geodetic(coords["x"], coords["y"], arrays, site)
     return GriddedWind(
         coords["x"],
         coords["y"],
@@ -540,6 +554,38 @@ def _from_dataset(
         source=name,
         where=where,
     )
+
+
+def _regrid_geodetic(
+    lon: np.ndarray, lat: np.ndarray, arrays: dict[str, Any], site: Any
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """A longitude/latitude field on the local frame's grid: the box inside the grid's
+    outline, as many nodes a side as the file has, each value interpolated linearly in
+    longitude/latitude and its (eastward, northward) components turned into local axes
+    (geographic east leans from the origin's by the meridians' convergence)."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    big_lon, big_lat = np.meshgrid(lon, lat, indexing="ij")
+    p = site.to_local(big_lat, big_lon, np.full(big_lat.shape, site.alt_m))
+    xs = np.linspace(p[0, :, 0].max(), p[-1, :, 0].min(), lon.size)
+    ys = np.linspace(p[:, 0, 1].max(), p[:, -1, 1].min(), lat.size)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    g_lat, g_lon, _ = site.to_geodetic(np.stack([gx, gy, np.zeros_like(gx)], axis=-1))
+    pts = np.stack([g_lon.ravel(), g_lat.ravel()], axis=-1)
+    alt = np.full(g_lat.shape, site.alt_m)
+    east = site.to_local(g_lat, g_lon + 1e-5, alt) - site.to_local(g_lat, g_lon, alt)
+    gamma = np.arctan2(east[..., 1], east[..., 0])  # geographic east in local axes
+    out: dict[str, Any] = {}
+    for k, a in arrays.items():
+        if a is None:
+            out[k] = None
+            continue
+        f = RegularGridInterpolator((lon, lat), a, method="linear")
+        out[k] = f(pts).reshape(lon.size, lat.size, *a.shape[2:])
+    c = np.cos(gamma).reshape(gamma.shape + (1,) * (out["u"].ndim - 2))
+    s = np.sin(gamma).reshape(c.shape)
+    out["u"], out["v"] = c * out["u"] - s * out["v"], s * out["u"] + c * out["v"]
+    return xs, ys, out
 
 
 def _seconds(vals: np.ndarray, units: str | None, origin: Any, name: str, where: str) -> np.ndarray:

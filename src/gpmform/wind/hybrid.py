@@ -141,6 +141,7 @@ def wind_from_dict(
     simulation: bool = False,
     ground: Callable[[Any, Any], Any] | None = None,
     base_dir: str | Path | None = None,
+    site: Any = None,
 ) -> HybridWind:
     """Build a :class:`HybridWind` from the scenario's ``[wind]`` table.
 
@@ -205,7 +206,7 @@ def wind_from_dict(
     comps = []
     for name in present:
         if name == "field":
-            c: WindField = read_wind_field(d[name], base_dir=base_dir, ground=ground)
+            c: WindField = read_wind_field(d[name], base_dir=base_dir, ground=ground, site=site)
         else:
             c = _build(name, d[name], ground)
         if name in scaled:
