@@ -608,9 +608,9 @@ def fig_topview(plan: Any) -> Figure:
         Line2D([], [], marker="o", linestyle="", color="tab:green", mec="black", label="start"),
         Line2D([], [], marker="*", linestyle="", color="gold", mec="black", ms=12, label="goal"),
     ]
-    if d.wind_arrows is not None:
-        extra.append(Line2D([], [], color=_WIND_COLOR, marker=r"$\rightarrow$", ms=12,
-                            linestyle="", label=wind_key))  # fmt: skip
+    if d.wind_arrows is not None:  # a plain marker: a mathtext one failed in a forked worker
+        extra.append(Line2D([], [], color=_WIND_COLOR, marker=">", ms=7,
+                            linestyle="-", label=wind_key))  # fmt: skip
     _vehicle_legend(fig, d.names, d.colors, d.lead, extra)
     return fig
 
