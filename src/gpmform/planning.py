@@ -153,6 +153,21 @@ def _stop_note(
 
 
 # ---------------------------------------------------------------------- before solving
+def _guess_widening(model: FormationModel, leader_only: bool) -> tuple[np.ndarray, float, float]:
+    """(centre offset, radius, pad) [m] the guess widens each obstacle by: the formation's
+    radius about its centre and 5 m, or for the leader alone nothing."""
+    off = model.offsets[:, :2]
+    centre_off = off.mean(axis=0)
+    spread = float(np.max(np.hypot(*(off - centre_off).T)))
+    pad = 5.0
+    if model.scaling:  # a contracting formation may pass gaps its full size cannot
+        spread *= model.scenario.formation.scale_min
+        pad = 0.0
+    if leader_only:
+        centre_off, spread, pad = np.zeros(2), 0.0, 0.0
+    return centre_off, spread, pad
+
+
 def _guess_disks(
     model: FormationModel, z_cruise: float, *, leader_only: bool = False
 ) -> list[Disk]:
@@ -161,15 +176,7 @@ def _guess_disks(
     leader alone."""
     scn = model.scenario
     lim = scn.limits
-    off = model.offsets[:, :2]
-    centre_off = off.mean(axis=0)
-    spread = float(np.max(np.hypot(*(off - centre_off).T)))
-    pad = 5.0
-    if model.scaling:  # a contracting formation may pass gaps its full size cannot
-        spread *= scn.formation.scale_min
-        pad = 0.0
-    if leader_only:
-        centre_off, spread, pad = np.zeros(2), 0.0, 0.0
+    centre_off, spread, pad = _guess_widening(model, leader_only)
     rises = scn.terrain.rise_disks(z_cruise - lim.ground_clearance_m)
     # keep-outs that no terrain disk stands for (an elevation model's areas above the ceiling)
     rises += [(k.x_m, k.y_m, 0.0, None) for k in model.keepouts if k.peak_index is None]
@@ -192,15 +199,7 @@ def _guess_polygons(model: FormationModel, *, leader_only: bool = False) -> list
     if not model.zones:
         return []
     lim = model.scenario.limits
-    off = model.offsets[:, :2]
-    centre_off = off.mean(axis=0)
-    spread = float(np.max(np.hypot(*(off - centre_off).T)))
-    pad = 5.0
-    if model.scaling:
-        spread *= model.scenario.formation.scale_min
-        pad = 0.0
-    if leader_only:
-        centre_off, spread, pad = np.zeros(2), 0.0, 0.0
+    centre_off, spread, pad = _guess_widening(model, leader_only)
     import shapely
 
     grow = spread + lim.safety_distance_m + pad

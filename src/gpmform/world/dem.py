@@ -83,6 +83,7 @@ class DemTerrain:
     _raster: Any = field(repr=False)
     _spline: Any = field(repr=False)
     _args: dict[str, Any] = field(repr=False, default_factory=dict)
+    _cache: dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
     def extent_m(self) -> tuple[float, float, float, float]:
@@ -155,10 +156,14 @@ class DemTerrain:
         return out
 
     def _fine(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        fx = np.linspace(self.xs[0], self.xs[-1], _REFINE * (self.xs.size - 1) + 1)
-        fy = np.linspace(self.ys[0], self.ys[-1], _REFINE * (self.ys.size - 1) + 1)
-        gx, gy = np.meshgrid(fx, fy)
-        return gx, gy, self.height_exact(gx, gy)
+        """The raster surface at the spline cells' corners and midpoints (computed once:
+        the deviation, every keep-out and every guess disk read it)."""
+        if "fine" not in self._cache:
+            fx = np.linspace(self.xs[0], self.xs[-1], _REFINE * (self.xs.size - 1) + 1)
+            fy = np.linspace(self.ys[0], self.ys[-1], _REFINE * (self.ys.size - 1) + 1)
+            gx, gy = np.meshgrid(fx, fy)
+            self._cache["fine"] = (gx, gy, self.height_exact(gx, gy))
+        return self._cache["fine"]
 
     def write_raster(self, path: str | Path) -> None:
         """Write the cropped raster as read (nodata as NaN) to a GeoTIFF with its CRS: a
