@@ -218,6 +218,15 @@ class Plan:
         return int(self.states.shape[0])
 
     @property
+    def flight_span(self) -> tuple[float, float]:
+        """[t0, tf] of the formation flight [s]: the whole plan, or without its take-off
+        and landing phases (``summary["phases"]``)."""
+        for row in self.summary.get("phases", ()):
+            if row["phase"] == "formation":
+                return float(row["t0_s"]), float(row["tf_s"])
+        return float(self.t[0]), float(self.t[-1])
+
+    @property
     def leader_index(self) -> int:
         return 0
 

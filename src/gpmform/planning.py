@@ -29,6 +29,7 @@ from gpmform.formation import (
     guess_function,
     joint_guess_from_transformed,
     shortest_path,
+    straight_guess,
     timed_guess,
 )
 from gpmform.formation.feasibility import (
@@ -49,6 +50,7 @@ from gpmform.formation.transformed import (
 from gpmform.options import preset, stage_options
 from gpmform.planfolder import Plan
 from gpmform.scenario import Scenario, load_scenario
+from gpmform.scenario.heading import wrap_angle
 from gpmform.vehicle import shaft_power
 from gpmform.verify import Check, verify_samples
 from gpmform.wind import wind_at
@@ -433,10 +435,12 @@ def _terrain_follow(model: FormationModel) -> TerrainFollow | None:
 def initial_guess(
     model: FormationModel, path: GuessPath | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The obstacle-aware guess of the transformed phase: (t (m,), x (m, nx), u (m, nu)),
-    the leader's states and controls laid out as ``model.layout`` has them (the heading
-    frame's chained U1, U4 and their rates, a reconfiguring formation's scale at 1), along
-    ``path`` (default the guess route, ``_guess_path``)."""
+    """The obstacle-aware guess of the transformed phases: (t (m,), x (m, nx), u (m, nu))
+    on the mission clock, the leader's states and controls laid out as ``model.layout``
+    has them (the heading frame's chained U1, U4 and their rates, a reconfiguring
+    formation's scale at 1), along ``path`` (default the guess route, ``_guess_path``); a
+    take-off climbs straight from the ground to ``mission.start_m`` before it, a landing
+    descends straight from ``mission.goal_m`` after it."""
     scn = model.scenario
     if path is None:
         path, _ = _guess_path(model)
@@ -451,12 +455,27 @@ def initial_guess(
         track_yaw=model.start_yaw if model.rotating else None,
         follow=_terrain_follow(model),
     )
+    t_flight, _ = model.flight_span()
+    parts = [(tg + t_flight, xg, ug)]
+    mg = (model.params.mass_kg, model.params.gravity)
+    for span in model.phases:
+        if span.name == "takeoff":
+            yaw = xg[0, 8]
+            g = straight_guess(span.t0, span.tf, span.ground, xg[0, 0:3], (yaw, yaw), *mg)
+            parts.insert(0, tuple(a[:-1] for a in g))  # the flight's first sample ends it
+        elif span.name == "landing":
+            yaw = xg[-1, 8]
+            end = yaw + wrap_angle(span.yaw - yaw) if model.rotating else yaw
+            g = straight_guess(span.t0, span.tf, xg[-1, 0:3], span.ground, (yaw, end), *mg)
+            parts.append(tuple(a[1:] for a in g))
+    tg, xg, ug = (np.concatenate(a) for a in zip(*parts, strict=True))
     xg, ug = model.layout.from_leader(xg, ug, tg)
     return tg, xg, ug
 
 
-def planning_mesh(scn: Scenario) -> ocp.Mesh:
-    """Segments of the scenario's order, boundaries at the wind's corners, graded at the ends.
+def planning_mesh(scn: Scenario, t0: float = 0.0) -> ocp.Mesh:
+    """Segments of the scenario's order, boundaries at the wind's corners, graded at the ends
+    (the formation flight, starting at ``t0`` on the mission clock).
 
     The start state (the seed's 60 deg roll) relaxes within about a second at the rate and
     moment limits, and the arrival in hover is a short manoeuvre too; so segments grow
@@ -465,11 +484,46 @@ def planning_mesh(scn: Scenario) -> ocp.Mesh:
     """
     T = scn.mission.duration_s
     grade = graded_breaks(T, min(T / scn.solver.segments, T / 4))
-    events = list(scn.wind.breakpoints())
+    events = [e - t0 for e in scn.wind.breakpoints()]
     t_align = scn.formation.align_after_s
     if scn.formation.frame == "heading" and 0.0 < t_align < T:
         events.append(t_align)
     return ocp.Mesh.with_breaks(0.0, T, [*events, *grade], scn.solver.order, scn.solver.segments)
+
+
+def planning_meshes(model: FormationModel) -> dict[str, ocp.Mesh]:
+    """The first mesh of every phase (``model.phases``): the formation flight's
+    :func:`planning_mesh`; a take-off's or landing's as many segments per second as the
+    flight's (at least 4), graded at both ends (each starts or ends at rest) and broken at
+    the wind's corners."""
+    scn = model.scenario
+    out = {}
+    for span in model.phases:
+        if span.name == "leader":
+            out[span.name] = planning_mesh(scn, span.t0)
+            continue
+        T = span.tf - span.t0
+        n = max(4, math.ceil(scn.solver.segments * T / scn.mission.duration_s))
+        breaks = [*(e - span.t0 for e in scn.wind.breakpoints()), *graded_breaks(T, T / 4)]
+        out[span.name] = ocp.Mesh.with_breaks(0.0, T, breaks, scn.solver.order, n)
+    return out
+
+
+def meshes_of(prob: ocp.Problem) -> dict[str, ocp.Mesh]:
+    """Every phase's current mesh, by name."""
+    return {ph.name: ph.mesh for ph in prob.phases}
+
+
+def guess_from(prob: ocp.Problem, sol: ocp.Solution) -> None:
+    """Start every phase of ``prob`` from the phase of ``sol`` of the same name."""
+    for ph in prob.phases:
+        ph.set_guess(solution=sol.phases[ph.name])
+
+
+def trajectory(sol: ocp.Solution) -> ocp.PhaseSolution:
+    """The solution's phases joined in time order (``ocp.join_phases``): the formation's
+    whole mission as one piecewise polynomial."""
+    return ocp.join_phases(list(sol.phases.values()))
 
 
 def planner_screened(model: FormationModel) -> tuple[str, ...]:
@@ -488,8 +542,9 @@ def first_problem(
     if screened is None:
         screened = planner_screened(model)
     tg, xg, ug = initial_guess(model) if guess is None else guess
-    prob = build_transformed(model, planning_mesh(model.scenario), screened=screened)
-    prob.phases[0].set_guess(function=guess_function(tg, xg, ug))
+    prob = build_transformed(model, planning_meshes(model), screened=screened)
+    for ph in prob.phases:
+        ph.set_guess(function=guess_function(tg, xg, ug))
     return prob
 
 
@@ -562,7 +617,7 @@ def plan(
     warmed = _warm_start(prob, model, warm)
     if warmed:
         say("guess: the given plan's trajectory (a warm start)")
-    mesh = prob.phases[0].mesh
+    n_nodes = sum(ph.mesh.n_nodes for ph in prob.phases)
     name, user = scn.solver.name, scn.solver.options
 
     def refined(stage: str) -> dict[str, Any]:  # refined meshes restart from a solution
@@ -634,7 +689,7 @@ def plan(
 
     if scn.solver.formulation == "joint" and preset("joint", name).note:
         say(f"note: {preset('joint', name).note}")
-    say(f"solving transformed problem with {scn.solver.name} ({mesh.n_nodes} nodes)")
+    say(f"solving transformed problem with {scn.solver.name} ({n_nodes} nodes)")
     first = stage_options("first", name, user)
     start: dict[str, Any] = {}
     tr_scn = scn.with_solver(formulation="transformed")
@@ -661,8 +716,8 @@ def plan(
         earlier = _add(earlier, _spent(sol))
         before, held_before = sol, held
         held = release(model, held, near)
-        prob = build_transformed(model, prob.phases[0].mesh, screened=held)
-        prob.phases[0].set_guess(solution=sol.phase())
+        prob = build_transformed(model, meshes_of(prob), screened=held)
+        guess_from(prob, sol)
         again = stage_options("refined", name, user)
         left = replace(refine, max_iterations=max(0, refine.max_iterations - meshes_used + 1))
         sol = solve_stage(prob, again, left, tr_scn, held)
@@ -758,10 +813,11 @@ def _warm_start(prob: ocp.Problem, model: FormationModel, warm: Plan | None) -> 
         return False
     if model.scenario.solver.formulation != "transformed" or warm.model.layout != model.layout:
         return False
-    ph = sol.phase()
-    if ph.x_nodes.shape[1] != len(prob.phases[0].states):
+    if [p.name for p in prob.phases] != list(sol.phases):  # the same mission phases
         return False
-    prob.phases[0].set_guess(solution=ph)
+    if any(sol.phases[p.name].x_nodes.shape[1] != len(p.states) for p in prob.phases):
+        return False
+    guess_from(prob, sol)
     return True
 
 
@@ -838,10 +894,10 @@ def _sample(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """(t, states, controls, rates, scale) on the verification grid; ``scale`` is the
     formation scale s (M,) of a reconfiguring formation, else None."""
-    ps = sol.phase()
-    T = float(ps.tf)  # the scenario's duration, or the optimiser's within its range
+    ps = trajectory(sol)  # every phase: one uniform grid over the whole mission
+    T = float(ps.tf - ps.t0)  # the scenario's duration, or the optimiser's within its range
     m = int(math.ceil(T * scn.verification.samples_per_second)) + 1
-    t = np.linspace(0.0, T, m)
+    t = np.linspace(float(ps.t0), float(ps.tf), m)
     x, u, xd = ps.interpolate(t, derivative=True)
     n_v = model.n_vehicles
     scale = None
@@ -907,7 +963,7 @@ def formation_samples(
 def _seed_objective(model: FormationModel, scn: Scenario, sol: ocp.Solution) -> float:
     """The seed's J = sum_i integral |U_i|^2 dt by the solution's own Gauss quadrature
     (without the NLP's rate regularisation)."""
-    ps = sol.phase()
+    ps = trajectory(sol)
     w = ps.quadrature_weights
     u = ps.u_nodes
     if scn.solver.formulation == "joint":  # every vehicle's U1..U4 (not the scale's s'')
@@ -941,6 +997,44 @@ def _without_values(energy: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _phase_table(
+    model: FormationModel,
+    t: np.ndarray,
+    controls: np.ndarray,
+    power: dict[str, np.ndarray],
+    solved: bool,
+) -> list[dict[str, Any]]:
+    """Each mission phase's span, the formation's shaft and electrical energy in it [Wh]
+    and its share of the seed's index J (all vehicles, trapezoidal on the dense grid)."""
+    rows = []
+    u2 = np.sum(controls**2, axis=2)  # (V, M)
+    for p in model.phases:
+        # the samples inside, and the ends interpolated linearly: the trapezoids of the
+        # phases then add up to the whole plan's
+        inner = (t > p.t0) & (t < p.tf)
+        ts = np.concatenate(([p.t0], t[inner], [p.tf]))
+
+        def part(w: np.ndarray, ts=ts, inner=inner) -> float:
+            a, b = (np.array([np.interp(e, t, wi) for wi in w]) for e in (ts[0], ts[-1]))
+            ws = np.column_stack([a, w[:, inner], b])
+            return float(np.sum(np.trapezoid(ws, ts, axis=1))) if solved else math.nan
+
+        wh = {k: part(power[k]) / 3600.0 for k in ("shaft", "electrical")}
+        j = part(u2)
+        rows.append(
+            {
+                "phase": {"leader": "formation"}.get(p.name, p.name),
+                "t0_s": float(p.t0),
+                "tf_s": float(p.tf),
+                "shaft_Wh": wh["shaft"],
+                "electrical_Wh": wh["electrical"],
+                "objective_dense_grid": j,
+                **({"ground_m": list(p.ground)} if p.on_ground else {}),
+            }
+        )
+    return rows
+
+
 def make_plan(
     model: FormationModel,
     scn: Scenario,
@@ -964,6 +1058,7 @@ def make_plan(
         samples = _sample(model, scn, sol)
         checked = (samples, *verify_samples(model, *samples))
     (t, states, controls, rates, scale), checks, details = checked
+    ps = trajectory(sol)
     if scn.mission.duration_range_s is not None:  # the plan's scenario flies its chosen time
         scn = replace(scn, mission=replace(scn.mission, duration_s=float(t[-1])))
     details["power"] = power_samples(model, t, states, controls)  # kept for power.png
@@ -1019,7 +1114,7 @@ def make_plan(
         "compiled": bool(sol.stats.get("compiled", False)),
         "iterations": int(sum(h["iterations"] for h in hist) if hist else sol.stats["iterations"]),
         "nodes": int(sol.stats["nodes"]),
-        "segments": int(sol.phase().mesh.n_segments),
+        "segments": int(ps.mesh.n_segments),
         "nlp_variables": int(sol.stats["n_variables"]),
         "nlp_constraints": int(sol.stats["n_constraints"]),
         "mesh_iterations": len(hist),
@@ -1054,6 +1149,8 @@ def make_plan(
         },
         "timings_s": timings,
     }
+    if len(model.phases) > 1:
+        summary["phases"] = _phase_table(model, t, controls, details["power"], solved)
     if why:
         summary["failure"] = why
     if note:
@@ -1079,7 +1176,7 @@ def make_plan(
         scale=scale,
         checks=checks,
         summary=summary,
-        phase=sol.phase(),
+        phase=ps,
         solution=sol,
         details=details,
         timings=timings,

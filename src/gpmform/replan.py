@@ -81,6 +81,11 @@ class Replanner:
                 "(a reconfiguring formation) cannot be re-planned; plan with "
                 "formation.scale_min = 1 to re-plan"
             )
+        if len(plan.model.phases) > 1:
+            raise PlanningError(
+                "replan: mission.takeoff / mission.landing: a mission with take-off or "
+                "landing phases cannot be re-planned; re-plan its formation flight without them"
+            )
         self.scenario: Scenario = plan.scenario
         self.model = plan.model
         mesh = plan.solution.phase().mesh

@@ -122,7 +122,12 @@ def verify_samples(
     obs = obstacle_clearance(model.keepouts, px, py, model.zones)
     min_obs = float(obs.min())
     ground = ground_clearance(model.terrain, px, py, pz)
-    min_ground = float(ground.min())
+    # the formation flight keeps limits.ground_clearance_m; a take-off or landing phase
+    # only the ground itself (it starts or ends there)
+    t_a, t_b = model.flight_span()
+    in_flight = (t >= t_a - 1e-9) & (t <= t_b + 1e-9)
+    flying = np.where(in_flight, ground, np.inf)
+    min_ground = float(flying.min())
     # the closest two vehicles come to each other (any pair, any sample)
     pos = states[..., 0:3]
     min_sep = float("inf")
@@ -133,8 +138,12 @@ def verify_samples(
     form = model.formation_error(states, scale)
     max_form = float(np.abs(form[1:]).max(initial=0.0))
     # the goal slots at full size: a reconfiguring formation arrives at s = 1
-    goal = model.slot_positions(np.asarray(scn.mission.goal_m), float(states[0, -1, 8]))
-    term = float(np.max(np.linalg.norm(states[:, -1, 0:3] - goal, axis=1)))
+    # at the formation flight's end (between two samples before a landing: linear in
+    # time there, an error of a h^2 / 8 at most)
+    end = np.stack([[np.interp(t_b, t, states[i, :, j]) for j in (0, 1, 2, 8)]
+                    for i in range(n_v)])  # fmt: skip
+    goal = model.slot_positions(np.asarray(scn.mission.goal_m), float(end[0, 3]))
+    term = float(np.max(np.linalg.norm(end[:, 0:3] - goal, axis=1)))
     kin = np.abs(resid[..., [0, 1, 2, 6, 7, 8]]).max()
     dyn = np.abs(resid[..., [3, 4, 5, 9, 10, 11]]).max()
     checks = [
@@ -160,12 +169,13 @@ def verify_samples(
             if lim.max_agl_m is not None
             else []
         ),
+        *_ground_phase_checks(model, t, states, ground, in_flight),
         Check("formation error", max_form, ver.max_formation_error_m, "<=", "m"),
         Check("vehicle separation", min_sep, scn.formation.min_separation_m, ">=", "m"),
         Check("terminal position error", term, ver.max_terminal_error_m, "<=", "m"),
     ]
     per_vehicle = _per_vehicle(
-        model, resid, s_viol, c_viol, bank_viol, w2, states, a_lat, obs, ground, form
+        model, resid, s_viol, c_viol, bank_viol, w2, states, a_lat, obs, flying, form
     )
     details = {
         "per_vehicle": per_vehicle,
@@ -185,6 +195,37 @@ def verify_samples(
         "terminal_position_error_m": term,
     }
     return checks, details
+
+
+def _ground_phase_checks(
+    model: FormationModel,
+    t: np.ndarray,
+    states: np.ndarray,
+    ground: np.ndarray,
+    in_flight: np.ndarray,
+) -> list[Check]:
+    """The checks of a take-off and a landing (none without them): no vehicle below the
+    raw ground in them; at the take-off's first and the landing's last sample the lowest
+    vehicle on the ground (within the smooth surface's gap to the data, ``terrain.above_m``
+    + ``below_m``, and ``verification.max_terminal_error_m``) and every vehicle at rest."""
+    ends = [0 if p.name == "takeoff" else t.size - 1 for p in model.phases if p.on_ground]
+    if not ends:
+        return []
+    ver, ter = model.scenario.verification, model.terrain
+    low = float(np.min(ground[:, ~in_flight]))
+    contact = max(float(np.min(ground[:, k])) for k in ends)
+    speed = max(float(np.max(np.linalg.norm(states[:, k, 3:6], axis=1))) for k in ends)
+    return [
+        Check("take-off and landing ground clearance", low, -ver.max_bound_violation, ">=", "m"),
+        Check(
+            "on the ground at take-off and landing",
+            contact,
+            ter.above_m + ter.below_m + ver.max_terminal_error_m,
+            "<=",
+            "m",
+        ),
+        Check("at rest at take-off and landing", speed, ver.max_bound_violation, "<=", "m/s"),
+    ]
 
 
 def _per_vehicle(model, resid, s_viol, c_viol, bank_viol, w2, states, a_lat, obs, ground,

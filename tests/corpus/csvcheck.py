@@ -116,7 +116,12 @@ _MISSION = {
     "start_rates_degps": [0.0, 0.0, 0.0],
     "goal_m": [1200.0, 1200.0, 2.0],
     "goal_hover": True,
+    "takeoff": False,
+    "landing": False,
 }
+#: docs/scenario.md, mission.takeoff / landing: a phase's default length is
+#: max(5 s, 3 h / limits.velocity_mps) for a climb or descent of h
+GROUND_PHASE_MIN_S, GROUND_PHASE_SLACK = 5.0, 3.0
 _FORMATION = {
     "shape": "triangle",
     "rows": [1, 2, 3],
@@ -501,9 +506,9 @@ def _check(
     if m < 3:
         rep.add(f"time: only {m} samples per vehicle")
         return
-    _check_time(rep, data, mission, ver, tol["time"])
-
     pos = np.stack([data[..., _COL[c]] for c in ("x", "y", "z")], axis=-1)  # (V, M, 3)
+    t_a, t_b = _flight_span(rep, scenario, mission, lim, t, pos)
+    _check_time(rep, data, mission, ver, tol["time"], (t_a - t[0]) + (t[-1] - t_b))
     scale_pos = float(np.abs(pos).max(initial=1.0))
     clear_tol = tol["clearance"] + 4 * CSV_ROUNDING * scale_pos
     b = tol["bound"]
@@ -598,6 +603,9 @@ def _check(
     clearance = float(lim["ground_clearance_m"])
     r_s = float(lim["safety_distance_m"])
     cylinders = keepouts(scenario)
+    # docs/scenario.md: the formation flight keeps limits.ground_clearance_m, a take-off or
+    # landing only the ground (0 m)
+    need = np.where((t >= t_a - 1e-9) & (t <= t_b + 1e-9), clearance, 0.0)
     for i, name in enumerate(names):
         z = pos[i, :, 2]
         rep.worst(
@@ -610,10 +618,15 @@ def _check(
         rep.worst(
             "terrain",
             name,
-            clearance - clear_tol - ground,
+            need - clear_tol - ground,
             lambda k, ground=ground, i=i: (
                 f"height above the terrain = {_g(ground[k])} m < "
-                f"limits.ground_clearance_m = {_g(clearance)} (tol {_g(clear_tol)}) at "
+                + (
+                    f"limits.ground_clearance_m = {_g(clearance)}"
+                    if need[k] == clearance
+                    else "the ground (0 m in a take-off or landing)"
+                )
+                + f" (tol {_g(clear_tol)}) at "
                 f"({_g(pos[i, k, 0])}, {_g(pos[i, k, 1])}) m"
             ),
         )
@@ -649,17 +662,29 @@ def _check(
     # -- the formation, the start and the goal
     psi_l = data[0, :, _COL["psi"]]
     _check_formation(rep, names, pos, psi_l, slots, fm, chi_ref, tol["formation"], b, clear_tol)
-    _check_start(rep, data[0], mission, b)
+    if mission["takeoff"] is False:
+        _check_start(rep, data[0], mission, b)
+    else:
+        _check_at(rep, "start", data, pos, t, t_a, mission["start_m"], tol["terminal"])
     _check_goal(
-        rep, names, data, pos, psi_l, slots, fm, mission, chi_ref, tol["terminal"], b, clear_tol
-    )
+        rep, names, data, pos, psi_l, slots, fm, mission, chi_ref, tol["terminal"], b, clear_tol,
+        t_b,
+    )  # fmt: skip
+    for key, k in (("takeoff", 0), ("landing", -1)):
+        if mission[key] is not False:
+            _check_on_ground(rep, key, scenario, data, pos, k, b, clear_tol)
 
     # -- finite differences
     _check_differences(rep, names, data, t, tol, scale_pos)
 
 
 def _check_time(
-    rep: _Report, data: np.ndarray, mission: Mapping[str, Any], ver: Mapping[str, Any], tol: float
+    rep: _Report,
+    data: np.ndarray,
+    mission: Mapping[str, Any],
+    ver: Mapping[str, Any],
+    tol: float,
+    ground_s: float = 0.0,
 ) -> None:
     t = data[0, :, _COL["t"]]
     for i, name in enumerate(rep.names[1:], start=1):
@@ -685,8 +710,11 @@ def _check_time(
         lo, hi = float(dur["min"]), float(dur["max"])
         if not lo - tol <= t[-1] <= hi + tol:
             rep.add(f"time: the flight ends at {_g(t[-1])} s, outside mission.duration_s {dur}")
-    elif abs(t[-1] - float(dur)) > tol:
-        rep.add(f"time: the flight ends at {_g(t[-1])} s, not mission.duration_s = {_g(dur)}")
+    elif abs(t[-1] - float(dur) - ground_s) > tol:
+        rep.add(
+            f"time: the plan ends at {_g(t[-1])} s, not mission.duration_s = {_g(dur)} plus "
+            f"the take-off and landing ({_g(ground_s)} s)"
+        )
 
 
 def _check_rotors(
@@ -834,23 +862,28 @@ def _check_goal(
     tol_term: float,
     b: float,
     rounding: float,
+    t_b: float | None = None,
 ) -> None:
     """Terminal error: the leader from mission.goal_m, each follower from its slot at the
-    leader's final yaw (heading frame, full scale) or at chi_ref (world frame)."""
+    leader's final yaw (heading frame, full scale) or at chi_ref (world frame), at the
+    formation flight's end ``t_b`` (before a landing: linear between the samples)."""
+    t = data[0, :, _COL["t"]]
+    t_b = float(t[-1]) if t_b is None else t_b
+    at = [np.array([np.interp(t_b, t, pos[i, :, j]) for j in range(3)]) for i in range(len(names))]
     goal = np.asarray(mission["goal_m"], float)
-    chi = psi_l[-1] if fm["frame"] == "heading" else chi_ref
+    chi = float(np.interp(t_b, t, psi_l)) if fm["frame"] == "heading" else chi_ref
     lim = tol_term + rounding
     for i, name in enumerate(names):
         want = goal + _rotate(chi, slots[i])
-        err = float(np.linalg.norm(pos[i, -1] - want))
+        err = float(np.linalg.norm(at[i] - want))
         if not err <= lim:
             what = "mission.goal_m" if i == 0 else "its slot at the goal"
             rep.add(
-                f"goal: {name}: ends at {np.round(pos[i, -1], 4).tolist()}, {_g(err)} m from "
+                f"goal: {name}: ends at {np.round(at[i], 4).tolist()}, {_g(err)} m from "
                 f"{what} {np.round(want, 4).tolist()} > verification.max_terminal_error_m = "
                 f"{_g(tol_term)}"
             )
-    if not mission["goal_hover"]:
+    if not mission["goal_hover"] or mission["landing"] is not False:
         return
     # goal_hover: at rest, level, zero rates (yaw free) -- the leader's state; the
     # followers' velocity and yaw rate. A heading-frame follower's roll and pitch and their
@@ -869,6 +902,87 @@ def _check_goal(
                     f"goal: {name}: {c} = {_g(v)} at the end; mission.goal_hover asks for 0 "
                     f"(tol {_g(tol)})"
                 )
+
+
+def _ground_phase_s(spec: Any, climb_m: float, v_max: float) -> float:
+    """A take-off's or landing's length (docs/scenario.md): its duration_s, or the default."""
+    if isinstance(spec, Mapping) and "duration_s" in spec:
+        return float(spec["duration_s"])
+    return max(GROUND_PHASE_MIN_S, GROUND_PHASE_SLACK * abs(climb_m) / v_max)
+
+
+def _flight_span(
+    rep: _Report,
+    scenario: Mapping[str, Any],
+    mission: Mapping[str, Any],
+    lim: Mapping[str, Any],
+    t: np.ndarray,
+    pos: np.ndarray,
+) -> tuple[float, float]:
+    """[t_a, t_b] of the formation flight: after the take-off, before the landing, each as
+    long as docs/scenario.md says (the climb from the leader's first height to start_m[2],
+    the descent from goal_m[2] to its last)."""
+    v = float(lim["velocity_mps"])
+    t_a, t_b = float(t[0]), float(t[-1])
+    if mission["takeoff"] is not False:
+        t_a += _ground_phase_s(mission["takeoff"], mission["start_m"][2] - pos[0, 0, 2], v)
+    if mission["landing"] is not False:
+        t_b -= _ground_phase_s(mission["landing"], mission["goal_m"][2] - pos[0, -1, 2], v)
+    if not t_a < t_b:
+        rep.add(f"time: no formation flight between the take-off and the landing ({t_a}, {t_b})")
+    return t_a, t_b
+
+
+def _check_at(
+    rep: _Report,
+    what: str,
+    data: np.ndarray,
+    pos: np.ndarray,
+    t: np.ndarray,
+    t_at: float,
+    want: Any,
+    tol: float,
+) -> None:
+    """The leader at ``want`` [m] at ``t_at`` (linear between the samples)."""
+    got = np.array([np.interp(t_at, t, pos[0, :, j]) for j in range(3)])
+    err = float(np.linalg.norm(got - np.asarray(want, float)))
+    if not err <= tol:
+        rep.add(
+            f"{what}: leader: at {np.round(got, 4).tolist()} at t = {_g(t_at)} s (the formation "
+            f"flight's {what}), {_g(err)} m from mission.{what}_m {list(want)} (tol {_g(tol)})"
+        )
+
+
+def _check_on_ground(
+    rep: _Report,
+    key: str,
+    scenario: Mapping[str, Any],
+    data: np.ndarray,
+    pos: np.ndarray,
+    k: int,
+    b: float,
+    rounding: float,
+) -> None:
+    """A take-off's first sample / a landing's last: every vehicle at rest (velocity,
+    roll, pitch and their rates 0) and the lowest one on the ground (docs/scenario.md:
+    on the terrain, within verification.max_terminal_error_m)."""
+    when = "first" if k == 0 else "last"
+    for i, name in enumerate(rep.names):
+        cols = ["vx", "vy", "vz", "phi_dot", "theta_dot", "psi_dot"]
+        if i == 0:
+            cols += ["phi", "theta"]
+        for c in cols:
+            v = data[i, k, _COL[c]]
+            if abs(v) > b:
+                rep.add(f"{key}: {name}: {c} = {_g(v)} at the {when} sample, not at rest")
+    ground = pos[:, k, 2] - terrain_exact(scenario, pos[:, k, 0], pos[:, k, 1])
+    low = float(np.min(ground))
+    ver = _section(scenario, "verification", _VERIFICATION)
+    if not -b - rounding <= low <= float(ver["max_terminal_error_m"]) + rounding:
+        rep.add(
+            f"{key}: the lowest vehicle is {_g(low)} m above the terrain at the {when} sample, "
+            "not on the ground"
+        )
 
 
 def _check_differences(

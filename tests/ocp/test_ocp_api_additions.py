@@ -142,3 +142,50 @@ def test_per_phase_tolerances_refine_each_phase_to_its_own():
     assert err["b"].max() > 1e-9  # b was left at its looser tolerance
     assert sol.phase("b").mesh.n_nodes < sol.phase("a").mesh.n_nodes
     assert sol.objective == pytest.approx(3.35, abs=1e-3)
+
+
+def test_joined_phases_are_the_rest_to_rest_closed_form():
+    # min int u^2, x'' = u, rest to rest from 0 to 1 over T = 2, split at 0.7 s into two
+    # linked phases on different meshes: x = 3 s^2 - 2 s^3 (s = t/T), u = 6/T^2 - 12 t/T^3
+    # (cubic: the collocation polynomials hold it exactly)
+    T, split = 2.0, 0.7
+    prob = ocp.Problem("rest to rest")
+    phases = []
+    for name, t0, tf, mesh, ini, fin in (
+        ("a", 0.0, split, ocp.Mesh.uniform(2, 4), (0.0, 0.0), (None, None)),
+        ("b", split, T, ocp.Mesh.uniform(3, 5), (None, None), (1.0, 0.0)),
+    ):
+        ph = prob.add_phase(name, t0=t0, tf=tf)
+        ph.add_state("x", initial=ini[0], final=fin[0], lower=-5, upper=5)
+        ph.add_state("v", initial=ini[1], final=fin[1], lower=-5, upper=5)
+        ph.add_control("u", lower=-10, upper=10)
+        ph.set_dynamics(lambda t, x, u, p: [x.v, u.u])
+        ph.set_lagrange(lambda t, x, u, p: u.u**2)
+        ph.set_mesh(mesh)
+        phases.append(ph)
+    prob.link(*phases, time=False)
+    sol = ocp.solve(prob, "ipopt", {"tol": 1e-12}, refine=None)
+    assert sol.success
+    whole = ocp.join_phases(list(sol.phases.values()))
+    assert (whole.t0, whole.tf) == (0.0, T)
+    assert whole.mesh.n_segments == 5 and whole.mesh.orders == (4, 4, 5, 5, 5)
+    t = np.linspace(0.0, T, 37)
+    x, u, xd = whole.interpolate(t, derivative=True)
+    s = t / T
+    np.testing.assert_allclose(x[:, 0], 3 * s**2 - 2 * s**3, atol=1e-8)
+    np.testing.assert_allclose(x[:, 1], (6 * s - 6 * s**2) / T, atol=1e-8)
+    np.testing.assert_allclose(xd[:, 1], 6 / T**2 - 12 * t / T**3, atol=1e-7)
+    np.testing.assert_allclose(u[:, 0], 6 / T**2 - 12 * t / T**3, atol=1e-7)
+    # the joined quadrature is both phases': J = 12 / T^3
+    assert whole.quadrature_weights @ whole.u_nodes[:, 0] ** 2 == pytest.approx(12 / T**3, rel=1e-9)
+    # within each phase the joined polynomial is that phase's own
+    for ps in sol.phases.values():
+        tt = np.linspace(ps.t0, ps.tf, 9)[1:-1]
+        np.testing.assert_allclose(whole.interpolate(tt)[0], ps.interpolate(tt)[0], atol=1e-13)
+
+
+def test_join_phases_refuses_phases_that_do_not_meet():
+    sol = ocp.solve(_two_phase_integrator(lambda ends, p: ends["a"].integral), "ipopt", refine=None)
+    a, b = sol.phases["a"], sol.phases["b"]
+    with pytest.raises(ValueError, match="ends at"):
+        ocp.join_phases([b, a])

@@ -375,11 +375,18 @@ def flight_script(
     end_heights: np.ndarray,
     ground: np.ndarray,
     ground_start: np.ndarray,
+    *,
+    own_takeoff: bool = False,
+    own_landing: bool = False,
 ) -> str:
     """The crazyflie_py script that flies the chunks: ``chunks`` [(start, duration)] [s] in
     flight time, ``start`` (V, 4) the first chunk's x, y, z [m], yaw [rad] per vehicle,
     ``end_heights`` (V,) [m] where the last chunk ends, ``ground`` (V,) [m] the floor's
-    height under that end and ``ground_start`` (V,) [m] under the take-off."""
+    height under that end and ``ground_start`` (V,) [m] under the take-off.
+    ``own_takeoff`` / ``own_landing``: the plan climbs from the floor / descends to it
+    itself (its take-off and landing phases), so the script neither takes off and goes to
+    the start nor lands from the air; after a plan's own landing it only stops the motors
+    (``land`` to the floor it is on)."""
     cfs = cf_names(len(names))
     vehicles = ",\n".join(f"    {c!r}: {n!r}" for c, n in zip(cfs, names, strict=True))
     starts = ",\n".join(
@@ -404,7 +411,8 @@ at its initial_position), then run this script:
 
 The vehicles take off, go to the start, fly the uploads back to back in absolute
 coordinates (the next one uploaded into the idle half of the trajectory memory while the
-current one flies) and land.
+current one flies) and land; a plan with its own take-off and landing (OWN_TAKEOFF,
+OWN_LANDING) starts its first upload on the floor and ends its last one there.
 """
 
 from pathlib import Path
@@ -432,6 +440,10 @@ START = {{
 LAND_HEIGHT = {{
 {lands},
 }}
+#: The plan's own take-off (the first upload starts on the floor) and landing (the last
+#: ends on it): no high-level take-off, go-to or landing from the air then.
+OWN_TAKEOFF = {own_takeoff!r}
+OWN_LANDING = {own_landing!r}
 TAKEOFF_S = {takeoff_s:.3f}
 GOTO_S = {GOTO_S:.3f}
 HOLD_S = {HOLD_S:.3f}
@@ -463,12 +475,13 @@ def main():
     upload(cfs, 0)
     if len(CHUNKS) > 1:
         upload(cfs, 1)
-    for name, cf in cfs.items():
-        cf.takeoff(targetHeight=START[name][2], duration=TAKEOFF_S)
-    time_helper.sleep(TAKEOFF_S + HOLD_S)
-    for name, cf in cfs.items():
-        cf.goTo(list(START[name][0:3]), START[name][3], GOTO_S)
-    time_helper.sleep(GOTO_S + HOLD_S)
+    if not OWN_TAKEOFF:
+        for name, cf in cfs.items():
+            cf.takeoff(targetHeight=START[name][2], duration=TAKEOFF_S)
+        time_helper.sleep(TAKEOFF_S + HOLD_S)
+        for name, cf in cfs.items():
+            cf.goTo(list(START[name][0:3]), START[name][3], GOTO_S)
+        time_helper.sleep(GOTO_S + HOLD_S)
     t_start = time_helper.time()
     for k, (_, duration) in enumerate(CHUNKS):
         wait_until(time_helper, t_start)
@@ -484,8 +497,8 @@ def main():
         t_start = max(t_end, time_helper.time())
     wait_until(time_helper, t_start + HOLD_S)
     for name, cf in cfs.items():
-        cf.land(targetHeight=LAND_HEIGHT[name], duration=LAND_S)
-    time_helper.sleep(LAND_S + HOLD_S)
+        cf.land(targetHeight=LAND_HEIGHT[name], duration=HOLD_S if OWN_LANDING else LAND_S)
+    time_helper.sleep((HOLD_S if OWN_LANDING else LAND_S) + HOLD_S)
 
 
 if __name__ == "__main__":

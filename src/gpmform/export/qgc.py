@@ -136,19 +136,26 @@ def _item(seq: int, command: int, frame: int, params: list) -> dict:
     return out
 
 
-def mission(t, p, yaw, idx, origin, *, ground=(0.0, 0.0), firmware: str = "px4") -> tuple:
+def mission(
+    t, p, yaw, idx, origin, *, ground=(0.0, 0.0), firmware: str = "px4", home=None, land=None
+) -> tuple:
     """The ``.plan`` document of one vehicle and its numbers.
 
     ``ground``: the terrain height under the start and under the goal in the plan's frame
     [m]. The home is on the ground under the start, the take-off climbs to the start (its
     altitude the start's, not the home's), and a LAND at the goal ends the mission on the
-    ground there. ``firmware`` "ardupilot": a CONDITION_YAW before each waypoint (ArduPilot
-    keeps no waypoint yaw).
+    ground there; ``home`` and ``land`` (x, y, z) [m] put them elsewhere (a plan's own
+    take-off and landing points). ``firmware`` "ardupilot": a CONDITION_YAW before each
+    waypoint (ArduPilot keeps no waypoint yaw).
     """
     site = Site(*origin)
     lat, lon, alt = site.to_geodetic(p[idx])
-    h_lat, h_lon, h_alt = site.to_geodetic(np.array([p[idx[0], 0], p[idx[0], 1], ground[0]]))
-    g_lat, g_lon, g_alt = site.to_geodetic(np.array([p[idx[-1], 0], p[idx[-1], 1], ground[1]]))
+    if home is None:
+        home = (p[idx[0], 0], p[idx[0], 1], ground[0])
+    if land is None:
+        land = (p[idx[-1], 0], p[idx[-1], 1], ground[1])
+    h_lat, h_lon, h_alt = site.to_geodetic(np.asarray(home, dtype=float))
+    g_lat, g_lon, g_alt = site.to_geodetic(np.asarray(land, dtype=float))
     heading = np.degrees(yaw_enu_to_ned(yaw[idx]))
     legs = np.linalg.norm(np.diff(p[idx], axis=0), axis=1)
     speeds = legs / np.diff(t[idx])
@@ -238,17 +245,24 @@ def write_qgc(
     spacing_m = float(spacing_m)
     out = check_folder_out(out, "*.plan")
     curves = PlanCurves(plan)
-    # the path on a grid fine enough for its length and its legs' deviation
+    # the path on a grid fine enough for its length and its legs' deviation; a plan with
+    # its own take-off and landing gives the firmware's TAKEOFF and LAND their points and
+    # its formation flight the waypoints
     t = curves.grid(2.0 / (plan.t[1] - plan.t[0]))
     s = curves(t)
     check_finite(plan, "positions and headings", s.position, s.yaw)
+    t_a, t_b = plan.flight_span
+    fly = (t >= t_a - 1e-9) & (t <= t_b + 1e-9)
     docs, metrics = {}, {}
     for i, name in enumerate(plan.vehicle_names):
-        p = s.position[i]
-        idx = waypoint_times(t, p, spacing_m)
+        p = s.position[i][fly]
+        idx = waypoint_times(t[fly], p, spacing_m)
         ends = p[[idx[0], idx[-1]]]
         ground = np.asarray(plan.terrain.height_exact(ends[:, 0], ends[:, 1]), float).ravel()
-        doc, info = mission(t, p, s.yaw[i], idx, origin, ground=tuple(ground), firmware=firmware)
+        home = s.position[i][0] if t_a > t[0] else None
+        land = s.position[i][-1] if t_b < t[-1] else None
+        doc, info = mission(t[fly], p, s.yaw[i][fly], idx, origin, ground=tuple(ground),
+                            firmware=firmware, home=home, land=land)  # fmt: skip
         info["max_leg_deviation_m"] = _leg_deviation(p, idx)
         docs[name], metrics[name] = doc, info
     with staged_folder(out) as stage:

@@ -3,7 +3,15 @@ obstacle-aware initial guess. Builds :class:`gpmform.ocp.Problem` objects from a
 """
 
 from .geometry import triangle_offsets, vehicle_names
-from .guess import Disk, GuessPath, TerrainFollow, guess_function, shortest_path, timed_guess
+from .guess import (
+    Disk,
+    GuessPath,
+    TerrainFollow,
+    guess_function,
+    shortest_path,
+    straight_guess,
+    timed_guess,
+)
 from .joint import build_joint, joint_guess_from_transformed
 from .model import FormationModel, build_model
 from .transformed import build_transformed
@@ -20,6 +28,7 @@ __all__ = [
     "GuessPath",
     "shortest_path",
     "timed_guess",
+    "straight_guess",
     "TerrainFollow",
     "guess_function",
 ]

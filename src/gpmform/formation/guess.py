@@ -135,6 +135,37 @@ def shortest_path(
     return GuessPath(p[route], float(dist[1]))
 
 
+def straight_guess(
+    t0: float,
+    tf: float,
+    a: np.ndarray,
+    b: np.ndarray,
+    yaw: tuple[float, float],
+    mass_kg: float,
+    gravity: float,
+    samples: int = 101,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A rest-to-rest line from ``a`` to ``b`` [m] over [t0, tf] (a take-off's climb or a
+    landing's descent): the smoothstep 3 s^2 - 2 s^3 in time, level attitude, the yaw
+    blended from ``yaw[0]`` to ``yaw[1]`` alike, the thrust m (g + a_z).
+
+    Returns t (samples,), x (samples, 12), u (samples, 4) as :func:`timed_guess`.
+    """
+    T = tf - t0
+    t = np.linspace(t0, tf, samples)
+    s = (t - t0) / T
+    sig, dsig, ddsig = 3 * s**2 - 2 * s**3, (6 * s - 6 * s**2) / T, (6 - 12 * s) / T**2
+    d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
+    x = np.zeros((samples, 12))
+    x[:, 0:3] = np.asarray(a, dtype=float) + sig[:, None] * d
+    x[:, 3:6] = dsig[:, None] * d
+    x[:, 8] = yaw[0] + sig * (yaw[1] - yaw[0])
+    x[:, 11] = dsig * (yaw[1] - yaw[0])
+    u = np.zeros((samples, 4))
+    u[:, 0] = mass_kg * (gravity + ddsig * d[2])
+    return t, x, u
+
+
 def timed_guess(
     path: GuessPath,
     duration_s: float,

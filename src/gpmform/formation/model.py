@@ -8,7 +8,7 @@ numerically (through ``casadi.Function``), so optimiser and checker cannot disag
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -25,6 +25,7 @@ from .leader import LeaderLayout
 
 __all__ = [
     "FormationModel",
+    "PhaseSpan",
     "build_model",
     "follower_motion",
     "reference_heading_deg",
@@ -36,6 +37,29 @@ __all__ = [
 #: the no-fly zone rows' scale [m]: metres as they are (at 10 m the turning formation of
 #: front-range took 383 IPOPT iterations, at 1 m 194)
 ZONE_SCALE_M = 1.0
+
+#: the shortest take-off or landing phase by default [s], and the climb's margin: the
+#: default length is 3 h / v_z,max (a smooth climb of h peaks near half the bound)
+GROUND_PHASE_MIN_S = 5.0
+GROUND_PHASE_SLACK = 3.0
+
+
+@dataclass(frozen=True)
+class PhaseSpan:
+    """One phase of the mission clock: ``"takeoff"``, ``"leader"`` (the formation flight)
+    or ``"landing"``, over [t0, tf] [s]. A ground phase has ``ground``, the leader's
+    position when every vehicle is at rest on the ground (the lowest touching it, at yaw
+    ``yaw`` [rad]) at its start (take-off) or end (landing)."""
+
+    name: str
+    t0: float
+    tf: float
+    ground: tuple[float, float, float] | None = None
+    yaw: float | None = None
+
+    @property
+    def on_ground(self) -> bool:
+        return self.ground is not None
 
 
 @dataclass(frozen=True)
@@ -62,6 +86,31 @@ class FormationModel:
     start_yaw: float = 0.0  # the leader's start yaw [rad], within state_bounds[8] (yaw_band)
     layout: LeaderLayout = LeaderLayout()  # the transformed phase's vectors
     zones: tuple = ()  # no-fly polygons (gpmform.world.nofly.NoFlyZone)
+    #: the mission's phases in time order (the formation flight alone without take-off
+    #: or landing), :func:`mission_phases`
+    phases: tuple[PhaseSpan, ...] = ()
+
+    def flight_span(self) -> tuple[float, float]:
+        """[t0, tf] of the formation flight (phase ``"leader"``) on the mission clock."""
+        ph = next((p for p in self.phases if p.name == "leader"), None)
+        return (0.0, self.scenario.mission.duration_s) if ph is None else (ph.t0, ph.tf)
+
+    def ground_floor(self, t: np.ndarray) -> np.ndarray:
+        """The least height above the ground each time of the mission clock allows [m]:
+        ``limits.ground_clearance_m`` in the formation flight, 0 in a take-off or landing
+        (which start or end on the ground); the verification and the closed loop both use
+        it."""
+        t = np.asarray(t, dtype=float)
+        out = np.full(t.shape, self.scenario.limits.ground_clearance_m)
+        for p in self.phases:
+            if p.on_ground:
+                inside = (t >= p.t0) & (t <= p.tf)
+                if p.name == "takeoff":  # the formation flight owns its start instant
+                    inside &= t < p.tf
+                else:
+                    inside &= t > p.t0
+                out[inside] = 0.0
+        return out
 
     @property
     def has_obstacles(self) -> bool:
@@ -343,6 +392,49 @@ def _wind_depends_on(field: HybridWind) -> tuple[bool, bool]:
     return bool(cols & {0, 1}), 2 in cols
 
 
+def ground_phase_s(climb_m: float, vz_max: float) -> float:
+    """The default length of a take-off or landing phase over ``climb_m`` [s]."""
+    return max(GROUND_PHASE_MIN_S, GROUND_PHASE_SLACK * abs(climb_m) / max(vz_max, 1e-6))
+
+
+def _ground_point(model: FormationModel, xy: tuple[float, float], yaw: float) -> tuple:
+    """The leader's position with its formation at rest on the ground at ``xy``, turned to
+    ``yaw``: the lowest vehicle touches the terrain's smooth surface raised by
+    ``terrain.above_m`` (so it stands on or above the data, never below)."""
+    p = model.slot_positions(np.array([xy[0], xy[1], 0.0]), yaw)
+    h = np.asarray(model.terrain.height(p[:, 0], p[:, 1]), dtype=float).ravel()
+    z = float(np.max(h + model.terrain.above_m - p[:, 2]))
+    return (float(xy[0]), float(xy[1]), z)
+
+
+def mission_phases(model: FormationModel) -> tuple[PhaseSpan, ...]:
+    """The mission's phases on one clock from t = 0: a take-off (``mission.takeoff``),
+    the formation flight of ``mission.duration_s``, a landing (``mission.landing``).
+
+    The take-off stands at ``takeoff.ground_m`` (default below ``start_m``) at the start
+    yaw; the landing ends at ``landing.ground_m`` (default below ``goal_m``) at the
+    reference heading, the yaw the ``heading`` frame's band is centred on.
+    """
+    m = model.scenario.mission
+    vz = float(model.state_bounds[5, 1])
+    out: list[PhaseSpan] = []
+    t = 0.0
+    if m.takeoff is not None:
+        xy = m.takeoff.ground_m or tuple(m.start_m[:2])
+        g = _ground_point(model, xy, model.start_yaw)
+        T = m.takeoff.duration_s or ground_phase_s(m.start_m[2] - g[2], vz)
+        out.append(PhaseSpan("takeoff", 0.0, T, g, model.start_yaw))
+        t = T
+    out.append(PhaseSpan("leader", t, t + m.duration_s))
+    t += m.duration_s
+    if m.landing is not None:
+        xy = m.landing.ground_m or tuple(m.goal_m[:2])
+        g = _ground_point(model, xy, model.heading_ref)
+        T = m.landing.duration_s or ground_phase_s(m.goal_m[2] - g[2], vz)
+        out.append(PhaseSpan("landing", t, t + T, g, model.heading_ref))
+    return tuple(out)
+
+
 def build_model(scn: Scenario) -> FormationModel:
     """Derive the :class:`FormationModel` of a scenario."""
     fm = scn.formation
@@ -413,7 +505,7 @@ def build_model(scn: Scenario) -> FormationModel:
             ["t", "x_leader", "u_leader", "xdot_leader", "udot_leader", "slot"],
             ["xdot_follower"],
         )
-    return FormationModel(
+    model = FormationModel(
         scenario=scn,
         params=params,
         wind=scn.wind,
@@ -435,3 +527,4 @@ def build_model(scn: Scenario) -> FormationModel:
         start_yaw=start_yaw,
         layout=layout,
     )
+    return replace(model, phases=mission_phases(model))

@@ -36,7 +36,14 @@ from gpmform.wind import ForecastWind
 
 from .cost import final_time, vehicle_cost, yaw_accel_weight
 from .geometry import extreme_slots
-from .model import ZONE_SCALE_M, FormationModel, follower_controls, follower_motion, rhs_in_wind
+from .model import (
+    ZONE_SCALE_M,
+    FormationModel,
+    PhaseSpan,
+    follower_controls,
+    follower_motion,
+    rhs_in_wind,
+)
 
 __all__ = [
     "build_transformed",
@@ -72,9 +79,22 @@ def control_scales(model: FormationModel) -> np.ndarray:
     return np.max(np.abs(model.control_bounds), axis=1)
 
 
-def boundary_conditions(model: FormationModel) -> tuple[list, list]:
-    """Initial and final conditions of the leader's 12 states (values, pairs or None)."""
+def boundary_conditions(model: FormationModel, phase: str = "leader") -> tuple[list, list]:
+    """Initial and final conditions of the leader's 12 states (values, pairs or None) in
+    ``phase`` (``model.phases``): the formation flight ``"leader"`` from ``start_m`` to
+    ``goal_m`` (each end free but its position where a take-off or landing phase meets
+    it), a ``"takeoff"`` from rest on the ground, a ``"landing"`` to rest on it."""
     m = model.scenario.mission
+    span = {p.name: p for p in model.phases}
+    free = [None] * 9
+    if phase == "takeoff":
+        g = span["takeoff"]
+        return [*g.ground, 0.0, 0.0, 0.0, 0.0, 0.0, g.yaw, 0.0, 0.0, 0.0], [*m.start_m, *free]
+    if phase == "landing":
+        g = span["landing"]
+        # the world frame's slots do not turn: its leader may land at any yaw
+        yaw = g.yaw if model.rotating else None
+        return [*m.goal_m, *free], [*g.ground, 0.0, 0.0, 0.0, 0.0, 0.0, yaw, 0.0, 0.0, 0.0]
     init = [
         *m.start_m,
         *m.start_velocity_mps,
@@ -82,8 +102,10 @@ def boundary_conditions(model: FormationModel) -> tuple[list, list]:
         model.start_yaw,
         *np.radians(m.start_rates_degps),
     ]
+    if "takeoff" in span:
+        init = [*m.start_m, *free]
     final: list = [*m.goal_m] + [None] * 9
-    if m.goal_hover:
+    if m.goal_hover and "landing" not in span:
         final[3:6] = [0.0, 0.0, 0.0]
         final[6:8] = [0.0, 0.0]
         final[9:12] = [0.0, 0.0, 0.0]
@@ -126,11 +148,13 @@ def nlp_state_bounds(model: FormationModel, *, boundaries: bool = False) -> np.n
     excludes them)."""
     sb = _backed_off(model.state_bounds, model, "state", STATE_NAMES)
     if boundaries:
-        init, final = boundary_conditions(model)
-        for j in range(3, 12):
-            for v in (init[j], final[j]):
-                if v is not None and model.state_bounds[j, 0] <= v <= model.state_bounds[j, 1]:
-                    sb[j] = (min(sb[j, 0], v), max(sb[j, 1], v))
+        for ph in model.phases:
+            init, final = boundary_conditions(model, ph.name)
+            for j in range(3, 12):
+                for v in (init[j], final[j]):
+                    lo, hi = model.state_bounds[j]
+                    if v is not None and lo <= v <= hi:
+                        sb[j] = (min(sb[j, 0], v), max(sb[j, 1], v))
     return sb
 
 
@@ -159,16 +183,20 @@ def add_zone_rows(ph: ocp.Phase, model: FormationModel, points: Any) -> None:
         )
 
 
-def terrain_row_bounds(model: FormationModel) -> tuple[float, float]:
+def terrain_row_bounds(model: FormationModel, *, on_ground: bool = False) -> tuple[float, float]:
     """(lower, upper) of every terrain clearance row, z - height(x, y) over the smooth
     surface: the ground clearance, and ``limits.max_agl_m`` (else no upper bound), each
     tightened by the margin and by how far the data can lie above (``terrain.above_m``) or
-    below (``terrain.below_m``) the smooth surface, so the rows hold against the data."""
+    below (``terrain.below_m``) the smooth surface, so the rows hold against the data.
+    ``on_ground``: a take-off or landing phase, whose lower bound is the ground itself
+    (0 above the data; no margin, since it starts or ends there)."""
     lim, ter = model.scenario.limits, model.terrain
     margin = clearance_margin(model, "terrain")
     upper = np.inf
     if lim.max_agl_m is not None:
         upper = lim.max_agl_m - margin - ter.below_m
+    if on_ground:
+        return ter.above_m, upper
     return lim.ground_clearance_m + margin + ter.above_m, upper
 
 
@@ -288,6 +316,7 @@ def add_vehicle_states(
     free_start: bool = False,
     free_goal: bool = False,
     controls: bool = True,
+    phase: str = "leader",
 ) -> None:
     """The 12 states and 4 controls of one vehicle (shifted by -offset) on a phase
     (``controls=False``: the states only; :func:`add_chained_controls` adds the rest).
@@ -295,9 +324,10 @@ def add_vehicle_states(
     The NLP bounds are the scenario's shrunk by ``solver.bound_margin`` (a fraction, 1 %
     by default): the bounds hold at the nodes, and the margin keeps the polynomials
     between nodes inside the true bounds that the verification checks. The ceiling is
-    lowered by ``solver.constraint_margin_m``.
+    lowered by ``solver.constraint_margin_m``. ``phase``: whose boundary conditions
+    (:func:`boundary_conditions`).
     """
-    init, final = boundary_conditions(model)
+    init, final = boundary_conditions(model, phase)
     sx, su = state_scales(model), control_scales(model)
     sb = nlp_state_bounds(model)
     cb = nlp_control_bounds(model)
@@ -345,17 +375,21 @@ CHAIN_TIME_S = 0.05
 CHAIN_WEIGHT = 1e-3
 
 
-def add_chained_controls(ph: ocp.Phase, model: FormationModel, *, free_start: bool = False) -> None:
+def add_chained_controls(
+    ph: ocp.Phase, model: FormationModel, *, free_start: bool = False, phase: str = "leader"
+) -> None:
     """The ``heading`` frame's leader controls (``formation.leader.LeaderLayout``): U1
     and U4 as states with their rates (bounded by range / :data:`CHAIN_TIME_S`); U2, U3
     and the second derivatives of U1, U4 as controls. U1 and U4 are free at both ends;
     their rates are 0 where the leader's attitude rates are fixed at 0 (a start at rest,
     ``mission.goal_hover``), so that the followers' rates are 0 there too (``free_start``:
-    a re-plan's start is its current state)."""
-    m = model.scenario.mission
+    a re-plan's start is its current state; ``phase``: whose ends, as
+    :func:`boundary_conditions` has them)."""
     cb = nlp_control_bounds(model)
     span = np.ptp(model.control_bounds, axis=1)
-    rest_start = not free_start and not any(m.start_rates_degps)
+    init, final = boundary_conditions(model, phase)
+    rest_start = not free_start and all(v == 0.0 for v in init[9:12])
+    rest_end = all(v == 0.0 for v in final[9:12])
     for j in (0, 3):
         ph.add_state(CONTROL_NAMES[j], lower=float(cb[j, 0]), upper=float(cb[j, 1]),
                      unit=CONTROL_UNITS[j], scale=float(np.max(np.abs(cb[j]))))  # fmt: skip
@@ -363,7 +397,7 @@ def add_chained_controls(ph: ocp.Phase, model: FormationModel, *, free_start: bo
         hi = float(span[j] / CHAIN_TIME_S)
         ph.add_state(f"d{CONTROL_NAMES[j]}", lower=-hi, upper=hi,
                      initial=0.0 if rest_start else None,
-                     final=0.0 if m.goal_hover else None,
+                     final=0.0 if rest_end else None,
                      unit=f"{CONTROL_UNITS[j]}/s", scale=float(span[j]))  # fmt: skip
     for j in (1, 2):
         ph.add_control(CONTROL_NAMES[j], lower=float(cb[j, 0]), upper=float(cb[j, 1]),
@@ -456,12 +490,15 @@ def add_rotor_constraint(
 
 def build_transformed(
     model: FormationModel,
-    mesh: ocp.Mesh,
+    mesh: ocp.Mesh | dict[str, ocp.Mesh],
     *,
     replan: bool = False,
     screened: tuple[str, ...] = (),
 ) -> ocp.Problem:
-    """The transformed (leader-only) problem of a formation.
+    """The transformed (leader-only) problem of a formation: one phase per mission phase
+    (``model.phases``: the formation flight ``"leader"``, with a take-off before and a
+    landing after it when the mission has them), linked state by state at the junctions;
+    ``mesh``: the formation flight's mesh, or one per phase name.
 
     ``screened``: follower row families of :data:`SCREENABLE` left out of the NLP (the
     ``heading`` frame; the caller checks them on the solution, :func:`screened_margins`).
@@ -475,24 +512,68 @@ def build_transformed(
     defaults (0, 1, 0, the scenario's start) give the plain problem.
     """
     scn = model.scenario
-    lim = scn.limits
-    off = model.offsets
     if replan and model.scaling:
         raise ValueError(
             "formation.scale_min < 1: re-planning a reconfiguring formation is not supported; "
             "set formation.scale_min = 1 to re-plan"
         )
     prob = ocp.Problem(f"{scn.name}-transformed")
-    ph = prob.add_phase(
-        "leader", t0=0.0, tf=final_time(scn) if not replan else scn.mission.duration_s
-    )
+    if replan and len(model.phases) > 1:
+        raise ValueError(
+            "mission.takeoff / mission.landing: re-planning a mission with take-off or "
+            "landing phases is not supported; re-plan its formation flight without them"
+        )
+    meshes = mesh if isinstance(mesh, dict) else {"leader": mesh}
+    phases = []
+    for span in model.phases:
+        ph = _leader_phase(prob, model, span, meshes[span.name], replan=replan, screened=screened)
+        if phases:
+            prob.link(phases[-1], ph, states=_linked_states(phases[-1], ph), time=False)
+        phases.append(ph)
+    return prob
+
+
+def _linked_states(a: ocp.Phase, b: ocp.Phase) -> list[str]:
+    """The states a phase junction links: all but those both phases fix there (a row
+    for those would repeat their bounds and leave the constraints degenerate)."""
+
+    def fixed(pair) -> bool:
+        return pair is not None and pair[0] == pair[1]
+
+    return [
+        va.name
+        for va, vb in zip(a.states, b.states, strict=True)
+        if not (fixed(va.final) and fixed(vb.initial))
+    ]
+
+
+def _leader_phase(
+    prob: ocp.Problem,
+    model: FormationModel,
+    span: PhaseSpan,
+    mesh: ocp.Mesh,
+    *,
+    replan: bool,
+    screened: tuple[str, ...],
+) -> ocp.Phase:
+    """One phase of the transformed problem (``span``: the formation flight, a take-off or
+    a landing; the same states, controls and rows, each with its own ends and ground)."""
+    scn = model.scenario
+    lim = scn.limits
+    off = model.offsets
+    tf = final_time(scn) if not replan else scn.mission.duration_s
+    t0 = span.t0
+    if span.name != "leader" or t0 > 0.0:
+        tf = span.tf
+    ph = prob.add_phase(span.name, t0=t0, tf=tf)
+
     # ceiling at every follower: z_L - z_Li <= h_max
     add_vehicle_states(
         ph, model, "", np.zeros(3), lim.ceiling_m + ceiling_offset(model), free_start=replan,
-        controls=not model.rotating,
+        controls=not model.rotating, phase=span.name,
     )  # fmt: skip
     if model.rotating:  # the phase vectors of formation.leader.LeaderLayout
-        add_chained_controls(ph, model, free_start=replan)
+        add_chained_controls(ph, model, free_start=replan, phase=span.name)
     if model.scaling:
         add_scale_states(ph, model, snap=True)
     if replan:
@@ -537,11 +618,12 @@ def build_transformed(
 
     if model.rotating:
         add_rotating_follower_constraints(
-            ph, model, rhs_in, clock, speed, replan=replan, screened=screened
-        )
+            ph, model, rhs_in, clock, speed, replan=replan, screened=screened,
+            on_ground=span.on_ground,
+        )  # fmt: skip
         ph.enforce_at_segment_ends(path=("rotor_thrust",))
         ph.set_mesh(mesh)
-        return prob
+        return ph
 
     def obstacles(t, x, u, p):
         return model.obstacle_softmin(
@@ -557,7 +639,7 @@ def build_transformed(
             model.terrain_clearance(x.vec[0] - o[0], x.vec[1] - o[1], x.vec[2] - o[2]) for o in off
         ]
 
-    ground_lo, ground_hi = terrain_row_bounds(model)
+    ground_lo, ground_hi = terrain_row_bounds(model, on_ground=span.on_ground)
     ph.add_path_constraint(
         "terrain_clearance",
         terrain,
@@ -591,7 +673,7 @@ def build_transformed(
     ph.set_lagrange(energy)
     ph.enforce_at_segment_ends(path=("rotor_thrust",))  # bounds + the linear rotor rows
     ph.set_mesh(mesh)
-    return prob
+    return ph
 
 
 def _vertical_extremes(model: FormationModel) -> list[int]:
@@ -617,6 +699,7 @@ def add_rotating_follower_constraints(
     *,
     replan: bool = False,
     screened: tuple[str, ...] = (),
+    on_ground: bool = False,
 ) -> None:
     """The ``heading`` frame: every follower constraint written in the leader's variables.
 
@@ -648,8 +731,10 @@ def add_rotating_follower_constraints(
     followers = [ca.DM(r) for r in slots[1:]]
     memo: dict[int, tuple] = {}
 
-    def mission_time(t, p):  # a re-plan's clock starts at t_shift
-        return p["t_shift"] + clock(t, p) if replan else clock(t, p)
+    t_flight = model.flight_span()[0]
+
+    def mission_time(t, p):  # the formation flight's clock: a re-plan's starts at t_shift
+        return p["t_shift"] + clock(t, p) if replan else clock(t, p) - t_flight
 
     def leader(x, u):  # the leader's 12 states and U1..U4
         return layout.state(x.vec), layout.controls(x.vec, u.vec)
@@ -697,7 +782,7 @@ def add_rotating_follower_constraints(
             scale=1.0,
         )
     add_zone_rows(ph, model, lambda x: [(q[0], q[1]) for q in positions(x)])
-    ground_lo, ground_hi = terrain_row_bounds(model)
+    ground_lo, ground_hi = terrain_row_bounds(model, on_ground=on_ground)
     ph.add_path_constraint(
         "terrain_clearance",
         lambda t, x, u, p: [model.terrain_clearance(*q) for q in positions(x)],

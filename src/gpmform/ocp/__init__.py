@@ -16,7 +16,7 @@ from .refine import (
     solve,
 )
 from .registry import SolverSpec, merge
-from .solution import PhaseSolution, Simulation, Solution
+from .solution import PhaseSolution, Simulation, Solution, join_phases
 from .solvers import REGISTRY, SOLVERS, SolverError, default_options
 from .transcription import COMPILE_MIN_VARIABLES, Transcription
 
@@ -34,6 +34,7 @@ __all__ = [
     "Solution",
     "PhaseSolution",
     "Simulation",
+    "join_phases",
     "RefineOptions",
     "MeshToleranceWarning",
     "MESH_NOT_CONVERGED",

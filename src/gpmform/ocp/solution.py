@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import math
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
     from .layout import PhaseLayout, Transcribed
     from .mesh import Mesh
 
-__all__ = ["Solution", "PhaseSolution", "Simulation"]
+__all__ = ["Solution", "PhaseSolution", "Simulation", "join_phases"]
 
 
 @dataclass
@@ -223,6 +224,59 @@ class PhaseSolution:
             cols[f"lambda_{n}"] = self.costate_nodes[:, j].copy()
         cols["hamiltonian"] = self.hamiltonian_nodes.copy()
         return cols
+
+
+def join_phases(parts: list[PhaseSolution], name: str | None = None) -> PhaseSolution:
+    """Consecutive phases with the same states and controls as one phase over their joined
+    span: their segments in time order, the junction kept as a segment boundary.
+
+    Each phase's end point is dropped for the next phase's start (the support point a
+    state-continuity linkage makes equal to it, to the solver's tolerance), so the joined
+    states are the phases' polynomials and the controls jump only at segment boundaries,
+    as within a phase. Costates and the Hamiltonian are the phases' own, concatenated.
+    """
+    if not parts:
+        raise ValueError("join_phases: no phases")
+    first, last = parts[0], parts[-1]
+    if len(parts) == 1:
+        return first
+    for a, b in zip(parts[:-1], parts[1:], strict=True):
+        if (a.state_names, a.control_names) != (b.state_names, b.control_names):
+            raise ValueError(f"join_phases: {a.name!r} and {b.name!r} differ in their variables")
+        if not math.isclose(a.tf, b.t0, rel_tol=0.0, abs_tol=1e-9 * max(1.0, abs(a.tf))):
+            raise ValueError(f"join_phases: {a.name!r} ends at {a.tf}, {b.name!r} starts at {b.t0}")
+    from .mesh import Mesh
+
+    t0, tf = first.t0, last.tf
+    fr: list[float] = [0.0]
+    orders: list[int] = []
+    for ps in parts:
+        f = np.asarray(ps.mesh.fractions, dtype=float)
+        fr.extend((ps.t0 + f[1:] * (ps.tf - ps.t0) - t0) / (tf - t0))
+        orders.extend(ps.mesh.orders)
+    fr[-1] = 1.0
+
+    def cat(attr: str) -> np.ndarray:
+        return np.concatenate([getattr(ps, attr) for ps in parts])
+
+    return PhaseSolution(
+        name=name or "+".join(ps.name for ps in parts),
+        state_names=first.state_names,
+        control_names=first.control_names,
+        mesh=Mesh(tuple(fr), tuple(orders)),
+        t0=t0,
+        tf=tf,
+        t_points=np.concatenate([*(ps.t_points[:-1] for ps in parts), last.t_points[-1:]]),
+        x_points=np.concatenate([*(ps.x_points[:-1] for ps in parts), last.x_points[-1:]]),
+        t_nodes=cat("t_nodes"),
+        x_nodes=cat("x_nodes"),
+        u_nodes=cat("u_nodes"),
+        costate_nodes=cat("costate_nodes"),
+        costate_t0=first.costate_t0,
+        costate_tf=last.costate_tf,
+        hamiltonian_nodes=cat("hamiltonian_nodes"),
+        quadrature_weights=cat("quadrature_weights"),
+    )
 
 
 class Solution:

@@ -72,6 +72,23 @@ def energy_table_html(summary: dict[str, Any]) -> str:
         f"power reading: {html.escape(e['power_reading'])} (implied figure of merit "
         f"{e['implied_figure_of_merit']:.2f}). Shaft and electrical energy are the power "
         f"model's (momentum theory in the wind; docs/model.md).{_rotor_note(summary)}</p>"
+        f"{_phase_table_html(summary)}"
+    )
+
+
+def _phase_table_html(summary: dict[str, Any]) -> str:
+    """Each mission phase's span and energy (a plan with a take-off or landing), else ""."""
+    rows = summary.get("phases")
+    if not rows:
+        return ""
+    body = "".join(
+        f"<tr><td>{html.escape(r['phase'])}</td><td>{r['t0_s']:.1f} to {r['tf_s']:.1f}</td>"
+        f"<td>{r['shaft_Wh']:.3f}</td><td>{r['electrical_Wh']:.3f}</td></tr>"
+        for r in rows
+    )
+    return (
+        "<table class='energy'><thead><tr><th>phase</th><th>time [s]</th><th>shaft [Wh]</th>"
+        f"<th>electrical [Wh]</th></tr></thead><tbody>{body}</tbody></table>"
     )
 
 

@@ -101,8 +101,40 @@ def _known(path: str, d: dict[str, Any], cls: type) -> None:
 
 # ---------------------------------------------------------------------- sections
 @dataclass(frozen=True)
+class GroundPhase:
+    """A take-off from rest on the ground, or a landing to rest on it (``mission.takeoff``,
+    ``mission.landing``): a phase of its own before or after the formation flight.
+
+    ``duration_s``: the phase's length (default: ``gpmform.formation.model.ground_phase_s``
+    of the climb, at least 5 s); ``ground_m``: the leader's (x, y) on the ground (default:
+    below ``mission.start_m``, or below ``mission.goal_m`` for a landing); every follower
+    stands at its slot about it, turned to the phase's yaw.
+    """
+
+    duration_s: float | None = None
+    ground_m: tuple[float, float] | None = None
+
+    @classmethod
+    def parse(cls, key: str, v: Any) -> GroundPhase | None:
+        if isinstance(v, bool):
+            return cls() if v else None
+        if not isinstance(v, dict):
+            raise ScenarioError(
+                f"{key} must be true, false or a table {{ duration_s = .., ground_m = [x, y] }}"
+            )
+        _known(key, v, cls)
+        kw: dict[str, Any] = {}
+        if "duration_s" in v:
+            kw["duration_s"] = _num(f"{key}.duration_s", v["duration_s"], ">0",
+                                    "set the phase's length in seconds")  # fmt: skip
+        if "ground_m" in v:
+            kw["ground_m"] = _vec(f"{key}.ground_m", v["ground_m"], 2)
+        return cls(**kw)
+
+
+@dataclass(frozen=True)
 class Mission:
-    """Start, goal and flight time of the leader."""
+    """Start, goal and flight time of the leader; optional take-off and landing phases."""
 
     duration_s: float = 350.0
     start_m: tuple[float, float, float] = (20.0, 20.0, 2.0)
@@ -116,6 +148,10 @@ class Mission:
     #: (min, max) when ``duration_s = { min = .., max = .. }``: the optimiser chooses the
     #: flight time; ``duration_s`` is then its first guess (the midpoint).
     duration_range_s: tuple[float, float] | None = None
+    #: a take-off phase before the formation flight (from rest on the ground to start_m)
+    takeoff: GroundPhase | None = None
+    #: a landing phase after it (from goal_m to rest on the ground)
+    landing: GroundPhase | None = None
 
     @classmethod
     def parse(cls, d: dict[str, Any]) -> Mission:
@@ -145,7 +181,19 @@ class Mission:
             if not isinstance(d["goal_hover"], bool):
                 raise ScenarioError("mission.goal_hover must be true or false")
             kw["goal_hover"] = d["goal_hover"]
-        return cls(**kw)
+        for k in ("takeoff", "landing"):
+            if k in d:
+                kw[k] = GroundPhase.parse(f"mission.{k}", d[k])
+        out = cls(**kw)
+        if out.takeoff is not None:
+            moving = any(out.start_velocity_mps) or any(out.start_rates_degps)
+            if moving or any(out.start_attitude_deg[:2]):
+                raise ScenarioError(
+                    "mission.takeoff starts at rest on the ground: remove "
+                    "mission.start_velocity_mps, start_rates_degps and the roll and pitch of "
+                    "start_attitude_deg (the take-off ends in the formation flight's start state)"
+                )
+        return out
 
 
 def _attitude(v: Any) -> tuple[float, float, float | str]:
@@ -765,6 +813,7 @@ def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) ->
         raise ScenarioError(_prefixed("vehicle", exc)) from None
     _check_counts(d, formation, verification, mission)
     _check_backoffs(solver, limits)
+    _check_ground_phases(mission, solver)
     try:
         terrain = _terrain(_table("terrain", d.get("terrain", {})), site, mission)
     except (TypeError, ValueError) as exc:
@@ -818,6 +867,23 @@ def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) ->
         site=site,
         zones=zones,
     )
+
+
+def _check_ground_phases(mission: Mission, solver: SolverSettings) -> None:
+    """Take-off and landing phases fly the transformed formulation on a fixed clock."""
+    for k in ("takeoff", "landing"):
+        if getattr(mission, k) is None:
+            continue
+        if solver.formulation == "joint":
+            raise ScenarioError(
+                f"mission.{k}: take-off and landing phases are planned in the transformed "
+                'formulation; set solver.formulation = "transformed" or remove it'
+            )
+        if mission.duration_range_s is not None:
+            raise ScenarioError(
+                f"mission.{k}: a free flight time (mission.duration_s = {{min, max}}) with a "
+                "take-off or landing phase is not supported; give mission.duration_s in seconds"
+            )
 
 
 #: ``[terrain]`` keys of an elevation model, and the default margin around the mission [m]
@@ -984,25 +1050,58 @@ def _prefixed(section: str, exc: Exception) -> str:
 
 #: built-in scenarios: the seed, the seed with its formation translating (``world``), and a
 #: real site over SRTM elevation data (``front-range.toml``, its data in ``data/``)
-BUILTIN_SCENARIOS = ("seed", "seed-world", "front-range", "ridge")
+BUILTIN_SCENARIOS = ("seed", "seed-world", "seed-ground", "front-range", "ridge")
+
+
+#: built-in scenarios written as edits of seed.toml: (line, replacement) pairs
+_SEED_VARIANTS = {
+    # the slots fixed in world axes: the baseline the heading frame is measured against
+    "seed-world": (
+        ('\nname = "seed"', '\nname = "seed-world"'),
+        ('\nframe = "heading"', '\nframe = "world"  '),
+    ),
+    # from rest on the ground to rest on the ground: take-off and landing phases
+    "seed-ground": (
+        ('\nname = "seed"', '\nname = "seed-ground"'),
+        (
+            'description = "Seed paper: six quadrotors from (20, 20, 2) m to (1200, 1200, 2) m '
+            'in 350 s"',
+            'description = "The seed from the ground to the ground: take-off, 350 s of '
+            'formation flight, landing"',
+        ),
+        ("start_velocity_mps = [2.0, 0.0, 0.0]", "start_velocity_mps = [0.0, 0.0, 0.0]"),
+        (
+            "start_attitude_deg = [60.0, 0.0, 0.0]    # (roll, pitch, yaw) as the seed lists "
+            "(phi, theta, psi)",
+            'start_attitude_deg = [0.0, 0.0, "track"] # a take-off starts level, at rest',
+        ),
+        (
+            "goal_hover = true                        # arrive at rest, level, with zero rates "
+            "(yaw free)",
+            "takeoff = true                           # from rest on the ground below start_m "
+            "(docs/scenario.md)\nlanding = true                           # to rest on the "
+            "ground below goal_m",
+        ),
+    ),
+}
 
 
 def seed_toml_text(name: str = "seed") -> str:
-    """A built-in scenario as TOML text (with comments): ``"seed"``, or ``"seed-world"``,
-    the seed with ``formation.frame = "world"`` (the slots fixed in world axes; the
-    baseline the ``heading`` frame is measured against)."""
+    """A built-in scenario as TOML text (with comments): ``"seed"``; ``"seed-world"``, the
+    seed with ``formation.frame = "world"``; ``"seed-ground"``, the seed with a take-off
+    and a landing; ``"front-range"``; ``"ridge"``."""
     if name in ("front-range", "ridge"):
         return _builtin_dir().joinpath(f"{name}.toml").read_text(encoding="utf-8")
     text = _builtin_dir().joinpath("seed.toml").read_text(encoding="utf-8")
     if name == "seed":
         return text
-    if name != "seed-world":
+    if name not in _SEED_VARIANTS:
         raise ValueError(f"unknown built-in scenario {name!r}; one of {BUILTIN_SCENARIOS}")
-    frame, name_line = '\nframe = "heading"', '\nname = "seed"'
-    if frame not in text or name_line not in text:
-        raise RuntimeError("seed.toml lost its name or formation.frame line; seed-world needs both")
-    text = text.replace(name_line, '\nname = "seed-world"', 1)
-    return text.replace(frame, '\nframe = "world"  ', 1)
+    for line, new in _SEED_VARIANTS[name]:
+        if line not in text:
+            raise RuntimeError(f"seed.toml lost the line {line.strip()!r} that {name} edits")
+        text = text.replace(line, new, 1)
+    return text
 
 
 def _builtin_dir() -> Path:

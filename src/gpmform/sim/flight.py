@@ -54,6 +54,10 @@ class Flight:
     limits : dict                                     the thresholds the metrics use (the
                                                       state-bound one adds the plan's own
                                                       violation)
+    terrain_floor : ndarray, shape (M,), optional     [m] the least clearance each sample
+                                                      allows (``FormationModel.ground_floor``:
+                                                      0 in a take-off or landing); default
+                                                      ``limits["ground_clearance_m"]``
     """
 
     t: np.ndarray
@@ -68,6 +72,7 @@ class Flight:
     saturated: np.ndarray
     limits: dict[str, Any] = field(default_factory=dict)
     power: dict[str, np.ndarray] = field(default_factory=dict)
+    terrain_floor: np.ndarray | None = None
 
     @property
     def energy_J(self) -> np.ndarray:
@@ -134,7 +139,11 @@ class Flight:
         excess = {
             "formation": m["max_formation_error_m"] - lim["formation_tolerance_m"],
             "obstacles": lim["safety_distance_m"] - m["min_obstacle_clearance_m"],
-            "terrain": lim["ground_clearance_m"] - m["min_terrain_clearance_m"],
+            "terrain": (
+                lim["ground_clearance_m"] - m["min_terrain_clearance_m"]
+                if self.terrain_floor is None
+                else float(np.max(self.terrain_floor[None, :] - self.terrain_clearance))
+            ),
             "ceiling": m["max_altitude_m"] - lim["ceiling_m"],
             **(
                 {"above_ground": float(self.terrain_clearance.max()) - lim["max_agl_m"]}
@@ -396,4 +405,5 @@ def _record(
         saturated,
         limits,
         {k: np.stack(v) for k, v in power.items()},
+        model.ground_floor(plan.t) if len(model.phases) > 1 else None,
     )
