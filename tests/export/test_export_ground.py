@@ -6,33 +6,16 @@ QGroundControl's mission items converted back to the local frame, the setpoint t
 from __future__ import annotations
 
 import json
-import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 from test_export_crazyflie import MEMORY, PIECE, fly
 from test_export_setpoints import _read_csv
 
-import gpmform
 from gpmform.export import export
-from gpmform.scenario import scenario_from_dict
 from gpmform.world.site import Site
 
-TINY = Path(__file__).resolve().parents[1] / "data" / "tiny.toml"
 ORIGIN = (47.397742, 8.545594, 488.0)
-
-
-@pytest.fixture(scope="module")
-def ground_plan(tmp_path_factory):
-    """tiny from the ground to the ground, planned, written and read back."""
-    d = tomllib.loads(TINY.read_text())
-    d["mission"].update(takeoff=True, landing=True)
-    p = gpmform.plan(scenario_from_dict(d))
-    assert p.status == "verified"
-    folder = tmp_path_factory.mktemp("ground") / "plan"
-    p.write(folder)
-    return gpmform.read_plan(folder)
 
 
 def test_the_read_plan_knows_its_formation_flight(ground_plan):

@@ -212,3 +212,20 @@ def test_mavsdk_refuses_a_broken_copy(imported, vehicle, how):
     with pytest.raises(mission_raw.MissionRawError) as err:
         importer.import_qgroundcontrol_mission_from_string(json.dumps(_broken(doc, how)))
     assert err.value.result == mission_raw.MissionRawResult.FAILED_TO_PARSE_QGC_PLAN
+
+
+def test_mavsdk_reads_a_mission_from_the_ground_to_the_ground(ground_plan, vehicle, tmp_path):
+    """A plan with its own take-off and landing: TAKEOFF from where it stands (the home),
+    LAND where its landing ends, as MAVSDK reads them."""
+    firmware, importer = vehicle
+    res = export(ground_plan, "qgc", tmp_path / "qgc", origin=",".join(map(str, ORIGIN)),
+                 firmware=firmware)  # fmt: skip
+    for i, f in enumerate(res.files):
+        got = importer.import_qgroundcontrol_mission(str(f)).mission_items
+        order = "".join(LETTERS.get(it.command, "?") for it in got)
+        if firmware == "ardupilot":
+            order = "H" + order[1:]
+        assert re.fullmatch(ORDER[firmware], order), order
+        land = got[-1]
+        end = _to_enu(land.x * 1e-7, land.y * 1e-7, land.z, ORIGIN)
+        np.testing.assert_allclose(end, ground_plan.states[i, -1, 0:3], atol=TOL_M)
