@@ -343,6 +343,9 @@ class Plan:
         }
         if self.scale is not None:
             out["scale"] = np.asarray(self.scale, dtype=float)
+        # every vehicle's power terms [W] (V, M): readers draw them without the model
+        for k, v in self.details.get("power", {}).items():
+            out[f"power_{k}"] = np.asarray(v, dtype=float)
         ps = self.phase
         if ps is not None:
             out.update({f"phase_{k}": v for k, v in ps.to_arrays().items()})
@@ -696,7 +699,7 @@ def read_plan(path: str | Path) -> Plan:
         checks=checks,
         summary=summary,
         phase=_phase(data, d / "plan.npz"),
-        details={"formation_error": form},
+        details={"formation_error": form, **_power(data)},
         path=d,
         scale=_scale(data, d),
     )
@@ -829,6 +832,23 @@ def _read_scenario(d: Path, version: int) -> Scenario:
     except (ScenarioError, OSError, ValueError) as exc:
         raise PlanFolderError(f"the scenario in {d} cannot be read: {exc}") from None
     raise PlanFolderError(f"{toml_f} not found; re-run `gpmform plan ... --out {d}`")
+
+
+def _power(data: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
+    """The stored power terms as the fresh plan's ``details["power"]`` (none in a folder
+    written before plan.npz kept them, or where one is not (V, M) real numbers: a reader
+    then computes them from the states)."""
+    shape = data["states"].shape[:2]
+    power = {
+        k[len("power_") :]: v.astype(float)
+        for k, v in data.items()
+        if k.startswith("power_") and v.dtype.kind in "fiu" and v.shape == shape
+    }
+    return (
+        {"power": power}
+        if power and len(power) == sum(k.startswith("power_") for k in data)
+        else {}
+    )
 
 
 def _phase(data: dict[str, np.ndarray], f: Path) -> PhaseSolution | None:

@@ -9,7 +9,7 @@ import math
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -563,6 +563,279 @@ def graded_breaks(T: float, reach_s: float, max_per_end: int | None = None) -> l
 
 
 # ---------------------------------------------------------------------- planning
+@dataclass
+class _Planner:
+    """What every stage of a plan shares: the scenario and model, progress, the plan's
+    deadline and timings, the refinement, and the latest acceptance test (reused by
+    :func:`make_plan`)."""
+
+    scn: Scenario
+    model: FormationModel
+    say: Progress
+    t_all: float
+    deadline: float | None
+    refine: ocp.RefineOptions
+    timings: dict[str, float] = field(default_factory=dict)
+    last_check: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def start(
+        cls, scenario: Scenario | str | Path, formulation: str | None, solver: str | None,
+        progress: Progress | None,
+    ) -> _Planner:  # fmt: skip
+        scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        if formulation is not None or solver is not None:
+            given = (("formulation", formulation), ("name", solver))
+            scn = scn.with_solver(**{k: v for k, v in given if v is not None})
+        t_all = time.perf_counter()
+        budget = scn.solver.max_wall_s  # the whole plan's, from here: every stage and mesh
+        model = build_model(scn)
+        precheck(model)
+        sv = scn.solver
+        refine = ocp.RefineOptions(
+            tol=sv.refine_tol,
+            max_iterations=sv.max_mesh_iterations,
+            min_order=sv.order,
+            max_order=max(10, sv.order),
+            # refined meshes restart from a solution (for a solver with a restart set)
+            restart_options=stage_options("refined", sv.name, sv.options),
+        )
+        deadline = None if budget is None else t_all + budget
+        return cls(scn, model, progress or (lambda msg: None), t_all, deadline, refine)
+
+    def options(self, stage: str) -> dict[str, Any]:
+        """The solver options of ``stage`` (``gpmform.options``)."""
+        return stage_options(stage, self.scn.solver.name, self.scn.solver.options)
+
+    def on_mesh(self, it: int, sol: ocp.Solution, errors: dict[str, np.ndarray]) -> None:
+        e = max(float(np.max(v)) for v in errors.values())
+        self.say(
+            f"mesh {it}: {sol.stats['nodes']} nodes, {sol.stats['iterations']} iterations, "
+            f"{sol.stats['solve_time_s']:.2f} s, status {sol.status}, error estimate {e:.1e}"
+        )
+
+    def checks_of(self, s: ocp.Solution, as_scn: Scenario) -> tuple:
+        """(samples, checks) of ``s``: the acceptance test's, or sampled and checked now."""
+        if self.last_check.get("sol") is s:
+            return self.last_check["result"][:2]
+        samples = _sample(self.model, as_scn, s)
+        return samples, verify_samples(self.model, *samples)[0]
+
+    def verified_as(
+        self, as_scn: Scenario, held: tuple[str, ...]
+    ) -> Callable[[ocp.Solution], bool]:
+        def verified(s: ocp.Solution) -> bool:
+            samples = _sample(self.model, as_scn, s)
+            checks, details = verify_samples(self.model, *samples)
+            broken = _near_bounds(self.model, samples, held, 0.0)
+            self.last_check.update(sol=s, result=(samples, checks, details), broken=broken)
+            # a held-out family past its bound: refining without its rows cannot help
+            return all(c.passed for c in checks) or bool(broken)
+
+        return verified
+
+    def solve(
+        self,
+        problem: ocp.Problem,
+        opts: dict[str, Any],
+        how: ocp.RefineOptions,
+        as_scn: Scenario,
+        held: tuple[str, ...] = (),
+    ) -> ocp.Solution:
+        """One stage's refined solve; with ``solver.refine_until = "verified"`` a mesh whose
+        plan passes the dense-grid checks is the answer, even where the error estimate is
+        still above refine_tol (meeting it barely moves J at several times the solve;
+        docs/formulations.md, "Mesh refinement")."""
+        by_checks = self.scn.solver.refine_until == "verified"
+        with warnings.catch_warnings():
+            # the engine's words (RefineOptions); the plan's stop_note names scenario keys
+            warnings.simplefilter("ignore", ocp.MeshToleranceWarning)
+            s = ocp.solve(
+                problem,
+                self.scn.solver.name,
+                opts,
+                refine=how,
+                callback=self.on_mesh,
+                until=self.verified_as(as_scn, held) if by_checks else None,
+                deadline=self.deadline,
+            )
+        if self.last_check.get("sol") is s and self.last_check["broken"]:
+            self.say(f"{problem.name}: refinement stopped: held-out rows past their bounds")
+        else:
+            self.say(f"{problem.name}: refinement stopped by {_refinement_stop(s)}")
+        return s
+
+
+@dataclass
+class _Start:
+    """The guess stage: the first problem (guess set), the rows it holds out."""
+
+    problem: ocp.Problem
+    screened: tuple[str, ...]
+    guess_note: str
+    warmed: bool
+
+
+@dataclass
+class _Solved:
+    """A solving stage's outcome: its solution and model, the solves before it (a free
+    time's start, solves before held-out rows came back), what it held out and restored."""
+
+    sol: ocp.Solution
+    model: FormationModel
+    problem: ocp.Problem
+    start: dict[str, Any] = field(default_factory=dict)
+    earlier: dict[str, float] = field(default_factory=lambda: _spent(None))
+    held: tuple[str, ...] = ()
+    restored: list[str] = field(default_factory=list)
+    scenario: Scenario | None = None  # the plan's scenario (the stage's, when it differs)
+    incomplete: tuple[str, ...] = ()
+    out_of_time: bool = False
+
+
+def _guess_stage(pl: _Planner, warm: Plan | None) -> _Start:
+    """The obstacle-aware guess (or a warm plan's trajectory) on the first problem."""
+    model, t0 = pl.model, time.perf_counter()
+    route, guess_note = _guess_path(model)
+    tg, xg, ug = initial_guess(model, route)
+    pl.timings["guess_s"] = time.perf_counter() - t0
+    pl.say(f"guess: obstacle-aware path, {model.n_vehicles} vehicles")
+    if guess_note:
+        pl.say(guess_note)
+    screened = planner_screened(model)  # checked on the solution, not solved with
+    prob = first_problem(model, (tg, xg, ug), screened)
+    warmed = _warm_start(prob, model, warm)
+    if warmed:
+        pl.say("guess: the given plan's trajectory (a warm start)")
+    return _Start(prob, screened, guess_note, warmed)
+
+
+def _transformed_stage(pl: _Planner, st: _Start) -> _Solved:
+    """The transformed formulation: a free time's start where asked, the refined solve,
+    and the held-out follower rows back in the NLP where the solution comes near them."""
+    scn, name = pl.scn, pl.scn.solver.name
+    if scn.solver.formulation == "joint" and preset("joint", name).note:
+        pl.say(f"note: {preset('joint', name).note}")
+    n_nodes = sum(ph.mesh.n_nodes for ph in st.problem.phases)
+    pl.say(f"solving transformed problem with {name} ({n_nodes} nodes)")
+    tr_scn = scn.with_solver(formulation="transformed")
+    prob, model, first, start = st.problem, pl.model, pl.options("first"), {}
+    sol: ocp.Solution | None = None
+    if scn.mission.duration_range_s is not None:
+        prob, model, start, first, s0 = _free_time_start(
+            model, prob, name, scn.solver.options, pl.say, st.screened, pl.deadline
+        )
+        pl.model = model
+        pl.timings["free_time_start_s"] = start["build_time_s"] + start["solve_time_s"]
+        if not s0.success:  # the same solve again from the guess would fail the same way
+            pl.say("free final time: its start failed; the plan stops there")
+            sol, start = s0, {}  # its counts are the plan's own
+    if sol is None:
+        sol = pl.solve(prob, first, pl.refine, tr_scn, st.screened)
+    out = _Solved(sol, model, prob, start, held=st.screened)
+    _restore_rows(pl, out, tr_scn)
+    pl.timings["transformed_build_s"] = (
+        out.sol.stats["total_build_time_s"] + out.earlier["build_time_s"]
+    )
+    pl.timings["transformed_solve_s"] = (
+        out.sol.stats["total_solve_time_s"] + out.earlier["solve_time_s"]
+    )
+    return out
+
+
+def _restore_rows(pl: _Planner, out: _Solved, tr_scn: Scenario) -> None:
+    """While the solution comes within SCREEN_MARGIN of a held-out family's bound, solve
+    again with those followers' rows, warm from it (``out`` updated in place)."""
+    model = out.model
+    while out.held and out.sol.success:
+        samples, checks = pl.checks_of(out.sol, tr_scn)
+        near = _near_bounds(model, samples, out.held)
+        if not near:
+            return
+        pl.say(f"{', '.join(near)} within {SCREEN_MARGIN:.0%} of the bounds: solving with them")
+        meshes_used = len(out.sol.stats["refinement"])
+        out.earlier = _add(out.earlier, _spent(out.sol))
+        before, held_before = out.sol, out.held
+        out.held = release(model, out.held, near)
+        out.problem = build_transformed(model, meshes_of(out.problem), screened=out.held)
+        guess_from(out.problem, out.sol)
+        left = replace(pl.refine, max_iterations=max(0, pl.refine.max_iterations - meshes_used + 1))
+        out.sol = pl.solve(out.problem, pl.options("refined"), left, tr_scn, out.held)
+        if not out.sol.success and _keeps(model, samples, checks, held_before):
+            # the plan without those rows is verified and inside every bound: by the
+            # screening argument already a KKT point of the NLP with them
+            pl.say(f"the solve with {', '.join(near)} failed: kept the verified plan without them")
+            # the kept plan's own solves count as its own; the failed solve counts too
+            out.earlier = _add(_add(out.earlier, _spent(out.sol)), _spent(before), -1)
+            out.sol, out.held = before, held_before
+            return
+        out.restored += near
+
+
+def _joint_stage(pl: _Planner, tr: _Solved) -> _Solved:
+    """The joint formulation warm-started from the transformed plan (where asked): its
+    outcome, or the transformed plan labelled incomplete when the joint cannot start or
+    the budget ends it."""
+    scn = pl.scn
+    if scn.solver.formulation != "joint":
+        return tr
+    tr_scn = scn.with_solver(formulation="transformed")
+    # a failed transformed stage is no start for the joint one (its last iterate is not
+    # a plan); an unverified one is: a solved NLP, feasible at its nodes
+    if not tr.sol.success:
+        pl.say(f"transformed stage failed ({tr.sol.status}): the joint stage does not start")
+        return replace(tr, scenario=tr_scn, incomplete=("joint",))
+    if pl.deadline is not None and time.perf_counter() >= pl.deadline:
+        pl.say("the wall-clock budget is spent: the joint stage does not start")
+        return replace(tr, scenario=tr_scn, incomplete=("joint",), out_of_time=True)
+    jmodel = tr.model
+    if scn.mission.duration_range_s is not None:  # the joint keeps the chosen time
+        fixed = replace(scn.mission, duration_s=float(tr.sol.phase().tf), duration_range_s=None)
+        jmodel = replace(jmodel, scenario=replace(scn, mission=fixed))  # no rebuild
+    jprob = build_joint(jmodel, tr.problem.phases[0].mesh)
+    jprob.phases[0].set_guess(function=joint_guess_from_transformed(jmodel, tr.sol.phase()))
+    pl.say(f"solving joint problem ({len(jmodel.names)} vehicles), warm-started")
+    jrefine = replace(pl.refine, restart_options=pl.options("joint"))
+    # on the transformed plan's mesh the joint optimum (which uses the formation tolerance)
+    # need not pass the dense-grid checks: the joint's own mesh is refined
+    # (benchmarks/seed_scenario.py --formulations joint)
+    jsol = pl.solve(jprob, pl.options("joint"), jrefine, scn)
+    if not jsol.success and jsol.stats["deadline_reached"]:
+        # the budget ended the joint's first mesh: the transformed plan is the last solved
+        # mesh, and the budget never discards one
+        pl.say("the wall-clock budget ended the joint stage: the transformed plan stays")
+        pl.timings["joint_solve_s"] = jsol.stats["total_solve_time_s"]
+        return replace(tr, scenario=tr_scn, incomplete=("joint",), out_of_time=True)
+    return replace(tr, sol=jsol, model=jmodel, problem=jprob)
+
+
+def _finish(pl: _Planner, st: _Start, out: _Solved) -> Plan:
+    """The :class:`Plan` of the last stage, with what the earlier stages spent."""
+    pl.timings["total_s"] = time.perf_counter() - pl.t_all
+    checked = pl.last_check["result"] if pl.last_check.get("sol") is out.sol else None
+    result = make_plan(
+        out.model, out.scenario or pl.scn, out.sol, pl.timings, pl.say, checked,
+        incomplete=out.incomplete, out_of_time=out.out_of_time,
+    )  # fmt: skip
+    summary = result.summary
+    if out.start:  # the free final time's first solve counts too
+        for key in ("iterations", "solve_time_s", "build_time_s"):
+            summary[key] += out.start[key]
+        summary["free_time_start"] = out.start
+    if st.guess_note:
+        summary["guess_note"] = st.guess_note
+    if st.warmed:
+        summary["warm_start"] = True
+    if st.screened and result.formulation == "transformed":  # solves before rows came back
+        for key, value in out.earlier.items():
+            summary[key] += value
+        summary["screened_rows"] = {
+            "held_out": compact_keys(out.model, out.held),
+            "restored": compact_keys(out.model, out.restored),
+        }
+    return result
+
+
 def plan(
     scenario: Scenario | str | Path = "seed",
     *,
@@ -571,7 +844,9 @@ def plan(
     progress: Progress | None = None,
     warm: Plan | None = None,
 ) -> Plan:
-    """Plan a formation flight and verify it on a dense grid.
+    """Plan a formation flight and verify it on a dense grid: the guess, the transformed
+    formulation (with its held-out rows restored where they bind), the joint formulation
+    where asked, and the verified (or not) :class:`Plan`.
 
     Parameters
     ----------
@@ -593,202 +868,10 @@ def plan(
     ScenarioError, PlanningError
         Bad input, found before solving.
     """
-    say = progress or (lambda msg: None)
-    scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    if formulation is not None or solver is not None:
-        scn = scn.with_solver(
-            **{k: v for k, v in (("formulation", formulation), ("name", solver)) if v is not None}
-        )
-    timings: dict[str, float] = {}
-    t_all = time.perf_counter()
-    budget = scn.solver.max_wall_s  # the whole plan's, from here: every stage and mesh
-    deadline = None if budget is None else t_all + budget
-    model = build_model(scn)
-    precheck(model)
-    t0 = time.perf_counter()
-    route, guess_note = _guess_path(model)
-    tg, xg, ug = initial_guess(model, route)
-    timings["guess_s"] = time.perf_counter() - t0
-    say(f"guess: obstacle-aware path, {model.n_vehicles} vehicles")
-    if guess_note:
-        say(guess_note)
-    screened = planner_screened(model)  # checked on the solution, not solved with
-    prob = first_problem(model, (tg, xg, ug), screened)
-    warmed = _warm_start(prob, model, warm)
-    if warmed:
-        say("guess: the given plan's trajectory (a warm start)")
-    n_nodes = sum(ph.mesh.n_nodes for ph in prob.phases)
-    name, user = scn.solver.name, scn.solver.options
-
-    def refined(stage: str) -> dict[str, Any]:  # refined meshes restart from a solution
-        return stage_options(stage, name, user)  # (for a solver with a restart set)
-
-    refine = ocp.RefineOptions(
-        tol=scn.solver.refine_tol,
-        max_iterations=scn.solver.max_mesh_iterations,
-        min_order=scn.solver.order,
-        max_order=max(10, scn.solver.order),
-        restart_options=refined("refined"),
-    )
-
-    def on_mesh(it: int, sol: ocp.Solution, errors: dict[str, np.ndarray]) -> None:
-        e = max(float(np.max(v)) for v in errors.values())
-        say(
-            f"mesh {it}: {sol.stats['nodes']} nodes, {sol.stats['iterations']} iterations, "
-            f"{sol.stats['solve_time_s']:.2f} s, status {sol.status}, error estimate {e:.1e}"
-        )
-
-    # refine_until = "verified": a mesh whose plan passes the dense-grid checks is the
-    # answer, even where the error estimate is still above refine_tol (meeting it barely
-    # moves J at several times the solve; docs/formulations.md, "Mesh refinement")
-    by_checks = scn.solver.refine_until == "verified"
-    last_check: dict[str, Any] = {}  # the latest acceptance test, reused by make_plan
-
-    def checks_of(s: ocp.Solution, as_scn: Scenario) -> tuple:
-        """(samples, checks) of ``s``: the acceptance test's, or sampled and checked now."""
-        if last_check.get("sol") is s:
-            return last_check["result"][:2]
-        samples = _sample(model, as_scn, s)
-        return samples, verify_samples(model, *samples)[0]
-
-    def verified_as(as_scn: Scenario, held: tuple[str, ...]) -> Callable[[ocp.Solution], bool]:
-        def verified(s: ocp.Solution) -> bool:
-            samples = _sample(model, as_scn, s)
-            checks, details = verify_samples(model, *samples)
-            broken = _near_bounds(model, samples, held, 0.0)
-            last_check.update(sol=s, result=(samples, checks, details), broken=broken)
-            # a held-out family past its bound: refining without its rows cannot help
-            return all(c.passed for c in checks) or bool(broken)
-
-        return verified
-
-    def solve_stage(
-        problem: ocp.Problem,
-        opts: dict[str, Any],
-        how: ocp.RefineOptions,
-        as_scn: Scenario,
-        held: tuple[str, ...] = (),
-    ) -> ocp.Solution:
-        with warnings.catch_warnings():
-            # the engine's words (RefineOptions); the plan's stop_note names scenario keys
-            warnings.simplefilter("ignore", ocp.MeshToleranceWarning)
-            s = ocp.solve(
-                problem,
-                scn.solver.name,
-                opts,
-                refine=how,
-                callback=on_mesh,
-                until=verified_as(as_scn, held) if by_checks else None,
-                deadline=deadline,
-            )
-        if last_check.get("sol") is s and last_check["broken"]:
-            say(f"{problem.name}: refinement stopped: held-out rows past their bounds")
-        else:
-            say(f"{problem.name}: refinement stopped by {_refinement_stop(s)}")
-        return s
-
-    if scn.solver.formulation == "joint" and preset("joint", name).note:
-        say(f"note: {preset('joint', name).note}")
-    say(f"solving transformed problem with {scn.solver.name} ({n_nodes} nodes)")
-    first = stage_options("first", name, user)
-    start: dict[str, Any] = {}
-    tr_scn = scn.with_solver(formulation="transformed")
-    sol: ocp.Solution | None = None
-    if scn.mission.duration_range_s is not None:
-        prob, model, start, first, s0 = _free_time_start(
-            model, prob, name, user, say, screened, deadline
-        )
-        timings["free_time_start_s"] = start["build_time_s"] + start["solve_time_s"]
-        if not s0.success:  # the same solve again from the guess would fail the same way
-            say("free final time: its start failed; the plan stops there")
-            sol, start = s0, {}  # its counts are the plan's own
-    if sol is None:
-        sol = solve_stage(prob, first, refine, tr_scn, screened)
-    held, restored = screened, []
-    earlier = _spent(None)
-    while held and sol.success:  # a held-out family near its bound goes back into the NLP
-        samples, checks = checks_of(sol, tr_scn)
-        near = _near_bounds(model, samples, held)
-        if not near:
-            break
-        say(f"{', '.join(near)} within {SCREEN_MARGIN:.0%} of the bounds: solving with them")
-        meshes_used = len(sol.stats["refinement"])
-        earlier = _add(earlier, _spent(sol))
-        before, held_before = sol, held
-        held = release(model, held, near)
-        prob = build_transformed(model, meshes_of(prob), screened=held)
-        guess_from(prob, sol)
-        again = stage_options("refined", name, user)
-        left = replace(refine, max_iterations=max(0, refine.max_iterations - meshes_used + 1))
-        sol = solve_stage(prob, again, left, tr_scn, held)
-        if not sol.success and _keeps(model, samples, checks, held_before):
-            # the plan without those rows is verified and inside every bound: by the
-            # screening argument already a KKT point of the NLP with them
-            say(f"the solve with {', '.join(near)} failed: kept the verified plan without them")
-            # the kept plan's own solves count as its own; the failed solve counts too
-            earlier = _add(_add(earlier, _spent(sol)), _spent(before), -1)
-            sol, held = before, held_before
-            break
-        restored += near
-    timings["transformed_build_s"] = sol.stats["total_build_time_s"] + earlier["build_time_s"]
-    timings["transformed_solve_s"] = sol.stats["total_solve_time_s"] + earlier["solve_time_s"]
-    out_scn, incomplete, out_of_time = scn, (), False
-    if scn.solver.formulation == "joint":
-        # a failed transformed stage is no start for the joint one (its last iterate is
-        # not a plan); an unverified one is: a solved NLP, feasible at its nodes
-        if not sol.success:
-            say(f"transformed stage failed ({sol.status}): the joint stage does not start")
-            incomplete = ("joint",)
-        elif deadline is not None and time.perf_counter() >= deadline:
-            say("the wall-clock budget is spent: the joint stage does not start")
-            incomplete, out_of_time = ("joint",), True
-        else:
-            jmodel = model
-            if scn.mission.duration_range_s is not None:  # the joint keeps the chosen time
-                t_f = float(sol.phase().tf)
-                fixed = replace(scn.mission, duration_s=t_f, duration_range_s=None)
-                jmodel = replace(model, scenario=replace(scn, mission=fixed))  # no rebuild
-            jprob = build_joint(jmodel, prob.phases[0].mesh)
-            jprob.phases[0].set_guess(function=joint_guess_from_transformed(jmodel, sol.phase()))
-            say(f"solving joint problem ({len(jmodel.names)} vehicles), warm-started")
-            jopts = stage_options("joint", name, user)
-            jrefine = replace(refine, restart_options=refined("joint"))
-
-            # on the transformed plan's mesh the joint optimum (which uses the formation
-            # tolerance) need not pass the dense-grid checks: the joint's own mesh is refined
-            # (benchmarks/seed_scenario.py --formulations joint)
-            jsol = solve_stage(jprob, jopts, jrefine, scn)
-            if not jsol.success and jsol.stats["deadline_reached"]:
-                # the budget ended the joint's first mesh: the transformed plan is the
-                # last solved mesh, and the budget never discards one
-                say("the wall-clock budget ended the joint stage: the transformed plan stays")
-                incomplete, out_of_time = ("joint",), True
-                timings["joint_solve_s"] = jsol.stats["total_solve_time_s"]
-            else:
-                sol, model = jsol, jmodel
-        if incomplete:  # the plan is the transformed stage's, labelled so
-            out_scn = tr_scn
-    timings["total_s"] = time.perf_counter() - t_all
-    checked = last_check["result"] if last_check.get("sol") is sol else None
-    out = make_plan(
-        model, out_scn, sol, timings, say, checked, incomplete=incomplete, out_of_time=out_of_time
-    )
-    if start:  # the free final time's first solve counts too
-        for key in ("iterations", "solve_time_s", "build_time_s"):
-            out.summary[key] += start[key]
-        out.summary["free_time_start"] = start
-    if guess_note:
-        out.summary["guess_note"] = guess_note
-    if warmed:
-        out.summary["warm_start"] = True
-    if screened and out.formulation == "transformed":  # the solves before rows came back
-        for key, value in earlier.items():
-            out.summary[key] += value
-        out.summary["screened_rows"] = {
-            "held_out": compact_keys(model, held),
-            "restored": compact_keys(model, restored),
-        }
-    return out
+    pl = _Planner.start(scenario, formulation, solver, progress)
+    start = _guess_stage(pl, warm)
+    solved = _joint_stage(pl, _transformed_stage(pl, start))
+    return _finish(pl, start, solved)
 
 
 def _near_bounds(

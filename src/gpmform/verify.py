@@ -24,8 +24,13 @@ from typing import Any
 import numpy as np
 
 from gpmform.formation import FormationModel
-from gpmform.vehicle import rotor_speeds_squared
-from gpmform.world.clearance import checked_state_bounds, ground_clearance, obstacle_clearance
+from gpmform.vehicle import lateral_accel, rotor_speeds_squared
+from gpmform.world.clearance import (
+    checked_state_bounds,
+    ground_clearance,
+    min_separation,
+    obstacle_clearance,
+)
 
 __all__ = ["Check", "verify_samples"]
 
@@ -101,11 +106,8 @@ def verify_samples(
     s_viol = np.maximum(sb[:, 0] - states, 0.0) + np.maximum(states - sb[:, 1], 0.0)
     s_viol = np.where(np.isfinite(s_viol), s_viol, 0.0)
     c_viol = np.maximum(cb[:, 0] - controls, 0.0) + np.maximum(controls - cb[:, 1], 0.0)
-    a_world = state_rates[..., 3:6]
-    v = states[..., 3:6]
-    a_lat = (v[..., 0] * a_world[..., 1] - v[..., 1] * a_world[..., 0]) / np.sqrt(
-        v[..., 0] ** 2 + v[..., 1] ** 2 + 1e-4
-    )
+    v, a_world = states[..., 3:6], state_rates[..., 3:6]
+    a_lat = lateral_accel(v[..., 0], v[..., 1], a_world[..., 0], a_world[..., 1])
     bank_viol = np.maximum(np.abs(a_lat) - model.max_lateral_accel, 0.0)
     w2 = np.stack(
         [np.asarray(rotor_speeds_squared(controls[i].T, model.params)).T for i in range(n_v)]
@@ -129,11 +131,7 @@ def verify_samples(
     flying = np.where(in_flight, ground, np.inf)
     min_ground = float(flying.min())
     # the closest two vehicles come to each other (any pair, any sample)
-    pos = states[..., 0:3]
-    min_sep = float("inf")
-    for a in range(n_v - 1):
-        d = np.linalg.norm(pos[a + 1 :] - pos[a], axis=-1)
-        min_sep = min(min_sep, float(d.min()))
+    min_sep = min_separation(states[..., 0:3])
     # formation and terminal errors
     form = model.formation_error(states, scale)
     max_form = float(np.abs(form[1:]).max(initial=0.0))
@@ -184,6 +182,7 @@ def verify_samples(
         "formation_error": form,
         "obstacle_clearance": obs,
         "terrain_clearance": ground,
+        "lateral_accel": a_lat,  # (V, M) [m/s^2], the bank limit's measure
         "max_dynamics_residual": float(max(kin, dyn)),
         "max_dynamics_residual_by_state": np.abs(resid).max(axis=(0, 1)).tolist(),
         "worst_vehicle_residual": int(np.argmax(np.abs(resid).max(axis=(1, 2)))),

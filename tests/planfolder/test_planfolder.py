@@ -198,3 +198,27 @@ def test_a_plan_travels_without_its_model(tmp_path):
     assert q.scenario.source == p.scenario.source
     np.testing.assert_array_equal(q.states, p.states)
     assert q.model.names == p.model.names  # rebuilt on use
+
+
+def test_power_travels_in_plan_npz_and_the_figure_needs_no_model(tmp_path, monkeypatch):
+    from gpmform.energy import power_samples
+    from gpmform.report import energy as report_energy
+
+    p = _plan()
+    p.details["power"] = power_samples(p.model, p.t, p.states, p.controls)
+    p.write(tmp_path / "out")
+    back = read_plan(tmp_path / "out")
+    assert set(back.details["power"]) == set(p.details["power"])
+    for k, v in p.details["power"].items():
+        np.testing.assert_array_equal(back.details["power"][k], v, err_msg=k)
+
+    def refuse(*a, **k):  # a read plan draws its power from plan.npz
+        raise AssertionError("power recomputed from the model")
+
+    monkeypatch.setattr(report_energy, "power_samples", refuse)
+    report_energy.fig_power(back)
+    # a damaged power array is dropped (the reader computes power again), not drawn
+    data = dict(np.load(tmp_path / "out" / "plan.npz"))
+    data["power_shaft"] = data["power_shaft"][:, :3]
+    np.savez(tmp_path / "out" / "plan.npz", **data)
+    assert "power" not in read_plan(tmp_path / "out").details

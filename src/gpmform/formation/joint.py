@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from gpmform import ocp
+from gpmform.world.clearance import separation_sq
 
 from .cost import vehicle_cost, yaw_accel_weight
 from .model import FormationModel
@@ -99,7 +100,7 @@ def build_joint(model: FormationModel, mesh: ocp.Mesh) -> ocp.Problem:
 
         def separation(t, x, u, p):
             xl = xs(x)
-            return [ca.sumsqr(xl[a][0:3] - xl[b][0:3]) for a, b in pairs]
+            return [separation_sq(xl[a][0:3], xl[b][0:3]) for a, b in pairs]
 
         if dmin > 0 and pairs:
             ph.add_path_constraint("separation_sq", separation, lower=dmin**2, upper=np.inf)

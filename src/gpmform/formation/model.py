@@ -19,6 +19,8 @@ from gpmform.scenario import Scenario
 from gpmform.scenario.heading import reference_heading_deg, state_bounds, wrap_angle, yaw_band
 from gpmform.wind import HybridWind
 from gpmform.world import KeepOut, Terrain
+from gpmform.world.clearance import height_above
+from gpmform.world.obstacles import axis_distance_sq
 
 from .geometry import formation_slots, slots_to_offsets, vehicle_names
 from .leader import LeaderLayout
@@ -150,9 +152,7 @@ class FormationModel:
     def obstacle_clearance_sq(self, px: Any, py: Any, margin_m: float) -> list[Any]:
         """``d^2 / (R_n + R_s + margin)^2`` for every keep-out; >= 1 is clear."""
         rs = self.scenario.limits.safety_distance_m + margin_m
-        return [
-            ((px - k.x_m) ** 2 + (py - k.y_m) ** 2) / (k.radius_m + rs) ** 2 for k in self.keepouts
-        ]
+        return [axis_distance_sq(px, py, k) / (k.radius_m + rs) ** 2 for k in self.keepouts]
 
     def zone_clearance(self, points: list[tuple[Any, Any]], margin_m: float) -> list[Any]:
         """``d - R_s - margin`` [m] for every point and every convex part of every no-fly
@@ -180,12 +180,13 @@ class FormationModel:
 
     def terrain_clearance(self, px: Any, py: Any, pz: Any) -> Any:
         """Height above the (smooth) terrain [m]."""
-        return pz - self.terrain.height(px, py)
+        return height_above(self.terrain.height, px, py, pz)
 
     @staticmethod
     def lateral_accel(v: Any, a: Any) -> Any:
-        """Horizontal acceleration across the horizontal velocity [m/s^2] (signed)."""
-        return (v[0] * a[1] - v[1] * a[0]) / ca.sqrt(v[0] ** 2 + v[1] ** 2 + 1e-4)
+        """Horizontal acceleration across the horizontal velocity [m/s^2] (signed;
+        ``gpmform.vehicle.lateral_accel`` of velocity ``v`` and acceleration ``a``)."""
+        return veh.lateral_accel(v[0], v[1], a[0], a[1])
 
     def heading(self, x: Any) -> Any:
         """The formation heading chi of a leader state: its yaw, or the constant reference."""

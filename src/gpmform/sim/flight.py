@@ -24,7 +24,12 @@ import numpy as np
 from gpmform.planfolder import Plan
 from gpmform.vehicle import CONTROL_NAMES, STATE_NAMES, power_components, rhs, shaft_power
 from gpmform.wind import WindField
-from gpmform.world.clearance import checked_state_bounds, ground_clearance, obstacle_clearance
+from gpmform.world.clearance import (
+    checked_state_bounds,
+    ground_clearance,
+    min_separation,
+    obstacle_clearance,
+)
 
 from .controller import TrackingGains, control_law
 
@@ -110,13 +115,7 @@ class Flight:
         s = self.states
         bounds = self.bound_excess()
         states_only = [v for k, v in bounds.items() if k.startswith("state.")]
-        pos = s[..., 0:3]
-        n_v = s.shape[0]
-        min_sep = min(
-            (float(np.linalg.norm(pos[b] - pos[a], axis=-1).min())
-             for a in range(n_v) for b in range(a + 1, n_v)),
-            default=float("inf"),
-        )  # fmt: skip
+        min_sep = min_separation(s[..., 0:3])
         m = {
             "max_formation_error_m": float(self.formation_error.max()),
             "max_tracking_error_m": float(self.tracking_error.max()),

@@ -15,6 +15,7 @@ from .dynamics import (
     STATE_UNITS,
     aero_forces,
     dynamics_function,
+    lateral_accel,
     rhs,
     rotation_body_to_world,
     thrust_axis_world,
@@ -38,6 +39,7 @@ from .power import (
 __all__ = [
     "RotorDataWarning",
     "CONTROL_NAMES",
+    "lateral_accel",
     "CONTROL_UNITS",
     "MOMENT_AXES",
     "N_CONTROLS",

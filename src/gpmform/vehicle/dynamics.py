@@ -58,6 +58,14 @@ def _as_input(v: Any) -> Any:
     return np.asarray(v, dtype=float)
 
 
+def lateral_accel(vx: Any, vy: Any, ax: Any, ay: Any) -> Any:
+    """Horizontal acceleration across the horizontal velocity [m/s^2], signed (left
+    positive): (v x a)_z / sqrt(vx^2 + vy^2 + 1e-4), the 1e-4 m^2/s^2 keeping it smooth at
+    rest. The bank limit's row and check (g tan(phi_max) bounds it); CasADi or NumPy."""
+    op = ops_for(vx, vy, ax, ay)
+    return (vx * ay - vy * ax) / op.sqrt(vx**2 + vy**2 + 1e-4)
+
+
 def rotation_body_to_world(phi: Any, theta: Any, psi: Any) -> list[list[Any]]:
     """Rotation matrix R = Rz(psi) Ry(theta) Rx(phi) as nested lists of entries.
 

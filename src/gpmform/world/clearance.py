@@ -14,9 +14,39 @@ from typing import Any
 
 import numpy as np
 
-from .obstacles import KeepOut
+from .obstacles import KeepOut, horizontal_clearance
 
-__all__ = ["checked_state_bounds", "ground_clearance", "obstacle_clearance"]
+__all__ = [
+    "checked_state_bounds",
+    "ground_clearance",
+    "height_above",
+    "min_separation",
+    "obstacle_clearance",
+    "separation_sq",
+]
+
+
+def height_above(height: Any, px: Any, py: Any, pz: Any) -> Any:
+    """pz - height(px, py) [m]: the height above a surface ``height`` (the terrain's smooth
+    ``height`` in the NLP, its data ``height_exact`` in the checks); CasADi or NumPy."""
+    return pz - height(px, py)
+
+
+def separation_sq(a: Sequence[Any], b: Sequence[Any]) -> Any:
+    """|a - b|^2 [m^2] of two positions given as (x, y, z) components (CasADi or NumPy):
+    the joint formulation's separation rows and the checks' distances."""
+    return sum((a[k] - b[k]) ** 2 for k in range(3))
+
+
+def min_separation(positions: np.ndarray) -> float:
+    """The least distance between any two of ``positions`` (V, M, 3) at any sample [m]
+    (inf for one vehicle)."""
+    pos = np.asarray(positions, dtype=float)
+    best = float("inf")
+    for a in range(pos.shape[0] - 1):
+        d2 = separation_sq(np.moveaxis(pos[a + 1 :], -1, 0), np.moveaxis(pos[a], -1, 0))
+        best = min(best, float(np.sqrt(np.min(d2))))
+    return best
 
 
 def obstacle_clearance(
@@ -25,7 +55,7 @@ def obstacle_clearance(
     """Horizontal distance outside the nearest keep-out cylinder or no-fly polygon [m]
     (negative inside; inf without any)."""
     px, py = np.asarray(px, float), np.asarray(py, float)
-    parts = [np.hypot(px - k.x_m, py - k.y_m) - k.radius_m for k in keepouts]
+    parts = [horizontal_clearance(px, py, k, smooth_m=0.0) for k in keepouts]
     parts += [z.clearance(px, py) for z in zones]
     if not parts:
         return np.full(np.broadcast_shapes(px.shape, py.shape), np.inf)
@@ -34,7 +64,7 @@ def obstacle_clearance(
 
 def ground_clearance(terrain: Any, px: Any, py: Any, pz: Any) -> np.ndarray:
     """Height above the terrain's exact surface [m]; -inf where it has no data."""
-    h = pz - terrain.height_exact(px, py)
+    h = height_above(terrain.height_exact, px, py, pz)
     return np.where(np.isnan(h), -np.inf, h)
 
 

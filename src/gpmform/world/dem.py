@@ -33,6 +33,7 @@ import numpy as np
 
 from gpmform._backend import is_casadi, shown
 
+from .clearance import height_above
 from .obstacles import KeepOut
 from .site import Site, require
 
@@ -108,7 +109,7 @@ class DemTerrain:
 
     def terrain_clearance(self, x: Any, y: Any, z: Any) -> Any:
         """Height above the smooth surface, z - height(x, y) [m]."""
-        return z - self.height(x, y)
+        return height_above(self.height, x, y, z)
 
     def height_grid(
         self, xlim: tuple[float, float], ylim: tuple[float, float], n: int | tuple[int, int]

@@ -49,6 +49,13 @@ class KeepOut:
             raise ValueError(f"KeepOut.radius_m must be > 0 (got {shown(self.radius_m)})")
 
 
+def axis_distance_sq(x: Any, y: Any, keepout: KeepOut) -> Any:
+    """dx^2 + dy^2 [m^2]: the squared horizontal distance to the cylinder's axis, the one
+    definition every keep-out row and check derives from (CasADi or NumPy)."""
+    dx, dy = x - keepout.x_m, y - keepout.y_m
+    return dx * dx + dy * dy
+
+
 def horizontal_clearance(x: Any, y: Any, keepout: KeepOut, *, smooth_m: float = 1e-3) -> Any:
     """Smooth horizontal distance to the cylinder wall [m]; >= 0 means outside.
 
@@ -63,11 +70,9 @@ def horizontal_clearance(x: Any, y: Any, keepout: KeepOut, *, smooth_m: float = 
     keepout : KeepOut
     """
     op = ops_for(x, y)
-    dx, dy = x - keepout.x_m, y - keepout.y_m
-    return op.sqrt(dx * dx + dy * dy + smooth_m**2) - smooth_m - keepout.radius_m
+    return op.sqrt(axis_distance_sq(x, y, keepout) + smooth_m**2) - smooth_m - keepout.radius_m
 
 
 def horizontal_clearance_sq(x: Any, y: Any, keepout: KeepOut) -> Any:
     """Polynomial form dx^2 + dy^2 - R^2 [m^2]; >= 0 exactly when outside the cylinder."""
-    dx, dy = x - keepout.x_m, y - keepout.y_m
-    return dx * dx + dy * dy - keepout.radius_m**2
+    return axis_distance_sq(x, y, keepout) - keepout.radius_m**2

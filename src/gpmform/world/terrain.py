@@ -25,6 +25,7 @@ import numpy as np
 from gpmform._backend import NUMPY, ops_for, shown
 from gpmform._backend import check_real as _check
 
+from .clearance import height_above
 from .obstacles import KeepOut
 
 __all__ = ["SEED_TERRAIN", "BaseTerrain", "Peak", "Terrain", "terrain_from_dict"]
@@ -177,7 +178,7 @@ class Terrain:
 
     def terrain_clearance(self, x: Any, y: Any, z: Any) -> Any:
         """Height above the (smooth) surface, z - height(x, y) [m]; >= 0 means clear."""
-        return z - self.height(x, y)
+        return height_above(self.height, x, y, z)
 
     def height_grid(
         self, xlim: tuple[float, float], ylim: tuple[float, float], n: int | tuple[int, int]
