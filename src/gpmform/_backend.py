@@ -75,7 +75,7 @@ def ops_for(*values: object):
     return CASADI if is_casadi(*values) else NUMPY
 
 
-def casadi_like(value: object, *refs: object):
+def casadi_like(value: ca.DM | float, *refs: object) -> ca.DM | ca.SX | ca.MX:
     """Convert a numeric CasADi value to the symbolic kind of ``refs`` (MX > SX > DM)."""
     if any(isinstance(r, ca.MX) for r in refs):
         return ca.MX(value)
@@ -97,10 +97,11 @@ def check_real(where: str, name: str, value: object, rule: str = "any") -> float
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ValueError(f"{where}.{name} must be a number (got {shown(value)})")
-    if not math.isfinite(value):
+    x = float(value)
+    if not math.isfinite(x):
         raise ValueError(f"{where}.{name} must be finite (got {shown(value)})")
-    if rule == ">0" and not value > 0:
+    if rule == ">0" and not x > 0:
         raise ValueError(f"{where}.{name} must be > 0 (got {shown(value)})")
-    if rule == ">=0" and not value >= 0:
+    if rule == ">=0" and not x >= 0:
         raise ValueError(f"{where}.{name} must be >= 0 (got {shown(value)})")
-    return float(value)
+    return x

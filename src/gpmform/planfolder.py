@@ -419,9 +419,9 @@ class Plan:
             *dem,
         ]
         # uncompressed: deflating the seed's 8 MB took 0.9 s and saved 20 %
-        # (benchmarks/outputs.py)
+        # (benchmarks/outputs.py); no pickles, as the reader loads none
         with atomic_path(files[2]) as tmp, open(tmp, "wb") as fh:
-            np.savez(fh, **self.arrays())
+            np.savez(fh, allow_pickle=False, **self.arrays())
         return files
 
     def csv_text(self) -> str:
@@ -837,6 +837,7 @@ def _phase(data: dict[str, np.ndarray], f: Path) -> PhaseSolution | None:
 def _phase_solution(data: dict[str, np.ndarray]) -> PhaseSolution:
     mesh = Mesh(tuple(data["mesh_fractions"].tolist()), tuple(data["mesh_orders"].tolist()))
     t0, tf = data["phase_t0_tf"].tolist()
+    arrays: dict[str, Any] = {k: data[f"phase_{k}"] for k in _PHASE_ARRAYS}
     return PhaseSolution(
         name=str(data["phase_name"]),
         state_names=tuple(str(s) for s in data["phase_state_names"]),
@@ -844,5 +845,5 @@ def _phase_solution(data: dict[str, np.ndarray]) -> PhaseSolution:
         mesh=mesh,
         t0=float(t0),
         tf=float(tf),
-        **{k: data[f"phase_{k}"] for k in _PHASE_ARRAYS},
+        **arrays,
     )

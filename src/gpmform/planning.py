@@ -677,6 +677,7 @@ def plan(
         restored += near
     timings["transformed_build_s"] = sol.stats["total_build_time_s"] + earlier["build_time_s"]
     timings["transformed_solve_s"] = sol.stats["total_solve_time_s"] + earlier["solve_time_s"]
+    incomplete: tuple[str, ...]
     out_scn, incomplete, out_of_time = scn, (), False
     if scn.solver.formulation == "joint":
         # a failed transformed stage is no start for the joint one (its last iterate is
@@ -754,7 +755,7 @@ def _warm_start(prob: ocp.Problem, model: FormationModel, warm: Plan | None) -> 
     laid out alike (the transformed formulation, the same frame, vehicles and scale);
     whether it did."""
     sol = getattr(warm, "solution", None)
-    if sol is None or warm.formulation != "transformed":
+    if warm is None or sol is None or warm.formulation != "transformed":
         return False
     if model.scenario.solver.formulation != "transformed" or warm.model.layout != model.layout:
         return False
@@ -886,6 +887,7 @@ def formation_samples(
         rates = np.empty((n_v, t.size, 12))
         lay = model.layout
         states[0], controls[0], rates[0] = lay.state(x), lay.controls(x, u), xd[:, 0:12]
+        assert model.follower_fun is not None and model.follower_rate_fun is not None
         ff = model.follower_fun.map(t.size)
         fr = model.follower_rate_fun.map(t.size)
         for i in range(1, n_v):
@@ -914,6 +916,7 @@ def _seed_objective(model: FormationModel, scn: Scenario, sol: ocp.Solution) -> 
         return float(w @ np.sum(u[:, 0 : 4 * model.n_vehicles] ** 2, axis=1))
     if model.rotating:
         total = w @ np.sum(model.layout.controls(ps.x_nodes, u) ** 2, axis=1)
+        assert model.follower_fun is not None  # the heading frame builds it
         ff = model.follower_fun.map(ps.t_nodes.size)
         for r in model.slots[1:]:
             ui = np.asarray(ff(ps.t_nodes[None, :], ps.x_nodes.T, u.T, r)[1]).T

@@ -194,9 +194,14 @@ def _derived_scenario(scn: Scenario, t_now: float, x: np.ndarray, bias: np.ndarr
     mission = replace(
         m,
         duration_s=m.duration_s - t_now,
-        start_m=tuple(float(v) for v in x[0:3]),
-        start_velocity_mps=tuple(float(v) for v in x[3:6]),
-        start_attitude_deg=tuple(float(v) for v in np.degrees(x[6:9])),
-        start_rates_degps=tuple(float(v) for v in np.degrees(x[9:12])),
+        start_m=_triple(x[0:3]),
+        start_velocity_mps=_triple(x[3:6]),
+        start_attitude_deg=_triple(np.degrees(x[6:9])),
+        start_rates_degps=_triple(np.degrees(x[9:12])),
     )
     return replace(scn, mission=mission, wind=ForecastWind(scn.wind, t_now, bias))
+
+
+def _triple(v: np.ndarray) -> tuple[float, float, float]:
+    a, b, c = (float(x) for x in v)
+    return a, b, c

@@ -37,6 +37,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -83,13 +84,23 @@ LINK_PACKETS_PER_S = 100.0
 #: Slack [s] an upload must leave before the chunk it fills is needed.
 UPLOAD_MARGIN_S = 1.0
 
+
 #: Crazyflie 2.x limits the flight is checked against (firmware defaults in
 #: ``platform_defaults_cf2.h`` for the PID controller that crazyflies.yaml selects:
 #: ``PID_POS_VEL_{X,Y,Z}_MAX`` 1 m/s per axis, ``PID_VEL_{ROLL,PITCH}_MAX`` 20 degrees,
 #: here on the combined tilt; the thrust-to-weight band and the separation are a
 #: conservative indoor envelope (a Crazyflie 2.1 with markers lifts about 1.9 times its
 #: weight; it is 92 mm across)).
-LIMITS = {
+class CrazyflieLimits(TypedDict):
+    """The limits of :data:`LIMITS`, each in its key's unit."""
+
+    speed_per_axis_mps: float
+    tilt_deg: float
+    thrust_to_weight: tuple[float, float]
+    separation_m: float
+
+
+LIMITS: CrazyflieLimits = {
     "speed_per_axis_mps": 1.0,
     "tilt_deg": 20.0,
     "thrust_to_weight": (0.5, 1.5),
@@ -164,7 +175,8 @@ def parse_arena(arena) -> tuple[float, float, float]:
             f"--arena must be the room's X,Y,Z size in metres, three positive numbers "
             f"(got {arena!r})"
         )
-    return size  # type: ignore[return-value]
+    x, y, z = size
+    return x, y, z
 
 
 @dataclass(frozen=True)
@@ -193,7 +205,9 @@ def place(positions: np.ndarray, arena: tuple[float, float, float]) -> Placement
     ratios = [a / e for a, e in zip(avail, ext, strict=True) if e > 1e-9]
     s = min([1.0, *ratios])
     shift = np.array([-s * (lo[0] + hi[0]) / 2, -s * (lo[1] + hi[1]) / 2, MIN_HEIGHT_M - s * lo[2]])
-    return Placement(s, math.sqrt(s), tuple(float(v) for v in shift), tuple(arena))
+    sx, sy, sz = (float(v) for v in shift)
+    ax, ay, az = arena
+    return Placement(s, math.sqrt(s), (sx, sy, sz), (ax, ay, az))
 
 
 def fmt_arena(arena) -> str:
@@ -246,7 +260,7 @@ def limit_violations(flight: Flight, plan_t0: float) -> list[str]:
     t, (pos, vel, acc) = flight.sample()
     pl = flight.placement
 
-    def when(i: int) -> str:
+    def when(i: int | np.integer[Any]) -> str:
         plan_t = plan_t0 + (t[i] - flight.lead_in_s) / pl.time_scale
         return f"at flight time {t[i]:.2f} s (plan t = {plan_t:.1f} s)"
 

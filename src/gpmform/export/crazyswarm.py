@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -111,7 +112,7 @@ def fit_vehicles(
     s = curves(t)
     yaw = np.unwrap(s.yaw[idx], axis=1)
     # derivatives 0..3 at every sample, (M, order, V * 4): order x [pos|yaw] per vehicle
-    d = np.empty((m, 4, n_v, 4))
+    d: np.ndarray = np.empty((m, 4, n_v, 4))
     d[:, 0] = np.moveaxis(np.concatenate((s.position[idx], yaw[..., None]), axis=2), 0, 1)
     vel = np.concatenate((s.velocity[idx], s.yaw_rate[idx][..., None]), axis=2)
     acc = np.concatenate((s.acceleration[idx], s.rates[idx][..., 11:12]), axis=2)
@@ -279,7 +280,7 @@ def write_crazyswarm(
         for rel, text in texts.items():
             write_text(stage / rel, text)
     files = [out / rel for rel in texts]  # the vehicles' whole CSVs first
-    metrics = {
+    metrics: dict[str, dict[str, Any]] = {
         n: {
             "pieces": int(durations.size),
             "max_position_deviation_m": float(dev[i, 0]),

@@ -29,6 +29,7 @@ Humble.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -41,7 +42,7 @@ __all__ = ["BAG_VERSION", "FRAME_ID", "body_rates", "quaternions", "world_rates"
 
 FRAME_ID = "map"
 #: the rosbag2 metadata version written: 8, the newest whose QoS field Humble reads
-BAG_VERSION = 8
+BAG_VERSION: Literal[8] = 8
 _QOS_DEPTH = 100
 
 

@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from gpmform.ocp.solvers import OptionError, SolverError, check_options
+from gpmform.wind import HybridWind
 
 from .model import FormationModel
 
@@ -124,10 +125,10 @@ def check_hover(model: FormationModel) -> None:
 def steady_wind(model: FormationModel) -> np.ndarray:
     """The steady component of the scenario's wind times its weight, world axes [m/s]."""
     wind = model.wind
-    names = getattr(wind, "names", ())
-    if "steady" not in names:
+    # a HybridWind's components by name (a re-plan's ForecastWind has names, not components)
+    if not isinstance(wind, HybridWind) or "steady" not in wind.names:
         return np.zeros(3)
-    k = names.index("steady")
+    k = wind.names.index("steady")
     v = np.asarray(wind.component("steady").velocity_world(0.0, np.zeros(3)), dtype=float)
     return wind.weights[k] * v.ravel()
 

@@ -10,6 +10,7 @@ which is near the joint optimum: fewer iterations than from the obstacle-aware g
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 
 import casadi as ca
 import numpy as np
@@ -187,15 +188,18 @@ def _add_heading_rows(ph: ocp.Phase, model: FormationModel, xs) -> None:
     )
 
 
-def joint_guess_from_transformed(model: FormationModel, leader) -> tuple:
+def joint_guess_from_transformed(
+    model: FormationModel, leader: ocp.PhaseSolution
+) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """``f(t) -> (x (m, 12V), u (m, 4V))``: followers shifted, controls in their own wind;
     a reconfiguring formation's scale states and control (the transformed plan's) last."""
     off = model.offsets
 
-    def f(t: np.ndarray):
+    def f(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x_l, u_l = leader.interpolate(np.clip(t, leader.t0, leader.tf))
         if model.rotating:  # every follower as the transformed plan derived it
             lay = model.layout
+            assert model.follower_fun is not None  # the heading frame builds it
             ff = model.follower_fun.map(t.size)
             xs, us = [lay.state(x_l)], [lay.controls(x_l, u_l)]
             for r in model.slots[1:]:

@@ -17,7 +17,7 @@ import numpy as np
 from gpmform import vehicle as veh
 from gpmform.scenario import Scenario
 from gpmform.scenario.heading import reference_heading_deg, state_bounds, wrap_angle, yaw_band
-from gpmform.wind import HybridWind
+from gpmform.wind import WindField
 from gpmform.world import KeepOut, Terrain
 
 from .geometry import formation_slots, slots_to_offsets, vehicle_names
@@ -44,7 +44,7 @@ class FormationModel:
 
     scenario: Scenario
     params: veh.VehicleParams
-    wind: HybridWind
+    wind: WindField
     terrain: Terrain
     keepouts: tuple[KeepOut, ...]
     offsets: np.ndarray  # (V, 3): p_L - p_i in world axes at the reference heading
@@ -195,7 +195,7 @@ def _sin(a: Any) -> Any:
     return np.sin(a) if isinstance(a, float | int | np.ndarray) else ca.sin(a)
 
 
-def rhs_in_wind(wind: HybridWind, params: veh.VehicleParams, t: Any, x: Any, u: Any) -> Any:
+def rhs_in_wind(wind: WindField, params: veh.VehicleParams, t: Any, x: Any, u: Any) -> Any:
     """The vehicle model with the wind at the vehicle's own position (CasADi or NumPy)."""
     return veh.rhs(x, u, wind.velocity_world(t, x[0:3]), params)
 
@@ -279,7 +279,8 @@ def follower_motion(
     c, s = ca.cos(psi), ca.sin(psi)
     rw = ca.vertcat(c * r[0] - s * r[1], s * r[0] + c * r[1], r[2])
     perp = ca.vertcat(-rw[1], rw[0], 0.0)  # e_z x R r
-    k, dk, ddk = layout.scale(x, u)[0:3] if layout.scaling else (1.0, 0.0, 0.0)
+    scale = layout.scale(x, u)  # None: a formation of fixed size
+    k, dk, ddk = scale[0:3] if scale is not None else (1.0, 0.0, 0.0)
     pos = xl[0:3] + k * rw
     vel = xl[3:6] + dk * rw + k * dpsi * perp
     acc = (
@@ -311,7 +312,7 @@ def follower_motion(
         return v + kk * w_ax * v / ca.sqrt(ca.sqrt(v * v + p.thrust_smooth_N**2)) - mag
 
     g0 = residual(u1)
-    v1 = ca.SX.sym("v1") if isinstance(u1, ca.SX) else ca.MX.sym("v1")
+    v1: Any = ca.SX.sym("v1") if isinstance(u1, ca.SX) else ca.MX.sym("v1")  # u1's kind
     dg = ca.substitute(ca.jacobian(residual(v1), v1), v1, u1)
     u1 = u1 - g0 / dg
     xi = ca.vertcat(pos, vel, att, psi, datt, dpsi)
@@ -334,7 +335,7 @@ def follower_motion(
     return xi, ui, acc
 
 
-def _wind_depends_on(field: HybridWind) -> tuple[bool, bool]:
+def _wind_depends_on(field: WindField) -> tuple[bool, bool]:
     """(depends on horizontal position, depends on height) of the wind field."""
     t = ca.SX.sym("t")
     p = ca.SX.sym("p", 3)

@@ -439,7 +439,7 @@ def add_rotor_constraint(
     each = controls or vehicle_controls
 
     def rotor_thrust(t, x, u, prm):
-        out = []
+        out: list[Any] = []
         for ui in each(t, x, u, prm):
             w2 = rotor_speeds_squared(ui, p)
             out.extend(p.k_thrust * w2[i] for i in range(4))

@@ -143,7 +143,7 @@ def compile_functions(
     ]
     sources = [_source(f) for f in renamed]
     weights = [f.n_instructions() for f in renamed]
-    parts = [*sources, *cc, _version(tuple(cc)), *FLAGS, *LINK_FLAGS, ca.__version__]
+    parts = [*sources, *cc, _version(tuple(cc)), *FLAGS, *LINK_FLAGS, ca.CasadiMeta.version()]
     parts += [sys.platform, platform.machine()]
     key = hashlib.sha256("\0".join(parts).encode()).hexdigest()[:32]
     where = cache_dir()

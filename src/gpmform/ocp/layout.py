@@ -21,7 +21,7 @@ from .mesh import Mesh
 from .nodes import lg_nodes
 from .problem import Free, Phase, Problem
 
-__all__ = ["PhaseLayout", "RowSet", "Rows", "Transcribed", "layout_variables"]
+__all__ = ["PhaseLayout", "RowSet", "Rows", "Transcribed", "fixed", "layout_variables"]
 
 
 @dataclass
@@ -75,6 +75,18 @@ class Transcribed(Protocol):
     p_ref: np.ndarray
     g_scale: np.ndarray
     objective_scale: float
+
+    def row_violations(self, z: np.ndarray, constants: np.ndarray) -> list[dict[str, Any]]: ...
+
+    def path_rows(
+        self,
+        z: np.ndarray,
+        constants: np.ndarray,
+        lam_g: np.ndarray,
+        phase: str,
+        name: str,
+        objective_scale: float | None = None,
+    ) -> dict[str, np.ndarray]: ...
 
 
 def layout_variables(problem: Problem, lift: bool) -> tuple[list[PhaseLayout], slice, int]:
@@ -153,6 +165,14 @@ def _phase_layout(ph: Phase, start: int, n_lifted_parameters: int | None) -> Pha
         event_rows=slice(0),
         n_path=0,
     )
+
+
+def fixed(t: float | Free) -> float:
+    """A fixed phase time's value. A free time is an unknown (its layout has an index for
+    it), so asking for its fixed value is a bug of the caller."""
+    if isinstance(t, Free):
+        raise TypeError("a free phase time has no fixed value; read it from the unknowns")
+    return float(t)
 
 
 def time_ref(t: float | Free) -> float:

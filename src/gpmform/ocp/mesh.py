@@ -107,7 +107,7 @@ class Mesh:
 
     def node_fractions(self) -> np.ndarray:
         """Phase fraction in [0, 1] of every LG node, shape (n_nodes,)."""
-        out = []
+        out: list[np.ndarray] = []
         for i, k in enumerate(self.orders):
             a, b = self.fractions[i], self.fractions[i + 1]
             tau, _ = lg_nodes(k)
@@ -116,12 +116,12 @@ class Mesh:
 
     def point_fractions(self) -> np.ndarray:
         """Phase fraction of every state support point, shape (n_points,)."""
-        out = []
+        out: list[np.ndarray] = []
         for i, k in enumerate(self.orders):
             a, b = self.fractions[i], self.fractions[i + 1]
             tau, _ = lg_nodes(k)
             out.append(np.concatenate(([a], a + (b - a) * (tau + 1.0) / 2.0)))
-        out.append([1.0])
+        out.append(np.ones(1))
         return np.concatenate(out)
 
     def point_offsets(self) -> np.ndarray:

@@ -15,6 +15,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+import numpy.typing as npt
 from numpy.polynomial import legendre
 
 __all__ = [
@@ -75,7 +76,8 @@ def barycentric_weights(points: np.ndarray) -> np.ndarray:
     # Products of differences can under/overflow for large n; the 4/(b-a) capacity scaling of
     # Berrut & Trefethen (2004) is unnecessary on [-1, 1] for the orders used here (< 100).
     w = 1.0 / np.prod(diff, axis=1)
-    return w / np.max(np.abs(w))
+    scaled: np.ndarray = w / np.max(np.abs(w))
+    return scaled
 
 
 def _support(k: int) -> np.ndarray:
@@ -98,7 +100,7 @@ def point_differentiation_matrix(points: np.ndarray) -> np.ndarray:
     n = x.size
     dx = x[:, None] - x[None, :]
     np.fill_diagonal(dx, 1.0)
-    d = (bw[None, :] / bw[:, None]) / dx
+    d: np.ndarray = (bw[None, :] / bw[:, None]) / dx
     np.fill_diagonal(d, 0.0)
     d[np.arange(n), np.arange(n)] = -d.sum(axis=1)
     return d
@@ -129,7 +131,7 @@ def differentiation_matrix(k: int) -> np.ndarray:
     return _dmat(_check_order(k))
 
 
-def lagrange_matrix(points: np.ndarray, x: np.ndarray) -> np.ndarray:
+def lagrange_matrix(points: npt.ArrayLike, x: npt.ArrayLike) -> np.ndarray:
     """Matrix ``L[i, j] = l_j(x_i)`` of the Lagrange basis over ``points``, evaluated at ``x``.
 
     Evaluated in barycentric form (second kind); exact at the points themselves.
@@ -150,7 +152,7 @@ def lagrange_matrix(points: np.ndarray, x: np.ndarray) -> np.ndarray:
     exact = diff == 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
         terms = bw[None, :] / diff
-        mat = terms / terms.sum(axis=1, keepdims=True)
+        mat: np.ndarray = terms / terms.sum(axis=1, keepdims=True)
     rows = exact.any(axis=1)
     mat[rows] = exact[rows].astype(float)
     return mat

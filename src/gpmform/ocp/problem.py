@@ -35,7 +35,8 @@ class ProblemError(ValueError):
     """An invalid problem definition; the message names the field and the fix."""
 
 
-Bound = float | tuple[float, float] | None
+#: a fixed value, a (lower, upper) pair (None: unbounded on that side), or None (free)
+Bound = float | tuple[float | None, float | None] | None
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ def _bound_pair(b: Bound, what: str) -> tuple[float, float] | None:
             raise ProblemError(f"{what} must be finite (got {b}); use None for a free value")
         return (v, v)
     try:
-        lo, hi = b  # type: ignore[misc]
+        lo, hi = b
     except (TypeError, ValueError):
         raise ProblemError(
             f"{what} must be a number (fixed), a (lower, upper) pair or None (got {b!r})"
@@ -549,9 +550,9 @@ class Problem:
                 parts.append(end_a.t - start_b.t)
             return ca.vertcat(*parts)
 
-        n = len(names) + int(time)
+        rows = len(names) + int(time)
         return self.add_linkage_constraint(
-            f"link_{a.name}_{b.name}", a, b, fun, lower=np.zeros(n), upper=np.zeros(n)
+            f"link_{a.name}_{b.name}", a, b, fun, lower=np.zeros(rows), upper=np.zeros(rows)
         )
 
     def add_linkage_constraint(

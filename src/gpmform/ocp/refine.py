@@ -125,6 +125,8 @@ def _combined(parts: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, np.n
 def _error_parts(sol: Solution) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Per phase: the dynamics part and the between-node violation part of the estimate."""
     tr = sol._transcription
+    if tr is None:
+        raise ValueError("this solution was retimed; estimate the original solution's errors")
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for lay in tr.layouts:
         ps = sol.phase(lay.phase.name)

@@ -15,10 +15,11 @@ from __future__ import annotations
 import copy
 import csv
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
+from .layout import fixed
 from .nodes import (
     differentiation_matrix,
     lagrange_matrix,
@@ -120,9 +121,20 @@ class PhaseSolution:
 
     @property
     def final_state(self) -> np.ndarray:
-        return self.x_points[-1]
+        last: np.ndarray = self.x_points[-1]
+        return last
 
     # ------------------------------------------------------------------ interpolation
+    @overload
+    def interpolate(
+        self, t: np.ndarray, *, derivative: Literal[False] = False
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+
+    @overload
+    def interpolate(
+        self, t: np.ndarray, *, derivative: Literal[True]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
     def interpolate(
         self, t: np.ndarray, *, derivative: bool = False
     ) -> tuple[np.ndarray, np.ndarray] | tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -249,7 +261,8 @@ class Solution:
         constants: np.ndarray,
         stats: dict[str, Any],
     ):
-        self._transcription = tr
+        #: None once retimed (:meth:`retimed`): the copy cannot warm-start or simulate
+        self._transcription: Transcribed | None = tr
         # the rows this point belongs to, and the objective scale of the solve that found
         # it (a later solve of the same transcription may rescale the objective)
         self._rows = tr
@@ -461,8 +474,8 @@ def _phase_solution(
     nx, nu, n, npts = lay.nx, lay.nu, lay.n_nodes, lay.n_points
     xp = z[lay.x_slice].reshape(npts, nx) * lay.x_ref
     un = z[lay.u_slice].reshape(n, nu) * lay.u_ref if nu else np.zeros((n, 0))
-    t0 = z[lay.t0_index] * lay.t0_ref if lay.t0_index is not None else float(ph.t0)
-    tf = z[lay.tf_index] * lay.tf_ref if lay.tf_index is not None else float(ph.tf)
+    t0 = z[lay.t0_index] * lay.t0_ref if lay.t0_index is not None else fixed(ph.t0)
+    tf = z[lay.tf_index] * lay.tf_ref if lay.tf_index is not None else fixed(ph.tf)
     tp, tn = lay.times(t0, tf)
     xn = xp[lay.node_points]
 

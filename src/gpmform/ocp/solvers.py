@@ -69,7 +69,7 @@ import re
 import sys
 import threading
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from types import MappingProxyType
 from typing import Any
 
@@ -417,7 +417,8 @@ def make_solver(
 
 def read_stats(solver: Any, res: dict[str, Any]) -> dict[str, Any]:
     """``status``, ``success``, ``iterations`` of ``solver``'s last solve, and its own."""
-    return solver.spec.stats(solver, res)
+    spec: SolverSpec = solver.spec
+    return spec.stats(solver, res)
 
 
 # ---------------------------------------------------------------------- the solvers
@@ -453,14 +454,15 @@ class _CasadiSolver:
         self.start_multipliers = "auto"
         self.clock: _WallClock | None = None
         self.used_qpsol: str | None = None
-        self.last: Any = None
+        #: the solver of the last solve (each subclass sets it to its cold solver first)
+        self.last: ca.Function
 
     def _calc(self) -> dict[str, Any]:
         # the parameters' multipliers need CasADi AD through the node functions, which
         # compiled ones do not have; gpmform does not use them
         return {"calc_lam_p": False} if self._given else {}
 
-    def _nlpsol(self, plugin: Mapping[str, Any], label: str) -> Any:
+    def _nlpsol(self, plugin: Mapping[str, Any], label: str) -> ca.Function:
         opts = {
             **self.spec.nlpsol_options(plugin),
             "expand": self._expand,
@@ -498,7 +500,7 @@ class _IpoptSolver(_CasadiSolver):
         plugin = spec.plugin_options(options)
         self._plugin = plugin
         self._cold = self._nlpsol(plugin, "gpm_ipopt")
-        self._warm: Any = None
+        self._warm: ca.Function | None = None
         if warm_given is None:
             self._warm_plugin = merge(plugin, spec.warm)
         else:
@@ -516,11 +518,14 @@ class _IpoptSolver(_CasadiSolver):
             solver = self._warm
         self.last = solver
         with heap_padding():
-            return solver(**args)
+            out: dict[str, Any] = solver(**args)
+        return out
 
 
 class _SqpMethodSolver(_CasadiSolver):
     """CasADi's sqpmethod, with a wall clock and the warm QP solver from a solution."""
+
+    spec: SqpMethod
 
     def __init__(
         self,
@@ -540,11 +545,11 @@ class _SqpMethodSolver(_CasadiSolver):
         self._auto_qpsol = "qpsol" not in options
         self._plugin = plugin
         self._cold = self._make(plugin)
-        self._warm: Any = None
+        self._warm: ca.Function | None = None
         self.last = self._cold
         self.used_qpsol = plugin.get("qpsol")
 
-    def _make(self, plugin: Mapping[str, Any]) -> Any:
+    def _make(self, plugin: Mapping[str, Any]) -> ca.Function:
         with _quiet_c_stdout():  # qpOASES prints its licence banner on construction
             return self._nlpsol(plugin, "gpm_sqp")
 
@@ -568,7 +573,8 @@ class _SqpMethodSolver(_CasadiSolver):
             self.clock.start = time.perf_counter()
             self.clock.stopped = False
         with _quiet_c_stdout():
-            return solver(**args)
+            out: dict[str, Any] = solver(**args)
+        return out
 
     def stats(self) -> dict[str, Any]:
         try:
@@ -639,7 +645,7 @@ class _WallClock(ca.Callback):
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
         return ca.Sparsity.dense(self._shapes[ca.nlpsol_out(i)], 1)
 
-    def eval(self, arg: list[Any]) -> list[Any]:
+    def eval(self, arg: Sequence[ca.DM]) -> list[int]:
         self.stopped = time.perf_counter() - self.start > self.limit_s
         return [1 if self.stopped else 0]
 

@@ -92,6 +92,11 @@ __all__ = ["SQP", "SQP_DEFAULTS", "QPSOL_DEFAULTS"]
 #: shows or hides these lines by the logger's level
 _log = logging.getLogger(__name__)
 
+#: the box and row bounds ``(lbx, ubx, lbg, ubg)`` of one solve
+Bounds = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+#: an accepted step: the new point, its step length and the QP's (lam_g, lam_x)
+Step = tuple[np.ndarray, float, np.ndarray, np.ndarray]
+
 #: QP solver options by ``conic`` plugin: IPOPT (through ``nlpsol``) and the others (both
 #: SQPs' defaults of ``qpsol_options``; :mod:`gpmform.ocp.solvers`)
 QPSOL_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -235,14 +240,14 @@ class _IpoptQP:
 class _IpoptQPSolver:
     """One IPOPT of :class:`_IpoptQP` (one set of options), called like a ``conic``."""
 
-    def __init__(self, qp: _IpoptQP, nlpsol: Any):
+    def __init__(self, qp: _IpoptQP, nlpsol: ca.Function):
         self._qp, self._nlpsol = qp, nlpsol
 
     def __call__(self, **a: Any) -> dict[str, Any]:
         h = ca.project(ca.DM(a["h"]), self._qp.h_sp).nonzeros()
         jac = ca.project(ca.DM(a["a"]), self._qp.a_sp).nonzeros()
         p = np.concatenate((h, jac, np.asarray(a["g"], dtype=float).ravel()))
-        res = self._nlpsol(
+        res: dict[str, Any] = self._nlpsol(
             p=p,
             lbx=a["lbx"],
             ubx=a["ubx"],
@@ -382,7 +387,11 @@ class SQP:
 
     def _block_pattern(
         self, h_sp: ca.Sparsity, exact_sp: ca.Sparsity
-    ) -> tuple[ca.Sparsity, list[tuple], list[tuple]]:
+    ) -> tuple[
+        ca.Sparsity,
+        list[tuple[int, int, np.ndarray, np.ndarray]],
+        list[tuple[np.ndarray, np.ndarray]],
+    ]:
         """The diagonal blocks of ``h_sp`` (its connected components: one per node on a
         fixed-time mesh). Returns the QP's Hessian sparsity (``h_sp`` with the small
         blocks made dense); per size of small block, the positions of each block entry
@@ -414,7 +423,8 @@ class SQP:
         def positions(sparsity: ca.Sparsity, i: np.ndarray, j: np.ndarray) -> np.ndarray:
             r, c = (np.asarray(v) for v in sparsity.get_triplet())
             lookup = sp.csr_matrix((np.arange(1, r.size + 1), (r, c)), shape=(n, n))
-            return np.asarray(lookup[i, j]).ravel() - 1
+            found: np.ndarray = np.asarray(lookup[i, j]).ravel() - 1
+            return found
 
         small = []
         for k, blocks in groups.items():
@@ -451,7 +461,8 @@ class SQP:
     # ------------------------------------------------------------------ helpers
     @staticmethod
     def _violation(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> np.ndarray:
-        return np.maximum(lbg - g, 0.0) + np.maximum(g - ubg, 0.0)
+        out: np.ndarray = np.maximum(lbg - g, 0.0) + np.maximum(g - ubg, 0.0)
+        return out
 
     def _eval_fg(self, x: np.ndarray, p: Any) -> tuple[float, np.ndarray]:
         try:
@@ -470,7 +481,16 @@ class SQP:
         return float(np.max(prod, initial=0.0))
 
     # ------------------------------------------------------------------ solve
-    def _measures(self, x, f, grad, g, jac_sp, lam_x, lam_g, bounds) -> tuple[float, ...]:
+    def _measures(
+        self,
+        x: np.ndarray,
+        grad: np.ndarray,
+        g: np.ndarray,
+        jac_sp: Any,
+        lam_x: np.ndarray,
+        lam_g: np.ndarray,
+        bounds: Bounds,
+    ) -> tuple[float, float, float]:
         """Primal violation, scaled dual residual and scaled complementarity at ``x``."""
         lbx, ubx, lbg, ubg = bounds
         pr = float(np.max(self._violation(g, lbg, ubg), initial=0.0))
@@ -487,10 +507,10 @@ class SQP:
         o = self.opts
         self._stats = st = _Stats()
         p = ca.DM(np.asarray(args.get("p", np.zeros(0)), dtype=float))
-        bounds = tuple(
+        lbx, ubx, lbg, ubg = (
             np.asarray(args[k], dtype=float).ravel() for k in ("lbx", "ubx", "lbg", "ubg")
         )
-        lbx, ubx, lbg, ubg = bounds
+        bounds: Bounds = (lbx, ubx, lbg, ubg)
         x = np.clip(np.asarray(args["x0"], dtype=float).ravel(), lbx, ubx)
         lam_g = np.asarray(args.get("lam_g0", np.zeros(self.ng)), dtype=float).ravel().copy()
         lam_x = np.asarray(args.get("lam_x0", np.zeros(self.nx)), dtype=float).ravel().copy()
@@ -516,7 +536,7 @@ class SQP:
                 status = "Invalid_Start_Point" if it == 0 else "Evaluation_Failed"
                 break
             jac_sp = jac.sparse()
-            pr, du, co = self._measures(x, f, grad, g, jac_sp, lam_x, lam_g, bounds)
+            pr, du, co = self._measures(x, grad, g, jac_sp, lam_x, lam_g, bounds)
             theta = float(np.sum(self._violation(g, lbg, ubg)))
             if it == 0:
                 self._theta_max = 1e4 * max(1.0, theta)
@@ -584,7 +604,18 @@ class SQP:
             "lam_p": ca.DM.zeros(p.shape[0]),
         }
 
-    def _step(self, x, p, f, theta, g, jac_sp, qp, bounds, deadline) -> tuple[Any, str]:
+    def _step(
+        self,
+        x: np.ndarray,
+        p: ca.DM,
+        f: float,
+        theta: float,
+        g: np.ndarray,
+        jac_sp: Any,
+        qp: dict[str, Any],
+        bounds: Bounds,
+        deadline: float | None,
+    ) -> tuple[Step | None, str]:
         """One accepted step ``(x_new, alpha, lam_g_qp, lam_x_qp)`` and "" -- or ``None``
         and the status why none was found. A failed QP or line search is retried with
         ``delta I`` added to the Hessian (shorter, better-conditioned steps)."""
@@ -608,7 +639,8 @@ class SQP:
                         st.regularised += 1
                         st.delta_max_used = max(st.delta_max_used, delta)
                     x_new, alpha, mult = found
-                    return (x_new, alpha, *(mult or (lq_g, lq_x))), ""
+                    step_g, step_x = mult or (lq_g, lq_x)
+                    return (x_new, alpha, step_g, step_x), ""
             else:
                 self._detail("sqp: the QP failed (finite step: %s): regularise", finite)
             delta = self._raise(delta)
@@ -635,7 +667,18 @@ class SQP:
         return self.opts["delta_first"] if delta == 0.0 else 10.0 * delta
 
     def _line_search(
-        self, x, d, p, f, theta, gd, g, jac_sp, qp, bounds, deadline
+        self,
+        x: np.ndarray,
+        d: np.ndarray,
+        p: ca.DM,
+        f: float,
+        theta: float,
+        gd: float,
+        g: np.ndarray,
+        jac_sp: Any,
+        qp: dict[str, Any],
+        bounds: Bounds,
+        deadline: float | None,
     ) -> tuple[np.ndarray, float, tuple[np.ndarray, np.ndarray] | None] | None:
         """Backtracking filter line search (Waechter & Biegler 2006, without restoration),
         with one second-order correction after a rejected full step; ``None`` when no
@@ -661,7 +704,17 @@ class SQP:
             alpha *= 0.5
         return None
 
-    def _acceptable(self, f, theta, gd, alpha, f_t, g_t, lbg, ubg) -> bool:
+    def _acceptable(
+        self,
+        f: float,
+        theta: float,
+        gd: float,
+        alpha: float,
+        f_t: float,
+        g_t: np.ndarray,
+        lbg: np.ndarray,
+        ubg: np.ndarray,
+    ) -> bool:
         """The filter's acceptance test of a trial point (and the filter's update)."""
         if not (math.isfinite(f_t) and np.all(np.isfinite(g_t))):
             return False
@@ -672,7 +725,7 @@ class SQP:
         for th_j, f_j in self._filter:
             if theta_t >= (1 - g_theta) * th_j and f_t >= f_j - g_f * th_j:
                 return False
-        eta = self.opts["armijo"]
+        eta: float = self.opts["armijo"]
         # switching condition: a step that mainly decreases f must decrease it (Armijo)
         f_type = gd < 0 and alpha * (-gd) ** 2.3 > theta**1.1 and theta <= self._theta_min
         if f_type:

@@ -26,11 +26,13 @@ times to the node functions as inputs instead); CasADi's own AD is then used.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 
 from .compiled import compile_functions
@@ -63,7 +65,9 @@ def to_dm(m: sp.spmatrix) -> ca.DM:
     return ca.DM(sparsity, m.data.tolist())
 
 
-def _pair_products(left: sp.spmatrix, right: sp.spmatrix):
+def _pair_products(
+    left: sp.spmatrix, right: sp.spmatrix
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """All products ``left[i, e] * right[e, j]``: arrays (i, j, e, value)."""
     left, right = sp.csc_matrix(left), sp.csr_matrix(right)
     nl, nr = np.diff(left.indptr), np.diff(right.indptr)
@@ -86,13 +90,17 @@ class _Scatter:
         self.vals: list[np.ndarray] = []
         self.n_v = 0
 
-    def add(self, i, j, vidx, val) -> None:
+    def add(
+        self, i: npt.ArrayLike, j: npt.ArrayLike, vidx: npt.ArrayLike, val: npt.ArrayLike
+    ) -> None:
         self.rows.append(np.asarray(i))
         self.cols.append(np.asarray(j))
         self.vidx.append(np.asarray(vidx))
         self.vals.append(np.asarray(val, dtype=float))
 
-    def build(self, v: Any, keep=None) -> Any:
+    def build(
+        self, v: Any, keep: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+    ) -> Any:
         """The sparse MX matrix; ``vidx == -1`` marks a constant entry."""
         nrow, ncol = self.shape
         i, j = np.concatenate(self.rows), np.concatenate(self.cols)
@@ -250,8 +258,9 @@ def _node_derivatives(blocks: list[Block]) -> list[tuple[Any, Any, Any, Any]]:
         jy = ca.jacobian(out, ys)
         mus = ca.SX.sym("mu", out.shape[0])
         hy = ca.hessian(ca.dot(mus, out), ys)[0]
-        jfun = ca.Function("node_jac", [ts, xs, us, ps], [ca.vertcat(*jy.nonzeros())])
-        hfun = ca.Function("node_hess", [ts, xs, us, ps, mus], [ca.vertcat(*hy.nonzeros())])
+        # the nonzeros as one dense column, column-major (``nz[:]``)
+        jfun = ca.Function("node_jac", [ts, xs, us, ps], [jy.nz[:]])
+        hfun = ca.Function("node_hess", [ts, xs, us, ps, mus], [hy.nz[:]])
         node.append((jy.sparsity(), jfun, hy.sparsity(), hfun))
     return node
 
@@ -278,7 +287,9 @@ def _compile_blocks(
     return node, reason
 
 
-def _node_index(b: Block, sparsity: Any, rows_of: int, cols_of: int) -> tuple:
+def _node_index(
+    b: Block, sparsity: Any, rows_of: int, cols_of: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Per nonzero of a per-node derivative, over the block's calls (call-major): its row in
     ``rows_of`` stacked outputs and its column in ``cols_of`` stacked inputs."""
     r, c = sparsity.get_triplet()

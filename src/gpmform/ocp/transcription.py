@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from .layout import PhaseLayout, Rows, layout_variables
+from .layout import PhaseLayout, Rows, fixed, layout_variables
 from .nodes import differentiation_matrix, lagrange_matrix, lg_nodes
 from .problem import Endpoint, Free, Phase, PhaseEnds, Problem, ProblemError, Vars
 from .solution import Solution
@@ -336,8 +336,8 @@ class Transcription:
         ut = ca.reshape(z[lay.u_slice], nu, n_nodes) if nu else ca.MX(0, n_nodes)
         X = ca.mtimes(ca.diag(ca.DM(lay.x_ref)), xt)
         U = ca.mtimes(ca.diag(ca.DM(lay.u_ref)), ut) if nu else ut
-        t0 = z[lay.t0_index] * lay.t0_ref if lay.t0_index is not None else ca.MX(ph.t0)
-        tf = z[lay.tf_index] * lay.tf_ref if lay.tf_index is not None else ca.MX(ph.tf)
+        t0 = z[lay.t0_index] * lay.t0_ref if lay.t0_index is not None else ca.MX(fixed(ph.t0))
+        tf = z[lay.tf_index] * lay.tf_ref if lay.tf_index is not None else ca.MX(fixed(ph.tf))
         X_nodes = X[:, lay.node_points.tolist()]
         t0_row, tf_row, P_nodes, lift = self._lifted_globals(lay, z, c, t0, tf, p_all)
         span_row = tf_row - t0_row
@@ -428,6 +428,7 @@ class Transcription:
         """The dynamics at the nodes, then the collocation rows (nx per node) and the
         quadrature rows (nx per segment), both scaled by the state reference."""
         ph, nx, n_nodes = lay.phase, lay.nx, lay.n_nodes
+        assert ph.dynamics is not None  # Phase.validate() requires it
         fdyn = ph.dynamics(s.t, s.xv, s.uv, s.pv)
         if isinstance(fdyn, dict):
             missing = set(ph.state_names) - set(fdyn)
@@ -647,6 +648,7 @@ class Transcription:
 
     def _problem_objective(self, phase_ends: dict[str, PhaseEnds]) -> Any:
         """The problem-level objective (:meth:`Problem.set_objective`) as an MX scalar."""
+        assert self.problem.objective is not None  # called only for a problem objective
         p_mx = next(iter(self._endpoints.values()))[2]
         expr = ca.vertcat(self.problem.objective(phase_ends, p_mx))
         if expr.shape != (1, 1):
@@ -753,7 +755,8 @@ class Transcription:
             b.interpreted if interpreted and b.interpreted is not None else b.value
             for b in self._blocks
         ]
-        return ca.substitute(exprs, [b.sym for b in self._blocks], vals)
+        real: list[Any] = ca.substitute(exprs, [b.sym for b in self._blocks], vals)
+        return real
 
     def _bounds(self) -> None:
         lbz = np.full(self.nz, -np.inf)
@@ -780,7 +783,7 @@ class Transcription:
                 (lay.t0_index, ph.t0, lay.t0_ref),
                 (lay.tf_index, ph.tf, lay.tf_ref),
             ):
-                if idx is not None:
+                if idx is not None and isinstance(tv, Free):
                     lbz[idx], ubz[idx] = tv.lower / ref, tv.upper / ref
         for i, v in enumerate(self.problem.parameters):
             lbz[self.p_slice.start + i] = v.lower / self.p_ref[i]
@@ -885,13 +888,13 @@ class Transcription:
             )
         )
         out = []
-        for kind, name, ph, r, nodes in groups:
+        for kind, name, phase, r, nodes in groups:
             if r.size == 0:
                 continue
             i = int(np.argmax(viol[r]))
             node = None if nodes is None or nodes[i] < 0 else int(nodes[i])
             out.append({
-                "kind": kind, "name": name, "phase": ph, "row": int(r[i]), "node": node,
+                "kind": kind, "name": name, "phase": phase, "row": int(r[i]), "node": node,
                 "scaled": float(viol[r[i]]), "violation": float(viol[r[i]] * self.g_scale[r[i]]),
             })  # fmt: skip
         return sorted(out, key=lambda d: -d["scaled"])
@@ -1047,7 +1050,7 @@ class Transcription:
         *,
         constants: dict[str, Any] | None = None,
         warm: Any = None,
-    ):
+    ) -> Solution:
         """Solve the NLP; return a :class:`~gpmform.ocp.solution.Solution`.
 
         Parameters
@@ -1137,7 +1140,9 @@ class Transcription:
             return lam_x0, lam_g0, "zero"
         return None, None, "zero"
 
-    def _result_stats(self, res: dict[str, Any], multipliers: str, solve_time: float) -> dict:
+    def _result_stats(
+        self, res: dict[str, Any], multipliers: str, solve_time: float
+    ) -> dict[str, Any]:
         """The solver's statistics with the objective and the largest constraint violation
         (in the constraints' units and in the NLP's scaled units) of the result ``res``."""
         stats = read_stats(self._solver, res)
@@ -1230,11 +1235,9 @@ def _default_guess(ph: Phase, t: np.ndarray, t0: float, tf: float) -> tuple[np.n
     for j, v in enumerate(ph.states):
         a = _mid(*v.initial) if v.initial is not None else None
         b = _mid(*v.final) if v.final is not None else None
-        if a is None and b is None:
-            a = b = _mid(v.lower, v.upper)
-        elif a is None:
-            a = b
-        elif b is None:
+        if a is None:
+            a = _mid(v.lower, v.upper) if b is None else b
+        if b is None:
             b = a
         x[:, j] = a + (b - a) * s
     u = np.tile([_mid(v.lower, v.upper) for v in ph.controls], (t.size, 1))

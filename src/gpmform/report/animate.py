@@ -164,7 +164,9 @@ def _frame_count(fps, duration_s, dpi) -> int:
 def _write_gif(path: Path, frames, fps: float) -> None:
     from PIL import Image
 
-    images = [Image.fromarray(f[..., :3]).quantize(colors=192, dither=0) for f in frames]
+    images = [
+        Image.fromarray(f[..., :3]).quantize(colors=192, dither=Image.Dither.NONE) for f in frames
+    ]
     images[0].save(
         path,
         format="GIF",

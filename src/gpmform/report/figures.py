@@ -19,7 +19,7 @@ import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from matplotlib import colormaps
@@ -32,6 +32,9 @@ from matplotlib.patches import Circle, Polygon
 from gpmform._files import atomic_path
 
 from .prep import COLORS, SNAPSHOT_EVERY_S, ReportData, Series, prepare
+
+if TYPE_CHECKING:
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
 
 __all__ = [
     "FIGURE_FILES",
@@ -58,7 +61,7 @@ _LEADER_COLOR = COLORS[0]
 _HEADING_COLOR = "tab:orange"
 _SNAPSHOT_COLOR = "navy"
 _ZONE_COLOR, _ZONE_EDGE = "tab:purple", "indigo"
-_BOUND_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.1}
+_BOUND_STYLE: dict[str, Any] = {"color": "tab:red", "linestyle": "--", "linewidth": 1.1}
 _CONTROL_LABELS = (
     "U1 thrust [N]",
     "U2 pitch moment [N·m]",
@@ -376,7 +379,7 @@ def fig_positions(plan: Any) -> Figure:
     return fig
 
 
-def _view3d_terrain(ax: Axes, d: ReportData, n_grid: int) -> tuple[float, float]:
+def _view3d_terrain(ax: Axes3D, d: ReportData, n_grid: int) -> tuple[float, float]:
     """The terrain surface (``n_grid`` samples per side); returns its (min, max) height."""
     if d.terrain is None:
         return 0.0, 0.0
@@ -387,7 +390,7 @@ def _view3d_terrain(ax: Axes, d: ReportData, n_grid: int) -> tuple[float, float]
     return float(gz.min()), float(gz.max())
 
 
-def _view3d_keepouts(ax: Axes, d: ReportData, z_lo: float, z_hi: float) -> None:
+def _view3d_keepouts(ax: Axes3D, d: ReportData, z_lo: float, z_hi: float) -> None:
     """Each keep-out as a translucent cylinder from ``z_lo`` to ``z_hi``, rings at both ends."""
     zz = np.array([z_lo, z_hi])
     for k in d.keepouts:
@@ -399,7 +402,7 @@ def _view3d_keepouts(ax: Axes, d: ReportData, z_lo: float, z_hi: float) -> None:
             ax.plot(cx, cy, np.full_like(cx, z), color="tab:red", linewidth=0.9, zorder=2)
 
 
-def _view3d_zones(ax: Axes, d: ReportData, z_lo: float, z_hi: float) -> None:
+def _view3d_zones(ax: Axes3D, d: ReportData, z_lo: float, z_hi: float) -> None:
     """Each no-fly zone as a translucent vertical prism from ``z_lo`` to ``z_hi``, its
     outline at both ends."""
     zz = np.array([z_lo, z_hi])
@@ -430,7 +433,8 @@ def fig_view3d(plan: Any, *, n_grid: int = 60) -> Figure:
     d = prepare(plan)
     x0, x1, y0, y1 = d.area
     fig = _new_figure(d, "3D view: paths over the terrain", (11.0, 7.5))
-    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    # matplotlib types add_subplot as Axes whatever the projection
+    ax = cast("Axes3D", fig.add_subplot(projection="3d", computed_zorder=False))
     g_lo, g_hi = _view3d_terrain(ax, d, n_grid)
     z_lo = min(g_lo, 0.0)
     path_top = max(float(p.p[:, 2].max()) for p in d.paths)
@@ -554,7 +558,10 @@ def _topview_geo_axes(ax: Axes, d: ReportData) -> None:
             continue
         m, deg = table
         fns = (_table_function(m, deg), _table_function(deg, m))
-        sec = (ax.secondary_xaxis if side == "top" else ax.secondary_yaxis)(side, functions=fns)
+        if side == "top":
+            sec = ax.secondary_xaxis("top", functions=fns)
+        else:
+            sec = ax.secondary_yaxis("right", functions=fns)
         axis = sec.xaxis if side == "top" else sec.yaxis
         axis.set_major_formatter(ScalarFormatter(useOffset=False))
         sec.tick_params(labelsize=_FS_TICK)
@@ -653,6 +660,7 @@ _WIND_COLOR = "0.35"
 
 def _topview_wind(ax: Axes, d: ReportData) -> str:
     """The horizontal wind at flight height as arrows; returns their legend label."""
+    assert d.wind_arrows is not None  # the caller draws the arrows there are
     gx, gy, u, v, t_s, h_m = d.wind_arrows
     speed = np.hypot(u, v)
     top = float(speed.max())
@@ -786,6 +794,7 @@ class FigureJob:
         if self._results is None:
             try:
                 fs = self._futures
+                assert fs is not None  # a job without its results has its futures
                 self._results = [fs[k].exception() or fs[k].result() for k in sorted(fs)]
             finally:
                 self._pool.shutdown()

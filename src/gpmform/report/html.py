@@ -449,7 +449,9 @@ def _notes_html(notes: list[str]) -> str:
 
 def _checks_html(s: dict[str, Any]) -> str:
     ver = s.get("verification")
-    checks = ver.get("checks") if isinstance(ver, dict) else None
+    if not isinstance(ver, dict):
+        ver = {}
+    checks = ver.get("checks")
     if not isinstance(checks, list) or not checks:
         return "<section><h2>Verification</h2><p>No verification table in summary.json.</p>"
     rows = []

@@ -317,7 +317,7 @@ def _stacked_layout(
     }  # fmt: skip
     for r in range(1, rows + 1):
         top = 1.0 - (r - 1) * (h + _VSPACE)
-        x_ax = {"anchor": _axis("y", r), "domain": [0.0, 1.0]}
+        x_ax: dict[str, Any] = {"anchor": _axis("y", r), "domain": [0.0, 1.0]}
         if r < rows:
             x_ax.update(matches=_axis("x", rows), showticklabels=False)
         else:

@@ -7,13 +7,13 @@ import tomllib
 from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
 from gpmform._backend import shown
 from gpmform.vehicle import VehicleParams
-from gpmform.wind import HybridWind, absolute_field, wind_from_dict
+from gpmform.wind import WindField, absolute_field, wind_from_dict
 from gpmform.world import KeepOut, Terrain, terrain_from_dict
 from gpmform.world.nofly import zones_from_scenario
 from gpmform.world.site import Site, geo_point, site_from_dict
@@ -56,6 +56,12 @@ def _fix(fix: str) -> str:
     return f"; {fix}" if fix else ""
 
 
+@overload
+def _vec(path: str, v: Any, n: Literal[2], fix: str = "") -> tuple[float, float]: ...
+@overload
+def _vec(path: str, v: Any, n: Literal[3], fix: str = "") -> tuple[float, float, float]: ...
+@overload
+def _vec(path: str, v: Any, n: int, fix: str = "") -> tuple[float, ...]: ...
 def _vec(path: str, v: Any, n: int, fix: str = "") -> tuple[float, ...]:
     if not isinstance(v, list | tuple) or len(v) != n:
         raise ScenarioError(f"{path} must be a list of {n} numbers (got {shown(v)}){_fix(fix)}")
@@ -649,7 +655,7 @@ class Scenario:
     formation: Formation
     limits: Limits
     vehicle: VehicleParams
-    wind: HybridWind
+    wind: WindField
     terrain: Terrain
     keepouts: tuple[KeepOut, ...]
     solver: SolverSettings
@@ -751,6 +757,7 @@ def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) ->
     mission_d = _table("mission", d.get("mission", {}))
     if geo:
         mission_d = {k: v for k, v in mission_d.items() if k not in geo}
+        assert site is not None  # _resolve_files refuses *_geo without a [site]
         for k, (lat, lon, _) in geo.items():  # provisional: the heights need the terrain
             x, y, _ = site.to_local(lat, lon, site.alt_m)
             mission_d[f"{k[: -len('_geo')]}_m"] = (float(x), float(y), 0.0)
@@ -770,6 +777,7 @@ def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) ->
     except (TypeError, ValueError) as exc:
         raise ScenarioError(_prefixed("terrain", exc)) from None
     if geo:
+        assert site is not None  # as above
         mission = _geo_heights(mission, geo, site, terrain)
     try:
         wind = wind_from_dict(
@@ -928,7 +936,7 @@ def _geo_heights(
     the ground (the raster's ground for an elevation model)."""
     from dataclasses import replace
 
-    kw = {}
+    kw: dict[str, Any] = {}
     for key, (lat, lon, hag) in geo.items():
         local = f"{key[: -len('_geo')]}_m"
         if hasattr(terrain, "ground_at_geodetic"):

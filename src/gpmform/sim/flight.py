@@ -112,7 +112,7 @@ class Flight:
              for a in range(n_v) for b in range(a + 1, n_v)),
             default=float("inf"),
         )  # fmt: skip
-        m = {
+        m: dict[str, Any] = {
             "max_formation_error_m": float(self.formation_error.max()),
             "max_tracking_error_m": float(self.tracking_error.max()),
             "rms_tracking_error_m": float(np.sqrt(np.mean(self.tracking_error**2))),

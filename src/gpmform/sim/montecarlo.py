@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -246,7 +246,7 @@ def _dist(values: np.ndarray) -> dict[str, float]:
         return {k: float("nan") for k in ("mean", "p5", "p95", "min", "max")}
     # an infinite value (a clearance with no keep-out to clear) is taken as it is, not
     # interpolated with (inf - inf is no number)
-    how = "linear" if np.all(np.isfinite(values)) else "nearest"
+    how: Literal["linear", "nearest"] = "linear" if np.all(np.isfinite(values)) else "nearest"
     return {
         "mean": float(np.mean(values)),
         "p5": float(np.percentile(values, 5, method=how)),

@@ -252,7 +252,7 @@ def sweep(
         sent = map_tasks(c, plan_variant, items, key_prefix="variant", on_done=progress)
     out.mkdir(parents=True, exist_ok=True)  # after the tasks: a failed start leaves nothing
     done = iter(sent)
-    outcomes = [
+    outcomes: list[dict[str, Any]] = [
         {"ok": False, "error": f"refused before solving: {why}"} if why else next(done)
         for why in refusals
     ]

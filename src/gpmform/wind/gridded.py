@@ -534,9 +534,9 @@ def _from_dataset(
         if g.size > 1 and np.all(np.diff(g) < 0):
             coords[axis] = g[::-1]
             i = order.index(dim)
-            for k in arrays:
-                if arrays[k] is not None:
-                    arrays[k] = np.flip(arrays[k], axis=i)
+            for k, arr in arrays.items():
+                if arr is not None:
+                    arrays[k] = np.flip(arr, axis=i)
     if geo:
         if len(geo) != 2:
             raise ValueError(f"{where}: {name!r} mixes longitude/latitude with x/y; give one")

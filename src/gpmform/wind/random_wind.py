@@ -143,9 +143,15 @@ class RandomWind:
         object.__setattr__(self, "phases_rad", phases)
         object.__setattr__(self, "band_edges_radps", edges)
 
+    @property
+    def _length_m(self) -> float:
+        """The length scale [m] (``__post_init__`` sets the default for None)."""
+        assert self.length_scale_m is not None
+        return self.length_scale_m
+
     def _target(self, omega: float) -> float:
         return float(
-            spectrum_one_sided(omega, 1.0, self.length_scale_m, self.mean_speed_mps, self.spectrum)
+            spectrum_one_sided(omega, 1.0, self._length_m, self.mean_speed_mps, self.spectrum)
         )
 
     @property
@@ -159,7 +165,7 @@ class RandomWind:
         om = np.asarray(omega, dtype=float)
         lo, hi = self.band_edges_radps[0], self.band_edges_radps[-1]
         total = integrate.quad(self._target, lo, hi, epsrel=1e-10, limit=200)[0]
-        s = spectrum_one_sided(om, 1.0, self.length_scale_m, self.mean_speed_mps, self.spectrum)
+        s = spectrum_one_sided(om, 1.0, self._length_m, self.mean_speed_mps, self.spectrum)
         return np.where((om >= lo) & (om <= hi), s * self.sigma_mps**2 / total, 0.0)
 
     def speed(self, t: Any) -> Any:

@@ -174,7 +174,7 @@ def _ring(poly: Any) -> np.ndarray:
 
 
 def zones_from_scenario(
-    value: Any, site: Site | None, base_dir: Path | None
+    value: Any, site: Site | None, base_dir: str | Path | None
 ) -> tuple[NoFlyZone, ...]:
     """``no_fly``: a list of ``[[no_fly]]`` tables (``name``, and ``vertices_m`` or
     ``vertices_geo``), or a GeoJSON file name (Polygon / MultiPolygon geometries, features
@@ -234,7 +234,7 @@ def _check_latlon(lat: np.ndarray, lon: np.ndarray, key: str, order: str) -> Non
         )
 
 
-def _geojson(name: str, site: Site | None, base_dir: Path | None) -> tuple[NoFlyZone, ...]:
+def _geojson(name: str, site: Site | None, base_dir: str | Path | None) -> tuple[NoFlyZone, ...]:
     if site is None:
         raise ValueError("no_fly: a GeoJSON file needs a [site] (the local frame's origin)")
     path = Path(name).expanduser()

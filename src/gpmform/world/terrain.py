@@ -15,7 +15,6 @@ surface C-infinity for the optimiser and overestimate |u| by at most eps (conser
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
@@ -189,7 +188,7 @@ class Terrain:
         X, Y, Z : ndarray, shape (ny, nx)
             ``numpy.meshgrid`` order (x along columns) [m].
         """
-        nx, ny = (n, n) if isinstance(n, numbers.Integral) else n
+        nx, ny = (n, n) if isinstance(n, int | np.integer) else n
         xs = np.linspace(xlim[0], xlim[1], int(nx))
         ys = np.linspace(ylim[0], ylim[1], int(ny))
         big_x, big_y = np.meshgrid(xs, ys)
@@ -249,7 +248,7 @@ class Terrain:
         surface to ``level_m`` (radius 0 when it cannot anywhere). With B the base bound and
         f = level - B, the peak reaches f only within max(sx, sy) sqrt(ln(h / f))."""
         floor = level_m - self.base.bound_m
-        out = []
+        out: list[tuple[float, float, float, int | None]] = []
         for idx, pk in enumerate(self.peaks):
             r = 0.0
             if pk.height_m > floor > 0:
