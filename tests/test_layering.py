@@ -25,9 +25,10 @@ SRC = Path(__file__).parents[1] / "src" / "gpmform"
 # module without a floor fails test_every_module_has_a_floor instead of landing anywhere.
 #
 #   floor  name            modules                              why here
-#   0      helpers         _backend, _files, _json, _limits     leaves: atomic files, strict
-#                                                               JSON, the CasADi/NumPy switch,
-#                                                               the options' work bounds
+#   0      helpers         _backend, _choices, _files, _json,   leaves: atomic files, strict
+#                          _limits                              JSON, the CasADi/NumPy switch,
+#                                                               the names chosen among, the
+#                                                               options' work bounds
 #   1      engine          ocp                                  optimal control, no quadrotors
 #   2      models          vehicle, wind, world, examples       physics (examples: the
 #                                                               engine's worked problems)
@@ -45,7 +46,17 @@ SRC = Path(__file__).parents[1] / "src" / "gpmform"
 #                          gpmform (root)                       from their flights); the names
 #   9      command line    cli                                  everything
 FLOORS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
-    (0, "helpers", ("gpmform._backend", "gpmform._files", "gpmform._json", "gpmform._limits")),
+    (
+        0,
+        "helpers",
+        (
+            "gpmform._backend",
+            "gpmform._choices",
+            "gpmform._files",
+            "gpmform._json",
+            "gpmform._limits",
+        ),
+    ),
     (1, "engine", ("gpmform.ocp",)),
     (2, "models", ("gpmform.vehicle", "gpmform.wind", "gpmform.world", "gpmform.examples")),
     (3, "scenario", ("gpmform.scenario",)),

@@ -2,7 +2,7 @@
 (strict for ``gpmform.ocp``), run as a test so that CI's one command (``.ci/run``) runs it.
 
 mypy keeps its incremental cache in ``.mypy_cache`` at the repository root: a clean clone
-checks everything once (about 20 s on 2 cores), later runs only what changed.
+checks everything once (17 s on 2 cores), later runs only what changed.
 """
 
 from __future__ import annotations

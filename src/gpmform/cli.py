@@ -14,10 +14,19 @@ import math
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import NoReturn
+from typing import NoReturn, TypeAlias
 
+from gpmform._choices import (
+    BUILTIN_SCENARIOS,
+    EXPORT_FORMATS,
+    EXPORT_FRAMES,
+    EXPORT_ORIGINS,
+    FORMULATIONS,
+    QGC_FIRMWARES,
+    SIMULATORS,
+)
 from gpmform._limits import (
     DPI_RANGE,
     FPS_RANGE,
@@ -69,7 +78,10 @@ class _Parser(argparse.ArgumentParser):
 
 class _Choices:
     """The names of a registry, read when argparse first needs them (to check a value or
-    to list them in a command's help), so that ``gpmform --help`` loads no solver code."""
+    to list them in a command's help), so that ``gpmform --help`` loads no solver code.
+    For the solvers only: the engine's registry (:data:`gpmform.ocp.REGISTRY`) loads
+    CasADi, and the engine imports nothing of gpmform, so its names cannot sit in
+    :mod:`gpmform._choices` with the others."""
 
     def __init__(self, module: str, name: str):
         self._where = (module, name)
@@ -93,13 +105,15 @@ class _Choices:
         return len(self._get())
 
 
-#: the planner's solvers, the built-in scenarios, the export formats: their registries'
+#: the planner's solvers: the registry's names (:data:`gpmform.options.PLANNERS`)
 _SOLVERS = _Choices("gpmform.options", "PLANNERS")
-_BUILTIN = _Choices("gpmform.scenario", "BUILTIN_SCENARIOS")
-_FORMATS = _Choices("gpmform.export", "FORMATS")
+_BUILT_IN = ", ".join(BUILTIN_SCENARIOS)
+
+_Subparsers: TypeAlias = "argparse._SubParsersAction[_Parser]"
 
 
 def _parser() -> argparse.ArgumentParser:
+    """The command line: one parser per command, each added by its own function."""
     ap = _Parser(
         prog="gpmform",
         description="Energy-optimal leader-follower quadrotor formation planning with the "
@@ -111,7 +125,20 @@ def _parser() -> argparse.ArgumentParser:
 
     ap.add_argument("--version", action="version", version=f"gpmform {__version__}")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+    for add in (
+        _plan_parser,
+        _report_parser,
+        _animate_parser,
+        _scenario_parser,
+        _simulate_parser,
+        _export_parser,
+        _sweep_parser,
+    ):
+        add(sub)
+    return ap
 
+
+def _plan_parser(sub: _Subparsers) -> None:
     p = sub.add_parser(
         "plan",
         help="plan a formation flight and verify it",
@@ -128,13 +155,11 @@ def _parser() -> argparse.ArgumentParser:
         "scenario",
         nargs="?",
         default="seed",
-        help="a scenario TOML file, or 'seed' (default) or 'seed-world' (built in)",
+        help=f"a scenario TOML file, or a built-in one: {_BUILT_IN} (default: %(default)s)",
     )
     p.add_argument("--out", default="gpmform-out", help="output directory (default: %(default)s)")
     p.add_argument(
-        "--formulation",
-        choices=("transformed", "joint"),
-        help="override solver.formulation of the scenario",
+        "--formulation", choices=FORMULATIONS, help="override solver.formulation of the scenario"
     )
     p.add_argument(
         "--solver", choices=_SOLVERS, metavar="NAME", help="override solver.name: %(choices)s"
@@ -151,7 +176,10 @@ def _parser() -> argparse.ArgumentParser:
         "100 runs; docs/scenario.md); a scenario with a [robust] table plans so anyway",
     )
     _verbosity(p)
+    p.set_defaults(run=_cmd_plan)
 
+
+def _report_parser(sub: _Subparsers) -> None:
     r = sub.add_parser(
         "report",
         help="write the interactive report.html of a plan folder",
@@ -166,7 +194,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("dir", help="a plan folder (the --out of `gpmform plan`)")
     r.add_argument("--out", help="the HTML file (default: DIR/report.html)")
     _verbosity(r)
+    r.set_defaults(run=_cmd_report)
 
+
+def _animate_parser(sub: _Subparsers) -> None:
     a = sub.add_parser(
         "animate",
         help="render the flight as a GIF or MP4",
@@ -203,7 +234,10 @@ def _parser() -> argparse.ArgumentParser:
         "%(default)s)",
     )
     _verbosity(a)
+    a.set_defaults(run=_cmd_animate)
 
+
+def _scenario_parser(sub: _Subparsers) -> None:
     s = sub.add_parser(
         "scenario",
         help="show or check scenarios",
@@ -211,6 +245,7 @@ def _parser() -> argparse.ArgumentParser:
         epilog=_epilog("gpmform scenario show seed > my.toml", "gpmform scenario check my.toml"),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    s.set_defaults(usage=s)  # without an action: its help
     ssub = s.add_subparsers(dest="scenario_command", metavar="ACTION")
     show = ssub.add_parser(
         "show",
@@ -222,11 +257,12 @@ def _parser() -> argparse.ArgumentParser:
         "name",
         nargs="?",
         default="seed",
-        choices=_BUILTIN,
+        choices=BUILTIN_SCENARIOS,
         metavar="NAME",
         help="a built-in scenario: %(choices)s (default: %(default)s)",
     )
     _verbosity(show)
+    show.set_defaults(run=_cmd_scenario_show)
     chk = ssub.add_parser(
         "check",
         help="validate a scenario file without solving",
@@ -235,7 +271,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     chk.add_argument("file")
     _verbosity(chk)
+    chk.set_defaults(run=_cmd_scenario_check)
 
+
+def _simulate_parser(sub: _Subparsers) -> None:
     sim = sub.add_parser(
         "simulate",
         help="fly a plan closed loop in perturbed winds (Monte Carlo on Dask)",
@@ -248,7 +287,7 @@ def _parser() -> argparse.ArgumentParser:
     _flight_options(sim, default_runs=20)
     sim.add_argument(
         "--simulator",
-        choices=("builtin", "rotorpy"),
+        choices=SIMULATORS,
         default="builtin",
         help="builtin: gpmform's own model and controller; rotorpy: RotorPy's Multirotor "
         "with its SE3Control, beside the builtin (needs gpmform[rotorpy]) (default: "
@@ -256,7 +295,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     _verbosity(sim)
+    sim.set_defaults(run=_cmd_simulate)
 
+
+def _export_parser(sub: _Subparsers) -> None:
     ex = sub.add_parser(
         "export",
         help="export a plan for flight stacks and simulators",
@@ -271,7 +313,9 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     ex.add_argument("dir", help="a plan folder (the --out of `gpmform plan`)")
-    ex.add_argument("--format", required=True, choices=_FORMATS, metavar="NAME", help="%(choices)s")
+    ex.add_argument(
+        "--format", required=True, choices=EXPORT_FORMATS, metavar="NAME", help="%(choices)s"
+    )
     ex.add_argument("--out", help="file or folder to write (default: DIR/export/...)")
     ex.add_argument(
         "--rate",
@@ -287,19 +331,19 @@ def _parser() -> argparse.ArgumentParser:
     )
     ex.add_argument(
         "--frame",
-        choices=("enu", "ned"),
+        choices=EXPORT_FRAMES,
         default="enu",
         help="axes of csv and parquet (default: %(default)s)",
     )
     ex.add_argument(
         "--firmware",
-        choices=("px4", "ardupilot"),
+        choices=QGC_FIRMWARES,
         default="px4",
         help="autopilot of the qgc missions (default: %(default)s)",
     )
     ex.add_argument(
         "--local-origin",
-        choices=("plan", "start"),
+        choices=EXPORT_ORIGINS,
         default="plan",
         help="origin of csv and parquet positions: the plan's, or each vehicle's home, the "
         "ground under its start, as PX4's local frame has it when armed there (default: "
@@ -328,7 +372,10 @@ def _parser() -> argparse.ArgumentParser:
         "by sqrt(s)); refused when the scaled flight breaks a Crazyflie's limits",
     )
     _verbosity(ex)
+    ex.set_defaults(run=_cmd_export)
 
+
+def _sweep_parser(sub: _Subparsers) -> None:
     sw = sub.add_parser(
         "sweep",
         help="plan (and fly) a scenario for each value of a field, on Dask",
@@ -337,7 +384,7 @@ def _parser() -> argparse.ArgumentParser:
         "and OUT/variant-NNN/.",
         epilog="example: gpmform sweep seed --vary wind.gust.v_max_mps=2:8:7 --out sweep/gust",
     )
-    sw.add_argument("scenario", help="a scenario TOML file, 'seed' or 'seed-world'")
+    sw.add_argument("scenario", help=f"a scenario TOML file, or a built-in one: {_BUILT_IN}")
     sw.add_argument(
         "--vary",
         action="append",
@@ -350,7 +397,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     _flight_options(sw, default_runs=0)
     _verbosity(sw)
-    return ap
+    sw.set_defaults(run=_cmd_sweep)
 
 
 def _flight_options(p: argparse.ArgumentParser, default_runs: int) -> None:
@@ -466,47 +513,38 @@ def _run(argv: list[str] | None) -> int:
         args = ap.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on bad arguments, 0 on --help
         return int(exc.code or 0)
-    commands = {
-        "plan": _cmd_plan,
-        "simulate": _cmd_simulate,
-        "sweep": _cmd_sweep,
-        "report": _cmd_report,
-        "animate": _cmd_animate,
-        "export": _cmd_export,
-    }
-    if args.command == "scenario":
-        return _cmd_scenario(args, ap)
-    if args.command in commands:
-        return commands[args.command](args)
-    ap.print_help()
-    return EXIT_BAD_INPUT
+    run: Callable[[argparse.Namespace], int] | None = getattr(args, "run", None)
+    if run is None:  # no command, or a command without its action: that parser's help
+        getattr(args, "usage", ap).print_help()
+        return EXIT_BAD_INPUT
+    return run(args)
 
 
-def _cmd_scenario(args: argparse.Namespace, ap: argparse.ArgumentParser) -> int:
-    from gpmform.scenario import ScenarioError, load_scenario, seed_toml_text
+def _cmd_scenario_show(args: argparse.Namespace) -> int:
+    from gpmform.scenario import seed_toml_text
 
-    if args.scenario_command == "show":
-        sys.stdout.write(seed_toml_text(args.name))
-        return EXIT_OK
-    if args.scenario_command == "check":
-        from gpmform.formation import build_model
-        from gpmform.planning import PlanningError, precheck
+    sys.stdout.write(seed_toml_text(args.name))
+    return EXIT_OK
 
-        try:
-            scn = load_scenario(args.file)
-            precheck(build_model(scn))  # what `plan` rejects before solving, rejected here too
-        except (ScenarioError, PlanningError) as exc:
-            _error(str(exc))
-            return EXIT_BAD_INPUT
-        if not args.quiet:
-            print(
-                f"{args.file}: valid scenario {scn.name!r}: {len(scn.keepouts)} keep-out "
-                f"cylinders, {scn.mission.duration_s:g} s, formulation "
-                f"{scn.solver.formulation}, solver {scn.solver.name}"
-            )
-        return EXIT_OK
-    ap.parse_args(["scenario", "--help"])
-    return EXIT_BAD_INPUT
+
+def _cmd_scenario_check(args: argparse.Namespace) -> int:
+    from gpmform.formation import build_model
+    from gpmform.planning import PlanningError, precheck
+    from gpmform.scenario import ScenarioError, load_scenario
+
+    try:
+        scn = load_scenario(args.file)
+        precheck(build_model(scn))  # what `plan` rejects before solving, rejected here too
+    except (ScenarioError, PlanningError) as exc:
+        _error(str(exc))
+        return EXIT_BAD_INPUT
+    if not args.quiet:
+        print(
+            f"{args.file}: valid scenario {scn.name!r}: {len(scn.keepouts)} keep-out "
+            f"cylinders, {scn.mission.duration_s:g} s, formulation "
+            f"{scn.solver.formulation}, solver {scn.solver.name}"
+        )
+    return EXIT_OK
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:

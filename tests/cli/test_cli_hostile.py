@@ -191,7 +191,7 @@ def test_ctrl_c_inside_a_command_is_one_line_and_130(monkeypatch, capsys):
     def interrupted(*args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "_cmd_scenario", interrupted)
+    monkeypatch.setattr(cli, "_cmd_scenario_check", interrupted)
     assert main(["scenario", "check", "seed"]) == 130
     assert _one_line(capsys) == "gpmform: error: interrupted"
 
@@ -203,7 +203,7 @@ def test_an_import_stopped_by_ctrl_c_is_an_interrupt(monkeypatch, capsys):
         except KeyboardInterrupt:
             raise ImportError("numpy failed to import") from None
 
-    monkeypatch.setattr(cli, "_cmd_scenario", import_stopped)
+    monkeypatch.setattr(cli, "_cmd_scenario_check", import_stopped)
     assert main(["scenario", "check", "seed"]) == 130
 
 
@@ -211,7 +211,7 @@ def test_an_unexpected_error_is_one_line_exit_1_and_v_shows_the_traceback(monkey
     def bug(*args):
         raise ZeroDivisionError("float division by zero")
 
-    monkeypatch.setattr(cli, "_cmd_scenario", bug)
+    monkeypatch.setattr(cli, "_cmd_scenario_check", bug)
     assert main(["scenario", "check", "seed"]) == 1
     line = _one_line(capsys)
     assert "ZeroDivisionError" in line and "-v" in line

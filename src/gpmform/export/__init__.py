@@ -23,13 +23,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from gpmform._choices import EXPORT_FORMATS
+
 from .common import ExportError, ExportResult
 from .crazyswarm import DEFAULT_TOLERANCE_M
 from .qgc import DEFAULT_SPACING_M
 
 __all__ = ["FORMATS", "ExportError", "ExportResult", "default_out", "export"]
 
-FORMATS = ("csv", "parquet", "crazyswarm", "rosbag2", "qgc")
+FORMATS = EXPORT_FORMATS
 
 _DEFAULT_NAMES = {
     "csv": "setpoints.csv",

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gpmform._choices import QGC_FIRMWARES
 from gpmform._files import write_text
 from gpmform._limits import MAX_WAYPOINTS, SPACING_RANGE_M
 from gpmform.world.site import Site
@@ -56,7 +57,7 @@ MAV_FRAME_MISSION = 2
 MAV_TYPE_QUADROTOR = 2
 MAV_AUTOPILOT_GENERIC = 0
 #: ``--firmware``: the MAV_AUTOPILOT of the mission file (QGroundControl's firmwareType)
-FIRMWARES = {"px4": 12, "ardupilot": 3}
+FIRMWARES = dict(zip(QGC_FIRMWARES, (12, 3), strict=True))  # PX4 12, ARDUPILOTMEGA 3
 #: QGroundControl's AltMode for MAV_FRAME_GLOBAL items (QGroundControlQmlGlobal::AltMode:
 #: Mixed 0, Relative 1, Absolute 2)
 QGC_ALTITUDE_ABSOLUTE = 2

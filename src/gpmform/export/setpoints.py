@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gpmform._choices import EXPORT_FRAMES, EXPORT_ORIGINS
 from gpmform._files import atomic_path, write_text
 
 from .common import ExportError, ExportResult, check_finite, needs
@@ -25,6 +26,7 @@ from .frames import enu_to_ned, yaw_enu_to_ned
 
 __all__ = [
     "COLUMNS",
+    "FRAMES",
     "ORIGINS",
     "UNITS",
     "home_points",
@@ -37,7 +39,9 @@ COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "yaw", "yaw_r
            "timestamp_us")  # fmt: skip
 UNITS = ("s", "m", "m", "m", "m/s", "m/s", "m/s", "m/s^2", "m/s^2", "m/s^2", "rad", "rad/s", "N",
          "us")  # fmt: skip
-ORIGINS = ("plan", "start")
+ORIGINS = EXPORT_ORIGINS
+#: the axes of the positions: east-north-up (the plan's) or north-east-down
+FRAMES = EXPORT_FRAMES
 #: appended when the plan has a ``[site]``: WGS 84 position and altitude (the site's datum,
 #: mean sea level for SRTM) of each sample
 GEO_COLUMNS = ("lat_deg", "lon_deg", "alt_m")
@@ -63,7 +67,7 @@ def setpoint_table(
 ) -> tuple[list[str], np.ndarray]:
     """Vehicle names (one per row) and the numeric columns of :func:`columns`, shape
     (V N, 14), or (V N, 17) with a site's latitude, longitude and altitude."""
-    if frame not in ("enu", "ned"):
+    if frame not in FRAMES:
         raise ExportError(f"--frame must be 'enu' or 'ned' (got {frame!r})")
     if local_origin not in ORIGINS:
         raise ExportError(f"--local-origin must be 'plan' or 'start' (got {local_origin!r})")

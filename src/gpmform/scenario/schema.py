@@ -12,6 +12,7 @@ from typing import Any, Literal, overload
 import numpy as np
 
 from gpmform._backend import shown
+from gpmform._choices import BUILTIN_SCENARIOS, FORMULATIONS
 from gpmform.vehicle import VehicleParams
 from gpmform.wind import WindField, absolute_field, wind_from_dict
 from gpmform.world import KeepOut, Terrain, terrain_from_dict
@@ -431,9 +432,7 @@ class SolverSettings:
         _known("solver", d, cls)
         kw: dict[str, Any] = {}
         if "formulation" in d:
-            kw["formulation"] = _choice(
-                "solver.formulation", d["formulation"], ("transformed", "joint")
-            )
+            kw["formulation"] = _choice("solver.formulation", d["formulation"], FORMULATIONS)
         if "name" in d:
             from gpmform.ocp import REGISTRY  # the solvers a plan chooses among
 
@@ -988,11 +987,6 @@ def _check_peak_overlaps(terrain: Terrain, limits: Limits) -> None:
 def _prefixed(section: str, exc: Exception) -> str:
     msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     return msg if msg.startswith(section) else f"{section}: {msg}"
-
-
-#: built-in scenarios: the seed, the seed with its formation translating (``world``), and a
-#: real site over SRTM elevation data (``front-range.toml``, its data in ``data/``)
-BUILTIN_SCENARIOS = ("seed", "seed-world", "front-range", "ridge")
 
 
 def seed_toml_text(name: str = "seed") -> str:

@@ -22,6 +22,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from gpmform._choices import SIMULATORS
 from gpmform._json import finite_or_null
 from gpmform.planfolder import Plan
 
@@ -80,9 +81,6 @@ class MonteCarloSettings:
             out["simulator"] = self.simulator
             out["rotorpy_gains"] = SE3Gains().as_dict()
         return out
-
-
-SIMULATORS = ("builtin", "rotorpy")
 
 
 # ---------------------------------------------------------------------- one run (a task)
