@@ -456,7 +456,7 @@ def initial_guess(
         follow=_terrain_follow(model),
     )
     t_flight, _ = model.flight_span()
-    parts = [(tg + t_flight, xg, ug)]
+    parts: list[tuple[np.ndarray, ...]] = [(tg + t_flight, xg, ug)]
     mg = (model.params.mass_kg, model.params.gravity)
     for span in model.phases:
         if span.name == "takeoff":
@@ -719,7 +719,8 @@ def _transformed_stage(pl: _Planner, st: _Start) -> _Solved:
     n_nodes = sum(ph.mesh.n_nodes for ph in st.problem.phases)
     pl.say(f"solving transformed problem with {name} ({n_nodes} nodes)")
     tr_scn = scn.with_solver(formulation="transformed")
-    prob, model, first, start = st.problem, pl.model, pl.options("first"), {}
+    prob, model, first = st.problem, pl.model, pl.options("first")
+    start: dict[str, Any] = {}
     sol: ocp.Solution | None = None
     if scn.mission.duration_range_s is not None:
         prob, model, start, first, s0 = _free_time_start(
@@ -892,7 +893,7 @@ def _warm_start(prob: ocp.Problem, model: FormationModel, warm: Plan | None) -> 
     laid out alike (the transformed formulation, the same frame, vehicles and scale);
     whether it did."""
     sol = getattr(warm, "solution", None)
-    if sol is None or warm.formulation != "transformed":
+    if warm is None or sol is None or warm.formulation != "transformed":
         return False
     if model.scenario.solver.formulation != "transformed" or warm.model.layout != model.layout:
         return False
@@ -1025,6 +1026,7 @@ def formation_samples(
         rates = np.empty((n_v, t.size, 12))
         lay = model.layout
         states[0], controls[0], rates[0] = lay.state(x), lay.controls(x, u), xd[:, 0:12]
+        assert model.follower_fun is not None and model.follower_rate_fun is not None
         ff = model.follower_fun.map(t.size)
         fr = model.follower_rate_fun.map(t.size)
         for i in range(1, n_v):
@@ -1053,6 +1055,7 @@ def _seed_objective(model: FormationModel, scn: Scenario, sol: ocp.Solution) -> 
         return float(w @ np.sum(u[:, 0 : 4 * model.n_vehicles] ** 2, axis=1))
     if model.rotating:
         total = w @ np.sum(model.layout.controls(ps.x_nodes, u) ** 2, axis=1)
+        assert model.follower_fun is not None  # the heading frame builds it
         ff = model.follower_fun.map(ps.t_nodes.size)
         for r in model.slots[1:]:
             ui = np.asarray(ff(ps.t_nodes[None, :], ps.x_nodes.T, u.T, r)[1]).T
@@ -1112,7 +1115,7 @@ def _phase_table(
                 "shaft_Wh": wh["shaft"],
                 "electrical_Wh": wh["electrical"],
                 "objective_dense_grid": j,
-                **({"ground_m": list(p.ground)} if p.on_ground else {}),
+                **({"ground_m": list(p.ground)} if p.ground is not None else {}),
             }
         )
     return rows

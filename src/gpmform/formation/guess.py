@@ -138,8 +138,8 @@ def shortest_path(
 def straight_guess(
     t0: float,
     tf: float,
-    a: np.ndarray,
-    b: np.ndarray,
+    a: Any,
+    b: Any,
     yaw: tuple[float, float],
     mass_kg: float,
     gravity: float,

@@ -17,7 +17,7 @@ import numpy as np
 from gpmform import vehicle as veh
 from gpmform.scenario import Scenario
 from gpmform.scenario.heading import reference_heading_deg, state_bounds, wrap_angle, yaw_band
-from gpmform.wind import HybridWind
+from gpmform.wind import WindField
 from gpmform.world import KeepOut, Terrain
 from gpmform.world.clearance import height_above
 from gpmform.world.obstacles import axis_distance_sq
@@ -70,7 +70,7 @@ class FormationModel:
 
     scenario: Scenario
     params: veh.VehicleParams
-    wind: HybridWind
+    wind: WindField
     terrain: Terrain
     keepouts: tuple[KeepOut, ...]
     offsets: np.ndarray  # (V, 3): p_L - p_i in world axes at the reference heading
@@ -245,7 +245,7 @@ def _sin(a: Any) -> Any:
     return np.sin(a) if isinstance(a, float | int | np.ndarray) else ca.sin(a)
 
 
-def rhs_in_wind(wind: HybridWind, params: veh.VehicleParams, t: Any, x: Any, u: Any) -> Any:
+def rhs_in_wind(wind: WindField, params: veh.VehicleParams, t: Any, x: Any, u: Any) -> Any:
     """The vehicle model with the wind at the vehicle's own position (CasADi or NumPy)."""
     return veh.rhs(x, u, wind.velocity_world(t, x[0:3]), params)
 
@@ -329,7 +329,8 @@ def follower_motion(
     c, s = ca.cos(psi), ca.sin(psi)
     rw = ca.vertcat(c * r[0] - s * r[1], s * r[0] + c * r[1], r[2])
     perp = ca.vertcat(-rw[1], rw[0], 0.0)  # e_z x R r
-    k, dk, ddk = layout.scale(x, u)[0:3] if layout.scaling else (1.0, 0.0, 0.0)
+    scale = layout.scale(x, u)  # None: a formation of fixed size
+    k, dk, ddk = scale[0:3] if scale is not None else (1.0, 0.0, 0.0)
     pos = xl[0:3] + k * rw
     vel = xl[3:6] + dk * rw + k * dpsi * perp
     acc = (
@@ -361,7 +362,7 @@ def follower_motion(
         return v + kk * w_ax * v / ca.sqrt(ca.sqrt(v * v + p.thrust_smooth_N**2)) - mag
 
     g0 = residual(u1)
-    v1 = ca.SX.sym("v1") if isinstance(u1, ca.SX) else ca.MX.sym("v1")
+    v1: Any = ca.SX.sym("v1") if isinstance(u1, ca.SX) else ca.MX.sym("v1")  # u1's kind
     dg = ca.substitute(ca.jacobian(residual(v1), v1), v1, u1)
     u1 = u1 - g0 / dg
     xi = ca.vertcat(pos, vel, att, psi, datt, dpsi)
@@ -384,7 +385,7 @@ def follower_motion(
     return xi, ui, acc
 
 
-def _wind_depends_on(field: HybridWind) -> tuple[bool, bool]:
+def _wind_depends_on(field: WindField) -> tuple[bool, bool]:
     """(depends on horizontal position, depends on height) of the wind field."""
     t = ca.SX.sym("t")
     p = ca.SX.sym("p", 3)
@@ -421,7 +422,7 @@ def mission_phases(model: FormationModel) -> tuple[PhaseSpan, ...]:
     out: list[PhaseSpan] = []
     t = 0.0
     if m.takeoff is not None:
-        xy = m.takeoff.ground_m or tuple(m.start_m[:2])
+        xy = m.takeoff.ground_m or (m.start_m[0], m.start_m[1])
         g = _ground_point(model, xy, model.start_yaw)
         T = m.takeoff.duration_s or ground_phase_s(m.start_m[2] - g[2], vz)
         out.append(PhaseSpan("takeoff", 0.0, T, g, model.start_yaw))
@@ -429,7 +430,7 @@ def mission_phases(model: FormationModel) -> tuple[PhaseSpan, ...]:
     out.append(PhaseSpan("leader", t, t + m.duration_s))
     t += m.duration_s
     if m.landing is not None:
-        xy = m.landing.ground_m or tuple(m.goal_m[:2])
+        xy = m.landing.ground_m or (m.goal_m[0], m.goal_m[1])
         g = _ground_point(model, xy, model.heading_ref)
         T = m.landing.duration_s or ground_phase_s(m.goal_m[2] - g[2], vz)
         out.append(PhaseSpan("landing", t, t + T, g, model.heading_ref))

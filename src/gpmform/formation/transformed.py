@@ -87,14 +87,16 @@ def boundary_conditions(model: FormationModel, phase: str = "leader") -> tuple[l
     m = model.scenario.mission
     span = {p.name: p for p in model.phases}
     free = [None] * 9
+    if phase in ("takeoff", "landing"):
+        g = span[phase]
+        assert g.ground is not None  # a ground phase stands on the ground (mission_phases)
+        ground = list(g.ground)
     if phase == "takeoff":
-        g = span["takeoff"]
-        return [*g.ground, 0.0, 0.0, 0.0, 0.0, 0.0, g.yaw, 0.0, 0.0, 0.0], [*m.start_m, *free]
+        return [*ground, 0.0, 0.0, 0.0, 0.0, 0.0, g.yaw, 0.0, 0.0, 0.0], [*m.start_m, *free]
     if phase == "landing":
-        g = span["landing"]
         # the world frame's slots do not turn: its leader may land at any yaw
         yaw = g.yaw if model.rotating else None
-        return [*m.goal_m, *free], [*g.ground, 0.0, 0.0, 0.0, 0.0, 0.0, yaw, 0.0, 0.0, 0.0]
+        return [*m.goal_m, *free], [*ground, 0.0, 0.0, 0.0, 0.0, 0.0, yaw, 0.0, 0.0, 0.0]
     init = [
         *m.start_m,
         *m.start_velocity_mps,
@@ -473,7 +475,7 @@ def add_rotor_constraint(
     each = controls or vehicle_controls
 
     def rotor_thrust(t, x, u, prm):
-        out = []
+        out: list[Any] = []
         for ui in each(t, x, u, prm):
             w2 = rotor_speeds_squared(ui, p)
             out.extend(p.k_thrust * w2[i] for i in range(4))
@@ -524,7 +526,7 @@ def build_transformed(
             "landing phases is not supported; re-plan its formation flight without them"
         )
     meshes = mesh if isinstance(mesh, dict) else {"leader": mesh}
-    phases = []
+    phases: list[ocp.Phase] = []
     for span in model.phases:
         ph = _leader_phase(prob, model, span, meshes[span.name], replan=replan, screened=screened)
         if phases:

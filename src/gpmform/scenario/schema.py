@@ -7,13 +7,14 @@ import tomllib
 from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
 from gpmform._backend import shown
+from gpmform._choices import BUILTIN_SCENARIOS, FORMULATIONS
 from gpmform.vehicle import VehicleParams
-from gpmform.wind import HybridWind, absolute_field, wind_from_dict
+from gpmform.wind import WindField, absolute_field, wind_from_dict
 from gpmform.world import KeepOut, Terrain, terrain_from_dict
 from gpmform.world.nofly import zones_from_scenario
 from gpmform.world.site import Site, geo_point, site_from_dict
@@ -56,6 +57,12 @@ def _fix(fix: str) -> str:
     return f"; {fix}" if fix else ""
 
 
+@overload
+def _vec(path: str, v: Any, n: Literal[2], fix: str = "") -> tuple[float, float]: ...
+@overload
+def _vec(path: str, v: Any, n: Literal[3], fix: str = "") -> tuple[float, float, float]: ...
+@overload
+def _vec(path: str, v: Any, n: int, fix: str = "") -> tuple[float, ...]: ...
 def _vec(path: str, v: Any, n: int, fix: str = "") -> tuple[float, ...]:
     if not isinstance(v, list | tuple) or len(v) != n:
         raise ScenarioError(f"{path} must be a list of {n} numbers (got {shown(v)}){_fix(fix)}")
@@ -473,9 +480,7 @@ class SolverSettings:
         _known("solver", d, cls)
         kw: dict[str, Any] = {}
         if "formulation" in d:
-            kw["formulation"] = _choice(
-                "solver.formulation", d["formulation"], ("transformed", "joint")
-            )
+            kw["formulation"] = _choice("solver.formulation", d["formulation"], FORMULATIONS)
         if "name" in d:
             from gpmform.ocp import REGISTRY  # the solvers a plan chooses among
 
@@ -697,7 +702,7 @@ class Scenario:
     formation: Formation
     limits: Limits
     vehicle: VehicleParams
-    wind: HybridWind
+    wind: WindField
     terrain: Terrain
     keepouts: tuple[KeepOut, ...]
     solver: SolverSettings
@@ -799,6 +804,7 @@ def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) ->
     mission_d = _table("mission", d.get("mission", {}))
     if geo:
         mission_d = {k: v for k, v in mission_d.items() if k not in geo}
+        assert site is not None  # _resolve_files refuses *_geo without a [site]
         for k, (lat, lon, _) in geo.items():  # provisional: the heights need the terrain
             x, y, _ = site.to_local(lat, lon, site.alt_m)
             mission_d[f"{k[: -len('_geo')]}_m"] = (float(x), float(y), 0.0)
@@ -819,6 +825,7 @@ def scenario_from_dict(d: dict[str, Any], base_dir: str | Path | None = None) ->
     except (TypeError, ValueError) as exc:
         raise ScenarioError(_prefixed("terrain", exc)) from None
     if geo:
+        assert site is not None  # as above
         mission = _geo_heights(mission, geo, site, terrain)
     try:
         wind = wind_from_dict(
@@ -994,7 +1001,7 @@ def _geo_heights(
     the ground (the raster's ground for an elevation model)."""
     from dataclasses import replace
 
-    kw = {}
+    kw: dict[str, Any] = {}
     for key, (lat, lon, hag) in geo.items():
         local = f"{key[: -len('_geo')]}_m"
         if hasattr(terrain, "ground_at_geodetic"):
@@ -1046,11 +1053,6 @@ def _check_peak_overlaps(terrain: Terrain, limits: Limits) -> None:
 def _prefixed(section: str, exc: Exception) -> str:
     msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     return msg if msg.startswith(section) else f"{section}: {msg}"
-
-
-#: built-in scenarios: the seed, the seed with its formation translating (``world``), and a
-#: real site over SRTM elevation data (``front-range.toml``, its data in ``data/``)
-BUILTIN_SCENARIOS = ("seed", "seed-world", "seed-ground", "front-range", "ridge")
 
 
 #: built-in scenarios written as edits of seed.toml: (line, replacement) pairs

@@ -116,7 +116,7 @@ class Flight:
         bounds = self.bound_excess()
         states_only = [v for k, v in bounds.items() if k.startswith("state.")]
         min_sep = min_separation(s[..., 0:3])
-        m = {
+        m: dict[str, Any] = {
             "max_formation_error_m": float(self.formation_error.max()),
             "max_tracking_error_m": float(self.tracking_error.max()),
             "rms_tracking_error_m": float(np.sqrt(np.mean(self.tracking_error**2))),

@@ -32,7 +32,7 @@ def height_above(height: Any, px: Any, py: Any, pz: Any) -> Any:
     return pz - height(px, py)
 
 
-def separation_sq(a: Sequence[Any], b: Sequence[Any]) -> Any:
+def separation_sq(a: Any, b: Any) -> Any:
     """|a - b|^2 [m^2] of two positions given as (x, y, z) components (CasADi or NumPy):
     the joint formulation's separation rows and the checks' distances."""
     return sum((a[k] - b[k]) ** 2 for k in range(3))
