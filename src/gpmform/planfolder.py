@@ -39,8 +39,8 @@ import shutil
 import tempfile
 import warnings
 import zipfile
-from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable, Iterable, Iterator, Mapping, MutableMapping
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +59,7 @@ __all__ = [
     "FORMAT_VERSION",
     "Plan",
     "PlanFolderError",
+    "PlanSummary",
     "check_out_dir",
     "read_plan",
     "writing",
@@ -86,6 +87,129 @@ _PHASE_ARRAYS = (
 
 class PlanFolderError(ValueError):
     """A plan folder that cannot be read or written; the message names the file and the fix."""
+
+
+# ---------------------------------------------------------------------- the summary
+@dataclass(eq=False)
+class PlanSummary(MutableMapping[str, Any]):
+    """What ``summary.json`` holds, typed: one attribute per entry (None where a plan has
+    none), in the file's order; entries this version does not know (a newer writer's) are
+    kept in ``extra`` and written back. It is also a mapping of the entries a plan has,
+    ``summary["objective"]`` as ``summary.objective``, so ``summary.json`` is written from
+    it (``dict(summary)``) and read back into it (:meth:`from_dict`).
+
+    The values are the plan's: status ``"verified"``, ``"unverified"`` or ``"failed"``,
+    the seed's J (``objective``, N^2 s), the NLP's, the dense grid's, times [s], counts,
+    the energy table (``gpmform.energy.energy_summary``), per-vehicle extremes, the
+    verification table, and what each planning stage adds (``phases``, ``screened_rows``,
+    ``free_time_start``, ``replan``, ``robust``, ...); docs/quickstart.md lists them.
+    """
+
+    status: str | None = None
+    scenario: str | None = None
+    formulation: str | None = None
+    solver: str | None = None
+    solver_status: str | None = None
+    objective: float | None = None
+    objective_weights: dict[str, float] | None = None
+    duration_s: float | None = None
+    nlp_objective: float | None = None
+    objective_dense_grid: float | None = None
+    energy: dict[str, Any] | None = None
+    rotor_coefficient_energy_J: float | None = None
+    solve_time_s: float | None = None
+    build_time_s: float | None = None
+    compiled: bool | None = None
+    iterations: int | None = None
+    nodes: int | None = None
+    segments: int | None = None
+    nlp_variables: int | None = None
+    nlp_constraints: int | None = None
+    mesh_iterations: int | None = None
+    mesh_error_estimate: float | None = None
+    refinement_stopped_by: str | None = None
+    vehicles: list[str] | None = None
+    formation_frame: str | None = None
+    formation_shape: str | None = None
+    min_scale: float | None = None
+    energy_by_vehicle: list[dict[str, Any]] | None = None
+    per_vehicle: list[dict[str, Any]] | None = None
+    max_dynamics_residual: float | None = None
+    max_bound_violation: float | None = None
+    min_obstacle_clearance_m: float | None = None
+    min_terrain_clearance_m: float | None = None
+    min_separation_m: float | None = None
+    max_formation_error_m: float | None = None
+    terminal_position_error_m: float | None = None
+    verification: dict[str, Any] | None = None
+    timings_s: dict[str, float] | None = None
+    phases: list[dict[str, Any]] | None = None
+    failure: str | None = None
+    stop_note: str | None = None
+    incomplete_stages: list[str] | None = None
+    free_time_start: dict[str, Any] | None = None
+    guess_note: str | None = None
+    warm_start: bool | None = None
+    screened_rows: dict[str, Any] | None = None
+    replan: dict[str, Any] | None = None
+    robust: dict[str, Any] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> PlanSummary:
+        """The summary of a mapping (``summary.json`` read back, or a planner's entries)."""
+        out = cls()
+        for k, v in d.items():
+            out[k] = v
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The entries as a plain dict, in the file's order."""
+        return dict(self.items())
+
+    # the mapping of the entries a plan has
+    def _known(self, key: str) -> bool:
+        return key in _SUMMARY_FIELDS
+
+    def __getitem__(self, key: str) -> Any:
+        if self._known(key):
+            value = getattr(self, key)
+            if value is None:
+                raise KeyError(key)
+            return value
+        return self.extra[key]
+
+    def __setitem__(self, key: str, value: Any) -> None:
+        if not isinstance(key, str):
+            raise TypeError(f"summary keys are strings (got {key!r})")
+        if self._known(key):
+            setattr(self, key, value)
+        else:
+            self.extra[key] = value
+
+    def __delitem__(self, key: str) -> None:
+        if self._known(key):
+            if getattr(self, key) is None:
+                raise KeyError(key)
+            setattr(self, key, None)
+        else:
+            del self.extra[key]
+
+    def __iter__(self) -> Iterator[str]:
+        for name in _SUMMARY_FIELDS:
+            if getattr(self, name) is not None:
+                yield name
+        yield from self.extra
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
+
+    def __repr__(self) -> str:
+        return f"PlanSummary({self.to_dict()!r})"
+
+
+#: the entries of a summary that are attributes (``extra`` holds the rest)
+_SUMMARY_FIELDS = tuple(f.name for f in fields(PlanSummary) if f.name != "extra")
 
 
 # ---------------------------------------------------------------------- the record
@@ -119,8 +243,8 @@ class Plan:
         None for a rigid formation (s = 1).
     checks : list of Check
         The verification table.
-    summary : dict
-        What ``summary.json`` holds.
+    summary : PlanSummary
+        What ``summary.json`` holds (a plain mapping given here is made one).
     phase : PhaseSolution or None
         The solved phase (nodes, costates, mesh); the transformed plan's is the leader's.
     solution : ocp.Solution or None
@@ -145,7 +269,7 @@ class Plan:
     offsets: np.ndarray
     formation_error: np.ndarray
     checks: list[Check]
-    summary: dict[str, Any]
+    summary: PlanSummary
     phase: PhaseSolution | None = None
     solution: Any = None
     details: dict[str, Any] = field(default_factory=dict)
@@ -156,6 +280,10 @@ class Plan:
     _model: Any = field(default=None, repr=False)
     _wind: np.ndarray | None = field(default=None, repr=False)
     _vehicle_wind: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.summary, PlanSummary):
+            self.summary = PlanSummary.from_dict(self.summary)
 
     @classmethod
     def from_trajectory(
@@ -187,7 +315,7 @@ class Plan:
             offsets=np.zeros((np.shape(states)[0], 3)),
             formation_error=np.zeros((*np.shape(states)[:2], 3)),
             checks=[],
-            summary={"status": "unverified", "formulation": formulation},
+            summary=PlanSummary(status="unverified", formulation=formulation),
             scale=None if scale is None else np.asarray(scale, dtype=float),
             _model=model,
         )
@@ -697,7 +825,7 @@ def read_plan(path: str | Path) -> Plan:
         offsets=offsets,
         formation_error=form,
         checks=checks,
-        summary=summary,
+        summary=PlanSummary.from_dict(summary),
         phase=_phase(data, d / "plan.npz"),
         details={"formation_error": form, **_power(data)},
         path=d,

@@ -48,7 +48,7 @@ from gpmform.formation.transformed import (
     terrain_row_bounds,
 )
 from gpmform.options import preset, stage_options
-from gpmform.planfolder import Plan
+from gpmform.planfolder import Plan, PlanSummary
 from gpmform.scenario import Scenario, load_scenario
 from gpmform.scenario.heading import wrap_angle
 from gpmform.vehicle import shaft_power
@@ -1261,7 +1261,7 @@ def make_plan(
         formation_error=details["formation_error"],
         scale=scale,
         checks=checks,
-        summary=summary,
+        summary=PlanSummary.from_dict(summary),
         phase=ps,
         solution=sol,
         details=details,

@@ -222,3 +222,26 @@ def test_power_travels_in_plan_npz_and_the_figure_needs_no_model(tmp_path, monke
     data["power_shaft"] = data["power_shaft"][:, :3]
     np.savez(tmp_path / "out" / "plan.npz", **data)
     assert "power" not in read_plan(tmp_path / "out").details
+
+
+def test_the_summary_is_typed_and_round_trips_through_summary_json(tmp_path):
+    from gpmform.planfolder import PlanSummary
+
+    p = _plan()
+    assert isinstance(p.summary, PlanSummary)
+    p.summary["a_newer_writers_key"] = {"kept": [1, 2]}  # not a field: kept in extra
+    p.write(tmp_path / "out")
+    on_disk = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert on_disk.pop("format_version") == FORMAT_VERSION
+    assert on_disk == p.summary.to_dict()  # written from it, in its order
+    assert list(on_disk) == list(p.summary)
+    back = read_plan(tmp_path / "out").summary
+    assert isinstance(back, PlanSummary) and back == p.summary
+    assert back.status == "unverified" and back.objective == 5.0
+    assert back.extra == {"a_newer_writers_key": {"kept": [1, 2]}}
+    # an entry a plan lacks is absent from the mapping, None as an attribute
+    assert back.energy is None and "energy" not in back and back.get("energy") is None
+    with pytest.raises(KeyError):
+        back["energy"]
+    back["stop_note"] = "x"
+    assert back.stop_note == "x" and back.pop("stop_note") == "x" and back.stop_note is None

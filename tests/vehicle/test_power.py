@@ -168,3 +168,17 @@ def test_inconsistent_coefficients_warn_naming_the_keys():
     assert VehicleParams().implied_figure_of_merit == pytest.approx(1.8975, abs=1e-4)
     with pytest.raises(ValueError, match="vehicle.figure_of_merit"):
         VehicleParams(figure_of_merit=0.95)
+
+
+def test_the_rotor_data_warning_points_at_the_callers_line(tmp_path):
+    """From Python the note names the user's line, not one of gpmform's."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "mine.py"
+    script.write_text('import gpmform\n\ns = gpmform.load_scenario("seed")\n')
+    r = subprocess.run(
+        [sys.executable, "-W", "always", str(script)], capture_output=True, text=True
+    )
+    first = r.stderr.splitlines()[0]
+    assert first.startswith(f"{script}:3: RotorDataWarning:"), r.stderr

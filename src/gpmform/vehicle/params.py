@@ -10,10 +10,12 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import sys
 import tomllib
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from gpmform._backend import check_real, shown
@@ -260,10 +262,27 @@ _WARNED: set[str] = set()
 
 
 def _warn_once(message: str) -> None:
-    """Warn once per process and message (every VehicleParams of a scenario is alike)."""
+    """Warn once per process and message (every VehicleParams of a scenario is alike),
+    attributed to the caller's line outside gpmform (not to a line of gpmform's own)."""
     if message not in _WARNED:
         _WARNED.add(message)
-        warnings.warn(message, RotorDataWarning, stacklevel=4)
+        warnings.warn(message, RotorDataWarning, stacklevel=_outside_gpmform())
+
+
+def _outside_gpmform() -> int:
+    """The ``stacklevel`` of the first frame outside the gpmform package, seen from the
+    function that calls ``warnings.warn`` (generated code, such as a dataclass's
+    ``__init__``, counts as the package's)."""
+    package = str(Path(__file__).resolve().parents[1])
+
+    def inside(name: str) -> bool:
+        return name.startswith("<") or str(Path(name).resolve()).startswith(package)
+
+    frame: FrameType | None = sys._getframe(2)
+    level = 2
+    while frame is not None and inside(frame.f_code.co_filename):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def _inconsistent_rotor_message(p: VehicleParams) -> str:
