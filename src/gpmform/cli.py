@@ -261,12 +261,14 @@ def _parser() -> argparse.ArgumentParser:
         "export",
         help="export a plan for flight stacks and simulators",
         description="Write the plan in DIR in a format that other tools read: csv or parquet "
-        "setpoints, Crazyswarm polynomials, a rosbag2 (MCAP) bag or QGroundControl missions. "
+        "setpoints, Crazyswarm polynomials, a rosbag2 (MCAP) bag, QGroundControl missions or "
+        "PX4 offboard setpoints with a MAVSDK script that streams them. "
         "Frames: ENU as the plan; NED for --frame ned and the qgc headings. See docs/export.md.",
         epilog=_epilog(
             "gpmform export gpmform-out --format csv --rate 50 --frame ned",
             "gpmform export gpmform-out --format crazyswarm --out cf/",
             "gpmform export gpmform-out --format qgc --origin 47.397742,8.545594,488",
+            "gpmform export gpmform-out --format px4 --out px4/ && python3 px4/stream.py",
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -277,7 +279,8 @@ def _parser() -> argparse.ArgumentParser:
         "--rate",
         type=float,
         metavar="HZ",
-        help="sample rate of csv, parquet and rosbag2 (default: the plan's)",
+        help="sample rate of csv, parquet and rosbag2 (default: the plan's) and px4 "
+        "(default: 50)",
     )
     ex.add_argument(
         "--origin",

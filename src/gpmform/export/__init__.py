@@ -14,6 +14,8 @@
                 mission time, ``nav_msgs/Path`` and ``trajectory_msgs/
                 MultiDOFJointTrajectory`` per vehicle (needs ``rosbags``)
 ``qgc``         a QGroundControl ``.plan`` mission per vehicle (geodetic, from an origin)
+``px4``         PX4 offboard setpoints per vehicle in NED from its own home, and a
+                MAVSDK script that streams them to all vehicles on one clock
 ==============  =========================================================================
 
 Exports read the plan record only (:mod:`gpmform.planfolder`); they never solve.
@@ -29,7 +31,7 @@ from .qgc import DEFAULT_SPACING_M
 
 __all__ = ["FORMATS", "ExportError", "ExportResult", "default_out", "export"]
 
-FORMATS = ("csv", "parquet", "crazyswarm", "rosbag2", "qgc")
+FORMATS = ("csv", "parquet", "crazyswarm", "rosbag2", "qgc", "px4")
 
 _DEFAULT_NAMES = {
     "csv": "setpoints.csv",
@@ -37,6 +39,7 @@ _DEFAULT_NAMES = {
     "crazyswarm": "crazyswarm",
     "rosbag2": "rosbag2",
     "qgc": "qgc",
+    "px4": "px4",
 }
 
 
@@ -64,14 +67,15 @@ def export(
     Parameters
     ----------
     plan : gpmform.Plan
-    format : {"csv", "parquet", "crazyswarm", "rosbag2", "qgc"}
+    format : {"csv", "parquet", "crazyswarm", "rosbag2", "qgc", "px4"}
     out : str or Path
-        A file (csv, parquet) or a folder (crazyswarm, qgc: one file per vehicle; rosbag2:
-        the bag folder). A folder holding an earlier export of the same format is replaced,
-        and a file is overwritten, only once the new export is complete: a failed export
-        leaves the earlier one as it was.
+        A file (csv, parquet) or a folder (crazyswarm, qgc, px4: one file per vehicle and
+        more; rosbag2: the bag folder). A folder holding an earlier export of the same
+        format is replaced, and a file is overwritten, only once the new export is
+        complete: a failed export leaves the earlier one as it was.
     rate_hz : float, optional
-        Sample rate of csv, parquet and rosbag2; default the plan's own sample rate.
+        Sample rate of csv, parquet and rosbag2, default the plan's own sample rate; of
+        px4, default :data:`~gpmform.export.px4.DEFAULT_RATE_HZ`.
     origin : str or (lat, lon, alt), optional
         The geodetic position of the plan's world origin (required by qgc).
     frame : {"enu", "ned"}
@@ -112,8 +116,11 @@ def export(
     out = Path(out)
     if not out.parent.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
-    plan_rate = 1.0 / float(plan.t[1] - plan.t[0])
-    rate = plan_rate if rate_hz is None else float(rate_hz)
+    if format == "px4":
+        from .px4 import DEFAULT_RATE_HZ as default_rate
+    else:
+        default_rate = 1.0 / float(plan.t[1] - plan.t[0])  # the plan's own
+    rate = default_rate if rate_hz is None else float(rate_hz)
     if not (rate > 0 and rate <= 1000):
         raise ExportError(f"--rate must be in (0, 1000] Hz (got {rate_hz!r})")
     if format == "csv":
@@ -132,6 +139,10 @@ def export(
         from .rosbag import write_rosbag2
 
         return write_rosbag2(plan, out, rate_hz=rate)
+    if format == "px4":
+        from .px4 import write_px4
+
+        return write_px4(plan, out, rate_hz=rate)
     from .qgc import write_qgc
 
     return write_qgc(plan, out, origin=origin, spacing_m=spacing_m, firmware=firmware)

@@ -27,6 +27,7 @@ __all__ = [
     "COLUMNS",
     "ORIGINS",
     "UNITS",
+    "csv_text",
     "home_points",
     "setpoint_table",
     "write_csv",
@@ -108,16 +109,22 @@ def _notes(frame: str, rate_hz: float, local_origin: str = "plan") -> list[str]:
     ]
 
 
-def write_csv(
-    plan, out: Path, *, rate_hz: float, frame: str = "enu", local_origin: str = "plan"
-) -> ExportResult:
-    names, data = setpoint_table(plan, rate_hz, frame, local_origin)
+def csv_text(plan, names: list[str], data: np.ndarray) -> str:
+    """The CSV of rows ``names``, ``data`` of :func:`setpoint_table` (or a subset of them):
+    a header ``vehicle`` and :func:`columns`, one line per row."""
     cols, _ = columns(plan)
     lines = [",".join(("vehicle", *cols))]
     fmt = {"timestamp_us": "%d", "lat_deg": "%.9f", "lon_deg": "%.9f"}  # 0.1 mm in degrees
     row = ",".join(fmt.get(c, "%.10g") for c in cols)
     lines.extend(f"{n}," + row % tuple(r) for n, r in zip(names, data.tolist(), strict=True))
-    write_text(out, "\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(
+    plan, out: Path, *, rate_hz: float, frame: str = "enu", local_origin: str = "plan"
+) -> ExportResult:
+    names, data = setpoint_table(plan, rate_hz, frame, local_origin)
+    write_text(out, csv_text(plan, names, data))
     notes = _notes(frame, rate_hz, local_origin)
     return ExportResult("csv", [out], notes, {"rows": len(names)})
 
