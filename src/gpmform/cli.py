@@ -279,8 +279,7 @@ def _parser() -> argparse.ArgumentParser:
         "--rate",
         type=float,
         metavar="HZ",
-        help="sample rate of csv, parquet and rosbag2 (default: the plan's) and px4 "
-        "(default: 50)",
+        help="sample rate of csv, parquet and rosbag2 (default: the plan's) and px4 (default: 50)",
     )
     ex.add_argument(
         "--origin",

@@ -4,7 +4,7 @@ of MAVSDK's Python package in simulated time, its calls checked against the real
 The fake keeps PX4's and MAVSDK's rules the script depends on: arming only once the
 autopilot reports its local and home position; ``Offboard.start`` refused without a
 setpoint (MAVSDK's ``NO_SETPOINT_SET``) and unless setpoints came at 2 Hz or more for the
-last second (PX4's offboard signal, ``COM_OF_LOSS_T`` 1 s); a take-off climbing at 1.5 m/s
+last second (PX4's offboard signal, ``COM_OF_LOSS_T`` 1 s); a take-off climbing at 0.5 m/s
 to the take-off altitude; every blocking command takes simulated time, and so does every
 setpoint, so a script that slept a fixed period per row would drift off the timestamps.
 Each vehicle stands somewhere other than its estimator's origin, so the rows must arrive
@@ -33,7 +33,7 @@ from gpmform.export.setpoints import setpoint_table
 
 #: where each vehicle stands in its estimator's local frame (north, east, down) [m]
 STANDS = [(0.0, 0.0, 0.0), (0.4, -0.3, 0.05), (-0.2, 0.1, -0.02)]
-CLIMB_MPS = 1.5
+CLIMB_MPS = 0.5  # slower than the 1.5 s pre-stream covers: the script must wait
 SEND_S = 1e-4  # simulated time one setpoint takes to go out
 COMMAND_S = 0.1  # ... and one acknowledged command
 READY_S = 2.0  # from connection until the autopilot has its local and home position
@@ -100,10 +100,12 @@ class PX4:
         self.events.append((self.clock.now, what))
         self.clock.now += COMMAND_S
 
-    def down(self):
+    def down(self, t=None):
+        """Its height (down) in its local frame at time t (default now)."""
+        t = self.clock.now if t is None else t
         d = self.stands[2]
         if self.t_takeoff is not None:
-            d -= min(self.takeoff_alt, CLIMB_MPS * (self.clock.now - self.t_takeoff))
+            d -= min(self.takeoff_alt, CLIMB_MPS * max(0.0, t - self.t_takeoff))
         return d
 
     def streaming(self):
@@ -385,7 +387,7 @@ def test_every_vehicle_connects_arms_and_streams_before_offboard(flown):
         if kind == "airborne":  # Action.takeoff to the first row's height, then offboard
             assert ("takeoff_altitude", pytest.approx(-rows[0, header.index("z")])) in what
             assert what.index("arm") < what.index("takeoff") < what.index("offboard")
-            assert px4.down() == pytest.approx(first[2], abs=0.3)  # reached it
+            assert px4.down(t_of["offboard"]) == pytest.approx(first[2], abs=0.3)  # up there
         else:  # the plan's own take-off: from the ground, no Action.takeoff
             assert "takeoff" not in what and abs(first[2] - STANDS[i][2]) < 0.01
         before = [s for s in px4.setpoints if s[0] < t_of["offboard"]]

@@ -69,6 +69,7 @@ def test_spacing_that_gives_too_many_waypoints_names_spacing():
 FOLDER_FORMATS = [
     ("crazyswarm", "gpmform.export.crazyswarm", ()),
     ("qgc", "gpmform.export.qgc", ("--origin", ORIGIN)),
+    ("px4", "gpmform.export.px4", ("--rate", "2")),
 ]
 
 
@@ -157,7 +158,7 @@ def test_an_earlier_export_moved_aside_by_a_killed_writer_comes_back(
 
 @pytest.mark.parametrize(
     ("fmt", "extra"),
-    [("csv", ()), ("crazyswarm", ()), ("qgc", ("--origin", ORIGIN))]
+    [("csv", ()), ("crazyswarm", ()), ("qgc", ("--origin", ORIGIN)), ("px4", ("--rate", "2"))]
     + ([("rosbag2", ("--rate", "2"))] if HAS_ROSBAGS else []),
 )
 @pytest.mark.parametrize("key", ["controls", "phase_x_points"])
