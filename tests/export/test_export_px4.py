@@ -25,6 +25,7 @@ from enum import IntEnum
 
 import numpy as np
 import pytest
+from test_export_crazyflie import Clock  # the simulated clock: time(), sleep()
 
 from gpmform.cli import main
 from gpmform.export import export
@@ -41,18 +42,6 @@ TIME_TOL_S = 0.002
 
 
 # ------------------------------------------------------------------ the fake package
-class Clock:
-    def __init__(self):
-        self.now = 0.0
-
-    def time(self):
-        return self.now
-
-    def sleep(self, duration):
-        assert duration >= 0
-        self.now += duration
-
-
 class ComponentType(IntEnum):
     GROUND_STATION = 1
 
