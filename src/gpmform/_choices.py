@@ -28,7 +28,7 @@ FORMULATIONS = ("transformed", "joint")
 #: ridge (``ridge.toml``)
 BUILTIN_SCENARIOS = ("seed", "seed-world", "seed-ground", "front-range", "ridge")
 #: ``gpmform export --format``: each written by :func:`gpmform.export.export`
-EXPORT_FORMATS = ("csv", "parquet", "crazyswarm", "rosbag2", "qgc")
+EXPORT_FORMATS = ("csv", "parquet", "crazyswarm", "rosbag2", "qgc", "px4")
 #: axes of the csv and parquet setpoints (:mod:`gpmform.export.setpoints`)
 EXPORT_FRAMES = ("enu", "ned")
 #: origin of the csv and parquet positions: the plan's, or each vehicle's home
