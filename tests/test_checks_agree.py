@@ -127,3 +127,41 @@ def test_state_bounds_and_ceiling(three):
     nlp = nlp_state_bounds(bare)
     np.testing.assert_array_equal(nlp[3:], checked[3:])
     assert checked[2, 1] == m.scenario.limits.ceiling_m
+
+
+def test_no_fly_zone_clearance(tiny_plan):
+    """A zone by the tiny route: the NLP's smooth distance is a lower bound of the exact one
+    (the verification's and the closed loop's, equal to 1e-9), below the largest half-plane
+    distance by at most log(m)/k (the log-sum-exp's own bound; docs/model.md)."""
+    import math
+    import tomllib
+    from pathlib import Path
+
+    from gpmform.formation import build_model
+    from gpmform.planfolder import Plan
+    from gpmform.scenario import scenario_from_dict
+    from gpmform.world.nofly import SHARPNESS_PER_M
+
+    d = tomllib.loads((Path(__file__).parent / "data" / "tiny.toml").read_text())
+    square = [[40.0, 12.0], [60.0, 12.0], [60.0, 30.0], [40.0, 30.0]]
+    d["no_fly"] = [{"vertices_m": square}]
+    scn = scenario_from_dict(d)
+    m = build_model(scn)
+    p = Plan.from_trajectory(scn, tiny_plan.t, tiny_plan.states, tiny_plan.controls, model=m)
+    rates = np.gradient(p.states, p.t, axis=1)
+    _, details = verify_samples(m, p.t, p.states, p.controls, rates)
+    flight = _record(p, p.states, p.controls, np.zeros(p.states.shape[:2], bool), m.wind)
+    np.testing.assert_allclose(flight.obstacle_clearance, details["obstacle_clearance"], atol=TOL)
+    rs = scn.limits.safety_distance_m
+    (zone,) = m.zones
+    rows = _rows(lambda q: m.zone_clearance([(q[0], q[1])], 0.0), p.states[..., 0:2])
+    smooth = np.min(rows, axis=0) + rs  # the row is d_smooth - R_s, one per convex part
+    exact_zone = zone.clearance(p.states[..., 0], p.states[..., 1])
+    # the verification's clearance: the nearer of the zone and tiny's peak
+    assert np.all(details["obstacle_clearance"] <= exact_zone + TOL)
+    assert np.all(smooth <= exact_zone + TOL)
+    # the largest half-plane distance, written here from the square's edges
+    half = np.max([p.states[..., 1] - 30.0, 40.0 - p.states[..., 0],
+                   p.states[..., 0] - 60.0, 12.0 - p.states[..., 1]], axis=0)  # fmt: skip
+    assert np.all(half - smooth <= math.log(4) / SHARPNESS_PER_M + TOL)
+    assert np.all(half <= exact_zone + TOL)

@@ -27,9 +27,21 @@ def _track(t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.unwrap(np.arctan2(v[:, 1], v[:, 0])), np.hypot(v[:, 0], v[:, 1])
 
 
+#: the seed's transformed plan as docs/formulations.md states it (J, IPOPT iterations over
+#: its solves, nodes of the verified mesh): a change to the seed's NLP, its guess or the
+#: planner's stages that moves them is deliberate, and updates the docs and these numbers
+SEED_J, SEED_ITERATIONS, SEED_NODES = 51339.300924292154, 90, 419
+
+
 def test_seed_plans_verified_in_the_heading_frame(seed_plan):
     assert seed_plan.summary["formation_frame"] == "heading"
     assert seed_plan.summary["status"] == "verified", seed_plan.summary["checks"]
+
+
+def test_the_seeds_plan_is_the_documented_one(seed_plan):
+    s = seed_plan.summary
+    assert s["objective"] == pytest.approx(SEED_J, rel=1e-9)
+    assert (s["iterations"], s["nodes"]) == (SEED_ITERATIONS, SEED_NODES)
 
 
 def test_follower_vectors_turn_with_the_path_and_keep_their_lengths(seed_plan):
