@@ -38,12 +38,15 @@ from gpmform.formation.feasibility import (
     check_feasible,
     explain_violation,
 )
+from gpmform.formation.geometry import extreme_slots
 from gpmform.formation.transformed import (
     SCREEN_MARGIN,
     SCREENABLE,
+    SCREENABLE_AT_SCALE,
     clearance_margin,
     compact_keys,
     release,
+    screen_key,
     screened_margins,
     terrain_row_bounds,
 )
@@ -526,10 +529,28 @@ def trajectory(sol: ocp.Solution) -> ocp.PhaseSolution:
     return ocp.join_phases(list(sol.phases.values()))
 
 
+#: the largest formation whose first NLP holds :data:`SCREENABLE` out (``"auto"``): a
+#: restored family costs a second solve, which above it costs more than the rows save (12
+#: vehicles: 52 IPOPT iterations screened against 22 with every row, 16.7 s against 8.0 s;
+#: 24: 72 against 28; benchmarks/README.md, scaling)
+SCREEN_UP_TO_VEHICLES = 8
+
+
 def planner_screened(model: FormationModel) -> tuple[str, ...]:
-    """The follower row families a plan holds out of its first NLP: :data:`SCREENABLE`
-    in the ``heading`` frame (checked on the solution), none in the ``world`` frame."""
-    return SCREENABLE if model.rotating else ()
+    """The follower rows a plan holds out of its first NLP (checked on the solution,
+    restored where it comes near them), by ``solver.screen_rows``: in the ``heading`` frame
+    :data:`SCREENABLE` (``"auto"`` up to :data:`SCREEN_UP_TO_VEHICLES` vehicles), with
+    ``"on"`` also the :data:`SCREENABLE_AT_SCALE` rows of every follower whose slot is no
+    vertex of the formation's hull; none in the ``world`` frame, with ``"off"``, or
+    (``"auto"``) in a larger formation."""
+    mode = model.scenario.solver.screen_rows
+    if not model.rotating or mode == "off":
+        return ()
+    if mode == "auto":
+        return SCREENABLE if model.n_vehicles <= SCREEN_UP_TO_VEHICLES else ()
+    hull = set(extreme_slots(model.slots))
+    inner = [n for i, n in enumerate(model.names) if i > 0 and i not in hull]
+    return SCREENABLE + tuple(screen_key(f, n) for f in SCREENABLE_AT_SCALE for n in inner)
 
 
 def first_problem(
@@ -883,8 +904,8 @@ def _near_bounds(
     ``samples`` of :func:`_sample`: only the followers that need them go back."""
     if not held:
         return []
-    _, states, controls, _, _ = samples
-    margins = screened_margins(model, states, controls, per_follower=True)
+    _, states, controls, rates, _ = samples
+    margins = screened_margins(model, states, controls, per_follower=True, rates=rates)
     return [k for k, v in margins.items() if v < margin and (k in held or k.split(":")[0] in held)]
 
 

@@ -123,6 +123,17 @@ def boundary_conditions(model: FormationModel, phase: str = "leader") -> tuple[l
 #: leader's (bounded) ones by the formation's turn and scale rates only.
 SCREENABLE = ("follower_thrust", "follower_attitude", "follower_rates")
 
+#: follower row families that ``solver.screen_rows = "on"`` keeps in the first NLP only at
+#: the slots that are vertices of the formation's hull, holding the other followers' rows
+#: out until the solution comes near them: terrain clearance, bank limit and rotor thrust,
+#: the rows that grow with the vehicle count (the verification still checks every vehicle;
+#: docs/model.md). Not the default: on the seed's family every inner follower's terrain and
+#: rotor rows come back, and the second solve costs more than the rows save
+#: (benchmarks/README.md, scaling)
+SCREENABLE_AT_SCALE = ("follower_terrain", "follower_bank", "follower_rotor")
+#: every family a plan may hold out, by follower
+SCREENABLE_ALL = SCREENABLE + SCREENABLE_AT_SCALE
+
 #: a held-out family goes back into the NLP (and the NLP is solved again from its
 #: solution) when, on the verification grid, it comes within this fraction of its
 #: bound's span
@@ -217,11 +228,17 @@ def _follower_attitude_bounds(model: FormationModel) -> tuple[list[int], np.ndar
 
 
 def screened_margins(
-    model: FormationModel, states: np.ndarray, controls: np.ndarray, *, per_follower: bool = False
+    model: FormationModel,
+    states: np.ndarray,
+    controls: np.ndarray,
+    *,
+    per_follower: bool = False,
+    rates: np.ndarray | None = None,
 ) -> dict[str, float]:
     """The least margin of each :data:`SCREENABLE` family on the followers' sampled
     trajectories (``states`` (V, M, 12), ``controls`` (V, M, 4), vehicle 0 the leader), as
-    a fraction of its bound's span (negative: violated). Empty without followers. With
+    a fraction of its bound's span (negative: violated); with the states' ``rates`` also
+    of each :data:`SCREENABLE_AT_SCALE` family. Empty without followers. With
     ``per_follower``, keyed ``"family:name"`` for every follower (``screen_key``)."""
     if states.shape[0] < 2:
         return {}
@@ -237,12 +254,38 @@ def screened_margins(
         "follower_attitude": least(states[1:, :, att], lo, hi),
         "follower_rates": least(states[1:, :, 9:11], rlo, rhi),
     }
+    if rates is not None:
+        per.update(_grown_margins(model, states[1:], controls[1:], rates[1:]))
     if not per_follower:
         return {f: float(np.min(v)) for f, v in per.items()}
     return {
         screen_key(f, name): float(v[i])
         for f, v in per.items()
         for i, name in enumerate(model.names[1:])
+    }
+
+
+def _grown_margins(
+    model: FormationModel, states: np.ndarray, controls: np.ndarray, rates: np.ndarray
+) -> dict[str, np.ndarray]:
+    """Per follower (``states`` etc. of the followers only), the least margin of the rows
+    of :data:`SCREENABLE_AT_SCALE` as the NLP states them, as a fraction of a span: the
+    terrain row over the smooth surface (of the ceiling's height, the row's scale), the
+    bank row (of 2 g tan(phi_max)), the rotor-thrust floor (of a rotor's hover share)."""
+    lo, hi = terrain_row_bounds(model)
+    scale = max(model.scenario.limits.ceiling_m, 1.0)
+    agl = model.terrain_clearance(states[..., 0], states[..., 1], states[..., 2])
+    a_max = model.max_lateral_accel
+    a_lat = np.abs(model.lateral_accel(np.moveaxis(states[..., 3:6], -1, 0),
+                                       np.moveaxis(rates[..., 3:6], -1, 0)))  # fmt: skip
+    p = model.params
+    share = p.hover_thrust_N / 4
+    floor = rotor_floor(model)
+    w2 = np.stack([np.asarray(rotor_speeds_squared(c.T, p)).T for c in controls])  # (F, M, 4)
+    return {
+        "follower_terrain": np.min(np.minimum(agl - lo, hi - agl), axis=1) / scale,
+        "follower_bank": np.min(a_max - a_lat, axis=1) / (2.0 * a_max),
+        "follower_rotor": np.min(p.k_thrust * w2 - floor, axis=(1, 2)) / share,
     }
 
 
@@ -268,7 +311,7 @@ def compact_keys(model: FormationModel, keys: Any) -> list[str]:
     for k in keys:
         fam = k.split(":")[0]
         every = [screen_key(fam, n) for n in model.names[1:]]
-        if k in SCREENABLE or not all(e in keys for e in every):
+        if k in SCREENABLE_ALL or not all(e in keys for e in every):
             out.append(k)
         elif fam not in out:
             out.append(fam)
@@ -280,7 +323,7 @@ def release(model: FormationModel, held: tuple[str, ...], near: list[str]) -> tu
     followers' keys)."""
     out: list[str] = []
     for h in held:
-        if h in SCREENABLE:
+        if h in SCREENABLE_ALL:
             keys = [screen_key(h, n) for n in model.names[1:]]
             if any(k in near for k in keys):
                 out += [k for k in keys if k not in near]
@@ -443,6 +486,13 @@ def ceiling_offset(model: FormationModel) -> float:
     return float(np.min(np.minimum(off_z, s_min * off_z)))
 
 
+def rotor_floor(model: FormationModel) -> float:
+    """The least rotor thrust the NLP asks [N]: min(15 x ``solver.bound_margin``, 15 %)
+    of a rotor's hover share (:func:`add_rotor_constraint`)."""
+    share = model.params.hover_thrust_N / 4
+    return min(15.0 * model.scenario.solver.bound_margin, 0.15) * share
+
+
 def add_rotor_constraint(
     ph: ocp.Phase,
     model: FormationModel,
@@ -467,7 +517,7 @@ def add_rotor_constraint(
     rotor thrust is 0.10 N; docs/model.md).
     """
     p = model.params
-    floor = min(15.0 * model.scenario.solver.bound_margin, 0.15) * p.hover_thrust_N / 4
+    floor = rotor_floor(model)
 
     def vehicle_controls(t, x, u, prm):  # U1..U4 of each vehicle whose rotors are bounded
         return [u.vec[b] for b in blocks]
@@ -723,9 +773,9 @@ def add_rotating_follower_constraints(
     followers' motion then contains s' (x[13]) and s'' (x[14]) (velocity still affine in
     the slot). The families named in ``screened`` are left out.
     """
-    unknown = {k for k in screened if k.split(":")[0] not in SCREENABLE}
+    unknown = {k for k in screened if k.split(":")[0] not in SCREENABLE_ALL}
     if unknown:
-        raise ValueError(f"cannot screen {sorted(unknown)}; screenable: {list(SCREENABLE)}")
+        raise ValueError(f"cannot screen {sorted(unknown)}; screenable: {list(SCREENABLE_ALL)}")
     scn = model.scenario
     lim = scn.limits
     slots = model.slots
@@ -785,9 +835,16 @@ def add_rotating_follower_constraints(
         )
     add_zone_rows(ph, model, lambda x: [(q[0], q[1]) for q in positions(x)])
     ground_lo, ground_hi = terrain_row_bounds(model, on_ground=on_ground)
+    # the families that grow with the formation: the leader's rows and the kept followers'
+    grown = {f: [0] + [i + 1 for i in held_followers(model, screened, f)]
+             for f in SCREENABLE_AT_SCALE}  # fmt: skip
     ph.add_path_constraint(
         "terrain_clearance",
-        lambda t, x, u, p: [model.terrain_clearance(*q) for q in positions(x)],
+        lambda t, x, u, p: [
+            model.terrain_clearance(*q)
+            for i, q in enumerate(positions(x))
+            if i in grown["follower_terrain"]
+        ],
         lower=ground_lo,
         upper=ground_hi,
         scale=max(lim.ceiling_m, 1.0),
@@ -797,7 +854,9 @@ def add_rotating_follower_constraints(
     def bank(t, x, u, p):
         xdot, fol = motion(t, x, u, p)
         out = [model.lateral_accel(x.vec[3:6], xdot[3:6])]
-        out.extend(model.lateral_accel(xi[3:6], ai) for xi, _, ai in fol)
+        kept = grown["follower_bank"]
+        out.extend(model.lateral_accel(xi[3:6], ai) for k, (xi, _, ai) in enumerate(fol)
+                   if k + 1 in kept)  # fmt: skip
         return out
 
     ph.add_path_constraint("bank_limit", bank, lower=-a_max, upper=a_max)
@@ -848,13 +907,17 @@ def add_rotating_follower_constraints(
                 scale=lim.rate_radps,
                 group=f"follower_rates:{model.names[i + 1]}",
             )
-        add_rotor_constraint(
-            ph,
-            model,
-            [],
-            name="follower_rotor_thrust",
-            controls=lambda t, x, u, p: [ui for _, ui, _ in motion(t, x, u, p)[1]],
-        )
+        rotor = grown["follower_rotor"]
+        if len(rotor) > 1:
+            add_rotor_constraint(
+                ph,
+                model,
+                [],
+                name="follower_rotor_thrust",
+                controls=lambda t, x, u, p: [
+                    ui for k, (_, ui, _) in enumerate(motion(t, x, u, p)[1]) if k + 1 in rotor
+                ],
+            )
     ph.add_path_constraint(
         "track_alignment",
         lambda t, x, u, p: model.sideslip_ratio(mission_time(t, p), x.vec[0:12]),

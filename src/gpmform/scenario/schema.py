@@ -464,6 +464,11 @@ class SolverSettings:
     refine_tol: float = 1e-4
     max_mesh_iterations: int = 3
     refine_until: str = "verified"
+    #: follower rows held out of the first NLP and restored where the solution comes near
+    #: them (``heading`` frame): "auto" (thrust, attitude and rates up to 8 vehicles, none
+    #: above), "on" (those, and the terrain, bank and rotor rows of the followers inside
+    #: the formation's hull) or "off" (every row in the NLP)
+    screen_rows: str = "auto"
     constraint_margin_m: float = 0.25
     rate_regularization: float = 0.0
     bound_margin: float = 0.01
@@ -504,6 +509,10 @@ class SolverSettings:
                 d["max_mesh_iterations"],
                 0,
                 hi=lim.MAX_MESH_ITERATIONS,
+            )
+        if "screen_rows" in d:
+            kw["screen_rows"] = _choice(
+                "solver.screen_rows", d["screen_rows"], ("auto", "on", "off")
             )
         if "refine_until" in d:
             kw["refine_until"] = _choice(
