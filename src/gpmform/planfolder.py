@@ -94,7 +94,8 @@ class PlanFolderError(ValueError):
 class PlanSummary(MutableMapping[str, Any]):
     """What ``summary.json`` holds, typed: one attribute per entry (None where a plan has
     none), in the file's order; entries this version does not know (a newer writer's) are
-    kept in ``extra`` and written back. It is also a mapping of the entries a plan has,
+    kept in ``extra`` and written back. It is also a mapping of the entries a plan has
+    (set ones, None included: a failed plan's ``objective`` is null in the file),
     ``summary["objective"]`` as ``summary.objective``, so ``summary.json`` is written from
     it (``dict(summary)``) and read back into it (:meth:`from_dict`).
 
@@ -154,6 +155,15 @@ class PlanSummary(MutableMapping[str, Any]):
     replan: dict[str, Any] | None = None
     robust: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    _present: set[str] = field(default_factory=set, repr=False)
+
+    def __post_init__(self) -> None:  # the entries given to the constructor
+        self._present.update(n for n in _SUMMARY_FIELDS if getattr(self, n) is not None)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+        if name in _SUMMARY_FIELDS and "_present" in self.__dict__:
+            self._present.add(name)  # an entry once set, None included
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> PlanSummary:
@@ -173,10 +183,9 @@ class PlanSummary(MutableMapping[str, Any]):
 
     def __getitem__(self, key: str) -> Any:
         if self._known(key):
-            value = getattr(self, key)
-            if value is None:
+            if key not in self._present:
                 raise KeyError(key)
-            return value
+            return getattr(self, key)
         return self.extra[key]
 
     def __setitem__(self, key: str, value: Any) -> None:
@@ -189,17 +198,24 @@ class PlanSummary(MutableMapping[str, Any]):
 
     def __delitem__(self, key: str) -> None:
         if self._known(key):
-            if getattr(self, key) is None:
+            if key not in self._present:
                 raise KeyError(key)
-            setattr(self, key, None)
+            object.__setattr__(self, key, None)
+            self._present.discard(key)
         else:
             del self.extra[key]
 
     def __iter__(self) -> Iterator[str]:
         for name in _SUMMARY_FIELDS:
-            if getattr(self, name) is not None:
+            if name in self._present:
                 yield name
         yield from self.extra
+
+    def copy(self) -> PlanSummary:
+        """A copy whose entries can change apart (the values themselves are shared)."""
+        return PlanSummary.from_dict(self)
+
+    __copy__ = copy
 
     def __len__(self) -> int:
         return sum(1 for _ in self)
@@ -209,7 +225,7 @@ class PlanSummary(MutableMapping[str, Any]):
 
 
 #: the entries of a summary that are attributes (``extra`` holds the rest)
-_SUMMARY_FIELDS = tuple(f.name for f in fields(PlanSummary) if f.name != "extra")
+_SUMMARY_FIELDS = tuple(f.name for f in fields(PlanSummary) if f.name not in ("extra", "_present"))
 
 
 # ---------------------------------------------------------------------- the record

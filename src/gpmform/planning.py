@@ -39,6 +39,7 @@ from gpmform.formation.feasibility import (
     explain_violation,
 )
 from gpmform.formation.geometry import extreme_slots
+from gpmform.formation.model import GROUND_CONTACT_M, ground_gaps, with_scenario
 from gpmform.formation.transformed import (
     SCREEN_MARGIN,
     SCREENABLE,
@@ -57,6 +58,7 @@ from gpmform.scenario.heading import wrap_angle
 from gpmform.vehicle import shaft_power
 from gpmform.verify import Check, verify_samples
 from gpmform.wind import wind_at
+from gpmform.world.clearance import obstacle_clearance
 
 __all__ = ["Plan", "PlanningError", "plan", "precheck", "initial_guess", "planning_mesh"]
 
@@ -256,11 +258,58 @@ def precheck(model: FormationModel) -> None:
         problems = [_slot_problem(model, what, p, chi) for chi in headings]
         if all(problems):
             raise PlanningError(problems[0])
+    _check_ground_phases(model)
     try:
         check_feasible(model, stage_options("first", scn.solver.name, scn.solver.options))
     except FeasibilityError as exc:
         raise PlanningError(str(exc)) from None
     _check_route(model)
+
+
+def _check_ground_phases(model: FormationModel) -> None:
+    """A take-off's and a landing's formation at rest on the ground: planned in the
+    transformed formulation, every vehicle on data, below the ceiling, outside every
+    keep-out and no-fly zone by R_s, and within :data:`GROUND_CONTACT_M` of its ground."""
+    scn = model.scenario
+    for span in model.phases:
+        if not span.on_ground:
+            continue
+        key = f"mission.{span.name}"
+        if scn.solver.formulation == "joint":
+            raise PlanningError(
+                f"{key}: take-off and landing phases are planned in the transformed "
+                "formulation; plan without --formulation joint (solver.formulation)"
+            )
+        where = f"at the {span.name}'s ground point ({key}.ground_m)"
+        p, gap = ground_gaps(model, span)
+        bad = ~np.isfinite(gap)
+        if bad.any():
+            raise PlanningError(
+                f"{key}: {model.names[int(np.argmax(bad))]} would stand where the terrain has "
+                f"no data {where}; move {key}.ground_m"
+            )
+        clear = obstacle_clearance(model.keepouts, p[:, 0], p[:, 1], model.zones)
+        rs = scn.limits.safety_distance_m
+        if np.any(clear < rs):
+            i = int(np.argmin(clear))
+            raise PlanningError(
+                f"{key}: {model.names[i]} would stand {clear[i]:.2f} m from a keep-out or "
+                f"no-fly zone {where}, less than limits.safety_distance_m = {rs:g} m; move "
+                f"{key}.ground_m"
+            )
+        if np.max(p[:, 2]) > scn.limits.ceiling_m:
+            raise PlanningError(
+                f"{key}: the ground {where} lies above limits.ceiling_m = "
+                f"{scn.limits.ceiling_m:g} m; move {key}.ground_m or raise the ceiling"
+            )
+        if np.max(gap) > GROUND_CONTACT_M:
+            i = int(np.argmax(gap))
+            raise PlanningError(
+                f"{key}: the formation stands on its lowest vehicle, and {model.names[i]} would "
+                f"rest {gap[i]:.2f} m above its own ground {where} (more than "
+                f"{GROUND_CONTACT_M:g} m: slots at different heights, formation.offsets_m, or "
+                f"uneven ground); give the slots one height or move {key}.ground_m"
+            )
 
 
 def _slot_problem(model: FormationModel, what: str, p: Any, chi: float) -> str | None:
@@ -813,7 +862,7 @@ def _joint_stage(pl: _Planner, tr: _Solved) -> _Solved:
     jmodel = tr.model
     if scn.mission.duration_range_s is not None:  # the joint keeps the chosen time
         fixed = replace(scn.mission, duration_s=float(tr.sol.phase().tf), duration_range_s=None)
-        jmodel = replace(jmodel, scenario=replace(scn, mission=fixed))  # no rebuild
+        jmodel = with_scenario(jmodel, replace(scn, mission=fixed))  # no rebuild
     jprob = build_joint(jmodel, tr.problem.phases[0].mesh)
     jprob.phases[0].set_guess(function=joint_guess_from_transformed(jmodel, tr.sol.phase()))
     pl.say(f"solving joint problem ({len(jmodel.names)} vehicles), warm-started")
@@ -904,8 +953,11 @@ def _near_bounds(
     ``samples`` of :func:`_sample`: only the followers that need them go back."""
     if not held:
         return []
-    _, states, controls, rates, _ = samples
-    margins = screened_margins(model, states, controls, per_follower=True, rates=rates)
+    t, states, controls, rates, _ = samples
+    grown = any(k.split(":")[0] in SCREENABLE_AT_SCALE for k in held)
+    margins = screened_margins(
+        model, states, controls, per_follower=True, rates=rates if grown else None, t=t
+    )
     return [k for k, v in margins.items() if v < margin and (k in held or k.split(":")[0] in held)]
 
 
@@ -987,7 +1039,7 @@ def _free_time_start(
         return prob, model, start, stage_options("free-time", name, user), s0
     scn = model.scenario
     chosen = replace(scn, mission=replace(scn.mission, duration_s=t_f))  # guess and scale
-    model = replace(model, scenario=chosen)  # no CasADi rebuilt
+    model = with_scenario(model, chosen)  # no CasADi rebuilt
     again = build_transformed(model, planning_mesh(chosen), screened=screened)
     again.phases[0].set_guess(solution=s0.phase())
     after = stage_options("refined", name, user)

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from gpmform.formation import FormationModel
+from gpmform.formation.model import GROUND_CONTACT_M
 from gpmform.vehicle import lateral_accel, rotor_speeds_squared
 from gpmform.world.clearance import (
     checked_state_bounds,
@@ -126,7 +127,8 @@ def verify_samples(
     ground = ground_clearance(model.terrain, px, py, pz)
     # the formation flight keeps limits.ground_clearance_m; a take-off or landing phase
     # only the ground itself (it starts or ends there)
-    t_a, t_b = model.flight_span()
+    # a plan without ground phases is its formation flight (a free time's end included)
+    t_a, t_b = model.flight_span() if len(model.phases) > 1 else (float(t[0]), float(t[-1]))
     in_flight = (t >= t_a - 1e-9) & (t <= t_b + 1e-9)
     flying = np.where(in_flight, ground, np.inf)
     min_ground = float(flying.min())
@@ -206,13 +208,15 @@ def _ground_phase_checks(
     """The checks of a take-off and a landing (none without them): no vehicle below the
     raw ground in them; at the take-off's first and the landing's last sample the lowest
     vehicle on the ground (within the smooth surface's gap to the data, ``terrain.above_m``
-    + ``below_m``, and ``verification.max_terminal_error_m``) and every vehicle at rest."""
+    + ``below_m``, and ``verification.max_terminal_error_m``), every other within
+    ``GROUND_CONTACT_M`` of its own ground, and every vehicle at rest."""
     ends = [0 if p.name == "takeoff" else t.size - 1 for p in model.phases if p.on_ground]
     if not ends:
         return []
     ver, ter = model.scenario.verification, model.terrain
     low = float(np.min(ground[:, ~in_flight]))
     contact = max(float(np.min(ground[:, k])) for k in ends)
+    highest = max(float(np.max(ground[:, k])) for k in ends)
     speed = max(float(np.max(np.linalg.norm(states[:, k, 3:6], axis=1))) for k in ends)
     return [
         Check("take-off and landing ground clearance", low, -ver.max_bound_violation, ">=", "m"),
@@ -223,6 +227,13 @@ def _ground_phase_checks(
             "<=",
             "m",
         ),
+        Check(
+            "every vehicle by its ground at take-off and landing",
+            highest,
+            GROUND_CONTACT_M,
+            "<=",
+            "m",
+        ),  # fmt: skip
         Check("at rest at take-off and landing", speed, ver.max_bound_violation, "<=", "m/s"),
     ]
 

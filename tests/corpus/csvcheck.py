@@ -120,7 +120,7 @@ _MISSION = {
     "landing": False,
 }
 #: docs/scenario.md, mission.takeoff / landing: a phase's default length is
-#: max(5 s, 3 h / limits.velocity_mps) for a climb or descent of h
+#: max(5 s, 3 max(h, d) / limits.velocity_mps) for a climb or descent of h and d across
 GROUND_PHASE_MIN_S, GROUND_PHASE_SLACK = 5.0, 3.0
 _FORMATION = {
     "shape": "triangle",
@@ -904,11 +904,12 @@ def _check_goal(
                 )
 
 
-def _ground_phase_s(spec: Any, climb_m: float, v_max: float) -> float:
+def _ground_phase_s(spec: Any, climb_m: float, v_max: float, across_m: float) -> float:
     """A take-off's or landing's length (docs/scenario.md): its duration_s, or the default."""
     if isinstance(spec, Mapping) and "duration_s" in spec:
         return float(spec["duration_s"])
-    return max(GROUND_PHASE_MIN_S, GROUND_PHASE_SLACK * abs(climb_m) / v_max)
+    reach = max(abs(climb_m), abs(across_m))
+    return max(GROUND_PHASE_MIN_S, GROUND_PHASE_SLACK * reach / v_max)
 
 
 def _flight_span(
@@ -924,10 +925,16 @@ def _flight_span(
     the descent from goal_m[2] to its last)."""
     v = float(lim["velocity_mps"])
     t_a, t_b = float(t[0]), float(t[-1])
-    if mission["takeoff"] is not False:
-        t_a += _ground_phase_s(mission["takeoff"], mission["start_m"][2] - pos[0, 0, 2], v)
-    if mission["landing"] is not False:
-        t_b -= _ground_phase_s(mission["landing"], mission["goal_m"][2] - pos[0, -1, 2], v)
+    for key, k, end in (("takeoff", 0, "start_m"), ("landing", -1, "goal_m")):
+        if mission[key] is False:
+            continue
+        climb = mission[end][2] - pos[0, k, 2]
+        across = math.hypot(mission[end][0] - pos[0, k, 0], mission[end][1] - pos[0, k, 1])
+        span = _ground_phase_s(mission[key], climb, v, across)
+        if k == 0:
+            t_a += span
+        else:
+            t_b -= span
     if not t_a < t_b:
         rep.add(f"time: no formation flight between the take-off and the landing ({t_a}, {t_b})")
     return t_a, t_b

@@ -72,3 +72,12 @@ def test_without_an_interior_minimum_the_free_duration_is_the_shortest_feasible(
     v_lim = scn.limits.velocity_mps * (1.0 - scn.solver.bound_margin)
     v_max = float(np.max(np.abs(free.states[0][:, 3:6])))
     assert v_max >= v_lim - 1e-3 * scn.limits.velocity_mps
+
+
+def test_a_free_time_longer_than_its_guess_is_verified_on_its_own_clock():
+    # the guess is the range's midpoint (16 s); the optimum lies past it (about 18 s): the
+    # verification must read the goal at the chosen end, not at the guess's
+    free = _plan({"min": 10.0, "max": 22.0}, velocity_mps=12.0)
+    assert free.summary["duration_s"] > 16.5
+    assert free.status == "verified", [c.as_dict() for c in free.checks if not c.passed]
+    assert free.summary["terminal_position_error_m"] < 0.05

@@ -173,3 +173,32 @@ def test_the_report_lists_each_phase_s_energy(ground_plan):
     for r in p.summary["phases"]:
         assert f"<td>{r['phase']}</td><td>{r['t0_s']:.1f} to {r['tf_s']:.1f}</td>" in text
         assert f"<td>{r['electrical_Wh']:.3f}</td>" in text
+
+
+@pytest.mark.parametrize(
+    ("mission", "formation", "needle"),
+    [
+        ({"takeoff": {"ground_m": [80.0, 4.0]}}, {}, "from a keep-out or no-fly zone"),
+        (
+            {"landing": True, "start_m": [0.0, 0.0, 4.0], "goal_m": [160.0, 0.0, 4.0]},
+            {"shape": "offsets", "offsets_m": [[-5, 4, 0], [-5, -4, -2.2]]},
+            r"leader would rest 2\.2\d m above its own ground",
+        ),
+    ],
+)
+def test_a_formation_that_cannot_stand_there_is_refused_before_solving(mission, formation, needle):
+    from gpmform.planning import PlanningError
+
+    d = _tiny(**mission)
+    d["formation"].update(formation)
+    if "offsets_m" in formation:
+        d["formation"].pop("rows", None)
+    with pytest.raises(PlanningError, match=needle):
+        plan(scenario_from_dict(d))
+
+
+def test_the_joint_formulation_is_refused_however_it_is_asked():
+    from gpmform.planning import PlanningError
+
+    with pytest.raises(PlanningError, match="--formulation joint"):
+        plan(scenario_from_dict(_tiny(takeoff=True)), formulation="joint")

@@ -272,8 +272,10 @@ def write_crazyswarm(
         last[:, 2],
         ground1,
         ground0,
-        own_takeoff=plan.flight_span[0] > float(plan.t[0]),
-        own_landing=plan.flight_span[1] < float(plan.t[-1]),
+        # scaled into a room the plan's lowest point is lifted off the floor
+        # (crazyflie.place): the script takes off to it and lands from it again
+        own_takeoff=size is None and plan.flight_span[0] > float(plan.t[0]),
+        own_landing=size is None and plan.flight_span[1] < float(plan.t[-1]),
     )
     texts["crazyflies.yaml"] = cf.crazyflies_yaml(name, names, initial, frame)
     texts["schedule.json"] = cf.schedule_json(flight, chunks, initial)

@@ -44,6 +44,10 @@ ZONE_SCALE_M = 1.0
 #: default length is 3 h / v_z,max (a smooth climb of h peaks near half the bound)
 GROUND_PHASE_MIN_S = 5.0
 GROUND_PHASE_SLACK = 3.0
+#: how far above its own ground a vehicle of a formation at rest may stand [m] (the
+#: formation stands rigidly on its lowest vehicle: slots at one height over gently uneven
+#: ground; about a small quadrotor's landing gear)
+GROUND_CONTACT_M = 0.2
 
 
 @dataclass(frozen=True)
@@ -394,9 +398,11 @@ def _wind_depends_on(field: WindField) -> tuple[bool, bool]:
     return bool(cols & {0, 1}), 2 in cols
 
 
-def ground_phase_s(climb_m: float, vz_max: float) -> float:
-    """The default length of a take-off or landing phase over ``climb_m`` [s]."""
-    return max(GROUND_PHASE_MIN_S, GROUND_PHASE_SLACK * abs(climb_m) / max(vz_max, 1e-6))
+def ground_phase_s(climb_m: float, vz_max: float, across_m: float = 0.0) -> float:
+    """The default length of a take-off or landing phase [s] over a climb of ``climb_m``
+    and ``across_m`` horizontally (each axis's speed bound is ``vz_max``)."""
+    reach = max(abs(climb_m), abs(across_m))
+    return max(GROUND_PHASE_MIN_S, GROUND_PHASE_SLACK * reach / max(vz_max, 1e-6))
 
 
 def _ground_point(model: FormationModel, xy: tuple[float, float], yaw: float) -> tuple:
@@ -407,6 +413,15 @@ def _ground_point(model: FormationModel, xy: tuple[float, float], yaw: float) ->
     h = np.asarray(model.terrain.height(p[:, 0], p[:, 1]), dtype=float).ravel()
     z = float(np.max(h + model.terrain.above_m - p[:, 2]))
     return (float(xy[0]), float(xy[1]), z)
+
+
+def ground_gaps(model: FormationModel, span: PhaseSpan) -> tuple[np.ndarray, np.ndarray]:
+    """(positions (V, 3), heights above the terrain's data (V,)) of every vehicle of a
+    ground phase's formation at rest on the ground [m] (NaN where the data has a hole)."""
+    assert span.ground is not None and span.yaw is not None
+    p = model.slot_positions(np.asarray(span.ground, dtype=float), span.yaw)
+    h = np.asarray(model.terrain.height_exact(p[:, 0], p[:, 1]), dtype=float).ravel()
+    return p, p[:, 2] - h
 
 
 def mission_phases(model: FormationModel) -> tuple[PhaseSpan, ...]:
@@ -424,7 +439,8 @@ def mission_phases(model: FormationModel) -> tuple[PhaseSpan, ...]:
     if m.takeoff is not None:
         xy = m.takeoff.ground_m or (m.start_m[0], m.start_m[1])
         g = _ground_point(model, xy, model.start_yaw)
-        T = m.takeoff.duration_s or ground_phase_s(m.start_m[2] - g[2], vz)
+        across = math.hypot(m.start_m[0] - g[0], m.start_m[1] - g[1])
+        T = m.takeoff.duration_s or ground_phase_s(m.start_m[2] - g[2], vz, across)
         out.append(PhaseSpan("takeoff", 0.0, T, g, model.start_yaw))
         t = T
     out.append(PhaseSpan("leader", t, t + m.duration_s))
@@ -432,9 +448,17 @@ def mission_phases(model: FormationModel) -> tuple[PhaseSpan, ...]:
     if m.landing is not None:
         xy = m.landing.ground_m or (m.goal_m[0], m.goal_m[1])
         g = _ground_point(model, xy, model.heading_ref)
-        T = m.landing.duration_s or ground_phase_s(m.goal_m[2] - g[2], vz)
+        across = math.hypot(m.goal_m[0] - g[0], m.goal_m[1] - g[1])
+        T = m.landing.duration_s or ground_phase_s(m.goal_m[2] - g[2], vz, across)
         out.append(PhaseSpan("landing", t, t + T, g, model.heading_ref))
     return tuple(out)
+
+
+def with_scenario(model: FormationModel, scn: Scenario) -> FormationModel:
+    """``model`` for ``scn``, a scenario that differs in its mission's times only (a free
+    flight time's choice): its phases on the new clock, no CasADi rebuilt."""
+    out = replace(model, scenario=scn)
+    return replace(out, phases=mission_phases(out))
 
 
 def build_model(scn: Scenario) -> FormationModel:

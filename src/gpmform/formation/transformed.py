@@ -234,11 +234,13 @@ def screened_margins(
     *,
     per_follower: bool = False,
     rates: np.ndarray | None = None,
+    t: np.ndarray | None = None,
 ) -> dict[str, float]:
     """The least margin of each :data:`SCREENABLE` family on the followers' sampled
     trajectories (``states`` (V, M, 12), ``controls`` (V, M, 4), vehicle 0 the leader), as
-    a fraction of its bound's span (negative: violated); with the states' ``rates`` also
-    of each :data:`SCREENABLE_AT_SCALE` family. Empty without followers. With
+    a fraction of its bound's span (negative: violated); with the states' ``rates`` (and
+    the samples' times ``t``, for a take-off's or landing's ground) also of each
+    :data:`SCREENABLE_AT_SCALE` family. Empty without followers. With
     ``per_follower``, keyed ``"family:name"`` for every follower (``screen_key``)."""
     if states.shape[0] < 2:
         return {}
@@ -255,7 +257,7 @@ def screened_margins(
         "follower_rates": least(states[1:, :, 9:11], rlo, rhi),
     }
     if rates is not None:
-        per.update(_grown_margins(model, states[1:], controls[1:], rates[1:]))
+        per.update(_grown_margins(model, states[1:], controls[1:], rates[1:], t))
     if not per_follower:
         return {f: float(np.min(v)) for f, v in per.items()}
     return {
@@ -266,13 +268,21 @@ def screened_margins(
 
 
 def _grown_margins(
-    model: FormationModel, states: np.ndarray, controls: np.ndarray, rates: np.ndarray
+    model: FormationModel,
+    states: np.ndarray,
+    controls: np.ndarray,
+    rates: np.ndarray,
+    t: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """Per follower (``states`` etc. of the followers only), the least margin of the rows
     of :data:`SCREENABLE_AT_SCALE` as the NLP states them, as a fraction of a span: the
     terrain row over the smooth surface (of the ceiling's height, the row's scale), the
     bank row (of 2 g tan(phi_max)), the rotor-thrust floor (of a rotor's hover share)."""
-    lo, hi = terrain_row_bounds(model)
+    flight_lo, hi = terrain_row_bounds(model)
+    lo: Any = flight_lo
+    if t is not None and len(model.phases) > 1:  # a take-off's or landing's row: the ground
+        ground_lo = terrain_row_bounds(model, on_ground=True)[0]
+        lo = np.where(model.ground_floor(t) > 0.0, flight_lo, ground_lo)
     scale = max(model.scenario.limits.ceiling_m, 1.0)
     agl = model.terrain_clearance(states[..., 0], states[..., 1], states[..., 2])
     a_max = model.max_lateral_accel
