@@ -179,3 +179,38 @@ def test_flown_energy_and_separation_in_the_plans_units(tiny_written):
     assert m["shaft_Wh"] == pytest.approx(e["shaft_Wh"], rel=5e-3)
     assert m["electrical_Wh"] == pytest.approx(e["electrical_Wh"], rel=5e-3)
     assert m["min_separation_m"] == pytest.approx(p.summary["min_separation_m"], abs=0.02)
+
+
+def test_the_ground_holds_a_take_off_and_a_landing_up_and_nothing_else():
+    """tiny from the ground to the ground, flown closed loop in a perturbed wind: the ground
+    holds the vehicles where they stand on it (no sinking below the data at lift-off or
+    touch-down), so the terrain family is kept; in the formation flight it holds nothing."""
+    import tomllib
+
+    from gpmform.scenario import scenario_from_dict
+    from gpmform.sim.flight import _ground_contact
+
+    d = tomllib.loads(TINY.read_text())
+    d["mission"].update(takeoff=True, landing=True)
+    p = plan(scenario_from_dict(d))
+    assert p.status == "verified"
+    wind, _ = flight_wind(p.model, np.random.default_rng(3), WindPerturbation())
+    flight = fly(p, wind)
+    m = flight.metrics()
+    assert m["keeps"]["terrain"], m["excess"]["terrain"]
+    assert float(flight.terrain_clearance.min()) >= -1e-9
+    # the contact acts in the ground phases only: a vehicle below the ground in the flight
+    # stays there (its clearance broken), one in the take-off is put back on it
+    t_a, t_b = p.flight_span
+    steps = np.array([0.0, 0.5 * (t_a + t_b)])
+    contact = _ground_contact(p.model, steps)
+    y = np.zeros((1, 15))
+    y[0, 0:3] = p.states[0, 0, 0:3] - [0.0, 0.0, 0.3]
+    y[0, 5] = -1.0
+    held = contact(0, y)
+    assert held[0, 2] == pytest.approx(p.states[0, 0, 2], abs=0.05) and held[0, 5] == 0.0
+    np.testing.assert_array_equal(contact(1, y), y)
+    from gpmform.formation import build_model
+
+    airborne = build_model(load_scenario(TINY))  # no ground phases: no contact anywhere
+    assert _ground_contact(airborne, steps)(0, y) is y

@@ -214,6 +214,7 @@ def fly(
     controls = np.full((n_v, m, 4), np.nan)
     saturated = np.ones((n_v, m), dtype=bool)
     lim = gains.integral_limit_m_s
+    contact = _ground_contact(model, t_grid[0] + np.arange(n_steps + 1) * h)
 
     if _time_only(wind):
         t_mat = np.broadcast_to(t_h, (n_v, t_h.size))
@@ -230,7 +231,7 @@ def fly(
                 s = k // substeps
                 states[:, s], controls[:, s] = y[:, :12], np.asarray(u).T
                 saturated[:, s] = np.asarray(sat).ravel() > 0.5
-            y = np.asarray(y_new).T
+            y = contact(k + 1, np.asarray(y_new).T)
             if not np.all(np.isfinite(y)):
                 break
     else:
@@ -250,7 +251,7 @@ def fly(
             k2 = f(i0 + 1, y + 0.5 * h * k1)[0]
             k3 = f(i0 + 1, y + 0.5 * h * k2)[0]
             k4 = f(i0 + 2, y + h * k3)[0]
-            y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            y = contact(k + 1, y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
             y[:, 12:] = np.clip(y[:, 12:], -lim, lim)
             if not np.all(np.isfinite(y)):
                 break
@@ -260,6 +261,28 @@ def fly(
         states[:, -1], controls[:, -1] = y[:, :12], np.asarray(u).T
         saturated[:, -1] = np.asarray(sat).ravel() > 0.5
     return _record(plan, states, controls, saturated, wind)
+
+
+def _ground_contact(model: Any, t_steps: np.ndarray) -> Any:
+    """``contact(k, y)``: the ground holding up a vehicle at step k of a take-off or landing
+    phase (``FormationModel.ground_floor`` 0 there): below the terrain's data it is put back
+    on it and its sinking stopped (an inelastic contact). In the formation flight nothing
+    holds it up, so a vehicle that sinks below the ground there is a broken clearance."""
+    on_ground = model.ground_floor(t_steps) <= 0.0 if len(model.phases) > 1 else None
+    terrain = model.terrain
+
+    def contact(k: int, y: np.ndarray) -> np.ndarray:
+        if on_ground is None or not on_ground[min(k, on_ground.size - 1)]:
+            return y
+        ground = np.asarray(terrain.height_exact(y[:, 0], y[:, 1]), dtype=float).ravel()
+        below = y[:, 2] < ground
+        if np.any(below):
+            y = y.copy()
+            y[below, 2] = ground[below]
+            y[below, 5] = np.maximum(y[below, 5], 0.0)
+        return y
+
+    return contact
 
 
 def _closed_loop_functions(model: Any, gains: TrackingGains, h: float) -> tuple[Any, Any]:
