@@ -9,6 +9,8 @@ power, state bounds and the ceiling."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -107,9 +109,7 @@ def test_power(three):
     np.testing.assert_allclose(flight.power["electrical"], pw["electrical"], rtol=1e-12, atol=TOL)
     np.testing.assert_allclose(flight.power["shaft"], pw["shaft"], rtol=1e-12, atol=TOL)
     # the NLP's running cost with the electrical objective is that power
-    elec = m.__class__(
-        **{**m.__dict__, "scenario": m.scenario.with_solver(objective={"electrical": 1.0})}
-    )
+    elec = replace(m, scenario=m.scenario.with_solver(objective={"electrical": 1.0}))
     t = np.broadcast_to(p.t[None, :, None], (*p.states.shape[:2], 1))
     rows = _rows(lambda tt, x, u: vehicle_cost(elec, m.wind, tt[0], x, u), t, p.states, p.controls)[
         0
@@ -123,7 +123,7 @@ def test_state_bounds_and_ceiling(three):
     np.testing.assert_array_equal(np.asarray(flight.limits["state_bounds"]), checked)
     # without the NLP's margins its bounds are the checked ones (positions: the checks
     # bound the ceiling only; the NLP also the leader's box where the terrain has one)
-    bare = m.__class__(**{**m.__dict__, "scenario": m.scenario.with_solver(bound_margin=0.0)})
+    bare = replace(m, scenario=m.scenario.with_solver(bound_margin=0.0))
     nlp = nlp_state_bounds(bare)
     np.testing.assert_array_equal(nlp[3:], checked[3:])
     assert checked[2, 1] == m.scenario.limits.ceiling_m

@@ -1308,7 +1308,7 @@ def make_plan(
         },
         "timings_s": timings,
     }
-    if len(model.phases) > 1:
+    if model.has_ground_phases:
         summary["phases"] = _phase_table(model, t, controls, details["power"], solved)
     if why:
         summary["failure"] = why

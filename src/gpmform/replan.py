@@ -81,7 +81,7 @@ class Replanner:
                 "(a reconfiguring formation) cannot be re-planned; plan with "
                 "formation.scale_min = 1 to re-plan"
             )
-        if len(plan.model.phases) > 1:
+        if plan.model.has_ground_phases:
             raise PlanningError(
                 "replan: mission.takeoff / mission.landing: a mission with take-off or "
                 "landing phases cannot be re-planned; re-plan its formation flight without them"

@@ -128,7 +128,7 @@ def verify_samples(
     # the formation flight keeps limits.ground_clearance_m; a take-off or landing phase
     # only the ground itself (it starts or ends there)
     # a plan without ground phases is its formation flight (a free time's end included)
-    t_a, t_b = model.flight_span() if len(model.phases) > 1 else (float(t[0]), float(t[-1]))
+    t_a, t_b = model.flight_span() if model.has_ground_phases else (float(t[0]), float(t[-1]))
     in_flight = (t >= t_a - 1e-9) & (t <= t_b + 1e-9)
     flying = np.where(in_flight, ground, np.inf)
     min_ground = float(flying.min())

@@ -96,6 +96,12 @@ class FormationModel:
     #: or landing), :func:`mission_phases`
     phases: tuple[PhaseSpan, ...] = ()
 
+    @property
+    def has_ground_phases(self) -> bool:
+        """Whether the mission takes off from or lands on the ground (``mission.takeoff``,
+        ``mission.landing``): more phases than the formation flight."""
+        return len(self.phases) > 1
+
     def flight_span(self) -> tuple[float, float]:
         """[t0, tf] of the formation flight (phase ``"leader"``) on the mission clock."""
         ph = next((p for p in self.phases if p.name == "leader"), None)

@@ -280,7 +280,7 @@ def _grown_margins(
     bank row (of 2 g tan(phi_max)), the rotor-thrust floor (of a rotor's hover share)."""
     flight_lo, hi = terrain_row_bounds(model)
     lo: Any = flight_lo
-    if t is not None and len(model.phases) > 1:  # a take-off's or landing's row: the ground
+    if t is not None and model.has_ground_phases:  # a take-off's or landing's row: the ground
         ground_lo = terrain_row_bounds(model, on_ground=True)[0]
         lo = np.where(model.ground_floor(t) > 0.0, flight_lo, ground_lo)
     scale = max(model.scenario.limits.ceiling_m, 1.0)
@@ -580,7 +580,7 @@ def build_transformed(
             "set formation.scale_min = 1 to re-plan"
         )
     prob = ocp.Problem(f"{scn.name}-transformed")
-    if replan and len(model.phases) > 1:
+    if replan and model.has_ground_phases:
         raise ValueError(
             "mission.takeoff / mission.landing: re-planning a mission with take-off or "
             "landing phases is not supported; re-plan its formation flight without them"
@@ -623,11 +623,10 @@ def _leader_phase(
     scn = model.scenario
     lim = scn.limits
     off = model.offsets
-    tf = final_time(scn) if not replan else scn.mission.duration_s
-    t0 = span.t0
-    if span.name != "leader" or t0 > 0.0:
-        tf = span.tf
-    ph = prob.add_phase(span.name, t0=t0, tf=tf)
+    # the formation flight alone may have a free final time; a re-plan's and every phase
+    # of a mission with ground phases have their span's
+    free = not replan and not model.has_ground_phases
+    ph = prob.add_phase(span.name, t0=span.t0, tf=final_time(scn) if free else span.tf)
 
     # ceiling at every follower: z_L - z_Li <= h_max
     add_vehicle_states(

@@ -268,7 +268,7 @@ def _ground_contact(model: Any, t_steps: np.ndarray) -> Any:
     phase (``FormationModel.ground_floor`` 0 there): below the terrain's data it is put back
     on it and its sinking stopped (an inelastic contact). In the formation flight nothing
     holds it up, so a vehicle that sinks below the ground there is a broken clearance."""
-    on_ground = model.ground_floor(t_steps) <= 0.0 if len(model.phases) > 1 else None
+    on_ground = model.ground_floor(t_steps) <= 0.0 if model.has_ground_phases else None
     terrain = model.terrain
 
     def contact(k: int, y: np.ndarray) -> np.ndarray:
@@ -427,5 +427,5 @@ def _record(
         saturated,
         limits,
         {k: np.stack(v) for k, v in power.items()},
-        model.ground_floor(plan.t) if len(model.phases) > 1 else None,
+        model.ground_floor(plan.t) if model.has_ground_phases else None,
     )
